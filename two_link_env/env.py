@@ -1,0 +1,291 @@
+"""The Gymnasium environment ``TwoLinkArm-v0``."""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from two_link_env.disturbances import Disturbance
+from two_link_env.observation import OBS_DIM
+from two_link_env.params import ArmParams, ParamRandomization
+from two_link_env.simulation import ArmBatch, EnvConfig, params_info, sample_episode
+from two_link_env.tasks import Task
+
+RENDER_MODES = ("human", "rgb_array")
+
+
+def observation_space() -> spaces.Box:
+    """The observation space: cos/sin entries in [-1, 1], every other entry unbounded."""
+    high = np.full(OBS_DIM, np.inf, dtype=np.float32)
+    high[:4] = 1.0
+    return spaces.Box(-high, high, dtype=np.float32)
+
+
+def action_space() -> spaces.Box:
+    """The action space: normalized joint torques in [-1, 1]."""
+    return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+
+def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
+    """The ``info`` of arm ``i`` after a step or a reset (same keys every time)."""
+    x, out = batch.x[i], batch.out[i]
+    return {
+        "t": float(batch.k[i] * batch.config.dt),
+        "q": x[0:2].copy(),
+        "dq": x[2:4].copy(),
+        "qd": out[9:11].copy(),
+        "dqd": out[11:13].copy(),
+        "ddqd": out[13:15].copy(),
+        "tau": out[5:7].copy(),
+        "tau_dist": out[7:9].copy(),
+        "reward_tracking": float(out[1]),
+        "reward_velocity": float(out[2]),
+        "reward_control": float(out[3]),
+        "reward_divergence": float(out[4]),
+        "diverged": bool(batch.diverged[i]),
+    }
+
+
+class TwoLinkArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+    r"""Planar two-link arm in a vertical plane, driven by joint torques.
+
+    ## Description
+
+    Two massless links of lengths ``l1``, ``l2`` with point masses ``m1``, ``m2`` at their ends
+    move under gravity in a vertical plane. Angles are measured from the **upward vertical**,
+    ``q2`` relative to link 1; they are **unwrapped** (never reduced to [-π, π)). The dynamics are
+    the Euler–Lagrange equations ``M(q) q̈ + c(q, q̇) + G(q) = τ + τ_dist - b q̇`` of
+    :mod:`two_link_env.dynamics` (with the thesis's Coriolis misprint corrected), integrated with
+    fixed-step RK4, ``substeps`` steps per control period ``dt``, the torque held constant over
+    the period. The default task is the thesis's move from ``q0 = (-π/2, π/2)`` to
+    ``qd = (π/2, -π/2)``, exactly π on each joint.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: normalized joint torques. The applied torque is
+    ``clip(a, -1, 1) * max_torque`` (see :func:`two_link_env.actions.action_to_torque`);
+    out-of-range finite actions are clipped, NaN or infinite actions raise ``ValueError``.
+
+    | Num | Action              | Min | Max | Unit                    |
+    |-----|---------------------|-----|-----|-------------------------|
+    | 0   | torque at joint 1   | -1  | 1   | fraction of max_torque  |
+    | 1   | torque at joint 2   | -1  | 1   | fraction of max_torque  |
+
+    ## Observation Space
+
+    ``Box(OBS_DIM=16,)`` float32 (:mod:`two_link_env.observation`). Measurement noise, if any, is
+    added to ``q`` and ``dq`` before the other features are computed.
+
+    | Num   | Observation                         | Min  | Max | Unit   |
+    |-------|-------------------------------------|------|-----|--------|
+    | 0-1   | cos q1, cos q2                      | -1   | 1   | -      |
+    | 2-3   | sin q1, sin q2                      | -1   | 1   | -      |
+    | 4-5   | q1, q2 (unwrapped)                  | -Inf | Inf | rad    |
+    | 6-7   | dq1, dq2                            | -Inf | Inf | rad/s  |
+    | 8-9   | reference qd1, qd2                  | -Inf | Inf | rad    |
+    | 10-11 | reference velocity dqd1, dqd2       | -Inf | Inf | rad/s  |
+    | 12-13 | reference acceleration ddqd1, ddqd2 | -Inf | Inf | rad/s² |
+    | 14-15 | tracking error e = q - qd           | -Inf | Inf | rad    |
+
+    ## Rewards
+
+    Computed on the post-step state ``s_{t+1}`` (true, noise-free state); each term is reported
+    in ``info`` with its weight and sign applied:
+
+    | Term (info key)     | Formula                                        | Unit of the norm |
+    |---------------------|------------------------------------------------|------------------|
+    | reward_tracking     | -reward_tracking_weight * ‖q - qd‖             | rad              |
+    | reward_velocity     | -reward_velocity_weight * ‖dq - dqd‖²          | (rad/s)²         |
+    | reward_control      | -reward_control_weight * ‖clip(a, -1, 1)‖²     | -                |
+    | reward_divergence   | -divergence_penalty on a diverged step, else 0 | -                |
+
+    ## Starting State
+
+    Given by the task: ``"thesis"`` (default) starts at rest at ``(-π/2, π/2)``; ``"random"``
+    draws start and target uniformly in ``[-π, π]`` per joint; ``"tracking"`` starts at rest on a
+    sinusoidal reference. ``reset(options=...)`` overrides any of it exactly:
+    ``{"q0": (q1, q2), "dq0": (dq1, dq2), "qd": (q1d, q2d), "params": ArmParams or dict}``.
+
+    ## Episode End
+
+    * Termination: numerical divergence (non-finite state or ``|dq| > max_speed``); the previous
+      state is kept (observations stay finite) and ``info["diverged"]`` is ``True``.
+    * Truncation: after ``max_episode_steps = 1000`` steps (10 s at the default ``dt``), added by
+      ``gym.make``'s ``TimeLimit``; the env itself always returns ``truncated=False``.
+
+    ## Arguments
+
+    ``gym.make("TwoLinkArm-v0", **kwargs)`` accepts these keywords (validated; bad values raise
+    ``ValueError``/``TypeError`` naming the parameter):
+
+    | Argument               | Default        | Unit       | Meaning                              |
+    |------------------------|----------------|------------|--------------------------------------|
+    | dt                     | 0.01           | s          | control period, > 0                  |
+    | substeps               | 2              | -          | RK4 steps per period, >= 1           |
+    | params                 | ArmParams()    | -          | nominal plant (1 kg, 1 m, g = 9.8)   |
+    | max_torque             | (200.0, 200.0) | N·m        | torque limit per joint, > 0          |
+    | task                   | "thesis"       | -          | "thesis", "random", "tracking", obj  |
+    | randomization          | None           | -          | ParamRandomization, per episode      |
+    | disturbance            | None           | N·m        | disturbance(s), summed               |
+    | observation_noise      | (0.0, 0.0)     | rad, rad/s | std of noise on measured q, dq       |
+    | reward_tracking_weight | 1.0            | 1/rad      | weight of ‖e‖                        |
+    | reward_velocity_weight | 0.01           | s²/rad²    | weight of ‖ė‖²                       |
+    | reward_control_weight  | 0.01           | -          | weight of ‖a‖²                       |
+    | divergence_penalty     | 100.0          | -          | reward lost on a diverged step       |
+    | max_speed              | 100.0          | rad/s      | joint speed counted as divergence    |
+    | render_mode            | None           | -          | None, "human" or "rgb_array"         |
+
+    Integration error at the defaults (``dt=0.01``, ``substeps=2``): see the README (energy
+    drift of the passive arm over 10 s, measured by ``tests/test_dynamics.py``).
+
+    ## Version History
+
+    * v0: Initial version.
+
+    ## References
+
+    * Z. Abbas, *Motion Control of Robotic Arm Manipulator Using PID and Sliding Mode Technique*,
+      MS thesis, CUST Islamabad, 2018 (model in ch. 3; the errors corrected here are listed in
+      :mod:`two_link_env.dynamics`).
+    * J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991, ch. 7.
+
+    Example:
+        >>> import gymnasium as gym
+        >>> import two_link_env
+        >>> from two_link_env import ParamRandomization, Sinusoid, UniformScale
+        >>> env = gym.make(
+        ...     "TwoLinkArm-v0",
+        ...     randomization=ParamRandomization(m2=UniformScale(0.5, 2.0)),
+        ...     disturbance=Sinusoid(amplitude=2.0, frequency=1.0),
+        ... )
+        >>> obs, info = env.reset(seed=0, options={"qd": (0.5, -0.5)})
+        >>> obs.shape, info["qd"].tolist()
+        ((16,), [0.5, -0.5])
+        >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        >>> sorted(k for k in info if k.startswith("reward_"))
+        ['reward_control', 'reward_divergence', 'reward_tracking', 'reward_velocity']
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 100}
+
+    def __init__(
+        self,
+        *,
+        dt: float = 0.01,
+        substeps: int = 2,
+        params: ArmParams | dict[str, Any] | None = None,
+        max_torque: float | tuple[float, float] = (200.0, 200.0),
+        task: str | Task = "thesis",
+        randomization: ParamRandomization | None = None,
+        disturbance: Disturbance | tuple[Disturbance, ...] | None = None,
+        observation_noise: float | tuple[float, float] = (0.0, 0.0),
+        reward_tracking_weight: float = 1.0,
+        reward_velocity_weight: float = 0.01,
+        reward_control_weight: float = 0.01,
+        divergence_penalty: float = 100.0,
+        max_speed: float = 100.0,
+        render_mode: str | None = None,
+    ) -> None:
+        """Build the env; every keyword is documented in the class's Arguments table."""
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(
+                f"render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}"
+            )
+        self.config = EnvConfig(
+            dt=dt,
+            substeps=substeps,
+            params=ArmParams() if params is None else params,
+            max_torque=max_torque,
+            task=task,
+            randomization=randomization,
+            disturbances=disturbance,
+            observation_noise=observation_noise,
+            reward_tracking_weight=reward_tracking_weight,
+            reward_velocity_weight=reward_velocity_weight,
+            reward_control_weight=reward_control_weight,
+            divergence_penalty=divergence_penalty,
+            max_speed=max_speed,
+        )
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
+        self.observation_space = observation_space()
+        self.action_space = action_space()
+        self._batch = ArmBatch(self.config, 1)
+        self._renderer = None
+        self._has_reset = False
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return self.config.dt
+
+    @property
+    def nominal_params(self) -> ArmParams:
+        """The configured nominal plant (what a controller's model should be built from)."""
+        return self.config.params
+
+    @property
+    def max_torque(self) -> tuple[float, float]:
+        """Per-joint torque limit (N·m)."""
+        return self.config.max_torque
+
+    @property
+    def plant_params(self) -> ArmParams:
+        """The true plant of the current episode (for analysis; controllers must not read it)."""
+        return self._batch.params[0]
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        """Start an episode; see the class docstring for ``options``."""
+        super().reset(seed=seed)
+        episode = sample_episode(self.config, self.np_random, options)
+        self._batch.load(0, episode)
+        self._has_reset = True
+        info = step_info(self._batch, 0)
+        info["params"] = params_info(episode.params)
+        if self.render_mode == "human":
+            self.render()
+        return self._batch.obs[0].copy(), info
+
+    def step(
+        self, action: NDArray[np.float32]
+    ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
+        """Apply ``action`` for one control period ``dt``."""
+        if not self._has_reset:
+            raise RuntimeError("call reset() before step()")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (2,):
+            raise ValueError(f"action must have shape (2,), got {a.shape}")
+        batch = self._batch
+        batch.action[0] = a
+        batch.step()
+        if self.render_mode == "human":
+            self.render()
+        diverged = bool(batch.diverged[0])
+        return batch.obs[0].copy(), float(batch.out[0, 0]), diverged, False, step_info(batch, 0)
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """Draw the arm, the target pose and the applied torques (``rgb_array`` or ``human``)."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array'")
+            return None
+        if self._renderer is None:
+            from two_link_env.rendering import ArmRenderer
+
+            self._renderer = ArmRenderer(self.render_mode, fps=self.metadata["render_fps"])
+        b = self._batch
+        return self._renderer.draw(
+            q=b.x[0, :2], qd=b.out[0, 9:11], tau=b.out[0, 5:7],
+            max_torque=self.config.max_torque, params=b.params[0], t=float(b.k[0] * self.dt),
+        )  # fmt: skip
+
+    def close(self) -> None:
+        """Close the render window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,81 @@
+"""Observation layout shared by the env, the controllers and the agents.
+
+The observation is a float32 vector of length :data:`OBS_DIM`. Angles are **unwrapped** (the
+thesis move is exactly π per joint); sin/cos features are provided for learning agents, and the
+unwrapped angle, the reference and its derivatives for tracking controllers, so that no
+controller ever needs the simulator's state. Measurement noise, when enabled, is added to the
+measured ``q`` and ``dq`` before every feature (cos/sin, error) is computed from them.
+"""
+
+from __future__ import annotations
+
+from typing import Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+OBS_NAMES: Final = (
+    "cos_q1", "cos_q2", "sin_q1", "sin_q2",
+    "q1", "q2", "dq1", "dq2",
+    "qd1", "qd2", "dqd1", "dqd2", "ddqd1", "ddqd2",
+    "e1", "e2",
+)  # fmt: skip
+"""Name of each observation entry, in order. ``e = q - qd`` (rad)."""
+
+OBS_UNITS: Final = (
+    "-", "-", "-", "-",
+    "rad", "rad", "rad/s", "rad/s",
+    "rad", "rad", "rad/s", "rad/s", "rad/s²", "rad/s²",
+    "rad", "rad",
+)  # fmt: skip
+"""Unit of each observation entry."""
+
+OBS_DIM: Final = len(OBS_NAMES)
+
+COS_Q: Final = slice(0, 2)
+SIN_Q: Final = slice(2, 4)
+Q: Final = slice(4, 6)
+DQ: Final = slice(6, 8)
+QD: Final = slice(8, 10)
+DQD: Final = slice(10, 12)
+DDQD: Final = slice(12, 14)
+ERROR: Final = slice(14, 16)
+
+
+def observation_elements(obs, q1, q2, dq1, dq2, r):
+    """Write one observation row from the measured state and the reference ``r`` (6 values)."""
+    obs[0] = np.cos(q1)
+    obs[1] = np.cos(q2)
+    obs[2] = np.sin(q1)
+    obs[3] = np.sin(q2)
+    obs[4] = q1
+    obs[5] = q2
+    obs[6] = dq1
+    obs[7] = dq2
+    for k in range(6):
+        obs[8 + k] = r[k]
+    obs[14] = q1 - r[0]
+    obs[15] = q2 - r[1]
+
+
+def unpack(obs: NDArray[np.floating]) -> dict[str, NDArray[np.float64]]:
+    """Split observation(s) of shape ``(..., OBS_DIM)`` into named float64 pairs.
+
+    Returns:
+        ``{"q", "dq", "qd", "dqd", "ddqd", "e"}``, each of shape ``(..., 2)``.
+
+    Raises:
+        ValueError: If the last axis is not :data:`OBS_DIM` long.
+    """
+    obs = np.asarray(obs)
+    if obs.ndim < 1 or obs.shape[-1] != OBS_DIM:
+        raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
+    obs = obs.astype(np.float64, copy=False)
+    return {
+        "q": obs[..., Q],
+        "dq": obs[..., DQ],
+        "qd": obs[..., QD],
+        "dqd": obs[..., DQD],
+        "ddqd": obs[..., DDQD],
+        "e": obs[..., ERROR],
+    }

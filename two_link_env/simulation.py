@@ -1,0 +1,280 @@
+"""Configuration, episode sampling and the packed batch of arms shared by every env.
+
+The single env is a batch of one; the vector env is a batch of ``N`` with one generator per arm.
+Both sample episodes with :func:`sample_episode` and step with the same compiled kernel, so arm
+``i`` of a vector env seeded ``s`` follows the single env seeded ``s + i`` exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+from two_link_env import kernel
+from two_link_env.disturbances import Disturbance, as_disturbances, sample_terms
+from two_link_env.observation import OBS_DIM
+from two_link_env.params import (
+    ArmParams,
+    ParamRandomization,
+    _finite,
+    _non_negative,
+    _positive,
+    pair,
+)
+from two_link_env.tasks import SetpointTask, Task, TrackingTask, as_task
+
+NOISE_BLOCK: Final = 128
+"""Measurement noise is drawn in blocks of this many control steps per arm."""
+
+RESET_OPTION_KEYS: Final = ("q0", "dq0", "qd", "params")
+
+
+@dataclass(frozen=True, slots=True)
+class EnvConfig:
+    """Every setting of a TwoLinkArm env, validated (documented on ``TwoLinkArmEnv``)."""
+
+    dt: float = 0.01
+    substeps: int = 2
+    params: ArmParams = field(default_factory=ArmParams)
+    max_torque: tuple[float, float] = (200.0, 200.0)
+    task: Task = field(default_factory=SetpointTask)
+    randomization: ParamRandomization | None = None
+    disturbances: tuple[Disturbance, ...] = ()
+    observation_noise: tuple[float, float] = (0.0, 0.0)
+    reward_tracking_weight: float = 1.0
+    reward_velocity_weight: float = 0.01
+    reward_control_weight: float = 0.01
+    divergence_penalty: float = 100.0
+    max_speed: float = 100.0
+
+    def __post_init__(self) -> None:
+        dt = _positive("dt", self.dt)
+        object.__setattr__(self, "dt", dt)
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)):
+            raise TypeError(f"substeps must be an int >= 1, got {self.substeps!r}")
+        if self.substeps < 1:
+            raise ValueError(f"substeps must be an int >= 1, got {self.substeps}")
+        object.__setattr__(self, "substeps", int(self.substeps))
+        if isinstance(self.params, dict):
+            object.__setattr__(self, "params", ArmParams.from_dict(self.params))
+        if not isinstance(self.params, ArmParams):
+            raise TypeError(f"params must be ArmParams or a dict, got {type(self.params).__name__}")
+        object.__setattr__(self, "max_torque", pair("max_torque", self.max_torque, _positive))
+        object.__setattr__(self, "task", as_task(self.task))
+        if self.randomization is not None and not isinstance(
+            self.randomization, ParamRandomization
+        ):
+            if isinstance(self.randomization, dict):
+                object.__setattr__(self, "randomization", ParamRandomization(**self.randomization))
+            else:
+                raise TypeError(
+                    "randomization must be None or a ParamRandomization, got "
+                    f"{type(self.randomization).__name__}"
+                )
+        object.__setattr__(self, "disturbances", as_disturbances(self.disturbances))
+        object.__setattr__(
+            self,
+            "observation_noise",
+            pair("observation_noise", self.observation_noise, _non_negative),
+        )
+        for name in (
+            "reward_tracking_weight",
+            "reward_velocity_weight",
+            "reward_control_weight",
+            "divergence_penalty",
+        ):
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+        object.__setattr__(self, "max_speed", _positive("max_speed", self.max_speed))
+
+    @property
+    def n_terms(self) -> int:
+        """Number of disturbance-term rows per arm (fixed by the configuration)."""
+        return int(sample_terms(self.disturbances, np.random.default_rng(0)).shape[0])
+
+    @property
+    def has_noise(self) -> bool:
+        """Whether measurement noise is enabled."""
+        return self.observation_noise != (0.0, 0.0)
+
+    def weights(self) -> NDArray[np.float64]:
+        """Reward weights in kernel order."""
+        return np.array(
+            [
+                self.reward_tracking_weight,
+                self.reward_velocity_weight,
+                self.reward_control_weight,
+                self.divergence_penalty,
+            ]
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Episode:
+    """Everything drawn at a reset: the plant, the start state, the reference and disturbances."""
+
+    params: ArmParams
+    x0: NDArray[np.float64]
+    ref: NDArray[np.float64]
+    terms: NDArray[np.float64]
+    noise_seed: int | None
+
+
+def _option_pair(options: dict, key: str) -> tuple[float, float]:
+    value = np.asarray(options[key], dtype=object)
+    if value.shape != (2,):
+        raise ValueError(
+            f"reset option {key!r} must be a pair (joint 1, joint 2), got {options[key]!r}"
+        )
+    return pair(f"options[{key!r}]", tuple(value), _finite)
+
+
+def parse_options(options: dict[str, Any] | None) -> dict[str, Any]:
+    """Validate ``reset`` options; return them with pairs and params converted.
+
+    Raises:
+        TypeError: If ``options`` is not a dict or ``params`` has the wrong type.
+        ValueError: For unknown keys, wrong shapes or non-finite values.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+    unknown = sorted(set(options) - set(RESET_OPTION_KEYS))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; allowed: {list(RESET_OPTION_KEYS)}")
+    parsed: dict[str, Any] = {}
+    for key in ("q0", "dq0", "qd"):
+        if key in options:
+            parsed[key] = _option_pair(options, key)
+    if "params" in options:
+        parsed["params"] = ArmParams.from_dict(options["params"])
+    return parsed
+
+
+def sample_episode(
+    config: EnvConfig, rng: np.random.Generator, options: dict[str, Any] | None = None
+) -> Episode:
+    """Draw one episode from ``config`` with ``rng``; ``options`` override parts of it exactly.
+
+    Draw order: plant parameters (unless ``options["params"]``), task, disturbances, noise seed.
+    ``options["qd"]`` sets the target (a set-point task) or the centre (a tracking task);
+    ``options["q0"]`` sets the start angles (and the start of a minimum-jerk reference).
+    """
+    opts = parse_options(options)
+    if "params" in opts:
+        plant = opts["params"]
+    elif config.randomization is not None:
+        plant = config.randomization.sample(rng, config.params)
+    else:
+        plant = config.params
+    x0, ref = config.task.sample(rng)
+    if "q0" in opts:
+        x0[:2] = opts["q0"]
+        if isinstance(config.task, SetpointTask):
+            ref[:, 0] = opts["q0"]
+    if "dq0" in opts:
+        x0[2:] = opts["dq0"]
+    if "qd" in opts:
+        ref[:, 1] = opts["qd"]
+        if isinstance(config.task, TrackingTask):
+            ref[:, 0] = opts["qd"]
+    terms = sample_terms(config.disturbances, rng)
+    noise_seed = int(rng.integers(2**63)) if config.has_noise else None
+    return Episode(plant, x0, ref, terms, noise_seed)
+
+
+def params_info(params: ArmParams) -> dict[str, Any]:
+    """The plant's parameters as reported in ``info["params"]`` (accepted back by ``reset``)."""
+    return {
+        "m1": params.m1,
+        "m2": params.m2,
+        "l1": params.l1,
+        "l2": params.l2,
+        "g": params.g,
+        "friction": np.array(params.friction),
+    }
+
+
+class ArmBatch:
+    """Packed state of ``n`` arms and the calls into the compiled kernel.
+
+    Attributes are NumPy arrays with one row per arm (see :mod:`two_link_env.kernel` for the
+    layout); :attr:`obs` and :attr:`out` are overwritten by every call.
+    """
+
+    def __init__(self, config: EnvConfig, n: int) -> None:
+        self.config = config
+        self.n = n
+        n_terms = config.n_terms
+        self.x = np.zeros((n, 4))
+        self.k = np.zeros(n, dtype=np.int64)
+        self.plant = np.zeros((n, len(kernel.PLANT_COLUMNS)))
+        self.terms = np.zeros((n, n_terms, 6))
+        self.ref = np.zeros((n, 2, 6))
+        self.noise = np.zeros((n, 4))
+        self.obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+        self.out = np.zeros((n, len(kernel.OUT_COLUMNS)))
+        self.diverged = np.zeros(n, dtype=bool)
+        self.action = np.zeros((n, 2))
+        self.params: list[ArmParams] = [config.params] * n
+        self._weights = config.weights()
+        self._noise_std = np.array(
+            [config.observation_noise[0]] * 2 + [config.observation_noise[1]] * 2
+        )
+        self._noise_rngs: list[np.random.Generator | None] = [None] * n
+        self._noise_blocks = np.zeros((n, NOISE_BLOCK, 4)) if config.has_noise else None
+
+    def load(self, i: int, episode: Episode) -> None:
+        """Start arm ``i`` on ``episode`` (clock to 0) and compute its first observation."""
+        p = episode.params
+        self.params[i] = p
+        self.plant[i] = (p.m1, p.m2, p.l1, p.l2, p.g, *p.friction, *self.config.max_torque)
+        self.x[i] = episode.x0
+        self.k[i] = 0
+        self.ref[i] = episode.ref
+        self.terms[i] = episode.terms
+        self.diverged[i] = False
+        self.out[i] = 0.0
+        if self._noise_blocks is not None:
+            self._noise_rngs[i] = np.random.default_rng(episode.noise_seed)
+            self._refill_noise(i)
+            self.noise[i] = self._noise_blocks[i, 0]
+        rows = np.array([i], dtype=np.int64)
+        kernel.observe_arms_compiled(
+            self.x, self.k, self.ref, self.noise, self.config.dt, rows, self.obs, self.out
+        )
+
+    def _refill_noise(self, i: int) -> None:
+        rng = self._noise_rngs[i]
+        self._noise_blocks[i] = rng.standard_normal((NOISE_BLOCK, 4)) * self._noise_std
+
+    def step(self) -> None:
+        """Step all arms with :attr:`action` (normalized, any finite values; clipped inside).
+
+        Raises:
+            ValueError: If an action is NaN or infinite (no arm is stepped).
+        """
+        if self._noise_blocks is not None:
+            if not np.isfinite(self.action).all():
+                raise ValueError(
+                    f"action must be finite (no NaN or inf); got {self.action.tolist()}"
+                )
+            idx = (self.k + 1) % NOISE_BLOCK
+            for i in np.flatnonzero(idx == 0):
+                self._refill_noise(int(i))
+            self.noise[:] = self._noise_blocks[np.arange(self.n), idx]
+        code = kernel.step_arms_compiled(
+            self.x, self.k, self.action, self.plant, self.terms, self.ref, self.noise,
+            self.config.dt, self.config.substeps, self._weights, self.config.max_speed,
+            self.obs, self.out, self.diverged,
+        )  # fmt: skip
+        if code == kernel.ERR_NONFINITE_ACTION:
+            raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
+
+    @property
+    def time(self) -> NDArray[np.float64]:
+        """Simulated time of each arm (s)."""
+        return self.k * self.config.dt

@@ -1,0 +1,171 @@
+"""Tasks: where an episode starts and which reference ``qd(t)`` the arm must follow.
+
+A task is sampled at reset into a start state and a *reference table*, one row per joint::
+
+    [q_start, q_goal, move_time, amplitude, frequency, phase]
+
+giving ``qd(t) = q_start + (q_goal - q_start) s(t / move_time) + amplitude sin(2π f t + phase)``
+with the minimum-jerk blend ``s(u) = 10u³ - 15u⁴ + 6u⁵`` (clipped to ``0 <= u <= 1``;
+``move_time = 0`` is a set-point step, ``s = 1``). ``dqd`` and ``ddqd`` are its exact
+derivatives. Angles are **unwrapped**: the thesis move is exactly π on each joint, which has no
+defined direction once wrapped.
+
+Per-joint fields accept numbers or distributions
+(:class:`~two_link_env.params.UniformAbsolute`), so random start and target ranges are the same
+task with sampled fields.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+
+from two_link_env.params import (
+    PerJointDist,
+    UniformAbsolute,
+    _non_negative,
+    sample_pair,
+    sampled_pair,
+)
+
+THESIS_Q0: Final = (-0.5 * math.pi, 0.5 * math.pi)
+"""Thesis start pose (rad): link 1 horizontal, link 2 pointing up."""
+THESIS_QD: Final = (0.5 * math.pi, -0.5 * math.pi)
+"""Thesis target pose (rad): exactly π away on each joint."""
+
+REFERENCE_COLUMNS: Final = ("q_start", "q_goal", "move_time", "amplitude", "frequency", "phase")
+
+
+@dataclass(frozen=True, slots=True)
+class SetpointTask:
+    """Move from ``q0`` to the fixed target ``qd`` (the thesis's task by default).
+
+    Attributes:
+        q0: Initial joint angles (rad), per joint a number or a distribution.
+        qd: Target joint angles (rad), per joint a number or a distribution.
+        dq0: Initial joint velocities (rad/s).
+        move_time: Duration (s) of a minimum-jerk reference from ``q0`` to ``qd``; 0 (the
+            thesis) makes the reference a step to ``qd`` at ``t = 0``.
+    """
+
+    q0: PerJointDist = THESIS_Q0
+    qd: PerJointDist = THESIS_QD
+    dq0: PerJointDist = (0.0, 0.0)
+    move_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("q0", "qd", "dq0"):
+            object.__setattr__(self, name, sampled_pair(name, getattr(self, name)))
+        object.__setattr__(self, "move_time", _non_negative("move_time", self.move_time))
+
+    def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Draw ``(x0, reference table)``; draws in the order q0, qd, dq0 (joint 1 first)."""
+        q0 = sample_pair(self.q0, rng)
+        qd = sample_pair(self.qd, rng)
+        dq0 = sample_pair(self.dq0, rng)
+        ref = np.array([[q0[j], qd[j], self.move_time, 0.0, 0.0, 0.0] for j in range(2)])
+        return np.array([*q0, *dq0], dtype=float), ref
+
+
+def random_targets(
+    low: float = -math.pi, high: float = math.pi, move_time: float = 0.0
+) -> SetpointTask:
+    """A set-point task with start and target drawn uniformly from ``[low, high]`` on each joint."""
+    u = UniformAbsolute(low, high)
+    return SetpointTask(q0=(u, u), qd=(u, u), dq0=(0.0, 0.0), move_time=move_time)
+
+
+@dataclass(frozen=True, slots=True)
+class TrackingTask:
+    """Track ``qd(t) = center + amplitude sin(2π frequency t + phase)`` on each joint.
+
+    The arm starts at rest at ``qd(0) + start_offset``.
+
+    Attributes:
+        center: Per-joint mean angle (rad).
+        amplitude: Per-joint amplitude (rad).
+        frequency: Per-joint frequency (Hz), >= 0.
+        phase: Per-joint phase (rad).
+        start_offset: Per-joint initial error ``q(0) - qd(0)`` (rad).
+    """
+
+    center: PerJointDist = (0.0, 0.0)
+    amplitude: PerJointDist = (0.25 * math.pi, 0.25 * math.pi)
+    frequency: PerJointDist = (0.2, 0.3)
+    phase: PerJointDist = (0.0, 0.0)
+    start_offset: PerJointDist = (0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("center", "amplitude", "frequency", "phase", "start_offset"):
+            object.__setattr__(self, name, sampled_pair(name, getattr(self, name)))
+
+    def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Draw ``(x0, reference table)``; draws in field order, joint 1 first."""
+        c = sample_pair(self.center, rng)
+        a = sample_pair(self.amplitude, rng)
+        f = sample_pair(self.frequency, rng)
+        p = sample_pair(self.phase, rng)
+        off = sample_pair(self.start_offset, rng)
+        if min(f) < 0:
+            raise ValueError(f"TrackingTask frequency must be >= 0 Hz, sampled {f}")
+        ref = np.array([[c[j], c[j], 0.0, a[j], f[j], p[j]] for j in range(2)])
+        q0 = [c[j] + a[j] * math.sin(p[j]) + off[j] for j in range(2)]
+        dq0 = [0.0, 0.0]
+        return np.array([*q0, *dq0], dtype=float), ref
+
+
+Task = SetpointTask | TrackingTask
+
+TASKS: Final = {
+    "thesis": SetpointTask,
+    "random": random_targets,
+    "tracking": TrackingTask,
+}
+"""Task names accepted by the env's ``task`` keyword."""
+
+
+def as_task(task: str | Task) -> Task:
+    """Resolve a task name or validate a task object."""
+    if isinstance(task, (SetpointTask, TrackingTask)):
+        return task
+    if isinstance(task, str):
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)} or a task object")
+        return TASKS[task]()
+    raise TypeError(
+        f"task must be one of {sorted(TASKS)} or a SetpointTask/TrackingTask, got "
+        f"{type(task).__name__}"
+    )
+
+
+def reference_elements(ref, t):
+    """Reference ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)`` at time ``t`` (scalar kernel formula)."""
+    out = np.zeros(6)
+    for j in range(2):
+        q_start = ref[j, 0]
+        delta = ref[j, 1] - q_start
+        move_time = ref[j, 2]
+        if move_time > 0.0 and t < move_time:
+            u = max(t, 0.0) / move_time
+            u2 = u * u
+            s = u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
+            ds = 30.0 * u2 * (1.0 - 2.0 * u + u2) / move_time
+            dds = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (move_time * move_time)
+        else:
+            s, ds, dds = 1.0, 0.0, 0.0
+        w = 2.0 * np.pi * ref[j, 4]
+        arg = w * t + ref[j, 5]
+        amp = ref[j, 3]
+        sn = np.sin(arg)
+        out[j] = q_start + delta * s + amp * sn
+        out[2 + j] = delta * ds + amp * w * np.cos(arg)
+        out[4 + j] = delta * dds - amp * w * w * sn
+    return out
+
+
+def reference(ref: np.ndarray, t: float) -> np.ndarray:
+    """Evaluate a reference table at ``t``: ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)``."""
+    return reference_elements(np.asarray(ref, dtype=float).reshape(2, 6), float(t))
