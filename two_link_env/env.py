@@ -19,8 +19,8 @@ RENDER_MODES = ("human", "rgb_array")
 
 
 def observation_space() -> spaces.Box:
-    """The observation space: cos/sin entries in [-1, 1], every other entry unbounded."""
-    high = np.full(OBS_DIM, np.inf, dtype=np.float32)
+    """The observation space: cos/sin in [-1, 1]; every other entry unbounded (float32 max)."""
+    high = np.full(OBS_DIM, np.finfo(np.float32).max, dtype=np.float32)
     high[:4] = 1.0
     return spaces.Box(-high, high, dtype=np.float32)
 
@@ -77,7 +77,8 @@ class TwoLinkArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
 
     ## Observation Space
 
-    ``Box(OBS_DIM=16,)`` float32 (:mod:`two_link_env.observation`). Measurement noise, if any, is
+    ``Box(OBS_DIM=16,)`` float32 (:mod:`two_link_env.observation`); "Inf" below means the largest
+    float32 (the bound is finite, the values are always finite). Measurement noise, if any, is
     added to ``q`` and ``dq`` before the other features are computed.
 
     | Num   | Observation                         | Min  | Max | Unit   |
