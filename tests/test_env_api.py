@@ -367,3 +367,18 @@ def test_step_before_reset_raises() -> None:
 def test_env_package_exports() -> None:
     assert two_link_env.ENV_ID == "TwoLinkArm-v0"
     assert two_link_env.MAX_EPISODE_STEPS == 1000
+
+
+def test_human_render_opens_a_window_on_a_dummy_display() -> None:
+    env = gym.make("TwoLinkArm-v0", render_mode="human")
+    env.reset(seed=0)
+    assert env.render() is None
+    env.step(np.zeros(2, np.float32))
+    env.close()
+
+
+def test_render_without_mode_warns() -> None:
+    env = TwoLinkArmEnv()
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="render_mode"):
+        assert env.render() is None
