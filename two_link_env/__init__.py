@@ -34,6 +34,7 @@ if ENV_ID not in registry:
     register(
         id=ENV_ID,
         entry_point="two_link_env.env:TwoLinkArmEnv",
+        vector_entry_point="two_link_env.vector:TwoLinkArmVectorEnv",
         max_episode_steps=MAX_EPISODE_STEPS,
     )
 

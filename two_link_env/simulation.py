@@ -13,7 +13,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
-from two_link_env import kernel
+from two_link_env import _jit, kernel
 from two_link_env.disturbances import Disturbance, as_disturbances, sample_terms
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import (
@@ -198,16 +198,38 @@ def params_info(params: ArmParams) -> dict[str, Any]:
     }
 
 
+def episode_is_fixed(config: EnvConfig) -> bool:
+    """Whether :func:`sample_episode` draws nothing from its generator for ``config``.
+
+    Then every episode without reset options is the same, and a reset can copy it instead of
+    sampling (the generator's stream is untouched either way, so seeding semantics are kept).
+    """
+    if config.has_noise:
+        return False
+    rng = np.random.Generator(np.random.PCG64(0))
+    before = rng.bit_generator.state
+    sample_episode(config, rng)
+    return rng.bit_generator.state == before
+
+
 class ArmBatch:
     """Packed state of ``n`` arms and the calls into the compiled kernel.
 
     Attributes are NumPy arrays with one row per arm (see :mod:`two_link_env.kernel` for the
-    layout); :attr:`obs` and :attr:`out` are overwritten by every call.
+    layout); :attr:`obs` and :attr:`out` are overwritten by every call, or replaced by fresh
+    arrays with :meth:`fresh_outputs` (so that results handed out earlier stay valid).
+
+    Args:
+        config: The env configuration shared by all arms.
+        n: Number of arms, >= 1.
+        num_threads: Threads of the compiled step (Numba ``prange``); 1 (the default) runs the
+            serial kernel. Results are bit-identical for any thread count.
     """
 
-    def __init__(self, config: EnvConfig, n: int) -> None:
+    def __init__(self, config: EnvConfig, n: int, num_threads: int = 1) -> None:
         self.config = config
         self.n = n
+        self.num_threads = num_threads
         n_terms = config.n_terms
         self.x = np.zeros((n, 4))
         self.k = np.zeros(n, dtype=np.int64)
@@ -220,29 +242,74 @@ class ArmBatch:
         self.diverged = np.zeros(n, dtype=bool)
         self.action = np.zeros((n, 2))
         self.params: list[ArmParams] = [config.params] * n
+        self._all = np.ones(n, dtype=bool)
         self._weights = config.weights()
         self._noise_std = np.array(
             [config.observation_noise[0]] * 2 + [config.observation_noise[1]] * 2
         )
         self._noise_rngs: list[np.random.Generator | None] = [None] * n
         self._noise_blocks = np.zeros((n, NOISE_BLOCK, 4)) if config.has_noise else None
+        self._template: Episode | None = (
+            sample_episode(config, np.random.default_rng(0)) if episode_is_fixed(config) else None
+        )
+
+    @property
+    def fixed_episode(self) -> Episode | None:
+        """The one episode of a configuration without randomness (see :func:`episode_is_fixed`)."""
+        return self._template
+
+    def fresh_outputs(self) -> None:
+        """Point :attr:`obs` and :attr:`out` at new arrays (their contents are undefined)."""
+        self.obs = np.empty_like(self.obs)
+        self.out = np.empty_like(self.out)
 
     def load(self, i: int, episode: Episode) -> None:
         """Start arm ``i`` on ``episode`` (clock to 0) and compute its first observation."""
-        p = episode.params
-        self.params[i] = p
-        self.plant[i] = (p.m1, p.m2, p.l1, p.l2, p.g, *p.friction, *self.config.max_torque)
-        self.x[i] = episode.x0
-        self.k[i] = 0
-        self.ref[i] = episode.ref
-        self.terms[i] = episode.terms
-        self.diverged[i] = False
-        self.out[i] = 0.0
-        if self._noise_blocks is not None:
-            self._noise_rngs[i] = np.random.default_rng(episode.noise_seed)
-            self._refill_noise(i)
-            self.noise[i] = self._noise_blocks[i, 0]
-        rows = np.array([i], dtype=np.int64)
+        self.load_rows(np.array([i], dtype=np.int64), [episode])
+
+    def load_rows(self, rows: NDArray[np.int64], episodes: list[Episode] | None) -> None:
+        """Start arms ``rows`` on ``episodes`` (one each; ``None``: the fixed episode).
+
+        Writes all packed arrays of those arms at once and computes their first observations
+        with one kernel call.
+        """
+        rows = np.asarray(rows, dtype=np.int64)
+        if rows.size == 0:
+            return
+        if episodes is None:
+            ep = self._template
+            if ep is None:
+                raise ValueError("this configuration has random episodes; pass them explicitly")
+            p = ep.params
+            for i in rows.tolist():
+                self.params[i] = p
+            self.plant[rows] = (p.m1, p.m2, p.l1, p.l2, p.g, *p.friction, *self.config.max_torque)
+            self.x[rows] = ep.x0
+            self.ref[rows] = ep.ref
+            self.terms[rows] = ep.terms
+        else:
+            if len(episodes) != rows.size:
+                raise ValueError(f"need one episode per row, got {len(episodes)} for {rows.size}")
+            mt = self.config.max_torque
+            for i, ep in zip(rows.tolist(), episodes, strict=True):
+                self.params[i] = ep.params
+            self.plant[rows] = [
+                (e.params.m1, e.params.m2, e.params.l1, e.params.l2, e.params.g,
+                 *e.params.friction, *mt)
+                for e in episodes
+            ]  # fmt: skip
+            self.x[rows] = [e.x0 for e in episodes]
+            self.ref[rows] = [e.ref for e in episodes]
+            if self.terms.shape[1]:
+                self.terms[rows] = [e.terms for e in episodes]
+            if self._noise_blocks is not None:
+                for i, ep in zip(rows.tolist(), episodes, strict=True):
+                    self._noise_rngs[i] = np.random.default_rng(ep.noise_seed)
+                    self._refill_noise(i)
+                self.noise[rows] = self._noise_blocks[rows, 0]
+        self.k[rows] = 0
+        self.diverged[rows] = False
+        self.out[rows] = 0.0
         kernel.observe_arms_compiled(
             self.x, self.k, self.ref, self.noise, self.config.dt, rows, self.obs, self.out
         )
@@ -251,30 +318,50 @@ class ArmBatch:
         rng = self._noise_rngs[i]
         self._noise_blocks[i] = rng.standard_normal((NOISE_BLOCK, 4)) * self._noise_std
 
-    def step(self) -> None:
-        """Step all arms with :attr:`action` (normalized, any finite values; clipped inside).
+    def step(self, active: NDArray[np.bool_] | None = None) -> None:
+        """Step the arms (all, or those with ``active[i]``) with :attr:`action`.
+
+        Actions are normalized; any finite values are accepted (clipped inside). Inactive arms
+        keep their state, clock, observation and outputs.
 
         Raises:
-            ValueError: If an action is NaN or infinite (no arm is stepped).
+            ValueError: If an action of a stepped arm is NaN or infinite (no arm is stepped).
         """
+        if active is None:
+            active = self._all
         if self._noise_blocks is not None:
-            if not np.isfinite(self.action).all():
+            if not np.isfinite(self.action[active]).all():
                 raise ValueError(
                     f"action must be finite (no NaN or inf); got {self.action.tolist()}"
                 )
             idx = (self.k + 1) % NOISE_BLOCK
-            for i in np.flatnonzero(idx == 0):
+            for i in np.flatnonzero((idx == 0) & active):
                 self._refill_noise(int(i))
-            self.noise[:] = self._noise_blocks[np.arange(self.n), idx]
-        code = kernel.step_arms_compiled(
-            self.x, self.k, self.action, self.plant, self.terms, self.ref, self.noise,
+            self.noise[active] = self._noise_blocks[active, idx[active]]
+        if self.num_threads > 1 and _numba_threads_available():
+            previous = _jit._numba.get_num_threads()
+            _jit._numba.set_num_threads(min(self.num_threads, _jit._numba.config.NUMBA_NUM_THREADS))
+            try:
+                code = self._call(kernel.step_arms_parallel_compiled, active)
+            finally:
+                _jit._numba.set_num_threads(previous)
+        else:
+            code = self._call(kernel.step_arms_compiled, active)
+        if code == kernel.ERR_NONFINITE_ACTION:
+            raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
+
+    def _call(self, func: Any, active: NDArray[np.bool_]) -> int:
+        return func(
+            self.x, self.k, self.action, active, self.plant, self.terms, self.ref, self.noise,
             self.config.dt, self.config.substeps, self._weights, self.config.max_speed,
             self.obs, self.out, self.diverged,
         )  # fmt: skip
-        if code == kernel.ERR_NONFINITE_ACTION:
-            raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
 
     @property
     def time(self) -> NDArray[np.float64]:
         """Simulated time of each arm (s)."""
         return self.k * self.config.dt
+
+
+def _numba_threads_available() -> bool:
+    return _jit.HAVE_NUMBA and not _jit._numba.config.DISABLE_JIT
