@@ -1,0 +1,207 @@
+"""Turning a policy *name* into a policy for a given env.
+
+Names:
+
+* a baseline factory name (``baselines.available()``: ``pid``, ``smc``, ``smc-bl``, ...), built
+  for the env by ``baselines.make(name, env, nominal=...)`` with the scenario's nominal model;
+* ``ppo:PATH``: a trained agent (run folder or ``model.zip``) saved by ``two-link-arm train``,
+  loaded by :func:`agents.ppo.load` (stable-baselines3 and torch are imported only then);
+* ``ppo``: the agent shipped with the package, if this install has one
+  (:func:`agents.ppo.shipped_agent_path`).
+
+A policy returns actions normalized to the torque limit *it* was built for (its ``max_torque``
+attribute, which every baseline and loaded agent has). When that differs from the env's limit —
+an agent trained with 200 N·m evaluated on a thesis scenario whose limit is 1e4 N·m — the
+actions are re-expressed for the env by :class:`TorqueRescaled`, so the torque applied is the
+torque the policy meant, saturated at the policy's own limit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from two_link_env.actions import action_to_torque, torque_to_action
+from two_link_env.params import ArmParams
+
+PPO_PREFIX: Final = "ppo:"
+SHIPPED_NAME: Final = "ppo"
+
+
+class Policy(Protocol):
+    """SB3's ``predict`` plus ``reset``: what baselines and loaded agents provide."""
+
+    def predict(
+        self,
+        observation: NDArray[np.float32],
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], Any]:
+        """Normalized action(s) and the new recurrent state."""
+
+    def reset(self) -> None:
+        """Clear the policy's memory."""
+
+
+class UnknownPolicyError(ValueError):
+    """A policy name that is neither a baseline, ``ppo`` nor ``ppo:PATH`` of an existing file."""
+
+
+def shipped_agent_path() -> Path | None:
+    """Path of the PPO agent shipped with the package, or ``None`` if this install has none."""
+    from agents import ppo  # light: stable-baselines3 is imported only by ppo.load
+
+    return ppo.shipped_agent_path()
+
+
+def baseline_names() -> list[str]:
+    """Factory names of the classical controllers (empty if ``baselines`` is not importable)."""
+    try:
+        import baselines
+    except ModuleNotFoundError as exc:
+        if exc.name != "baselines":
+            raise
+        return []
+    return list(baselines.available())
+
+
+def available() -> list[str]:
+    """Every name :func:`make_policy` accepts, except the open-ended ``ppo:PATH``."""
+    names = baseline_names()
+    if shipped_agent_path() is not None:
+        names.append(SHIPPED_NAME)
+    return names
+
+
+def default_policies() -> list[str]:
+    """What ``compare`` runs when no policy is named: every baseline, and the shipped agent."""
+    return available()
+
+
+def describe_valid() -> str:
+    """One line listing the valid policy names (for error messages)."""
+    return ", ".join([*available(), "ppo:PATH"])
+
+
+def check_name(name: str) -> None:
+    """Raise :class:`UnknownPolicyError` (listing the valid names) unless ``name`` resolves.
+
+    ``ppo:PATH`` is checked for the file's existence only; loading happens in :func:`make_policy`.
+    """
+    if name.startswith(PPO_PREFIX):
+        path = Path(name[len(PPO_PREFIX) :])
+        if not path.exists():
+            raise UnknownPolicyError(f"policy {name!r}: no such file or folder {str(path)!r}")
+        return
+    if name == SHIPPED_NAME:
+        if shipped_agent_path() is None:
+            raise UnknownPolicyError(
+                f"policy 'ppo': this install ships no trained agent; valid: {describe_valid()}"
+            )
+        return
+    if name not in baseline_names():
+        raise UnknownPolicyError(f"unknown policy {name!r}; valid: {describe_valid()}")
+
+
+@dataclass
+class TorqueRescaled:
+    """Re-express a policy's actions for an env with a different torque limit.
+
+    The policy's action ``a`` means the torque ``clip(a) * policy_max_torque``; the env receives
+    the action that makes it apply exactly that torque under ``env_max_torque``.
+    """
+
+    policy: Any
+    policy_max_torque: tuple[float, float]
+    env_max_torque: tuple[float, float]
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic=True
+    ) -> tuple[NDArray[np.float32], Any]:
+        """The wrapped policy's action, converted to the env's torque limit."""
+        action, state = self.policy.predict(
+            observation, state=state, episode_start=episode_start, deterministic=deterministic
+        )
+        tau = action_to_torque(action, self.policy_max_torque)
+        return torque_to_action(tau, self.env_max_torque), state
+
+    def reset(self) -> None:
+        """Reset the wrapped policy."""
+        self.policy.reset()
+
+    @property
+    def max_torque(self) -> tuple[float, float]:
+        """The torque limit the policy acts under (its own)."""
+        return self.policy_max_torque
+
+
+@dataclass(frozen=True)
+class NamedPolicy:
+    """A policy built by ``factory(env, nominal)`` under a display ``name`` (reports, tables).
+
+    Example: the thesis's own boundary layer, ``NamedPolicy("smc-bl (thesis phi)",
+    lambda env, nominal: baselines.make("smc-bl", env, nominal=nominal, phi=0.01))``.
+    """
+
+    name: str
+    factory: Any
+
+
+def _load_ppo(name: str, path: Path) -> Any:
+    from agents import ppo  # stable-baselines3 and torch are imported by ppo.load only
+
+    try:
+        return ppo.load(path)
+    except (FileNotFoundError, ValueError) as exc:  # missing or corrupt agent files
+        raise UnknownPolicyError(f"policy {name!r}: {exc}") from None
+
+
+def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
+    """Build the policy called ``name`` for ``env``.
+
+    Args:
+        name: A baseline factory name, ``ppo`` or ``ppo:PATH``.
+        env: The (wrapped) TwoLinkArm env the policy will act in; baselines take ``dt`` and the
+            torque limit from ``env.unwrapped.config``.
+        nominal: The controller's model of the plant (a scenario's ``nominal``); ``None`` keeps
+            the env's nominal params. Ignored by learned agents.
+
+    Returns:
+        An object with ``predict`` and ``reset`` whose actions are normalized to ``env``'s limit.
+
+    Raises:
+        UnknownPolicyError: For a name that does not resolve (the valid names are listed).
+    """
+    check_name(name)
+    if name.startswith(PPO_PREFIX) or name == SHIPPED_NAME:
+        path = Path(name[len(PPO_PREFIX) :]) if name != SHIPPED_NAME else shipped_agent_path()
+        policy = _load_ppo(name, path)
+    else:
+        import baselines
+
+        kwargs = {} if nominal is None else {"nominal": nominal}
+        policy = baselines.make(name, env, **kwargs)
+    return adapt_to_env(policy, env)
+
+
+def adapt_to_env(policy: Any, env: Any) -> Any:
+    """Wrap ``policy`` in :class:`TorqueRescaled` if its ``max_torque`` differs from ``env``'s.
+
+    A policy without a ``max_torque`` attribute is taken to act in the env's units as it is.
+    """
+    env_limit = tuple(float(v) for v in env.unwrapped.config.max_torque)
+    own = policy_max_torque(policy, env)
+    return policy if own == env_limit else TorqueRescaled(policy, own, env_limit)
+
+
+def policy_max_torque(policy: Any, env: Any) -> tuple[float, float]:
+    """The torque limit a built policy acts under (its own, else the env's)."""
+    own = getattr(policy, "max_torque", None)
+    if own is None:
+        return tuple(float(v) for v in env.unwrapped.config.max_torque)
+    return tuple(float(v) for v in np.broadcast_to(np.asarray(own, dtype=float), (2,)))

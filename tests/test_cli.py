@@ -1,0 +1,297 @@
+import csv
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import cli
+from agents.compare import run_compare
+from agents.evaluation import TRAJECTORY_COLUMNS
+from two_link_env.scenarios import get_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+
+TINY = """\
+name: tiny
+description: short random episodes for tests
+env:
+  task: {kind: random, low: -1.0, high: 1.0}
+  randomization: {m2: {uniform_scale: [0.5, 1.5]}}
+  disturbance:
+    - {kind: sinusoid, amplitude: 1.0, frequency: 2.0, phase: {uniform_absolute: [0.0, 6.0]}}
+  observation_noise: [0.001, 0.01]
+duration: 0.3
+episodes: 2
+seed: 11
+"""
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    return str(path)
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.reader(fh))
+
+
+def test_evaluate_writes_everything(tmp_path, tiny, capsys):
+    out = tmp_path / "ev"
+    code = cli.main(["evaluate", "--policy", "pid", "--scenario", tiny, "--episodes", "3",
+                     "--seed", "5", "--out", str(out), "--no-progress"])  # fmt: skip
+    assert code == 0
+    assert "pid" in capsys.readouterr().out
+    rows = read_csv(out / "metrics.csv")
+    assert len(rows) == 1 + 3 * 2
+    assert rows[0][:3] == ["episode", "seed", "joint"]
+    assert [r[1] for r in rows[1:]] == ["5", "5", "6", "6", "7", "7"]
+    traj = read_csv(out / "trajectories" / "episode_0002.csv")
+    assert traj[0] == list(TRAJECTORY_COLUMNS)
+    assert traj[0] == [
+        "t",
+        "q1",
+        "q2",
+        "dq1",
+        "dq2",
+        "qd1",
+        "qd2",
+        "tau1",
+        "tau2",
+        "tau_dist1",
+        "tau_dist2",
+    ]
+    assert len(traj) == 1 + 30
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["seeds"] == [5, 6, 7]
+    assert len(summary["joints"]) == 2
+    card = json.loads((out / "run_card.json").read_text())
+    for key in ("package_version", "git", "libraries", "settings", "python", "argv"):
+        assert key in card
+    assert card["settings"]["seeds"] == [5, 6, 7]
+    assert card["settings"]["scenario_resolved"]["env"]["observation_noise"] == [0.001, 0.01]
+    assert "numpy" in card["libraries"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
+
+
+def test_compare_gives_every_policy_the_same_episodes(tiny):
+    scenario = get_scenario(tiny)
+    results = run_compare(["pid", "smc-bl", "ctc"], [scenario])
+    trs = [r.trajectories for r in results.values()]
+    for episode in range(scenario.episodes):
+        ref = trs[0][episode]
+        for other in trs[1:]:
+            tr = other[episode]
+            assert tr.seed == ref.seed
+            np.testing.assert_array_equal(tr.q[0], ref.q[0])
+            np.testing.assert_array_equal(tr.dq[0], ref.dq[0])
+            np.testing.assert_array_equal(tr.qd, ref.qd)
+            np.testing.assert_array_equal(tr.tau_dist, ref.tau_dist)
+            assert tr.params["m2"] == ref.params["m2"]
+        assert not np.array_equal(trs[0][0].tau, trs[1][0].tau)  # the policies do differ
+    # and episodes differ from each other (the seeds really are used)
+    assert trs[0][0].params["m2"] != trs[0][1].params["m2"]
+    assert not np.array_equal(trs[0][0].qd, trs[0][1].qd)
+
+
+def test_compare_cli(tmp_path, tiny, capsys):
+    out = tmp_path / "cmp"
+    code = cli.main(["compare", "--policies", "pid", "smc", "--scenarios", tiny,
+                     "thesis-nominal", "--episodes", "1", "--dt", "0.05", "--out", str(out),
+                     "--no-progress"])  # fmt: skip
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "thesis-nominal" in printed
+    assert "smc" in printed
+    rows = read_csv(out / "metrics.csv")
+    assert rows[0][:2] == ["policy", "scenario"]
+    assert len(rows) == 1 + 2 * 2 * 2
+    assert "| scenario | policy | joint |" in (out / "summary.md").read_text()
+    assert {p.name for p in (out / "figures").iterdir()} == {"tiny.png", "thesis-nominal.png"}
+    # a second run into the same folder is refused, nothing touched
+    before = (out / "metrics.csv").read_bytes()
+    code = cli.main(["compare", "--policies", "pid", "--scenarios", tiny, "--out", str(out)])
+    assert code == 2
+    assert "--force" in capsys.readouterr().err
+    assert (out / "metrics.csv").read_bytes() == before
+    code = cli.main(["compare", "--policies", "pid", "--scenarios", tiny, "--out", str(out),
+                     "--force", "--no-figures", "-q"])  # fmt: skip
+    assert code == 0
+    assert not (out / "figures").exists()  # replaced, not merged
+    assert len(read_csv(out / "metrics.csv")) == 1 + 2 * 2
+
+
+def test_sweep_cli(tmp_path, tiny):
+    out = tmp_path / "sw"
+    code = cli.main(["sweep", "--policies", "pid", "smc-bl", "--scenario", tiny,
+                     "--mass-scales", "1", "3", "--amplitudes", "0", "4", "--episodes", "1",
+                     "--metrics", "iae", "peak_torque", "--out", str(out), "--no-progress",
+                     "-q"])  # fmt: skip
+    assert code == 0
+    rows = read_csv(out / "sweep.csv")
+    assert rows[0][:3] == ["policy", "mass_scale", "amplitude"]
+    assert len(rows) == 1 + 2 * 2 * 2 * 2
+    by_cell = {}
+    for r in rows[1:]:
+        by_cell.setdefault((r[1], r[2]), set()).add(r[4])  # seed column
+    assert all(seeds == {"11"} for seeds in by_cell.values())
+    assert len(list((out / "heatmaps").glob("*.png"))) == 2 * 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["evaluate", "--policy", "pidd", "--scenario", "thesis-nominal"], "valid: "),
+        (["evaluate", "--policy", "pid", "--scenario", "nope"], "thesis-nominal"),
+        (
+            ["evaluate", "--policy", "ppo:/no/such.zip", "--scenario", "thesis-nominal"],
+            "no such file",
+        ),
+        (
+            ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--episodes", "-2"],
+            "--episodes",
+        ),
+        (["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--dt", "abc"], "--dt"),
+        (["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--dt", "nan"], "--dt"),
+        (["compare", "--policies", "pid", "bogus"], "bogus"),
+        (["sweep", "--metrics", "speed"], "speed"),
+        (["sweep", "--mass-scales", "0"], "--mass-scales"),
+        (["frobnicate"], "invalid choice"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, needle):
+    if argv[0] != "frobnicate":
+        argv = [*argv, "--out", str(tmp_path / "o")]
+    assert exit_code(argv) == 2
+    err = capsys.readouterr().err
+    assert needle in err
+    assert len(err.strip().splitlines()) == 1, err
+    assert "Traceback" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def exit_code(argv):
+    """main()'s status, including argparse's SystemExit for malformed arguments."""
+    try:
+        return cli.main(argv)
+    except SystemExit as exc:
+        return exc.code
+
+
+def test_bad_yaml_and_foreign_folder(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nenv: {max_torq: 3}\n")
+    code = cli.main(["evaluate", "--policy", "pid", "--scenario", str(bad), "--out",
+                     str(tmp_path / "o")])  # fmt: skip
+    err = capsys.readouterr().err
+    assert code == 2
+    assert str(bad) in err
+    assert "max_torq" in err
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    code = cli.main(["evaluate", "--policy", "pid", "--scenario", "thesis-nominal",
+                     "--out", str(foreign), "--force"])  # fmt: skip
+    assert code == 2
+    assert "run_card.json" in capsys.readouterr().err
+    assert (foreign / "notes.txt").read_text() == "keep me"
+
+
+def test_interrupted_run_leaves_nothing(tmp_path, tiny, monkeypatch, capsys):
+    import agents.evaluation as evaluation
+
+    calls = []
+
+    def interrupt(*args, **kwargs):
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    real = evaluation.rollout
+    monkeypatch.setattr(evaluation, "rollout", interrupt)
+    out = tmp_path / "int"
+    code = cli.main(["evaluate", "--policy", "pid", "--scenario", tiny, "--out", str(out)])
+    assert code == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert not out.exists()
+    assert list(tmp_path.iterdir()) == [Path(tiny)]
+
+
+def run_module(*args):
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    return subprocess.run(
+        [sys.executable, "-m", "agents.cli", *args], cwd=ROOT, capture_output=True, text=True,
+        env=env, timeout=300,
+    )  # fmt: skip
+
+
+def test_subprocess_help_and_evaluate(tmp_path, tiny):
+    done = run_module("--help")
+    assert done.returncode == 0
+    for word in ("evaluate", "compare", "sweep", "reproduce", "examples:"):
+        assert word in done.stdout
+    done = run_module(
+        "evaluate", "--policy", "smc", "--scenario", tiny, "--out", str(tmp_path / "e")
+    )
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "e" / "trajectories" / "episode_0001.csv").is_file()
+    done = run_module(
+        "evaluate", "--policy", "nope", "--scenario", tiny, "--out", str(tmp_path / "f")
+    )
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_list(capsys):
+    assert cli.main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "thesis-heavy-known" in out
+    assert "smc-bl" in out
+
+
+class FixedTorque:
+    """A local policy asking for 150 N·m on joint 1 under its own 200 N·m limit."""
+
+    max_torque = (200.0, 200.0)
+
+    def __init__(self):
+        self.resets = 0
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return np.array([0.75, -2.0], dtype=np.float32), state
+
+    def reset(self):
+        self.resets += 1
+
+
+def test_library_evaluate_with_a_local_policy_rescales_to_the_env_limit():
+    from agents.evaluation import evaluate
+
+    policy = FixedTorque()
+    scenario = get_scenario("thesis-nominal").with_overrides(dt=0.05)  # limit 1e4 N·m
+    result = evaluate(policy, scenario, episodes=2)
+    assert policy.resets == 2
+    tau = result.trajectories[0].tau
+    # actions are read in the policy's own units (200 N·m), not the env's 1e4 N·m
+    np.testing.assert_allclose(tau[0], [150.0, -200.0], rtol=1e-5)
+    assert result.max_torque == (200.0, 200.0)
+    assert result.metrics[0][1]["saturation_fraction"] == 1.0
+    assert result.metrics[0][0]["saturation_fraction"] == 0.0
+
+
+def test_policy_without_a_limit_acts_in_env_units():
+    from agents.evaluation import evaluate
+
+    class Raw(FixedTorque):
+        max_torque = None
+
+    result = evaluate(Raw(), get_scenario("thesis-nominal").with_overrides(dt=0.05))
+    np.testing.assert_allclose(result.trajectories[0].tau[0], [0.75e4, -1e4], rtol=1e-6)

@@ -1,0 +1,353 @@
+"""Control-performance metrics of one joint over one episode (SPEC §6), as pure NumPy functions.
+
+Every function takes plain arrays sampled on a time grid ``t`` (s): the tracking error
+``e = q - qd`` (rad) at each sample and, for the torque metrics, the applied torque ``tau`` (N·m)
+held constant from each sample to the next (zero-order hold, as the env applies it). The last
+torque sample is held for one more period of the grid (the median step of ``t``).
+
+Conventions, chosen so that numbers are comparable across policies and scenarios:
+
+* Error integrals (IAE, ISE, ITAE) use the trapezoidal rule on the samples; ``t`` is measured
+  from ``t[0]`` (so ITAE weights the error by the time since the start of the episode).
+* Settling time is the first sample time after which ``|e|`` stays strictly inside a band, either
+  relative to the initial error (``rel_band * |e[0]|``, 2 % by default, as
+  :func:`control.step_info` does for a step from rest) or absolute (rad). A joint that is still
+  outside the band at the last sample has **not settled**: the time is ``inf`` and the matching
+  ``settled_*`` flag is ``False``. Every function always returns a Python ``float`` or ``bool``,
+  whatever the data, so tables never change type.
+* Overshoot is the largest excursion past the target, in percent of the initial error
+  (``control.step_info``'s ``Overshoot`` for a step response).
+* Chattering is measured twice: the total variation of the torque per second (N·m/s), and the
+  share of the torque's power (mean removed) above a cut-off frequency.
+
+This module imports only NumPy.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+DEFAULT_REL_BAND: Final = 0.02
+"""Settling band relative to the initial error (2 %)."""
+DEFAULT_ABS_BAND: Final = 0.01
+"""Absolute settling band (rad), about 0.57°."""
+DEFAULT_TAIL: Final = 0.1
+"""Fraction of the episode (at its end) used for steady-state error and success."""
+DEFAULT_SUCCESS_TOL: Final = 0.02
+"""Success tolerance on ``|e|`` over the tail of the episode (rad), about 1.1°."""
+DEFAULT_CUTOFF_HZ: Final = 10.0
+"""Cut-off frequency (Hz) above which torque power counts as chattering."""
+SATURATION_RTOL: Final = 1e-6
+"""A torque counts as saturated when ``|tau| >= (1 - SATURATION_RTOL) * max_torque``."""
+
+METRIC_NAMES: Final = (
+    "settling_time_rel",
+    "settled_rel",
+    "settling_time_abs",
+    "settled_abs",
+    "iae",
+    "ise",
+    "itae",
+    "rms",
+    "overshoot",
+    "steady_state_error",
+    "peak_torque",
+    "control_energy",
+    "torque_variation",
+    "hf_power_share",
+    "saturation_fraction",
+    "success",
+)
+"""Keys of :func:`joint_metrics`, in table order."""
+
+METRIC_UNITS: Final = {
+    "settling_time_rel": "s",
+    "settled_rel": "-",
+    "settling_time_abs": "s",
+    "settled_abs": "-",
+    "iae": "rad·s",
+    "ise": "rad²·s",
+    "itae": "rad·s²",
+    "rms": "rad",
+    "overshoot": "%",
+    "steady_state_error": "rad",
+    "peak_torque": "N·m",
+    "control_energy": "N²·m²·s",
+    "torque_variation": "N·m/s",
+    "hf_power_share": "-",
+    "saturation_fraction": "-",
+    "success": "-",
+}
+"""Unit of each metric."""
+
+
+def _signal(name: str, value: ArrayLike) -> NDArray[np.float64]:
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim != 1:
+        raise ValueError(f"{name} must be a 1-D array, got shape {arr.shape}")
+    if arr.size == 0:
+        raise ValueError(f"{name} must have at least one sample")
+    return arr
+
+
+def _time_and(t: ArrayLike, name: str, y: ArrayLike) -> tuple[NDArray, NDArray]:
+    t = _signal("t", t)
+    y = _signal(name, y)
+    if t.shape != y.shape:
+        raise ValueError(f"t and {name} must have the same length, got {t.size} and {y.size}")
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        raise ValueError("t must be strictly increasing")
+    return t, y
+
+
+def _step(t: NDArray[np.float64]) -> float:
+    """Sample period of the grid (median step); 0 for a single sample."""
+    return float(np.median(np.diff(t))) if t.size > 1 else 0.0
+
+
+def _trapezoid(y: NDArray[np.float64], t: NDArray[np.float64]) -> float:
+    if t.size < 2:
+        return 0.0
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def _hold_weights(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Duration each zero-order-hold sample is applied (the last one: one more grid step)."""
+    return np.append(np.diff(t), _step(t))
+
+
+def settling_time(t: ArrayLike, e: ArrayLike, band: float) -> float:
+    """First time after which ``|e| < band`` holds at every later sample.
+
+    Args:
+        t: Sample times (s), strictly increasing.
+        e: Error at each sample.
+        band: Half-width of the band (same unit as ``e``), > 0.
+
+    Returns:
+        The settling time measured from ``t[0]`` (s); ``0.0`` if ``e`` never leaves the band,
+        ``inf`` if it is outside the band at the last sample (not settled).
+
+    Raises:
+        ValueError: For mismatched or empty arrays, or ``band <= 0``.
+    """
+    t, e = _time_and(t, "e", e)
+    if not (band > 0 and math.isfinite(band)):
+        raise ValueError(f"band must be a finite number > 0, got {band}")
+    outside = np.flatnonzero(~(np.abs(e) < band))  # NaN counts as outside
+    if outside.size == 0:
+        return 0.0
+    first_inside = int(outside[-1]) + 1
+    if first_inside >= t.size:
+        return math.inf
+    return float(t[first_inside] - t[0])
+
+
+def iae(t: ArrayLike, e: ArrayLike) -> float:
+    """Integral of the absolute error ``∫|e| dt`` (trapezoidal)."""
+    t, e = _time_and(t, "e", e)
+    return _trapezoid(np.abs(e), t)
+
+
+def ise(t: ArrayLike, e: ArrayLike) -> float:
+    """Integral of the squared error ``∫e² dt`` (trapezoidal)."""
+    t, e = _time_and(t, "e", e)
+    return _trapezoid(e * e, t)
+
+
+def itae(t: ArrayLike, e: ArrayLike) -> float:
+    """Integral of time-weighted absolute error ``∫(t - t0)|e| dt`` (trapezoidal)."""
+    t, e = _time_and(t, "e", e)
+    return _trapezoid((t - t[0]) * np.abs(e), t)
+
+
+def rms(e: ArrayLike) -> float:
+    """Root mean square of the error samples."""
+    e = _signal("e", e)
+    return float(np.sqrt(np.mean(e * e)))
+
+
+def overshoot(e: ArrayLike) -> float:
+    """Largest excursion past the target, in percent of the initial error ``|e[0]|``.
+
+    The target is crossed when ``e`` changes sign relative to ``e[0]``; the overshoot is
+    ``100 * max(0, max(-sign(e0) * e)) / |e0|``. It is ``0.0`` when ``e[0] == 0`` (no step).
+    """
+    e = _signal("e", e)
+    e0 = float(e[0])
+    if e0 == 0.0 or not math.isfinite(e0):
+        return 0.0
+    past = np.nanmax(-math.copysign(1.0, e0) * e)
+    return float(100.0 * max(0.0, float(past)) / abs(e0))
+
+
+def _tail(t: NDArray[np.float64], tail: float) -> NDArray[np.bool_]:
+    if not 0.0 < tail <= 1.0:
+        raise ValueError(f"tail must be in (0, 1], got {tail}")
+    duration = float(t[-1] - t[0])
+    mask = t >= t[-1] - tail * duration
+    mask[-1] = True
+    return mask
+
+
+def steady_state_error(t: ArrayLike, e: ArrayLike, tail: float = DEFAULT_TAIL) -> float:
+    """Mean ``|e|`` over the last ``tail`` fraction of the episode (rad)."""
+    t, e = _time_and(t, "e", e)
+    return float(np.mean(np.abs(e[_tail(t, tail)])))
+
+
+def success(
+    t: ArrayLike, e: ArrayLike, tol: float = DEFAULT_SUCCESS_TOL, tail: float = DEFAULT_TAIL
+) -> bool:
+    """Whether ``|e| <= tol`` at every sample of the last ``tail`` fraction (reached and stayed)."""
+    t, e = _time_and(t, "e", e)
+    if not tol > 0:
+        raise ValueError(f"tol must be > 0, got {tol}")
+    return bool(np.all(np.abs(e[_tail(t, tail)]) <= tol))
+
+
+def peak_torque(tau: ArrayLike) -> float:
+    """Largest ``|tau|`` (N·m)."""
+    tau = _signal("tau", tau)
+    return float(np.max(np.abs(tau)))
+
+
+def control_energy(t: ArrayLike, tau: ArrayLike) -> float:
+    """``∫tau² dt`` with the torque held over each sample period (N²·m²·s)."""
+    t, tau = _time_and(t, "tau", tau)
+    return float(np.sum(tau * tau * _hold_weights(t)))
+
+
+def torque_variation(t: ArrayLike, tau: ArrayLike) -> float:
+    """Total variation of the torque per second, ``Σ|Δtau| / duration`` (N·m/s)."""
+    t, tau = _time_and(t, "tau", tau)
+    duration = float(np.sum(_hold_weights(t)))
+    if tau.size < 2 or duration <= 0:
+        return 0.0
+    return float(np.sum(np.abs(np.diff(tau))) / duration)
+
+
+def hf_power_share(t: ArrayLike, tau: ArrayLike, cutoff: float = DEFAULT_CUTOFF_HZ) -> float:
+    """Share of the torque's power (mean removed) at frequencies above ``cutoff`` (Hz).
+
+    Computed from the one-sided periodogram of the uniformly sampled torque; ``0.0`` for a
+    constant torque. A cut-off at or above the Nyquist frequency gives ``0.0``.
+    """
+    t, tau = _time_and(t, "tau", tau)
+    if not cutoff > 0:
+        raise ValueError(f"cutoff must be > 0 Hz, got {cutoff}")
+    if tau.size < 2:
+        return 0.0
+    x = tau - np.mean(tau)
+    power = np.abs(np.fft.rfft(x)) ** 2
+    freqs = np.fft.rfftfreq(x.size, d=_step(t))
+    total = float(np.sum(power))
+    if total <= 0.0:
+        return 0.0
+    return float(np.sum(power[freqs > cutoff]) / total)
+
+
+def saturation_fraction(tau: ArrayLike, max_torque: float) -> float:
+    """Fraction of samples where ``|tau|`` is at the limit ``max_torque`` (N·m)."""
+    tau = _signal("tau", tau)
+    if not max_torque > 0:
+        raise ValueError(f"max_torque must be > 0, got {max_torque}")
+    return float(np.mean(np.abs(tau) >= (1.0 - SATURATION_RTOL) * max_torque))
+
+
+def joint_metrics(
+    t: ArrayLike,
+    e: ArrayLike,
+    tau: ArrayLike,
+    *,
+    max_torque: float = math.inf,
+    rel_band: float = DEFAULT_REL_BAND,
+    abs_band: float = DEFAULT_ABS_BAND,
+    tail: float = DEFAULT_TAIL,
+    success_tol: float = DEFAULT_SUCCESS_TOL,
+    cutoff: float = DEFAULT_CUTOFF_HZ,
+) -> dict[str, float | bool]:
+    """All metrics of one joint over one episode, keyed by :data:`METRIC_NAMES`.
+
+    Args:
+        t: Sample times (s), strictly increasing.
+        e: Tracking error ``q - qd`` at each sample (rad).
+        tau: Applied torque at each sample (N·m), held until the next sample.
+        max_torque: The joint's torque limit (N·m); ``inf`` gives a saturation fraction of 0.
+        rel_band: Settling band as a fraction of ``|e[0]|``, > 0.
+        abs_band: Absolute settling band (rad), > 0.
+        tail: Fraction of the episode at its end used for steady state and success, in (0, 1].
+        success_tol: Success tolerance on ``|e|`` (rad), > 0.
+        cutoff: Chattering cut-off frequency (Hz), > 0.
+
+    Returns:
+        A dict with a Python ``float`` or ``bool`` under every name of :data:`METRIC_NAMES`.
+        When ``e[0] == 0`` the relative band is empty: ``settling_time_rel`` is then ``0.0``
+        if the error stays exactly zero and ``inf`` otherwise.
+    """
+    t, e = _time_and(t, "e", e)
+    _, tau = _time_and(t, "tau", tau)
+    if not (rel_band > 0 and math.isfinite(rel_band)):
+        raise ValueError(f"rel_band must be a finite number > 0, got {rel_band}")
+    e0 = abs(float(e[0]))
+    if e0 > 0 and math.isfinite(e0):
+        ts_rel = settling_time(t, e, rel_band * e0)
+    else:
+        ts_rel = 0.0 if np.all(e == 0) else math.inf
+    ts_abs = settling_time(t, e, abs_band)
+    sat = 0.0 if math.isinf(max_torque) else saturation_fraction(tau, max_torque)
+    return {
+        "settling_time_rel": ts_rel,
+        "settled_rel": bool(math.isfinite(ts_rel)),
+        "settling_time_abs": ts_abs,
+        "settled_abs": bool(math.isfinite(ts_abs)),
+        "iae": iae(t, e),
+        "ise": ise(t, e),
+        "itae": itae(t, e),
+        "rms": rms(e),
+        "overshoot": overshoot(e),
+        "steady_state_error": steady_state_error(t, e, tail),
+        "peak_torque": peak_torque(tau),
+        "control_energy": control_energy(t, tau),
+        "torque_variation": torque_variation(t, tau),
+        "hf_power_share": hf_power_share(t, tau, cutoff),
+        "saturation_fraction": sat,
+        "success": success(t, e, success_tol, tail),
+    }
+
+
+def episode_metrics(
+    t: ArrayLike,
+    e: ArrayLike,
+    tau: ArrayLike,
+    *,
+    max_torque: ArrayLike = (math.inf, math.inf),
+    **kwargs: float,
+) -> list[dict[str, float | bool]]:
+    """:func:`joint_metrics` for every joint of one episode.
+
+    Args:
+        t: Sample times (s), shape ``(n_samples,)``.
+        e: Errors (rad), shape ``(n_samples, n_joints)``.
+        tau: Torques (N·m), shape ``(n_samples, n_joints)``.
+        max_torque: Per-joint torque limits (N·m), shape ``(n_joints,)``.
+        **kwargs: Passed to :func:`joint_metrics` (bands, tail, tolerance, cut-off).
+
+    Returns:
+        One dict per joint, joint 1 first.
+    """
+    e = np.asarray(e, dtype=np.float64)
+    tau = np.asarray(tau, dtype=np.float64)
+    if e.ndim != 2 or tau.shape != e.shape:
+        raise ValueError(
+            f"e and tau must both have shape (n_samples, n_joints), got {e.shape} and {tau.shape}"
+        )
+    limits = np.broadcast_to(np.asarray(max_torque, dtype=np.float64), (e.shape[1],))
+    return [
+        joint_metrics(t, e[:, j], tau[:, j], max_torque=float(limits[j]), **kwargs)
+        for j in range(e.shape[1])
+    ]

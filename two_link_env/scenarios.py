@@ -1,0 +1,504 @@
+"""Named evaluation scenarios (SPEC §7): the env settings, the controller's model and the seeds.
+
+A :class:`Scenario` is plain, frozen data. It fixes
+
+* the environment (an :class:`~two_link_env.simulation.EnvConfig`: plant, task, torque limits,
+  disturbances, randomization, measurement noise, ``dt``),
+* the **nominal model** handed to model-based controllers, which need not equal the plant
+  (the thesis's 10 kg test is run under both readings: model left at 1 kg, model updated),
+* the episode length, the number of episodes and the base seed: episode ``i`` is reset with
+  ``seed + i``, so every policy evaluated on a scenario sees the same plants, start states and
+  disturbances (common random numbers).
+
+Built-in scenarios are listed in :data:`BUILTIN_SCENARIOS`; users add their own as YAML files
+(see :func:`load_scenario` for the format). Unknown keys are errors that name the file and key.
+
+The thesis has no torque limits; its scenarios use :data:`NON_BINDING_TORQUE` (1e4 N·m), far
+above the peaks any of its controllers reach, so the limit never binds (the reports print each
+peak). Loading YAML needs PyYAML, imported only when a file is read.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+from two_link_env.disturbances import DISTURBANCE_KINDS, Sinusoid, disturbance_from_dict
+from two_link_env.params import ArmParams, ParamRandomization, UniformAbsolute, UniformScale
+from two_link_env.simulation import EnvConfig
+from two_link_env.tasks import SetpointTask, TrackingTask, random_targets
+
+NON_BINDING_TORQUE: Final = 1.0e4
+"""Torque limit (N·m) of the thesis scenarios: the thesis has none, and this one never binds."""
+
+THESIS_DURATION: Final = 10.0
+"""Length of the thesis's simulations (s): 1000 control periods at the default ``dt``."""
+
+SCENARIO_KEYS: Final = ("name", "description", "env", "nominal", "duration", "episodes", "seed")
+"""Top-level keys of a scenario YAML file."""
+
+ENV_KEYS: Final = {
+    "dt": "dt",
+    "substeps": "substeps",
+    "params": "params",
+    "max_torque": "max_torque",
+    "task": "task",
+    "randomization": "randomization",
+    "disturbance": "disturbances",
+    "observation_noise": "observation_noise",
+    "reward_tracking_weight": "reward_tracking_weight",
+    "reward_velocity_weight": "reward_velocity_weight",
+    "reward_control_weight": "reward_control_weight",
+    "divergence_penalty": "divergence_penalty",
+    "max_speed": "max_speed",
+}
+"""Keys of a scenario's ``env`` section (the env's keywords) -> :class:`EnvConfig` fields."""
+
+TASK_KINDS: Final = ("setpoint", "tracking", "random")
+DISTRIBUTION_KINDS: Final = {"uniform_scale": UniformScale, "uniform_absolute": UniformAbsolute}
+
+
+class ScenarioError(ValueError):
+    """A scenario name, file or key is invalid; the message names the file and key."""
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """One named evaluation setting.
+
+    Attributes:
+        name: Identifier used on the command line.
+        description: One paragraph: what is tested, and what the thesis does (not) specify.
+        config: The environment settings (plant, task, limits, disturbances, ``dt``, ...).
+        nominal: The controllers' model of the plant (``None``: the env's ``params``).
+        duration: Episode length (s); the number of steps is ``round(duration / dt)``.
+        episodes: Number of episodes, >= 1.
+        seed: Base seed; episode ``i`` is reset with ``seed + i``.
+    """
+
+    name: str
+    description: str
+    config: EnvConfig = field(default_factory=EnvConfig)
+    nominal: ArmParams | None = None
+    duration: float = THESIS_DURATION
+    episodes: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ScenarioError(f"scenario name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.config, EnvConfig):
+            raise TypeError(f"config must be an EnvConfig, got {type(self.config).__name__}")
+        if self.nominal is None:
+            object.__setattr__(self, "nominal", self.config.params)
+        elif isinstance(self.nominal, dict):
+            object.__setattr__(self, "nominal", ArmParams.from_dict(self.nominal))
+        if not isinstance(self.nominal, ArmParams):
+            raise TypeError(f"nominal must be ArmParams, got {type(self.nominal).__name__}")
+        if isinstance(self.duration, bool) or not isinstance(self.duration, (int, float)):
+            raise TypeError(f"duration must be a number of seconds > 0, got {self.duration!r}")
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise ScenarioError(
+                f"duration must be a finite number of seconds > 0, got {self.duration}"
+            )
+        object.__setattr__(self, "duration", float(self.duration))
+        _check_int("episodes", self.episodes, 1)
+        _check_int("seed", self.seed, 0)
+        if self.steps() < 1:
+            raise ScenarioError(
+                f"duration {self.duration} s is shorter than one control period dt={self.config.dt}"
+            )
+
+    def steps(self, dt: float | None = None) -> int:
+        """Control steps per episode at ``dt`` (default: the scenario's own ``dt``)."""
+        return round(self.duration / (self.config.dt if dt is None else dt))
+
+    def seeds(self) -> list[int]:
+        """The reset seed of every episode: ``seed, seed + 1, ...``."""
+        return [self.seed + i for i in range(self.episodes)]
+
+    def with_overrides(
+        self, *, episodes: int | None = None, seed: int | None = None, dt: float | None = None
+    ) -> Scenario:
+        """A copy with a different episode count, base seed or control period."""
+        changes: dict[str, Any] = {}
+        if episodes is not None:
+            changes["episodes"] = episodes
+        if seed is not None:
+            changes["seed"] = seed
+        if dt is not None:
+            changes["config"] = dataclasses.replace(self.config, dt=dt)
+        return dataclasses.replace(self, **changes) if changes else self
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments for ``gymnasium.make("TwoLinkArm-v0", **kwargs)``."""
+        c = self.config
+        kwargs = {key: getattr(c, attr) for key, attr in ENV_KEYS.items()}
+        kwargs["disturbance"] = c.disturbances or None
+        return kwargs
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (JSON/YAML), accepted back by :func:`scenario_from_dict`."""
+        return {
+            "name": self.name,
+            "description": self.description,
+            "env": config_to_dict(self.config),
+            "nominal": self.nominal.to_dict(),
+            "duration": self.duration,
+            "episodes": self.episodes,
+            "seed": self.seed,
+        }
+
+
+def _check_int(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise TypeError(f"{name} must be an int >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise ScenarioError(f"{name} must be an int >= {minimum}, got {value}")
+
+
+# --------------------------------------------------------------------------- encoding to data
+
+
+def _encode(value: Any) -> Any:
+    if isinstance(value, UniformScale):
+        return {"uniform_scale": [value.low, value.high]}
+    if isinstance(value, UniformAbsolute):
+        return {"uniform_absolute": [value.low, value.high]}
+    if isinstance(value, tuple | list):
+        return [_encode(v) for v in value]
+    if isinstance(value, float) and math.isinf(value):
+        return "inf" if value > 0 else "-inf"
+    return value
+
+
+def _encode_fields(obj: Any) -> dict[str, Any]:
+    return {f.name: _encode(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
+
+
+_DISTURBANCE_NAMES: Final = {cls: name for name, cls in DISTURBANCE_KINDS.items()}
+
+
+def config_to_dict(config: EnvConfig) -> dict[str, Any]:
+    """The env settings as plain data, with the env's keyword names (``disturbance``, ...)."""
+    out: dict[str, Any] = {}
+    for key, attr in ENV_KEYS.items():
+        value = getattr(config, attr)
+        if attr == "params":
+            out[key] = value.to_dict()
+        elif attr == "task":
+            kind = "setpoint" if isinstance(value, SetpointTask) else "tracking"
+            out[key] = {"kind": kind, **_encode_fields(value)}
+        elif attr == "randomization":
+            out[key] = None if value is None else _encode_fields(value)
+        elif attr == "disturbances":
+            out[key] = [{"kind": _DISTURBANCE_NAMES[type(d)], **_encode_fields(d)} for d in value]
+        else:
+            out[key] = _encode(value)
+    return out
+
+
+# --------------------------------------------------------------------------- decoding from data
+
+
+def _where(source: str, key: str) -> str:
+    return f"{source}: key {key!r}"
+
+
+def _decode_value(value: Any, where: str) -> Any:
+    """Numbers stay numbers; ``{uniform_scale: [lo, hi]}`` becomes a distribution; lists recurse."""
+    if isinstance(value, dict):
+        if len(value) != 1 or next(iter(value)) not in DISTRIBUTION_KINDS:
+            raise ScenarioError(
+                f"{where}: a distribution must be one of "
+                f"{[{k: '[low, high]'} for k in DISTRIBUTION_KINDS]}, got {value!r}"
+            )
+        kind, bounds = next(iter(value.items()))
+        if not isinstance(bounds, list) or len(bounds) != 2:
+            raise ScenarioError(f"{where}: {kind} needs [low, high], got {bounds!r}")
+        return DISTRIBUTION_KINDS[kind](*bounds)
+    if isinstance(value, list):
+        return tuple(_decode_value(v, f"{where}[{i}]") for i, v in enumerate(value))
+    if isinstance(value, str) and value in ("inf", "-inf"):
+        return float(value)
+    return value
+
+
+def _decode_fields(data: Any, cls: Any, where: str, skip: tuple[str, ...] = ()) -> Any:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where}: expected a mapping, got {data!r}")
+    allowed = {f.name for f in dataclasses.fields(cls)} - set(skip)
+    unknown = sorted(set(data) - allowed - set(skip))
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+    kwargs = {k: _decode_value(v, f"{where}.{k}") for k, v in data.items() if k not in skip}
+    try:
+        return cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def _decode_task(data: Any, where: str) -> Any:
+    if isinstance(data, str):
+        return data
+    if not isinstance(data, dict) or data.get("kind") not in TASK_KINDS:
+        raise ScenarioError(
+            f"{where}: a task is 'thesis', 'random', 'tracking' or a mapping with kind in "
+            f"{list(TASK_KINDS)}, got {data!r}"
+        )
+    kind = data["kind"]
+    if kind == "random":
+        allowed = {"kind", "low", "high", "move_time"}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
+        try:
+            return random_targets(**{k: v for k, v in data.items() if k != "kind"})
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"{where}: {exc}") from None
+    cls = SetpointTask if kind == "setpoint" else TrackingTask
+    return _decode_fields(data, cls, where, skip=("kind",))
+
+
+def _decode_disturbances(data: Any, where: str) -> tuple:
+    if data is None:
+        return ()
+    items = data if isinstance(data, list) else [data]
+    out = []
+    for i, item in enumerate(items):
+        w = f"{where}[{i}]"
+        if not isinstance(item, dict) or item.get("kind") not in DISTURBANCE_KINDS:
+            raise ScenarioError(
+                f"{w}: a disturbance is a mapping with kind in {sorted(DISTURBANCE_KINDS)}, "
+                f"got {item!r}"
+            )
+        cls = DISTURBANCE_KINDS[item["kind"]]
+        decoded = {k: (v if k == "kind" else _decode_value(v, f"{w}.{k}")) for k, v in item.items()}
+        try:
+            out.append(disturbance_from_dict(decoded))
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"{w} ({cls.__name__}): {exc}") from None
+    return tuple(out)
+
+
+def config_from_dict(data: Any, source: str = "<scenario>") -> EnvConfig:
+    """Build an :class:`EnvConfig` from a scenario's ``env`` section (see :func:`load_scenario`).
+
+    Raises:
+        ScenarioError: For unknown keys or invalid values; the message names ``source`` and key.
+    """
+    where = _where(source, "env")
+    if data is None:
+        return EnvConfig()
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where}: expected a mapping, got {data!r}")
+    unknown = sorted(set(data) - set(ENV_KEYS))
+    if unknown:
+        raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(ENV_KEYS)}")
+    kwargs: dict[str, Any] = {}
+    for key, value in data.items():
+        w = f"{where}.{key}"
+        if key == "params":
+            kwargs["params"] = _decode_fields(value, ArmParams, w)
+        elif key == "task":
+            kwargs["task"] = _decode_task(value, w)
+        elif key == "randomization":
+            kwargs["randomization"] = (
+                None if value is None else _decode_fields(value, ParamRandomization, w)
+            )
+        elif key == "disturbance":
+            kwargs["disturbances"] = _decode_disturbances(value, w)
+        else:
+            kwargs[ENV_KEYS[key]] = _decode_value(value, w)
+    try:
+        return EnvConfig(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{where}: {exc}") from None
+
+
+def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
+    """Build a :class:`Scenario` from plain data (the inverse of :meth:`Scenario.to_dict`).
+
+    Raises:
+        ScenarioError: For a missing ``name``, unknown keys or invalid values (file and key named).
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario must be a mapping, got {type(data).__name__}")
+    unknown = sorted(set(data) - set(SCENARIO_KEYS))
+    if unknown:
+        raise ScenarioError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(SCENARIO_KEYS)}")
+    if "name" not in data:
+        raise ScenarioError(f"{source}: key 'name' is missing")
+    config = config_from_dict(data.get("env"), source)
+    nominal = data.get("nominal")
+    if nominal is not None:
+        nominal = _decode_fields(nominal, ArmParams, _where(source, "nominal"))
+    kwargs = {k: data[k] for k in ("duration", "episodes", "seed") if k in data}
+    for key, value in kwargs.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{_where(source, key)}: expected a number, got {value!r}")
+    try:
+        return Scenario(
+            name=data["name"],
+            description=str(data.get("description", "")),
+            config=config,
+            nominal=nominal,
+            **kwargs,
+        )
+    except (TypeError, ValueError) as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read a scenario from a YAML file.
+
+    The file holds one mapping with the keys of :data:`SCENARIO_KEYS`; ``env`` takes the env's
+    keywords (:data:`ENV_KEYS`), tasks and disturbances are mappings with a ``kind``, and a
+    sampled value is ``{uniform_scale: [low, high]}`` or ``{uniform_absolute: [low, high]}``::
+
+        name: heavy-noisy
+        description: 5 kg payload, noisy joint encoders
+        env:
+          max_torque: [500.0, 500.0]
+          params: {m2: 5.0}
+          observation_noise: [0.001, 0.01]
+          disturbance: [{kind: sinusoid, amplitude: 1.0, frequency: 0.5}]
+          randomization: {m1: {uniform_scale: [0.8, 1.2]}}
+        nominal: {m1: 1.0, m2: 1.0}
+        episodes: 10
+        seed: 7
+
+    Raises:
+        ScenarioError: If the file cannot be read or parsed, or a key is unknown or invalid; the
+            message names the file (and the key).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ScenarioError(f"cannot read scenario file {str(path)!r}: {exc.strerror}") from None
+    import yaml  # lazy: PyYAML is only needed for user scenario files
+
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        raise ScenarioError(f"{path}: malformed YAML{at}") from None
+    return scenario_from_dict(data, str(path))
+
+
+# --------------------------------------------------------------------------- built-ins
+
+_LIMITLESS = EnvConfig(max_torque=(NON_BINDING_TORQUE, NON_BINDING_TORQUE))
+_HEAVY = ArmParams(m1=10.0, m2=10.0)
+THESIS_DISTURBANCE: Final = Sinusoid(amplitude=2.0, frequency=1.0, phase=0.0)
+"""The disturbance of ``thesis-disturbance``: the thesis gives no numbers; these are ours."""
+
+_NOTE_LIMITS = "No torque limit binds (1e4 N·m; the thesis has none)."
+
+BUILTIN_SCENARIOS: Final[dict[str, Scenario]] = {
+    s.name: s
+    for s in (
+        Scenario(
+            "thesis-nominal",
+            "Thesis Tables 3.1/4.1 arm (1 kg, 1 m), 10 s move from (-π/2, π/2) to (π/2, -π/2) "
+            f"(Figs. 3.3-3.6, 4.4-4.15). Deterministic: one episode. {_NOTE_LIMITS}",
+            _LIMITLESS,
+        ),
+        Scenario(
+            "thesis-heavy",
+            "Heavy payload, first reading: plant masses 10 kg each, controller model left at "
+            f"1 kg (Figs. 4.16-4.19). {_NOTE_LIMITS}",
+            dataclasses.replace(_LIMITLESS, params=_HEAVY),
+            nominal=ArmParams(),
+        ),
+        Scenario(
+            "thesis-heavy-known",
+            "Heavy payload, second reading: plant masses 10 kg each and the controller model "
+            f"updated to 10 kg (Figs. 4.16-4.19). {_NOTE_LIMITS}",
+            dataclasses.replace(_LIMITLESS, params=_HEAVY),
+            nominal=_HEAVY,
+        ),
+        Scenario(
+            "thesis-disturbance",
+            "Sinusoidal torque disturbance on both joints, in phase (Figs. 4.20-4.23). The thesis "
+            "gives no amplitude or frequency; we use 2 N·m at 1 Hz, zero phase. "
+            f"{_NOTE_LIMITS}",
+            dataclasses.replace(_LIMITLESS, disturbances=(THESIS_DISTURBANCE,)),
+        ),
+        Scenario(
+            "random-targets",
+            "Start and target drawn uniformly in [-π, π] per joint, 1 kg arm, default 200 N·m "
+            "limits (they may bind).",
+            EnvConfig(task=random_targets()),
+            episodes=10,
+        ),
+        Scenario(
+            "random-masses",
+            "Thesis move with both plant masses scaled by U(0.5, 2) per episode; the controller "
+            "model stays at 1 kg. Default 200 N·m limits (they may bind).",
+            EnvConfig(
+                randomization=ParamRandomization(
+                    m1=UniformScale(0.5, 2.0), m2=UniformScale(0.5, 2.0)
+                )
+            ),
+            episodes=10,
+        ),
+        Scenario(
+            "tracking",
+            "Track qd = (π/4) sin(2π f t + φ) with f = (0.2, 0.3) Hz and φ ~ U(0, 2π) per joint, "
+            "starting on the reference; 1 kg arm, default 200 N·m limits.",
+            EnvConfig(task=TrackingTask(phase=UniformAbsolute(0.0, 2.0 * math.pi))),
+            episodes=5,
+        ),
+    )
+}
+"""The scenarios every install has, by name."""
+
+THESIS_SCENARIOS: Final = (
+    "thesis-nominal",
+    "thesis-heavy",
+    "thesis-heavy-known",
+    "thesis-disturbance",
+)
+"""The thesis's experiments, in the order of its chapters."""
+
+
+def available() -> list[str]:
+    """Names of the built-in scenarios."""
+    return list(BUILTIN_SCENARIOS)
+
+
+def get_scenario(name: str) -> Scenario:
+    """A built-in scenario by name, or a user scenario from a ``.yaml``/``.yml`` path.
+
+    Raises:
+        ScenarioError: For an unknown name (the valid ones are listed) or a bad file.
+    """
+    if name in BUILTIN_SCENARIOS:
+        return BUILTIN_SCENARIOS[name]
+    if name.endswith((".yaml", ".yml")) or Path(name).is_file():
+        return load_scenario(name)
+    raise ScenarioError(
+        f"unknown scenario {name!r}; valid: {', '.join(BUILTIN_SCENARIOS)} "
+        "or a path to a .yaml file"
+    )
+
+
+__all__ = [
+    "BUILTIN_SCENARIOS",
+    "NON_BINDING_TORQUE",
+    "THESIS_SCENARIOS",
+    "Scenario",
+    "ScenarioError",
+    "available",
+    "config_from_dict",
+    "config_to_dict",
+    "get_scenario",
+    "load_scenario",
+    "scenario_from_dict",
+]
