@@ -1,0 +1,111 @@
+"""Classical controllers of the two-link arm as fixed policies (PID, sliding mode, computed torque).
+
+Every controller has stable-baselines3's policy call, so it drops in wherever a trained agent
+does (``evaluate_policy``, the project's evaluator)::
+
+    import gymnasium as gym
+    import two_link_env  # noqa: F401  (registers TwoLinkArm-v0)
+    import baselines
+
+    env = gym.make("TwoLinkArm-v0")
+    policy = baselines.make("smc-bl", env)           # dt, torque limit, nominal model from env
+    obs, info = env.reset(seed=0)
+    policy.reset()
+    action, state = policy.predict(obs, deterministic=True)
+
+Names (:func:`available`): ``pid`` (thesis, inertia-scaled), ``pid-torque`` (per-joint torque
+PID, gravity compensation), ``smc`` (sign), ``smc-bl`` (boundary layer ``sat(s/Φ)`` with the
+discrete-time default ``Φ = 2 K dt``), ``smc-tanh`` and ``ctc`` (computed-torque PD). Overrides
+by keyword: ``nominal=ArmParams(m1=10, m2=10)``, ``gains=...``, single gain fields (``k=``,
+``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``, ``gravity_compensation=``. Controllers read
+only the observation, their nominal model and ``dt``; they import no ML framework.
+
+How to add a controller
+-----------------------
+
+1. Subclass :class:`baselines.base.Controller` and implement ``_law(obs, memory)``: ``obs`` is
+   :func:`two_link_env.observation.unpack` of the rows (``q``, ``dq``, ``qd``, ``dqd``,
+   ``ddqd``, ``e``; each ``(N, 2)``), ``memory`` is ``(N, memory_size)``; return the torques in
+   N·m ``(N, 2)`` and the next memory. Use :mod:`two_link_env.dynamics` for any model term::
+
+       from dataclasses import dataclass
+       from typing import ClassVar
+
+       import numpy as np
+
+       from baselines.base import Controller, non_negative_pair
+       from two_link_env.dynamics import gravity
+
+
+       @dataclass(frozen=True, slots=True)
+       class PDGravityGains:
+           kp: tuple[float, float] = (50.0, 20.0)
+           kd: tuple[float, float] = (10.0, 5.0)
+
+           def __post_init__(self):
+               object.__setattr__(self, "kp", non_negative_pair("kp", self.kp))
+               object.__setattr__(self, "kd", non_negative_pair("kd", self.kd))
+
+
+       class PDGravity(Controller):
+           memory_size: ClassVar[int] = 0  # memoryless: predict returns state=None
+
+           def __init__(self, *, dt, max_torque, nominal, gains=PDGravityGains()):
+               super().__init__(dt=dt, max_torque=max_torque, nominal=nominal)
+               self.gains = gains
+
+           def _law(self, obs, memory):
+               kp, kd = np.array(self.gains.kp), np.array(self.gains.kd)
+               tau = -kp * obs["e"] - kd * obs["dq"] + gravity(obs["q"], self.nominal)
+               return tau, memory
+
+2. Register it in :data:`baselines.factory.REGISTRY` with an ``_Entry(summary, gains type,
+   default gains, options, build)``, where ``build(config, nominal, gains, **options)`` passes
+   ``config.dt`` and ``config.max_torque``. ``make`` then validates the overrides for you.
+3. Add it to the parametrized tests in ``tests/test_baselines.py`` (nominal move, batch vs
+   single, ``evaluate_policy``).
+"""
+
+from __future__ import annotations
+
+from baselines.base import Controller
+from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
+from baselines.factory import available, describe, env_config, make
+from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
+from baselines.smc import (
+    BOUNDARY_LAYER_RATIO,
+    SWITCHING_FUNCTIONS,
+    THESIS_SMC_GAINS,
+    DiscreteTimeWarning,
+    SlidingDesign,
+    SlidingModeController,
+    SMCGains,
+    design_switching_gains,
+    discrete_boundary_layer,
+    layer_ratio,
+)
+
+__all__ = [
+    "BOUNDARY_LAYER_RATIO",
+    "CTC_GAINS",
+    "PID",
+    "SWITCHING_FUNCTIONS",
+    "THESIS_PID_GAINS",
+    "THESIS_SMC_GAINS",
+    "TORQUE_PID_GAINS",
+    "CTCGains",
+    "ComputedTorque",
+    "Controller",
+    "DiscreteTimeWarning",
+    "PIDGains",
+    "SMCGains",
+    "SlidingDesign",
+    "SlidingModeController",
+    "available",
+    "describe",
+    "design_switching_gains",
+    "discrete_boundary_layer",
+    "env_config",
+    "layer_ratio",
+    "make",
+]

@@ -1,0 +1,165 @@
+"""``make(name, env, **overrides)``: build a named controller for an env's configuration."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, fields, replace
+from typing import Any, Final
+
+from baselines.base import Controller
+from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
+from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
+from baselines.smc import SlidingModeController, SMCGains
+from two_link_env.params import ArmParams
+from two_link_env.simulation import EnvConfig
+
+
+@dataclass(frozen=True)
+class _Entry:
+    summary: str
+    gains_type: type
+    default_gains: Any
+    options: dict[str, Any]
+    build: Callable[..., Controller]
+
+    @property
+    def allowed(self) -> list[str]:
+        gain_fields = [f.name for f in fields(self.gains_type)]
+        return sorted({"nominal", "gains", *gain_fields, *self.options})
+
+
+def _pid(*, inertia_scaled: bool) -> Callable[..., Controller]:
+    def build(config: EnvConfig, nominal: ArmParams, gains: PIDGains, **options: Any) -> PID:
+        return PID(
+            dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains,
+            inertia_scaled=inertia_scaled, **options,
+        )  # fmt: skip
+
+    return build
+
+
+def _smc(switching: str) -> Callable[..., Controller]:
+    def build(config: EnvConfig, nominal: ArmParams, gains: SMCGains) -> SlidingModeController:
+        return SlidingModeController(
+            dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains,
+            switching=switching,
+        )  # fmt: skip
+
+    return build
+
+
+def _ctc(config: EnvConfig, nominal: ArmParams, gains: CTCGains) -> ComputedTorque:
+    return ComputedTorque(dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains)
+
+
+_SMC_DEFAULT = SMCGains()  # thesis λ, K; Φ = 2 K dt at the env's dt (see baselines.smc)
+
+REGISTRY: Final[dict[str, _Entry]] = {
+    "pid": _Entry(
+        "thesis PID, tau = M(q) [Kp e - Kd dq + Ki int e], e = qd - q (Table 3.1 gains)",
+        PIDGains, THESIS_PID_GAINS, {"anti_windup": True, "gravity_compensation": False},
+        _pid(inertia_scaled=True),
+    ),
+    "pid-torque": _Entry(
+        "per-joint torque PID with nominal gravity compensation",
+        PIDGains, TORQUE_PID_GAINS, {"anti_windup": True, "gravity_compensation": True},
+        _pid(inertia_scaled=False),
+    ),
+    "smc": _Entry(
+        "sliding mode, phi = sign(s) (Table 4.1 lambda, K)",
+        SMCGains, _SMC_DEFAULT, {}, _smc("sign"),
+    ),
+    "smc-bl": _Entry(
+        "sliding mode with boundary layer, phi = sat(s/Phi), Phi = 2 K dt by default",
+        SMCGains, _SMC_DEFAULT, {}, _smc("sat"),
+    ),
+    "smc-tanh": _Entry(
+        "sliding mode, phi = tanh(s/Phi), Phi = 2 K dt by default",
+        SMCGains, _SMC_DEFAULT, {}, _smc("tanh"),
+    ),
+    "ctc": _Entry(
+        "computed-torque PD, critically damped at 4 rad/s",
+        CTCGains, CTC_GAINS, {}, _ctc,
+    ),
+}  # fmt: skip
+"""Factory names and how each is built."""
+
+
+def available() -> list[str]:
+    """Names accepted by :func:`make`, sorted."""
+    return sorted(REGISTRY)
+
+
+def describe() -> dict[str, str]:
+    """One-line description of each factory name."""
+    return {name: REGISTRY[name].summary for name in available()}
+
+
+def env_config(env: Any) -> EnvConfig:
+    """The :class:`~two_link_env.simulation.EnvConfig` of ``env`` (or ``env`` itself).
+
+    Accepts an ``EnvConfig``, a ``TwoLinkArmEnv`` or anything whose ``unwrapped`` (or itself)
+    has a ``config`` attribute holding one (wrappers, vector envs).
+
+    Raises:
+        TypeError: If no configuration is found.
+    """
+    if isinstance(env, EnvConfig):
+        return env
+    for candidate in (getattr(env, "unwrapped", None), env):
+        config = getattr(candidate, "config", None)
+        if isinstance(config, EnvConfig):
+            return config
+    raise TypeError(
+        "env must be a TwoLinkArm env (with .unwrapped.config) or an EnvConfig, got "
+        f"{type(env).__name__}"
+    )
+
+
+def make(name: str, env: Any, **overrides: Any) -> Controller:
+    """Build the controller ``name`` for ``env``.
+
+    The control period, the torque limit and the **nominal** model come from the env's
+    configuration (``env.unwrapped.config``: ``dt``, ``max_torque``, ``params``), never from the
+    plant of an episode, which may be randomized.
+
+    Args:
+        name: One of :func:`available`.
+        env: The env (or its ``EnvConfig``) the controller will drive.
+        **overrides: ``nominal=ArmParams(...)`` (the controller's own model), ``gains=`` a gains
+            object of the controller's type, single gain fields (``kp=``, ``k=``, ``phi=``, ...,
+            applied on top of ``gains``), and per-controller options (``anti_windup=``,
+            ``gravity_compensation=`` for the PIDs).
+
+    Returns:
+        The controller, ready for ``predict``.
+
+    Raises:
+        ValueError: For an unknown name or override key (the message lists the valid ones).
+        TypeError: For an override of the wrong type.
+    """
+    if name not in REGISTRY:
+        raise ValueError(f"unknown controller {name!r}; available: {available()}")
+    entry = REGISTRY[name]
+    unknown = sorted(set(overrides) - set(entry.allowed))
+    if unknown:
+        raise ValueError(
+            f"unknown override(s) {unknown} for controller {name!r}; allowed: {entry.allowed}"
+        )
+    config = env_config(env)
+    nominal = overrides.pop("nominal", config.params)
+    if isinstance(nominal, dict):
+        nominal = ArmParams.from_dict(nominal)
+    if not isinstance(nominal, ArmParams):
+        raise TypeError(f"nominal must be ArmParams or a dict, got {type(nominal).__name__}")
+    gains = overrides.pop("gains", entry.default_gains)
+    if not isinstance(gains, entry.gains_type):
+        raise TypeError(
+            f"gains for {name!r} must be {entry.gains_type.__name__}, got {type(gains).__name__}"
+        )
+    gain_fields = {f.name for f in fields(entry.gains_type)}
+    field_overrides = {k: overrides.pop(k) for k in list(overrides) if k in gain_fields}
+    if field_overrides:
+        gains = replace(gains, **field_overrides)
+    options = {**entry.options, **overrides}
+    return entry.build(config, nominal, gains, **options)
