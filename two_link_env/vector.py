@@ -479,26 +479,26 @@ class TwoLinkArmVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], ND
         n = self.num_envs
         x = b.x.copy()
         out = b.out
-        values = {
-            "t": b.k * self.config.dt,
-            "q": x[:, 0:2],
-            "dq": x[:, 2:4],
-            "qd": out[:, 9:11],
-            "dqd": out[:, 11:13],
-            "ddqd": out[:, 13:15],
-            "tau": out[:, 5:7],
-            "tau_dist": out[:, 7:9],
-            "reward_tracking": out[:, 1],
-            "reward_velocity": out[:, 2],
-            "reward_control": out[:, 3],
-            "reward_divergence": out[:, 4],
-            "diverged": b.diverged.copy(),
-        }
+        values = (
+            b.k * self.config.dt,
+            x[:, 0:2],
+            x[:, 2:4],
+            out[:, 9:11],
+            out[:, 11:13],
+            out[:, 13:15],
+            out[:, 5:7],
+            out[:, 7:9],
+            out[:, 1],
+            out[:, 2],
+            out[:, 3],
+            out[:, 4],
+            b.diverged.copy(),
+        )  # in INFO_KEYS order
+        masks = np.ones((len(INFO_KEYS), n), dtype=bool)
         info: dict[str, Any] = {}
-        ones = np.ones(n, dtype=bool)
-        for key, value in values.items():
-            info[key] = value
-            info[f"_{key}"] = ones.copy()
+        for j, key in enumerate(INFO_KEYS):
+            info[key] = values[j]
+            info[f"_{key}"] = masks[j]
         if reset_rows is not None and reset_rows.size:
             mask = np.zeros(n, dtype=bool)
             mask[reset_rows] = True

@@ -1,0 +1,54 @@
+"""The benchmark command runs (quick mode) and writes its JSON and Markdown table."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_quick_benchmark_writes_json_and_table(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from benchmarks.run import main
+
+    assert main(["--quick", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "benchmarks.json").read_text())
+    table = (tmp_path / "benchmarks.md").read_text()
+    for key in (
+        "single_TwoLinkArm-v0",
+        "single_Acrobot-v1",
+        "single_Pendulum-v1",
+        "native_16",
+        "cartpole_16",
+        "sync_1",
+        "native_randomized_16",
+        "ppo_adapter",
+        "ppo_dummy_pendulum",
+        "startup_single",
+    ):
+        s = result["summary"][key]
+        assert s["min"] <= s["median"] <= s["max"]
+        assert s["median"] > 0
+    assert result["memory"]["16"]["retained_bytes_per_arm"] > 0
+    assert "| TwoLinkArm-v0 |" in table
+    assert "| 16 |" in table
+    assert not list(tmp_path.glob(".*"))  # atomic writes leave no temporary files
+
+
+def test_bad_cli_input_exits_2_with_one_line(tmp_path: Path) -> None:
+    res = subprocess.run(
+        [sys.executable, "-m", "benchmarks.run", "--repeats", "0", "--out", str(tmp_path)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert "--repeats" in res.stderr
+    assert "Traceback" not in res.stderr
