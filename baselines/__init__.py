@@ -59,18 +59,30 @@ How to add a controller
                tau = -kp * obs["e"] - kd * obs["dq"] + gravity(obs["q"], self.nominal)
                return tau, memory
 
-2. Register it in :data:`baselines.factory.REGISTRY` with an ``_Entry(summary, gains type,
-   default gains, options, build)``, where ``build(config, nominal, gains, **options)`` passes
-   ``config.dt`` and ``config.max_torque``. ``make`` then validates the overrides for you.
-3. Add it to the parametrized tests in ``tests/test_baselines.py`` (nominal move, batch vs
-   single, ``evaluate_policy``).
+2. Register it with :func:`register`; ``make`` then validates the overrides (the gains
+   fields, ``nominal``, ``gains`` and the ``options``) for you::
+
+       import baselines
+
+       def build(config, nominal, gains):
+           return PDGravity(dt=config.dt, max_torque=config.max_torque, nominal=nominal,
+                            gains=gains)
+
+       baselines.register("pd-gravity", build, gains_type=PDGravityGains,
+                          default_gains=PDGravityGains(), summary="PD + gravity compensation")
+       policy = baselines.make("pd-gravity", env, kp=(80.0, 30.0))
+
+3. For a built-in controller, add the ``register`` call to :mod:`baselines.factory`: the
+   tests in ``tests/test_baselines.py`` and ``tests/test_baselines_claims.py`` are
+   parametrized over :func:`available`, so the new name is checked at once (shapes, batch vs
+   single, reset, ``evaluate_policy``, the observation-only run, the nominal move).
 """
 
 from __future__ import annotations
 
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
-from baselines.factory import available, describe, env_config, make
+from baselines.factory import available, describe, env_config, make, register
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import (
     BOUNDARY_LAYER_RATIO,
@@ -108,4 +120,5 @@ __all__ = [
     "env_config",
     "layer_ratio",
     "make",
+    "register",
 ]

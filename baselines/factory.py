@@ -85,6 +85,41 @@ REGISTRY: Final[dict[str, _Entry]] = {
 """Factory names and how each is built."""
 
 
+def register(
+    name: str,
+    build: Callable[..., Controller],
+    *,
+    gains_type: type,
+    default_gains: Any,
+    summary: str,
+    options: dict[str, Any] | None = None,
+) -> None:
+    """Add a controller to the factory (see "How to add a controller" in :mod:`baselines`).
+
+    Args:
+        name: The new factory name (must not be taken).
+        build: ``build(config, nominal, gains, **options) -> Controller``; take ``config.dt``
+            and ``config.max_torque`` from the :class:`~two_link_env.simulation.EnvConfig`.
+        gains_type: The frozen gains dataclass; its fields become keyword overrides.
+        default_gains: The gains used when ``make`` gets none.
+        summary: One line for :func:`describe`.
+        options: Extra keyword options of ``build`` with their defaults.
+
+    Raises:
+        ValueError: If ``name`` is taken or empty.
+        TypeError: If ``default_gains`` is not a ``gains_type``.
+    """
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name must be a non-empty string, got {name!r}")
+    if name in REGISTRY:
+        raise ValueError(f"controller name {name!r} is taken; taken: {available()}")
+    if not isinstance(default_gains, gains_type):
+        raise TypeError(
+            f"default_gains must be {gains_type.__name__}, got {type(default_gains).__name__}"
+        )
+    REGISTRY[name] = _Entry(summary, gains_type, default_gains, dict(options or {}), build)
+
+
 def available() -> list[str]:
     """Names accepted by :func:`make`, sorted."""
     return sorted(REGISTRY)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import subprocess
 import sys
+import textwrap
 import warnings
 from pathlib import Path
 
@@ -417,3 +418,41 @@ def test_baselines_import_no_ml_framework():
         "sys.exit(1 if bad else 0)"
     )
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+
+
+def test_how_to_add_a_controller_example_works():
+    """The worked example in baselines' module docstring, run as written."""
+    import re
+
+    text = baselines.__doc__
+    blocks = re.findall(r"::\n\n((?: {7}.*\n|\n)+)", text)  # the numbered steps' code
+    assert len(blocks) == 2  # the class, then its registration
+    code = "\n".join(textwrap.dedent(block) for block in blocks)
+    env = gym.make("TwoLinkArm-v0")
+    namespace = {"env": env}
+    try:
+        exec(compile(code, "baselines.__doc__", "exec"), namespace)
+        assert "pd-gravity" in baselines.available()
+        with pytest.raises(ValueError, match="is taken"):
+            exec(compile(code, "baselines.__doc__", "exec"), dict(namespace))
+        policy = namespace["policy"]
+        assert policy.gains.kp == (80.0, 30.0)
+        obs, _ = env.reset(seed=0)
+        for _ in range(1000):
+            obs, *_ = env.step(policy.predict(obs)[0])
+        assert np.abs(obs[14:16]).max() < 0.02
+    finally:
+        baselines.factory.REGISTRY.pop("pd-gravity", None)
+    assert "pd-gravity" not in baselines.available()
+
+
+def test_register_validates():
+    with pytest.raises(TypeError, match="default_gains must be PIDGains"):
+        baselines.register(
+            "x", lambda *a: None, gains_type=PIDGains, default_gains=CTCGains(), summary="-"
+        )
+    with pytest.raises(ValueError, match="name must be a non-empty string"):
+        baselines.register(
+            "", lambda *a: None, gains_type=PIDGains, default_gains=PIDGains(), summary="-"
+        )
+    assert "x" not in baselines.available()
