@@ -28,6 +28,8 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any, Final
 
+import numpy as np
+
 RUN_CARD: Final = "run_card.json"
 """File name of the run card; its presence marks a folder as a two-link-arm output."""
 
@@ -102,10 +104,12 @@ def atomic_write_csv(
 
 
 def _csv_cell(value: Any) -> Any:
-    if isinstance(value, float):
-        return repr(value)
-    if hasattr(value, "item"):
-        return _csv_cell(value.item())
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, float | np.floating):
+        return repr(float(value))  # shortest exact round trip; np.float64's repr is not
+    if isinstance(value, np.integer):
+        return int(value)
     return value
 
 

@@ -68,6 +68,11 @@ def test_evaluate_writes_everything(tmp_path, tiny, capsys):
         "tau_dist2",
     ]
     assert len(traj) == 1 + 30
+    values = np.array(traj[1:], dtype=float)  # every cell is a plain number
+    np.testing.assert_allclose(values[:, 0], np.arange(30) * 0.01)
+    metrics = np.array([r[3:] for r in rows[1:]], dtype=object)
+    assert set(metrics[:, 0]) <= {"True", "False"}  # diverged
+    float(rows[1][6])  # the metric cells parse as numbers
     summary = json.loads((out / "summary.json").read_text())
     assert summary["seeds"] == [5, 6, 7]
     assert len(summary["joints"]) == 2
@@ -295,3 +300,29 @@ def test_policy_without_a_limit_acts_in_env_units():
 
     result = evaluate(Raw(), get_scenario("thesis-nominal").with_overrides(dt=0.05))
     np.testing.assert_allclose(result.trajectories[0].tau[0], [0.75e4, -1e4], rtol=1e-6)
+
+
+def test_train_subcommand_is_registered_when_present():
+    import importlib.util
+
+    parser = cli.build_parser()
+    choices = parser._subparsers._group_actions[0].choices
+    assert ("train" in choices) == (importlib.util.find_spec("agents.train_cli") is not None)
+
+
+@pytest.mark.slow
+def test_ppo_path_policy_end_to_end(tmp_path, tiny):
+    pytest.importorskip("stable_baselines3")
+    run = tmp_path / "ppo"
+    done = run_module("train", "--timesteps", "256", "--n-envs", "2", "--seed", "1", "--out",
+                      str(run), "--no-progress", "-q")  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    out = tmp_path / "ev"
+    code = cli.main(["evaluate", "--policy", f"ppo:{run}", "--scenario", "thesis-nominal",
+                     "--dt", "0.05", "--out", str(out), "-q"])  # fmt: skip
+    assert code == 0
+    card = json.loads((out / "run_card.json").read_text())
+    # the agent's own 200 N·m limit, not the thesis scenario's 1e4 N·m
+    assert card["settings"]["policy_max_torque"] == [200.0, 200.0]
+    traj = np.loadtxt(out / "trajectories" / "episode_0000.csv", delimiter=",", skiprows=1)
+    assert np.abs(traj[:, 7:9]).max() <= 200.0 + 1e-9
