@@ -456,3 +456,19 @@ def test_register_validates():
             "", lambda *a: None, gains_type=PIDGains, default_gains=PIDGains(), summary="-"
         )
     assert "x" not in baselines.available()
+
+
+def test_make_accepts_the_vector_env_and_drives_every_arm():
+    venv = gym.make_vec("TwoLinkArm-v0", num_envs=3)
+    policy = baselines.make("pid", venv)
+    assert policy.dt == venv.unwrapped.config.dt
+    obs, _ = venv.reset(seed=0)
+    starts = np.ones(3, dtype=bool)
+    state = None
+    for _ in range(1000):
+        action, state = policy.predict(obs, state=state, episode_start=starts)
+        obs, _, terminated, truncated, _ = venv.step(action)
+        starts = terminated | truncated
+    assert state.shape == (3, 2)
+    assert np.abs(obs[:, 14:16]).max() < 0.02
+    venv.close()

@@ -325,7 +325,7 @@ def test_sinusoidal_disturbance_default_dt():
 
     Measured: PID (0.003, 0.079), smc (0.012, 0.0035), smc-bl (0.000, 0.0054) rad. smc-bl beats
     the PID on both joints; sign SMC beats it on joint 2 only: at dt = 0.01 its chattering
-    leaves a 1 cm-rad ripple on joint 1, four times the PID's error. (Joint 1 feels almost no
+    leaves a 0.012 rad ripple on joint 1, four times the PID's error. (Joint 1 feels almost no
     disturbance at the target pose: M⁻¹ (2, 2) has a zero first entry at q2 = -π/2.)
     """
     err = _disturbed(0.01)
