@@ -20,7 +20,6 @@ from zero. :meth:`Controller.reset` clears it.
 
 from __future__ import annotations
 
-import math
 from abc import ABC, abstractmethod
 from typing import Any, ClassVar
 
@@ -29,48 +28,25 @@ from numpy.typing import ArrayLike, NDArray
 
 from two_link_env.actions import torque_to_action
 from two_link_env.observation import OBS_DIM, unpack
-from two_link_env.params import ArmParams, pair
+from two_link_env.params import ArmParams, _non_negative, _positive, pair
 
 FloatArray = NDArray[np.float64]
 Pair = tuple[float, float]
 
 
-def _number(name: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise TypeError(f"{name} must be a real number, got {type(value).__name__}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value}")
-    return value
-
-
-def _check_positive(name: str, value: Any) -> float:
-    value = _number(name, value)
-    if value <= 0.0:
-        raise ValueError(f"{name} must be > 0, got {value}")
-    return value
-
-
-def _check_non_negative(name: str, value: Any) -> float:
-    value = _number(name, value)
-    if value < 0.0:
-        raise ValueError(f"{name} must be >= 0, got {value}")
-    return value
-
-
 def positive_pair(name: str, value: Any) -> Pair:
     """Validate a per-joint pair of numbers > 0 (a scalar applies to both joints)."""
-    return pair(name, value, _check_positive)
+    return pair(name, value, _positive)
 
 
 def non_negative_pair(name: str, value: Any) -> Pair:
     """Validate a per-joint pair of numbers >= 0 (a scalar applies to both joints)."""
-    return pair(name, value, _check_non_negative)
+    return pair(name, value, _non_negative)
 
 
 def positive_number(name: str, value: Any) -> float:
     """Validate one finite number > 0."""
-    return _check_positive(name, value)
+    return _positive(name, value)
 
 
 class Controller(ABC):
@@ -103,10 +79,7 @@ class Controller(ABC):
         if not isinstance(nominal, ArmParams):
             raise TypeError(f"nominal must be ArmParams, got {type(nominal).__name__}")
         self.dt = positive_number("dt", dt)
-        limit = max_torque
-        if isinstance(limit, np.ndarray):
-            limit = tuple(limit.tolist())
-        self.max_torque: Pair = positive_pair("max_torque", limit)
+        self.max_torque: Pair = positive_pair("max_torque", max_torque)
         self.nominal = nominal
         self._max_torque = np.array(self.max_torque)
         self._memory: FloatArray | None = None

@@ -137,7 +137,7 @@ def layer_ratio(k: ArrayLike, phi: ArrayLike, dt: float) -> Pair:
         phi: Boundary-layer thickness per joint (rad/s), > 0.
         dt: Control period (s), > 0.
     """
-    k, phi = positive_pair("k", _as_pair(k)), positive_pair("phi", _as_pair(phi))
+    k, phi = positive_pair("k", k), positive_pair("phi", phi)
     dt = positive_number("dt", dt)
     return (k[0] * dt / phi[0], k[1] * dt / phi[1])
 
@@ -150,18 +150,12 @@ def discrete_boundary_layer(k: ArrayLike, dt: float, ratio: float = BOUNDARY_LAY
         dt: Control period (s), > 0.
         ratio: Target ``K dt / Φ``, in (0, 1] for a monotone loop.
     """
-    k = positive_pair("k", _as_pair(k))
+    k = positive_pair("k", k)
     dt = positive_number("dt", dt)
     ratio = positive_number("ratio", ratio)
     if ratio > 1.0:
         raise ValueError(f"ratio must be in (0, 1] (monotone sampled loop), got {ratio}")
     return (k[0] * dt / ratio, k[1] * dt / ratio)
-
-
-def _as_pair(value: Any) -> Any:
-    if isinstance(value, np.ndarray):
-        return tuple(value.tolist())
-    return value
 
 
 class SlidingModeController(Controller):
@@ -273,7 +267,7 @@ class SlidingDesign:
 def _factor_range(name: str, value: Any) -> Pair:
     if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
         value = (1.0, value) if value >= 1.0 else (value, 1.0)
-    lo, hi = positive_pair(name, _as_pair(value))
+    lo, hi = positive_pair(name, value)
     if lo > hi:
         raise ValueError(f"{name} must be (low, high) with low <= high, got {value!r}")
     return lo, hi
@@ -358,14 +352,12 @@ def design_switching_gains(
         raise TypeError(f"nominal must be ArmParams, got {type(nominal).__name__}")
     masses = _factor_range("mass_factor", mass_factor)
     lengths = _factor_range("length_factor", length_factor)
-    d_bar = np.array(non_negative_pair("disturbance", _as_pair(disturbance)))
-    v_bar = np.array(non_negative_pair("max_speed", _as_pair(max_speed)))
-    vd_bar = np.array(non_negative_pair("max_reference_speed", _as_pair(max_reference_speed)))
-    ad_bar = np.array(
-        non_negative_pair("max_reference_acceleration", _as_pair(max_reference_acceleration))
-    )
-    lam_arr = np.array(positive_pair("lam", _as_pair(lam)))
-    eta_arr = np.array(positive_pair("eta", _as_pair(eta)))
+    d_bar = np.array(non_negative_pair("disturbance", disturbance))
+    v_bar = np.array(non_negative_pair("max_speed", max_speed))
+    vd_bar = np.array(non_negative_pair("max_reference_speed", max_reference_speed))
+    ad_bar = np.array(non_negative_pair("max_reference_acceleration", max_reference_acceleration))
+    lam_arr = np.array(positive_pair("lam", lam))
+    eta_arr = np.array(positive_pair("eta", eta))
     for name, value, low in (("grid", grid, 4), ("factor_samples", factor_samples, 2)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise ValueError(f"{name} must be an int >= {low}, got {value!r}")
