@@ -50,21 +50,22 @@ ERR_NONFINITE_ACTION: Final = -1
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
 
-def compile_parallel(func: Any, family: types.SimpleNamespace) -> Any:
-    """Compile ``func`` with ``parallel=True`` over the compiled functions of ``family``.
+def compile_with(func: Any, compiled: dict[str, Any], **options: Any) -> Any:
+    """Compile ``func`` with Numba ``options`` so that it calls the ``compiled`` functions.
 
-    Like :func:`two_link_env._jit.jit_family` for one function whose ``prange`` loop runs on
-    Numba's threads; without Numba, ``func`` itself (``prange`` is then ``range``).
+    Like :func:`two_link_env._jit.jit_family` for one function that needs options of its own
+    (``parallel=True``); without Numba, ``func`` itself (``prange`` is then
+    ``range``).
     """
     if not _jit.HAVE_NUMBA:  # pragma: no cover
         return func
     namespace = dict(func.__globals__)
-    namespace.update(vars(family))
+    namespace.update(compiled)
     clone = types.FunctionType(func.__code__, namespace, func.__name__, func.__defaults__)
     clone.__module__ = func.__module__
     clone.__qualname__ = func.__qualname__
     clone.__doc__ = func.__doc__
-    return _jit._numba.njit(cache=True, parallel=True, error_model="numpy")(clone)
+    return _jit._numba.njit(cache=True, error_model="numpy", **options)(clone)
 
 
 def observe_arms(x, k, ref, noise, dt, rows, obs, out):
@@ -80,44 +81,53 @@ def observe_arms(x, k, ref, noise, dt, rows, obs, out):
         )  # fmt: skip
 
 
-def step_arm(i, x, k, action, plant, terms, ref, noise, dt, substeps, weights, max_speed,
-             obs, out, diverged):  # fmt: skip
-    """Advance arm ``i`` by one control period (the body of :func:`step_arms`)."""
+def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
+               max_speed, obs, out, diverged):  # fmt: skip
+    """Advance arms ``lo <= i < hi`` with ``active[i]`` by one control period (no checks).
+
+    Per arm: clip the action and scale it to N·m; evaluate the disturbance at the start of the
+    period; integrate ``substeps`` RK4 steps with both torques held; on a non-finite or absurd
+    result (``|dq| > max_speed``) keep the previous state and flag ``diverged``; then compute the
+    observation, and the reward on the post-step state. Inactive arms are left untouched.
+    """
     h = dt / substeps
-    p = plant[i]
-    tau1 = action_to_torque_elements(action[i, 0], p[7])
-    tau2 = action_to_torque_elements(action[i, 1], p[8])
-    a1, a2 = tau1 / p[7], tau2 / p[8]
-    d1, d2 = disturbance_elements(terms[i], k[i] * dt)
-    q1, q2, dq1, dq2 = rk4_substeps_elements(
-        x[i, 0], x[i, 1], x[i, 2], x[i, 3], tau1 + d1, tau2 + d2,
-        p[0], p[1], p[2], p[3], p[4], p[5], p[6], h, substeps,
-    )  # fmt: skip
-    bad = not (
-        np.isfinite(q1) and np.isfinite(q2) and np.isfinite(dq1) and np.isfinite(dq2)
-        and abs(dq1) <= max_speed and abs(dq2) <= max_speed
-    )  # fmt: skip
-    diverged[i] = bad
-    if not bad:
-        x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q1, q2, dq1, dq2
-    k[i] += 1
-    r = reference_elements(ref[i], k[i] * dt)
-    q1, q2, dq1, dq2 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
-    e1, e2 = q1 - r[0], q2 - r[1]
-    de1, de2 = dq1 - r[2], dq2 - r[3]
-    r_track = -weights[0] * np.sqrt(e1 * e1 + e2 * e2)
-    r_vel = -weights[1] * (de1 * de1 + de2 * de2)
-    r_ctrl = -weights[2] * (a1 * a1 + a2 * a2)
-    r_div = -weights[3] if bad else 0.0
-    o = out[i]
-    o[0] = r_track + r_vel + r_ctrl + r_div
-    o[1], o[2], o[3], o[4] = r_track, r_vel, r_ctrl, r_div
-    o[5], o[6], o[7], o[8] = tau1, tau2, d1, d2
-    for c in range(6):
-        o[9 + c] = r[c]
-    observation_elements(
-        obs[i], q1 + noise[i, 0], q2 + noise[i, 1], dq1 + noise[i, 2], dq2 + noise[i, 3], r
-    )
+    for i in range(lo, hi):
+        if not active[i]:
+            continue
+        p = plant[i]
+        tau1 = action_to_torque_elements(action[i, 0], p[7])
+        tau2 = action_to_torque_elements(action[i, 1], p[8])
+        a1, a2 = tau1 / p[7], tau2 / p[8]
+        d1, d2 = disturbance_elements(terms[i], k[i] * dt)
+        q1, q2, dq1, dq2 = rk4_substeps_elements(
+            x[i, 0], x[i, 1], x[i, 2], x[i, 3], tau1 + d1, tau2 + d2,
+            p[0], p[1], p[2], p[3], p[4], p[5], p[6], h, substeps,
+        )  # fmt: skip
+        bad = not (
+            np.isfinite(q1) and np.isfinite(q2) and np.isfinite(dq1) and np.isfinite(dq2)
+            and abs(dq1) <= max_speed and abs(dq2) <= max_speed
+        )  # fmt: skip
+        diverged[i] = bad
+        if not bad:
+            x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q1, q2, dq1, dq2
+        k[i] += 1
+        r = reference_elements(ref[i], k[i] * dt)
+        q1, q2, dq1, dq2 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+        e1, e2 = q1 - r[0], q2 - r[1]
+        de1, de2 = dq1 - r[2], dq2 - r[3]
+        r_track = -weights[0] * np.sqrt(e1 * e1 + e2 * e2)
+        r_vel = -weights[1] * (de1 * de1 + de2 * de2)
+        r_ctrl = -weights[2] * (a1 * a1 + a2 * a2)
+        r_div = -weights[3] if bad else 0.0
+        o = out[i]
+        o[0] = r_track + r_vel + r_ctrl + r_div
+        o[1], o[2], o[3], o[4] = r_track, r_vel, r_ctrl, r_div
+        o[5], o[6], o[7], o[8] = tau1, tau2, d1, d2
+        for c in range(6):
+            o[9 + c] = r[c]
+        observation_elements(
+            obs[i], q1 + noise[i, 0], q2 + noise[i, 1], dq1 + noise[i, 2], dq2 + noise[i, 3], r
+        )
 
 
 def actions_finite(action, active):
@@ -132,34 +142,29 @@ def step_arms(x, k, action, active, plant, terms, ref, noise, dt, substeps, weig
               obs, out, diverged):  # fmt: skip
     """Advance every arm with ``active[i]`` by one control period; 0, or -1 on a bad action.
 
-    Returns -1 (and steps no arm) if the action of an active arm is not finite.
-
-    Per arm: clip the action and scale it to N·m; evaluate the disturbance at the start of the
-    period; integrate ``substeps`` RK4 steps with both torques held; on a non-finite or absurd
-    result (``|dq| > max_speed``) keep the previous state and flag ``diverged``; then compute the
-    observation, and the reward on the post-step state. Inactive arms are left untouched.
+    Returns -1 (and steps no arm) if the action of an active arm is not finite. See
+    :func:`step_range` for what a step does.
     """
     if not actions_finite(action, active):
         return ERR_NONFINITE_ACTION
-    for i in range(x.shape[0]):
-        if active[i]:
-            step_arm(i, x, k, action, plant, terms, ref, noise, dt, substeps, weights, max_speed,
-                     obs, out, diverged)  # fmt: skip
+    step_range(0, x.shape[0], x, k, action, active, plant, terms, ref, noise, dt, substeps,
+               weights, max_speed, obs, out, diverged)  # fmt: skip
     return 0
 
 
 def step_arms_parallel(x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
-                       max_speed, obs, out, diverged):  # fmt: skip
-    """:func:`step_arms` with the loop over arms spread over Numba's threads (``prange``).
+                       max_speed, obs, out, diverged, n_chunks):  # fmt: skip
+    """:func:`step_arms` with the arms split into ``n_chunks`` blocks run on Numba's threads.
 
     Arms are independent, so every arm's result is bit-identical to the serial kernel's.
     """
     if not actions_finite(action, active):
         return ERR_NONFINITE_ACTION
-    for i in prange(x.shape[0]):
-        if active[i]:
-            step_arm(i, x, k, action, plant, terms, ref, noise, dt, substeps, weights, max_speed,
-                     obs, out, diverged)  # fmt: skip
+    n = x.shape[0]
+    for c in prange(n_chunks):
+        lo, hi = c * n // n_chunks, (c + 1) * n // n_chunks
+        step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps,
+                   weights, max_speed, obs, out, diverged)  # fmt: skip
     return 0
 
 
@@ -170,10 +175,10 @@ _compiled = jit_family(
     reference_elements,
     observation_elements,
     observe_arms,
-    step_arm,
     actions_finite,
+    step_range,
     step_arms,
 )
 observe_arms_compiled = _compiled.observe_arms
 step_arms_compiled = _compiled.step_arms
-step_arms_parallel_compiled = compile_parallel(step_arms_parallel, _compiled)
+step_arms_parallel_compiled = compile_with(step_arms_parallel, vars(_compiled), parallel=True)

@@ -31,6 +31,9 @@ NOISE_BLOCK: Final = 128
 
 RESET_OPTION_KEYS: Final = ("q0", "dq0", "qd", "params")
 
+PARALLEL_BLOCKS: Final = 64
+"""With ``num_threads > 1`` the arms are split into this many blocks, taken by idle threads."""
+
 
 @dataclass(frozen=True, slots=True)
 class EnvConfig:
@@ -339,22 +342,26 @@ class ArmBatch:
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
         if self.num_threads > 1 and _numba_threads_available():
-            previous = _jit._numba.get_num_threads()
-            _jit._numba.set_num_threads(min(self.num_threads, _jit._numba.config.NUMBA_NUM_THREADS))
+            nb = _jit._numba
+            threads = min(self.num_threads, nb.config.NUMBA_NUM_THREADS)
+            previous = nb.get_num_threads()
+            nb.set_num_threads(threads)
+            chunk = nb.set_parallel_chunksize(1)  # blocks are handed out dynamically
             try:
-                code = self._call(kernel.step_arms_parallel_compiled, active)
+                code = self._call(kernel.step_arms_parallel_compiled, active, PARALLEL_BLOCKS)
             finally:
-                _jit._numba.set_num_threads(previous)
+                nb.set_parallel_chunksize(chunk)
+                nb.set_num_threads(previous)
         else:
             code = self._call(kernel.step_arms_compiled, active)
         if code == kernel.ERR_NONFINITE_ACTION:
             raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
 
-    def _call(self, func: Any, active: NDArray[np.bool_]) -> int:
+    def _call(self, func: Any, active: NDArray[np.bool_], *extra: Any) -> int:
         return func(
             self.x, self.k, self.action, active, self.plant, self.terms, self.ref, self.noise,
             self.config.dt, self.config.substeps, self._weights, self.config.max_speed,
-            self.obs, self.out, self.diverged,
+            self.obs, self.out, self.diverged, *extra,
         )  # fmt: skip
 
     @property
