@@ -194,7 +194,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from agents.io import atomic_write_csv, atomic_write_json, atomic_write_text
 
     started = time.perf_counter()
-    names = args.policies if args.policies else policy_names.default_policies()
+    names = args.policies if args.policies else policy_names.available()
     if not names:
         raise UsageError("no policies available (is the baselines package installed?)")
     _check_policies(names)

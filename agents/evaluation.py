@@ -22,7 +22,7 @@ has ``n`` rows, the last at ``t = (n - 1) dt``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -155,8 +155,8 @@ class EvalResult:
         }
 
     def mean(self, metric: str, joint: int) -> float:
-        """Mean of ``metric`` over the episodes for ``joint`` (1 or 2)."""
-        return self.summary()["joints"][joint - 1][metric]["mean"]
+        """Mean of ``metric`` over the episodes for ``joint`` (1 or 2), as in :meth:`summary`."""
+        return float(np.mean([float(ep[joint - 1][metric]) for ep in self.metrics]))
 
 
 def _stats(values: NDArray[np.float64]) -> dict[str, float]:
@@ -267,21 +267,3 @@ def evaluate(
     finally:
         env.close()
     return EvalResult(name, scenario, trajectories, metrics, limit, options)
-
-
-def evaluate_many(
-    policies: Sequence[PolicySpec],
-    scenarios: Sequence[Scenario],
-    **kwargs: Any,
-) -> dict[tuple[str, str], EvalResult]:
-    """:func:`evaluate` every policy on every scenario (same seeds for all policies).
-
-    Returns:
-        Results keyed by ``(policy name, scenario name)``, scenarios outermost.
-    """
-    out = {}
-    for scenario in scenarios:
-        for policy in policies:
-            result = evaluate(policy, scenario, **kwargs)
-            out[(result.policy, scenario.name)] = result
-    return out

@@ -71,16 +71,11 @@ def baseline_names() -> list[str]:
 
 
 def available() -> list[str]:
-    """Every name :func:`make_policy` accepts, except the open-ended ``ppo:PATH``."""
+    """Every name :func:`make_policy` accepts except ``ppo:PATH``: ``compare``'s default list."""
     names = baseline_names()
     if shipped_agent_path() is not None:
         names.append(SHIPPED_NAME)
     return names
-
-
-def default_policies() -> list[str]:
-    """What ``compare`` runs when no policy is named: every baseline, and the shipped agent."""
-    return available()
 
 
 def describe_valid() -> str:

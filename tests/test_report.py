@@ -1,4 +1,5 @@
 import dataclasses
+import importlib.util
 import json
 
 import pytest
@@ -43,7 +44,8 @@ def test_reproduce_end_to_end(tmp_path, short_thesis, capsys):
     assert verdicts <= {"holds", "does not hold"} | {
         v for v in verdicts if v.startswith("holds only")
     }
-    assert (out / "report.html").is_file()
+    has_markdown = importlib.util.find_spec("markdown") is not None
+    assert (out / "report.html").is_file() == has_markdown  # HTML only where it is cheap
     assert (out / "run_card.json").is_file()
 
 
