@@ -54,8 +54,12 @@ class UnknownPolicyError(ValueError):
 
 def shipped_agent_path() -> Path | None:
     """Path of the PPO agent shipped with the package, or ``None`` if this install has none."""
-    from agents import ppo  # light: stable-baselines3 is imported only by ppo.load
-
+    try:
+        from agents import ppo  # light: stable-baselines3 is imported only by ppo.load
+    except ModuleNotFoundError as exc:
+        if exc.name != "agents.ppo":
+            raise
+        return None  # an install without the PPO agent module ships no agent
     return ppo.shipped_agent_path()
 
 
