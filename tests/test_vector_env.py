@@ -23,6 +23,7 @@ from two_link_env import (
     UniformAbsolute,
     UniformScale,
 )
+from two_link_env.simulation import PARALLEL_MIN_ARMS
 from two_link_env.vector import INFO_KEYS, TwoLinkArmVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -227,14 +228,15 @@ def test_outputs_handed_out_stay_valid() -> None:
 
 
 def test_threads_give_identical_results() -> None:
+    n = PARALLEL_MIN_ARMS
     out = []
     for threads in (1, 2):
-        envs = make_vec(64, num_threads=threads, max_episode_steps=20, **RANDOM_KW)
+        envs = make_vec(n, num_threads=threads, max_episode_steps=12, task="random", max_speed=8.0)
         obs, _ = envs.reset(seed=3)
         rng = np.random.default_rng(1)
         trace = [obs]
-        for _ in range(30):
-            trace.append(envs.step(rng.uniform(-1, 1, (64, 2)))[0])
+        for _ in range(15):
+            trace.append(envs.step(rng.uniform(-1, 1, (n, 2)))[0])
         out.append(np.array(trace))
     np.testing.assert_array_equal(out[0], out[1])
 

@@ -33,6 +33,8 @@ RESET_OPTION_KEYS: Final = ("q0", "dq0", "qd", "params")
 
 PARALLEL_BLOCKS: Final = 64
 """With ``num_threads > 1`` the arms are split into this many blocks, taken by idle threads."""
+PARALLEL_MIN_ARMS: Final = 1024
+"""Smaller batches always run the serial kernel (starting threads would cost more)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -225,8 +227,9 @@ class ArmBatch:
     Args:
         config: The env configuration shared by all arms.
         n: Number of arms, >= 1.
-        num_threads: Threads of the compiled step (Numba ``prange``); 1 (the default) runs the
-            serial kernel. Results are bit-identical for any thread count.
+        num_threads: Threads of the compiled step (Numba ``prange``) for batches of at least
+            :data:`PARALLEL_MIN_ARMS` arms; 1 (the default) runs the serial kernel. Results are
+            bit-identical for any thread count.
     """
 
     def __init__(self, config: EnvConfig, n: int, num_threads: int = 1) -> None:
@@ -341,7 +344,7 @@ class ArmBatch:
             for i in np.flatnonzero((idx == 0) & active):
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
-        if self.num_threads > 1 and _numba_threads_available():
+        if self.num_threads > 1 and self.n >= PARALLEL_MIN_ARMS and _numba_threads_available():
             nb = _jit._numba
             threads = min(self.num_threads, nb.config.NUMBA_NUM_THREADS)
             previous = nb.get_num_threads()

@@ -125,10 +125,11 @@ class TwoLinkArmVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], ND
     ## Arguments
 
     ``num_envs`` (>= 1), ``max_episode_steps`` (int >= 1 or ``None``, default 1000),
-    ``autoreset_mode`` (above), ``num_threads`` (threads of the compiled step, >= 1, default 1:
-    two threads are faster on an idle machine but slower when another process holds a core;
-    results are identical), ``render_mode`` (``None`` or ``"rgb_array"``: ``render()`` returns
-    frames of the first :data:`RENDER_ARMS` arms), and every keyword of
+    ``autoreset_mode`` (above), ``num_threads`` (threads of the compiled step for batches of
+    at least 1024 arms, >= 1, default 1: more threads only pay on otherwise idle cores and are
+    much slower when another process holds one; results are identical), ``render_mode``
+    (``None`` or ``"rgb_array"``: ``render()`` returns frames of the first :data:`RENDER_ARMS`
+    arms), and every keyword of
     :class:`~two_link_env.env.TwoLinkArmEnv` with the same meaning and validation.
 
     ``reset(options=...)`` takes the single env's options, either shared by all arms
