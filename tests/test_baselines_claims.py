@@ -312,20 +312,22 @@ def test_heavy_plant_updated_model_thesis_gains_succeed():
 # -- sinusoidal disturbance ------------------------------------------------------------------
 
 
-def _disturbed(dt: float) -> dict[str, np.ndarray]:
+def _disturbed(dt: float, **smc_bl) -> dict[str, np.ndarray]:
     env = make_env(dt=dt, disturbance=Sinusoid(amplitude=2.0, frequency=1.0))
-    return {
-        name: rollout(baselines.make(name, env), env).final_error(2.0)
-        for name in ("pid", "smc", "smc-bl")
+    policies = {
+        "pid": baselines.make("pid", env),
+        "smc": baselines.make("smc", env),
+        "smc-bl": baselines.make("smc-bl", env, **smc_bl),
     }
+    return {name: rollout(policy, env).final_error(2.0) for name, policy in policies.items()}
 
 
 def test_sinusoidal_disturbance_default_dt():
     """2 N·m, 1 Hz on both joints; steady-state max |e| over the last 2 s (two periods).
 
-    Measured: PID (0.003, 0.079), smc (0.012, 0.0035), smc-bl (0.000, 0.0054) rad. smc-bl beats
+    Measured: PID (0.0010, 0.038), smc (0.012, 0.0031), smc-bl (1e-5, 0.0054) rad. smc-bl beats
     the PID on both joints; sign SMC beats it on joint 2 only: at dt = 0.01 its chattering
-    leaves a 0.012 rad ripple on joint 1, four times the PID's error. (Joint 1 feels almost no
+    leaves a 0.012 rad ripple on joint 1, twelve times the PID's error. (Joint 1 feels almost no
     disturbance at the target pose: M⁻¹ (2, 2) has a zero first entry at q2 = -π/2.)
     """
     err = _disturbed(0.01)
@@ -336,11 +338,12 @@ def test_sinusoidal_disturbance_default_dt():
 
 
 def test_sinusoidal_disturbance_where_the_layer_condition_holds():
-    """At dt = 0.001 (where even the thesis Φ = 0.01 satisfies K dt/Φ <= 1) both SMCs beat the
-    PID on joint 2 by more than an order of magnitude. Joint 1 barely feels the disturbance at
-    the target pose: every controller stays within 2 mrad there, and sign SMC's ripple is as large
-    as the PID's error (measured 0.90 vs 0.93 mrad; smc-bl 1e-7 rad)."""
-    err = _disturbed(0.001)
+    """At dt = 0.001, where the thesis's own Φ = 0.01 satisfies K dt/Φ <= 1 (r = 1, 0.4), both
+    SMCs (smc-bl with the thesis Φ) beat the PID on joint 2 by more than an order of magnitude.
+    Joint 1 barely feels the disturbance at the target pose: every controller stays within
+    2 mrad there, and sign SMC's ripple is as large as the PID's error (measured 0.90 vs
+    0.93 mrad; joint 2: PID 0.037, smc 3.0e-4, smc-bl 6.7e-4 rad)."""
+    err = _disturbed(0.001, phi=0.01)
     for name in ("smc", "smc-bl"):
         assert err[name][1] * 10 < err["pid"][1], (name, err)
         assert err[name][0] < 2e-3, (name, err)
