@@ -18,6 +18,7 @@ torque the policy meant, saturated at the policy's own limit.
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final, Protocol
@@ -54,8 +55,8 @@ class UnknownPolicyError(ValueError):
 
 def shipped_agent_path() -> Path | None:
     """Path of the PPO agent shipped with the package, or ``None`` if this install has none."""
-    try:
-        from agents import ppo  # light: stable-baselines3 is imported only by ppo.load
+    try:  # agents.ppo is light: stable-baselines3 is imported only by ppo.load
+        ppo = importlib.import_module("agents.ppo")
     except ModuleNotFoundError as exc:
         if exc.name != "agents.ppo":
             raise
