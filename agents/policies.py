@@ -152,11 +152,19 @@ class NamedPolicy:
     factory: Any
 
 
-def _load_ppo(name: str, path: Path) -> Any:
-    from agents import ppo  # stable-baselines3 and torch are imported by ppo.load only
+RL_MODULES: Final = ("agents.ppo", "stable_baselines3", "torch")
 
-    try:
-        return ppo.load(path)
+
+def _load_ppo(name: str, path: Path) -> Any:
+    try:  # stable-baselines3 and torch are imported by ppo.load only
+        return importlib.import_module("agents.ppo").load(path)
+    except ModuleNotFoundError as exc:
+        if exc.name not in RL_MODULES:
+            raise
+        raise UnknownPolicyError(
+            f"policy {name!r} needs the RL extra ({exc.name} is missing): "
+            "pip install 'two-link-arm[rl]'"
+        ) from None
     except (FileNotFoundError, ValueError) as exc:  # missing or corrupt agent files
         raise UnknownPolicyError(f"policy {name!r}: {exc}") from None
 
