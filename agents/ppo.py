@@ -1,0 +1,291 @@
+"""Trained PPO agents as policies: :func:`load` and the :class:`PPOAgent` it returns.
+
+An *agent folder* (written by ``two-link-arm train``; see :mod:`agents.train`) holds
+
+* ``model.zip``: the stable-baselines3 PPO model (weights and optimizer state);
+* ``vecnormalize.pkl``: the ``VecNormalize`` statistics the policy was trained with;
+* ``agent.json``: what the policy expects (env id, observation layout, feature transform, the
+  action scale and the torque limit its actions refer to, the training step count and seed);
+* ``config.yml``: the resolved experiment config (to retrain it).
+
+The agent applies exactly what training applied before the network: the feature transform,
+then the saved observation normalization (frozen), then the deterministic policy; its actions
+are ``action_scale * clip(policy output)`` in units of its own torque limit
+(:attr:`PPOAgent.max_torque`), which the policy resolver converts to another env's limit.
+
+The ``.zip`` and ``.pkl`` files are pickles underneath (as in stable-baselines3): load only files
+you trust.
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+from two_link_env.observation import OBS_DIM, OBS_NAMES
+
+MODEL_FILE: Final = "model.zip"
+VECNORMALIZE_FILE: Final = "vecnormalize.pkl"
+AGENT_FILE: Final = "agent.json"
+CONFIG_FILE: Final = "config.yml"
+AGENT_FORMAT: Final = 1
+"""Version of the ``agent.json`` layout."""
+
+
+class PPOAgent:
+    """A trained PPO policy with the ``predict``/``reset`` interface of the baselines.
+
+    Args:
+        model: The stable-baselines3 ``PPO`` model.
+        meta: The agent's ``agent.json`` content (see :func:`agent_meta`).
+        obs_mean: Running mean of the (feature-augmented) observation, or ``None`` (no
+            normalization).
+        obs_var: Running variance, same shape as ``obs_mean``.
+        path: Where the agent was loaded from (for messages).
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        meta: dict[str, Any],
+        obs_mean: NDArray[np.float64] | None,
+        obs_var: NDArray[np.float64] | None,
+        path: Path | None = None,
+    ) -> None:
+        """Wrap ``model``; see the class docstring."""
+        from agents.config import FeatureConfig
+
+        self.model = model
+        self.meta = meta
+        self.path = path
+        self.features = FeatureConfig(
+            error_scales=tuple(meta["features"]["error_scales"]),
+            velocity_scales=tuple(meta["features"]["velocity_scales"]),
+        )
+        self.action_scale = float(meta["action_scale"])
+        self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
+        self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var) + meta["epsilon"])
+        self._clip = float(meta["clip_obs"])
+
+    @property
+    def max_torque(self) -> tuple[float, float]:
+        """Torque limit (N·m) the agent's normalized actions refer to (its training env's)."""
+        mt = self.meta["max_torque"]
+        return (float(mt[0]), float(mt[1]))
+
+    @property
+    def dt(self) -> float:
+        """Control period (s) the agent was trained at."""
+        return float(self.meta["dt"])
+
+    def normalize(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        """The network input for env observations ``(..., OBS_DIM)``: features, then scaling."""
+        x = self.features.apply(observation)
+        if self._mean is None:
+            return x
+        z = np.clip((x - self._mean) / self._std, -self._clip, self._clip)
+        return z.astype(np.float32)
+
+    def predict(
+        self,
+        observation: NDArray[np.float32],
+        state: Any = None,
+        episode_start: Any = None,
+        deterministic: bool = True,
+    ) -> tuple[NDArray[np.float32], Any]:
+        """Normalized action(s) for one observation ``(16,)`` or a batch ``(N, 16)``.
+
+        Args:
+            observation: Env observation(s).
+            state: Unused (the policy has no memory); returned unchanged.
+            episode_start: Unused.
+            deterministic: Use the policy's mean action (the default, as in evaluation).
+
+        Returns:
+            ``(action, state)``: float32 actions in [-1, 1] of shape ``(2,)`` or ``(N, 2)``.
+
+        Raises:
+            ValueError: If the observation does not have ``OBS_DIM`` entries in its last axis.
+        """
+        obs = np.asarray(observation, dtype=np.float32)
+        if obs.ndim not in (1, 2) or obs.shape[-1] != OBS_DIM:
+            raise ValueError(
+                f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}"
+            )
+        import torch
+
+        x = self.normalize(obs)
+        with torch.no_grad():
+            out = self.model.policy._predict(
+                torch.as_tensor(x.reshape(-1, x.shape[-1])), deterministic=deterministic
+            )
+        action = np.clip(out.numpy().reshape(*obs.shape[:-1], 2), -1.0, 1.0) * self.action_scale
+        return action.astype(np.float32), state
+
+    def reset(self) -> None:
+        """Nothing to clear: the policy is memoryless."""
+
+    def __repr__(self) -> str:
+        where = "" if self.path is None else f" from {str(self.path)!r}"
+        return f"PPOAgent(steps={self.meta.get('num_timesteps')}{where})"
+
+
+def agent_meta(
+    *,
+    env_config: Any,
+    features: Any,
+    action_scale: float,
+    normalize: Any,
+    num_timesteps: int,
+    seed: int,
+) -> dict[str, Any]:
+    """The ``agent.json`` content for a policy trained on ``env_config``."""
+    return {
+        "format": AGENT_FORMAT,
+        "algo": "ppo",
+        "env_id": "TwoLinkArm-v0",
+        "observation": list(OBS_NAMES),
+        "observation_dim": OBS_DIM,
+        "action_dim": 2,
+        "features": {
+            "error_scales": list(features.error_scales),
+            "velocity_scales": list(features.velocity_scales),
+        },
+        "action_scale": float(action_scale),
+        "max_torque": [float(v) for v in env_config.max_torque],
+        "dt": float(env_config.dt),
+        "norm_obs": bool(normalize.norm_obs),
+        "clip_obs": float(normalize.clip_obs),
+        "epsilon": float(normalize.epsilon),
+        "num_timesteps": int(num_timesteps),
+        "seed": int(seed),
+    }
+
+
+def _agent_files(path: Path) -> tuple[Path, Path, Path]:
+    if path.is_dir():
+        folder, model = path, path / MODEL_FILE
+    else:
+        folder, model = path.parent, path
+    return model, folder / VECNORMALIZE_FILE, folder / AGENT_FILE
+
+
+def _read_meta(meta_path: Path) -> dict[str, Any]:
+    try:
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"cannot read agent file {str(meta_path)!r}: {exc}") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"agent file {str(meta_path)!r} is not a JSON object")
+    if meta.get("algo") != "ppo" or meta.get("env_id") != "TwoLinkArm-v0":
+        raise ValueError(
+            f"{str(meta_path)!r} describes a {meta.get('algo')!r} agent for "
+            f"{meta.get('env_id')!r}; expected a 'ppo' agent for 'TwoLinkArm-v0'"
+        )
+    if meta.get("observation") != list(OBS_NAMES):
+        raise ValueError(
+            f"{str(meta_path)!r}: the agent was trained on observation layout "
+            f"{meta.get('observation')}, this env has {list(OBS_NAMES)}; retrain it"
+        )
+    missing = [
+        k
+        for k in ("features", "action_scale", "max_torque", "dt", "clip_obs", "epsilon")
+        if k not in meta
+    ]
+    if missing:
+        raise ValueError(f"agent file {str(meta_path)!r} lacks key(s) {missing}")
+    return meta
+
+
+def _read_obs_stats(path: Path, dim: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    try:
+        with path.open("rb") as fh:
+            vecnorm = pickle.load(fh)
+        mean = np.asarray(vecnorm.obs_rms.mean, dtype=np.float64)
+        var = np.asarray(vecnorm.obs_rms.var, dtype=np.float64)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"normalization statistics not found: {str(path)!r}") from None
+    except Exception as exc:
+        raise ValueError(
+            f"cannot read VecNormalize statistics {str(path)!r}: {type(exc).__name__}: {exc}"
+        ) from None
+    if mean.shape != (dim,) or var.shape != (dim,):
+        raise ValueError(
+            f"{str(path)!r}: normalization statistics have shape {mean.shape}, the policy "
+            f"expects ({dim},)"
+        )
+    return mean, var
+
+
+def load(path: str | Path) -> PPOAgent:
+    """Load a trained agent from an agent folder or its ``model.zip``.
+
+    Args:
+        path: A folder written by ``two-link-arm train`` (a run folder, its ``best/`` folder, a
+            checkpoint folder, the shipped agent) or the ``.zip`` model inside one.
+
+    Returns:
+        A :class:`PPOAgent` (``predict``/``reset``), its actions in units of
+        :attr:`PPOAgent.max_torque`.
+
+    Raises:
+        FileNotFoundError: If the model, its ``agent.json`` or its statistics are missing.
+        ValueError: If a file is corrupt, or the agent was trained for another env, observation
+            layout or feature transform (the message names the file).
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no PPO agent at {str(path)!r}")
+    model_path, vecnorm_path, meta_path = _agent_files(path)
+    for p in (model_path, meta_path):
+        if not p.is_file():
+            raise FileNotFoundError(f"PPO agent file not found: {str(p)!r}")
+    meta = _read_meta(meta_path)
+
+    from stable_baselines3 import PPO
+
+    # Schedules are not needed to act; replacing them avoids unpickling training-only objects.
+    custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+    try:
+        model = PPO.load(model_path, device="cpu", custom_objects=custom)
+    except Exception as exc:
+        raise ValueError(
+            f"cannot load PPO model {str(model_path)!r}: {type(exc).__name__}: {exc}"
+        ) from None
+    from agents.config import FeatureConfig
+
+    features = FeatureConfig(
+        tuple(meta["features"]["error_scales"]), tuple(meta["features"]["velocity_scales"])
+    )
+    dim = OBS_DIM + features.n_extra
+    obs_shape = getattr(model.observation_space, "shape", None)
+    act_shape = getattr(model.action_space, "shape", None)
+    if obs_shape != (dim,) or act_shape != (2,):
+        raise ValueError(
+            f"{str(model_path)!r}: the model takes observations {obs_shape} and actions "
+            f"{act_shape}; this env's agent needs ({dim},) and (2,)"
+        )
+    mean = var = None
+    if meta.get("norm_obs", True):
+        mean, var = _read_obs_stats(vecnorm_path, dim)
+    return PPOAgent(model, meta, mean, var, path=path)
+
+
+def shipped_agent_path() -> Path | None:
+    """Path of the shipped agent's ``model.zip`` (``agents/shipped/``, via importlib.resources).
+
+    Returns:
+        The path, or ``None`` if this install has no shipped agent.
+    """
+    from importlib.resources import files
+
+    path = Path(str(files("agents") / "shipped" / MODEL_FILE))
+    return path if path.is_file() else None
+
+
+__all__ = ["PPOAgent", "agent_meta", "load", "shipped_agent_path"]

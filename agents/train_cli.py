@@ -1,0 +1,196 @@
+"""The ``two-link-arm train`` subcommand (also runnable as ``python -m agents.train_cli``).
+
+Examples::
+
+    two-link-arm train --algo ppo --out runs/ppo                      # tuned default config
+    two-link-arm train --algo ppo --config my.yaml --seed 3 --timesteps 2e6 --out runs/ppo3
+    two-link-arm train --resume runs/ppo                              # continue after Ctrl-C
+
+Bad input prints one line and exits with status 2; Ctrl-C saves a checkpoint and exits 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+PROG = "two-link-arm train"
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+DESCRIPTION = (
+    "Train PPO (stable-baselines3) on TwoLinkArm-v0 from a zoo-style YAML config (default: the "
+    "tuned agents/configs/ppo_two_link_arm.yaml). Writes into --out: run_card.json, config.yml, "
+    "the final agent (model.zip, vecnormalize.pkl, agent.json), best/ (best evaluation), "
+    "checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) or use it as "
+    "policy ppo:DIR/model.zip."
+)
+
+
+def _timesteps(text: str) -> int:
+    """An integer >= 1, also written as 2e6."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of steps >= 1, got {text!r}") from None
+    if not value.is_integer() or value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of steps >= 1, got {text!r}")
+    return int(value)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer in [0, 2**31), got {text!r}"
+        ) from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**31), got {value}")
+    return value
+
+
+def configure(p: argparse.ArgumentParser) -> None:
+    """Add the ``train`` options to ``p``."""
+    p.add_argument("--algo", default="ppo", choices=["ppo"], help="algorithm")
+    p.add_argument("--config", default=None, metavar="FILE", help="experiment YAML (zoo-style)")
+    p.add_argument(
+        "--timesteps", type=_timesteps, default=None, metavar="N", help="total env steps"
+    )
+    p.add_argument("--seed", type=_seed, default=None, metavar="K", help="seed (drawn if absent)")
+    p.add_argument(
+        "--n-envs", type=_positive_int, default=None, metavar="N", help="parallel training arms"
+    )
+    p.add_argument(
+        "--scenario", default=None, metavar="S", help="training scenario (name or YAML file)"
+    )
+    p.add_argument("--out", default=None, metavar="DIR", help="run folder (new or empty)")
+    p.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
+    p.add_argument("--force", action="store_true", help="replace an earlier run in --out")
+    p.add_argument(
+        "--backend",
+        default="auto",
+        choices=["auto", "native", "dummy"],
+        help="training VecEnv: native batched adapter, SB3 DummyVecEnv, or auto",
+    )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``train`` on the ``two-link-arm`` subparsers; its handler is :func:`run`."""
+    p = subparsers.add_parser(
+        "train",
+        help="train PPO (writes a run folder with the agent)",
+        description=DESCRIPTION,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        epilog="example:\n  two-link-arm train --algo ppo --seed 0 --out runs/ppo",
+    )
+    configure(p)
+    p.set_defaults(handler=run)
+    return p
+
+
+def _fail(message: str) -> int:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``train`` with parsed ``args``; returns the exit status (0, 2 or 130)."""
+    from agents.config import ConfigError
+    from agents.io import OutputExistsError
+
+    quiet = bool(getattr(args, "quiet", False))
+
+    def log(msg: str) -> None:
+        if not quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    progress = not getattr(args, "no_progress", False) and sys.stderr.isatty() and not quiet
+    if args.resume is not None:
+        extra = [
+            name
+            for name in ("config", "seed", "n_envs", "scenario", "out")
+            if getattr(args, name) is not None
+        ]
+        if extra:
+            flags = ", ".join("--" + n.replace("_", "-") for n in extra)
+            return _fail(f"--resume continues a run with its own settings; drop {flags}")
+    elif args.out is None:
+        return _fail("--out DIR is required (or --resume DIR)")
+    try:
+        from agents import train as train_mod
+    except ImportError as exc:  # pragma: no cover - missing optional dependencies
+        return _fail(f"training needs the 'rl' extra (stable-baselines3, torch): {exc}")
+    try:
+        if args.resume is not None:
+            run_dir = train_mod.resume(
+                args.resume,
+                timesteps=args.timesteps,
+                backend=args.backend,
+                progress_bar=progress,
+                log=log,
+            )
+        else:
+            run_dir = train_mod.train(
+                args.config,
+                args.out,
+                timesteps=args.timesteps,
+                seed=args.seed,
+                n_envs=args.n_envs,
+                scenario=args.scenario,
+                force=args.force,
+                backend=args.backend,
+                progress_bar=progress,
+                log=log,
+            )
+    except train_mod.TrainingInterrupted as exc:
+        print(
+            f"{PROG}: interrupted; checkpoint saved in {exc.checkpoint}; continue with "
+            f"`{PROG} --resume {exc.run_dir}`",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted before training started; nothing to resume", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (ConfigError, OutputExistsError, FileNotFoundError, ValueError, TypeError) as exc:
+        return _fail(str(exc))
+    if not quiet:
+        print(Path(run_dir))
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """One-line usage errors, exit status 2 (as the main ``two-link-arm`` parser)."""
+
+    def error(self, message: str) -> NoReturn:
+        """Print ``PROG: error: message`` and exit 2."""
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Standalone entry point (``python -m agents.train_cli``)."""
+    parser = _Parser(
+        prog=PROG, description=DESCRIPTION, formatter_class=argparse.ArgumentDefaultsHelpFormatter
+    )
+    configure(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,136 @@
+"""Time-to-competence of PPO on ``random-targets``: wall time until the evaluation success rate
+first reaches 90 %.
+
+Trains with the project's own trainer (``agents.train.train``, the tuned default config unless
+``--config``) and stops at the first periodic evaluation whose success rate reaches the
+config's ``eval.success_threshold`` (0.9): 20 deterministic ``random-targets`` episodes on fixed
+seeds, success = both joints within 0.02 rad over the last second. Reports the wall time from
+the start of learning (evaluation and checkpoint time included), the training-only time, and the
+step count; writes ``time_to_competence.json`` and ``.md`` to ``--out``.
+
+``--from-run DIR`` reads the numbers of an existing run folder instead of training (e.g. the
+shipped agent's run, ``agents/shipped``).
+
+Usage::
+
+    python benchmarks/time_to_competence.py --seed 0
+    python benchmarks/time_to_competence.py --from-run agents/shipped
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+
+def _report(card: dict, source: str, process_wall: float | None) -> dict:
+    ttc = card.get("time_to_competence")
+    evals = card.get("evaluations", [])
+    return {
+        "benchmark": "time_to_competence",
+        "source": source,
+        "seed": card.get("seed"),
+        "backend": card.get("backend"),
+        "n_envs": next(iter(card["settings"].values()))["n_envs"],
+        "success_threshold": (ttc or {}).get("success_threshold", 0.9),
+        "reached": ttc is not None,
+        "wall_time_s": None if ttc is None else ttc["wall_time_s"],
+        "train_time_s": None if ttc is None else ttc["train_time_s"],
+        "num_timesteps": None if ttc is None else ttc["num_timesteps"],
+        "run_wall_time_s": card.get("wall_time_s"),
+        "process_wall_time_s": process_wall,
+        "evaluations": evals,
+        "cpu_count": os.cpu_count(),
+        "load_average_1min_at_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "platform": platform.platform(),
+        "libraries": card.get("libraries"),
+    }
+
+
+def _markdown(r: dict) -> str:
+    lines = [
+        "# PPO time-to-competence on random-targets",
+        "",
+        f"Source: `{r['source']}`, seed {r['seed']}, {r['n_envs']} arms on the {r['backend']} "
+        f"VecEnv, {r['cpu_count']} CPUs (1-min load at the end: {r['load_average_1min_at_end']}).",
+        "",
+        "| reached | success threshold | wall time (s) | training-only time (s) | env steps |",
+        "|---|---|---|---|---|",
+        f"| {'yes' if r['reached'] else 'no'} | {r['success_threshold']:.0%} | "
+        f"{r['wall_time_s']} | {r['train_time_s']} | {r['num_timesteps']} |",
+        "",
+        "Evaluations (20 fixed-seed episodes each, deterministic actions):",
+        "",
+        "| env steps | wall (s) | success rate | mean tail error (rad) |",
+        "|---|---|---|---|",
+    ]
+    for e in r["evaluations"]:
+        tail = e.get("mean_tail_error")
+        tail_s = "inf" if tail is None else f"{tail:.4f}"
+        lines.append(
+            f"| {e['num_timesteps']} | {e['wall_time_s']:.0f} | {e['success_rate']:.2f} | "
+            f"{tail_s} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--config", default=None, help="experiment YAML (default: the tuned one)")
+    p.add_argument("--timesteps", type=int, default=None, help="step cap (default: config's)")
+    p.add_argument("--from-run", default=None, metavar="DIR", help="read an existing run")
+    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
+    args = p.parse_args(argv)
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    if args.from_run is not None:
+        run_dir = Path(args.from_run)
+        card = json.loads((run_dir / "run_card.json").read_text())
+        report = _report(card, str(run_dir), None)
+    else:
+        from agents.train import train
+
+        with tempfile.TemporaryDirectory(prefix="ttc-") as tmp:
+            t0 = time.perf_counter()
+            run_dir = train(
+                args.config,
+                Path(tmp) / "run",
+                seed=args.seed,
+                timesteps=args.timesteps,
+                stop_at_competence=True,
+                command=sys.argv,
+            )
+            wall = time.perf_counter() - t0
+            card = json.loads((run_dir / "run_card.json").read_text())
+        report = _report(card, "fresh training run (benchmarks/time_to_competence.py)", wall)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    from agents.io import atomic_write_json, atomic_write_text
+
+    atomic_write_json(out / "time_to_competence.json", report)
+    atomic_write_text(out / "time_to_competence.md", _markdown(report))
+    if report["reached"]:
+        print(
+            f"time to competence: {report['wall_time_s']:.0f} s wall "
+            f"({report['train_time_s']:.0f} s training only, {report['num_timesteps']} steps, "
+            f"success >= {report['success_threshold']:.0%})"
+        )
+    else:
+        print("competence not reached within the step budget")
+    print(f"wrote {out / 'time_to_competence.json'} and .md")
+    return 0 if report["reached"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

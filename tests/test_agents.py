@@ -1,0 +1,354 @@
+"""PPO agents: config validation, a short training run, save/load, resume, errors, shipped agent."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import pickle
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from agents import config as cfg
+from agents.io import OutputExistsError
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+from agents import ppo, train_cli
+from agents import train as tr
+
+# ----------------------------------------------------------------------------- config
+
+
+def _body(**extra):
+    return {"TwoLinkArm-v0": {"n_envs": 2, "n_timesteps": 1000, **extra}}
+
+
+def test_default_config_loads_and_round_trips():
+    c = cfg.default_config()
+    assert c.env_id == "TwoLinkArm-v0"
+    again = cfg.config_from_dict(c.to_dict())
+    assert again == c
+    text = cfg.dump_config(cfg.resolved(c))
+    import yaml
+
+    assert cfg.config_from_dict(yaml.safe_load(text)) == cfg.resolved(c)
+
+
+@pytest.mark.parametrize(
+    "path", sorted((Path(__file__).parents[1] / "agents" / "configs").glob("*.yaml")), ids=str
+)
+def test_every_shipped_config_is_valid(path):
+    c = cfg.load_config(path)
+    env = cfg.resolve_env_config(c)
+    assert env.dt > 0
+    assert cfg.sb3_kwargs(c)["policy_kwargs"]["net_arch"]
+
+
+def test_ppo_keys_are_sb3_keywords():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    assert set(cfg.PPO_KWARGS) <= set(inspect.signature(PPO.__init__).parameters)
+    assert set(cfg.POLICY_KWARGS) <= set(inspect.signature(ActorCriticPolicy.__init__).parameters)
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        ({"learning_rat": 1.0e-3}, "learning_rat"),
+        ({"policy_kwargs": {"net_arch": [8], "activation": "tanh"}}, "activation"),
+        ({"learning_rate": {"kind": "linear", "begin": 1.0e-3}}, "begin"),
+        ({"learning_rate": {"kind": "cosine", "start": 1.0e-3}}, "kind"),
+        ({"learning_rate": "3e-4"}, "write 3.0e-4"),
+        ({"n_steps": "1e6"}, "string"),
+        ({"normalize": {"norm_obs": True, "gamma": 0.9}}, "gamma"),
+        ({"env_kwargs": {"max_torq": 5.0}}, "max_torq"),
+        ({"eval": {"every": 10}}, "every"),
+        ({"shaping": {"action_scale": 2.0}}, "action_scale"),
+        ({"policy_kwargs": {"activation_fn": "nn.Tanh"}}, "activation_fn"),
+        ({"gamma": 1.5}, "gamma"),
+    ],
+)
+def test_bad_config_keys_and_values_are_rejected(extra, match):
+    with pytest.raises(cfg.ConfigError, match=match):
+        cfg.config_from_dict(_body(**extra), "x.yaml")
+
+
+def test_wrong_env_id_is_rejected():
+    with pytest.raises(cfg.ConfigError, match="Pendulum-v1"):
+        cfg.config_from_dict({"Pendulum-v1": {}})
+
+
+def test_schedules_are_structured_data():
+    c = cfg.config_from_dict(
+        _body(learning_rate={"kind": "linear", "start": 1.0e-3, "end": 1.0e-4}, clip_range=0.1)
+    )
+    kw = cfg.sb3_kwargs(c)
+    lr = kw["learning_rate"]
+    assert lr(1.0) == pytest.approx(1.0e-3)
+    assert lr(0.0) == pytest.approx(1.0e-4)
+    assert lr(0.5) == pytest.approx(5.5e-4)
+    assert kw["clip_range"] == 0.1
+    assert pickle.loads(pickle.dumps(lr))(0.5) == lr(0.5)
+    const = cfg.parse_schedule({"kind": "constant", "value": 2.0e-4}, "lr")
+    assert const(0.3) == 2.0e-4
+
+
+def test_features_zoom_on_the_error():
+    f = cfg.FeatureConfig(error_scales=(0.1,), velocity_scales=(1.0,))
+    obs = np.zeros((3, 16), dtype=np.float32)
+    obs[:, 14] = [0.0, 0.05, -1.0]
+    out = f.apply(obs)
+    assert out.shape == (3, 20)
+    assert out.dtype == np.float32
+    np.testing.assert_allclose(out[:, 16], np.tanh(obs[:, 14] / 0.1), rtol=1e-6)
+    np.testing.assert_array_equal(out[:, :16], obs)
+
+
+# ----------------------------------------------------------------------------- training
+
+TINY = {
+    "TwoLinkArm-v0": {
+        "n_envs": 4,
+        "n_timesteps": 1024,
+        "scenario": "random-targets",
+        "env_kwargs": {"divergence_penalty": 1000.0},
+        "features": {"error_scales": [0.1], "velocity_scales": [1.0]},
+        "shaping": {"precision_weight": 0.5, "precision_scale": 0.05},
+        "eval": {"freq": 512, "episodes": 2, "seed": 123, "scenario": "random-targets"},
+        "checkpoint_freq": 512,
+        "policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0},
+        "learning_rate": {"kind": "linear", "start": 3.0e-4},
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 2,
+    }
+}
+
+
+def _quiet(_msg: str) -> None:
+    pass
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "tiny"
+    config = cfg.config_from_dict(TINY, "tiny")
+    tr.train(config, out, seed=7, log=_quiet, command=["test"])
+    return out
+
+
+def test_short_run_writes_everything(tiny_run):
+    for name in ("model.zip", "vecnormalize.pkl", "agent.json", "config.yml", "run_card.json"):
+        assert (tiny_run / name).is_file(), name
+    assert (tiny_run / "best" / "model.zip").is_file()
+    assert [s for s, _ in tr.checkpoints(tiny_run)] == [512, 1024]
+    assert any((tiny_run / "tb").iterdir())
+    card = json.loads((tiny_run / "run_card.json").read_text())
+    assert card["status"] == "finished"
+    assert card["seed"] == 7
+    assert card["num_timesteps"] == 1024
+    assert card["command_line"] == ["test"]
+    assert [e["num_timesteps"] for e in card["evaluations"]] == [512, 1024]
+    assert card["wall_time_s"] > 0
+    assert "stable-baselines3" in card["libraries"]
+    # The saved config is the resolved one and retrains the same experiment.
+    saved = cfg.load_config(tiny_run / "config.yml")
+    assert saved.scenario is None
+    assert saved.env_kwargs["divergence_penalty"] == 1000.0
+
+
+def test_loaded_agent_acts_like_the_in_memory_agent(tiny_run):
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    agent = ppo.load(tiny_run)
+    model = PPO.load(tiny_run / "model.zip", device="cpu")
+    with (tiny_run / "vecnormalize.pkl").open("rb") as fh:
+        vecnorm: VecNormalize = pickle.load(fh)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(32, 16)).astype(np.float32)
+    features = cfg.FeatureConfig(error_scales=(0.1,), velocity_scales=(1.0,))
+    expected, _ = model.predict(vecnorm.normalize_obs(features.apply(obs)), deterministic=True)
+    action, state = agent.predict(obs)
+    assert state is None
+    assert action.dtype == np.float32
+    assert action.shape == (32, 2)
+    np.testing.assert_allclose(action, np.clip(expected, -1, 1), rtol=1e-6, atol=1e-7)
+    one, _ = agent.predict(obs[0])
+    assert one.shape == (2,)
+    np.testing.assert_allclose(one, action[0], rtol=1e-6, atol=1e-7)
+    assert agent.max_torque == (200.0, 200.0)
+    with pytest.raises(ValueError, match="shape"):
+        agent.predict(np.zeros(15, dtype=np.float32))
+
+
+def test_loaded_agent_evaluates_with_the_project_evaluator(tiny_run):
+    from agents.evaluation import evaluate
+    from two_link_env.scenarios import get_scenario
+
+    scenario = get_scenario("random-targets")
+    result = evaluate(f"ppo:{tiny_run / 'model.zip'}", scenario, episodes=2, seed=123)
+    assert len(result.trajectories) == 2
+    quick = tr.evaluate_success(ppo.load(tiny_run), scenario, 123, 2)
+    project = [all(m["success"] for m in ep) for ep in result.metrics]
+    assert list(quick.successes) == project
+    # Batched and one-row float32 network passes differ in the last bits only.
+    returns = [t.episode_return for t in result.trajectories]
+    assert quick.mean_return == pytest.approx(np.mean(returns), rel=1e-3)
+
+
+def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path):
+    config = cfg.config_from_dict(TINY, "tiny")
+    with pytest.raises(OutputExistsError, match="--force"):
+        tr.train(config, tiny_run, seed=7, log=_quiet)
+    other = tmp_path / "notours"
+    other.mkdir()
+    (other / "precious.txt").write_text("keep")
+    with pytest.raises(OutputExistsError, match="did not write"):
+        tr.train(config, other, seed=7, force=True, log=_quiet)
+    assert (other / "precious.txt").read_text() == "keep"
+
+
+def test_interrupt_saves_a_checkpoint_and_resume_continues(tmp_path):
+    config = cfg.config_from_dict(TINY, "tiny")
+    out = tmp_path / "run"
+
+    def interrupt_at_first_eval(msg: str) -> None:
+        if msg.startswith("[eval]"):
+            raise KeyboardInterrupt
+
+    with pytest.raises(tr.TrainingInterrupted) as info:
+        tr.train(config, out, seed=3, log=interrupt_at_first_eval)
+    ckpt = info.value.checkpoint
+    assert ckpt.name == "step_000000512"
+    card = json.loads((out / "run_card.json").read_text())
+    assert card["status"] == "interrupted"
+    with (ckpt / "vecnormalize.pkl").open("rb") as fh:
+        count_before = pickle.load(fh).obs_rms.count
+    from stable_baselines3 import PPO
+
+    saved = PPO.load(ckpt / "model.zip", device="cpu")
+    assert saved.num_timesteps == 512
+    assert saved.policy.optimizer.state_dict()["state"]  # Adam moments were saved
+
+    tr.resume(out, log=_quiet)
+    card = json.loads((out / "run_card.json").read_text())
+    assert card["status"] == "finished"
+    assert card["num_timesteps"] == 1024
+    assert card["resumed"][0]["num_timesteps"] == 512
+    final = PPO.load(out / "model.zip", device="cpu")
+    assert final.num_timesteps == 1024
+    with (out / "vecnormalize.pkl").open("rb") as fh:
+        count_after = pickle.load(fh).obs_rms.count
+    # The statistics continued from the checkpoint's: 512 more steps (+ one reset of 4 arms).
+    assert count_after == pytest.approx(count_before + 512 + 4)
+    evals = [e["num_timesteps"] for e in card["evaluations"]]
+    assert evals == [512, 1024]
+
+
+def test_cli_errors_are_one_line_exit_2(tiny_run, tmp_path, capsys):
+    assert train_cli.main(["--timesteps", "100", "--out", str(tiny_run)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert "--force" in err
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("TwoLinkArm-v0:\n  n_stepz: 64\n")
+    assert train_cli.main(["--config", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "n_stepz" in err
+    assert err.count("\n") == 1
+    assert train_cli.main(["--resume", str(tmp_path / "missing")]) == 2
+    assert "run_card" in capsys.readouterr().err
+    assert train_cli.main(["--resume", str(tiny_run), "--seed", "3"]) == 2
+    assert "--seed" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        train_cli.main(["--timesteps", "-5", "--out", str(tmp_path / "o2")])
+    assert exc.value.code == 2
+
+
+# ----------------------------------------------------------------------------- load errors
+
+
+def _copy_agent(src: Path, dst: Path) -> Path:
+    dst.mkdir()
+    for name in ("model.zip", "vecnormalize.pkl", "agent.json"):
+        (dst / name).write_bytes((src / name).read_bytes())
+    return dst
+
+
+def test_missing_agent_raises_file_not_found(tmp_path):
+    with pytest.raises(FileNotFoundError, match="nowhere"):
+        ppo.load(tmp_path / "nowhere")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(FileNotFoundError, match=r"model\.zip"):
+        ppo.load(tmp_path / "empty")
+
+
+def test_corrupt_model_raises_value_error(tiny_run, tmp_path):
+    agent = _copy_agent(tiny_run, tmp_path / "a")
+    (agent / "model.zip").write_bytes(b"this is not a zip file")
+    with pytest.raises(ValueError, match=r"cannot load PPO model .*model\.zip"):
+        ppo.load(agent / "model.zip")
+    agent = _copy_agent(tiny_run, tmp_path / "b")
+    (agent / "vecnormalize.pkl").write_bytes(b"\x00garbage")
+    with pytest.raises(ValueError, match="VecNormalize"):
+        ppo.load(agent)
+    agent = _copy_agent(tiny_run, tmp_path / "c")
+    (agent / "agent.json").write_text("{not json")
+    with pytest.raises(ValueError, match=r"agent\.json"):
+        ppo.load(agent)
+
+
+def test_mismatched_agent_raises_value_error(tiny_run, tmp_path):
+    agent = _copy_agent(tiny_run, tmp_path / "a")
+    meta = json.loads((agent / "agent.json").read_text())
+    meta["observation"] = meta["observation"][::-1]
+    (agent / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="observation layout"):
+        ppo.load(agent)
+    meta = json.loads((tiny_run / "agent.json").read_text())
+    meta["env_id"] = "Pendulum-v1"
+    (agent / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match="Pendulum-v1"):
+        ppo.load(agent)
+    meta = json.loads((tiny_run / "agent.json").read_text())
+    meta["features"]["error_scales"] = [0.1, 0.01]  # the network takes 20 inputs, not 22
+    (agent / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=r"\(22,\)"):
+        ppo.load(agent)
+
+
+def test_importing_agents_does_not_import_torch():
+    code = textwrap.dedent(
+        """
+        import sys, agents, agents.ppo, agents.config
+        assert "torch" not in sys.modules and "stable_baselines3" not in sys.modules
+        assert callable(agents.load)
+        """
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])
+
+
+# ----------------------------------------------------------------------------- shipped agent
+
+
+def test_shipped_agent_reaches_random_targets():
+    from agents.evaluation import evaluate
+    from two_link_env.scenarios import get_scenario
+
+    path = ppo.shipped_agent_path()
+    assert path is not None, "agents/shipped/model.zip is missing"
+    agent = ppo.load(path)
+    meta = json.loads((path.parent / "agent.json").read_text())
+    card = json.loads((path.parent / "run_card.json").read_text())
+    assert meta["seed"] == card["seed"]
+    result = evaluate(agent, get_scenario("random-targets"), episodes=20, seed=0)
+    success = [all(m["success"] for m in ep) for ep in result.metrics]
+    assert np.mean(success) >= 0.9, success
