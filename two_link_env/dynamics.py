@@ -83,6 +83,16 @@ def acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b
     return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
 
 
+def inverse_dynamics_elements(q1, q2, dq1, dq2, ddq1, ddq2, m1, m2, l1, l2, g, b1, b2):
+    """Joint torques ``τ = M q̈ + c + G + b q̇`` (the inverse of :func:`acceleration_elements`)."""
+    m11, m12, m22 = mass_matrix_elements(q2, m1, m2, l1, l2)
+    c1, c2 = coriolis_elements(q2, dq1, dq2, m2, l1, l2)
+    g1, g2 = gravity_elements(q1, q2, m1, m2, l1, l2, g)
+    tau1 = m11 * ddq1 + m12 * ddq2 + c1 + g1 + b1 * dq1
+    tau2 = m12 * ddq1 + m22 * ddq2 + c2 + g2 + b2 * dq2
+    return tau1, tau2
+
+
 def energy_elements(q1, q2, dq1, dq2, m1, m2, l1, l2, g):
     """Kinetic and potential energy ``(KE, PE)`` in joules."""
     m11, m12, m22 = mass_matrix_elements(q2, m1, m2, l1, l2)
@@ -120,6 +130,7 @@ ELEMENT_FUNCTIONS = (
     coriolis_elements,
     gravity_elements,
     acceleration_elements,
+    inverse_dynamics_elements,
     energy_elements,
     rk4_substeps_elements,
 )
@@ -215,13 +226,16 @@ def forward_dynamics(x: ArrayLike, tau: ArrayLike, params: ArmParams) -> FloatAr
 def inverse_dynamics(q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, params: ArmParams) -> FloatArray:
     """Torque ``τ = M q̈ + c + G + b q̇`` that produces ``ddq`` (N·m), shape ``(..., 2)``."""
     q, dq, ddq = _split(q, 2, "q"), _split(dq, 2, "dq"), _split(ddq, 2, "ddq")
-    m = mass_matrix(q, params)
-    return (
-        np.einsum("...ij,...j->...i", m, ddq)
-        + coriolis(q, dq, params)
-        + gravity(q, params)
-        - friction_torque(dq, params)
-    )
+    m1, m2, l1, l2, g = _p(params)
+    b1, b2 = params.friction
+    tau1, tau2 = inverse_dynamics_elements(
+        q[..., 0], q[..., 1], dq[..., 0], dq[..., 1], ddq[..., 0], ddq[..., 1],
+        m1, m2, l1, l2, g, b1, b2,
+    )  # fmt: skip
+    shape = np.broadcast_shapes(q.shape, dq.shape, ddq.shape)
+    out = np.empty(shape)
+    out[..., 0], out[..., 1] = tau1, tau2
+    return out
 
 
 def energy(x: ArrayLike, params: ArmParams) -> tuple[FloatArray, FloatArray]:
