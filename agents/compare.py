@@ -104,7 +104,7 @@ def format_stat(metric: str, stats: dict[str, float], episodes: int) -> str:
     if math.isinf(mean):
         return "never" if metric.startswith("settling") else "inf"
     if math.isnan(mean):
-        return "nan"
+        return "n/a" if metric.startswith("settling") else "nan"
     text = _number(mean)
     std = stats["std"]
     if episodes > 1 and math.isfinite(std):

@@ -63,8 +63,10 @@ def test_not_settled_is_explicit_and_types_are_stable():
     const = M.joint_metrics(t, np.full_like(t, 0.3), np.zeros_like(t))
     assert const["settling_time_rel"] == math.inf  # never inside 2 % of its own initial error...
     zero = M.joint_metrics(t, np.zeros_like(t), np.zeros_like(t))
-    assert zero["settling_time_rel"] == 0.0
-    assert zero["settled_rel"] is True
+    assert math.isnan(zero["settling_time_rel"])  # no initial error: no relative band
+    assert zero["settled_rel"] is False
+    assert zero["settling_time_abs"] == 0.0
+    assert zero["settled_abs"] is True
 
 
 def test_entering_the_band_only_at_the_last_sample_counts_as_settled_there():

@@ -13,8 +13,9 @@ Conventions, chosen so that numbers are comparable across policies and scenarios
   relative to the initial error (``rel_band * |e[0]|``, 2 % by default, as
   :func:`control.step_info` does for a step from rest) or absolute (rad). A joint that is still
   outside the band at the last sample has **not settled**: the time is ``inf`` and the matching
-  ``settled_*`` flag is ``False``. Every function always returns a Python ``float`` or ``bool``,
-  whatever the data, so tables never change type.
+  ``settled_*`` flag is ``False``. With no initial error the relative band is undefined
+  (``nan``). Every function always returns a Python ``float`` or ``bool``, whatever the data,
+  so tables never change type.
 * Overshoot is the largest excursion past the target, in percent of the initial error
   (``control.step_info``'s ``Overshoot`` for a step response).
 * Chattering is measured twice: the total variation of the torque per second (N·m/s), and the
@@ -286,18 +287,17 @@ def joint_metrics(
 
     Returns:
         A dict with a Python ``float`` or ``bool`` under every name of :data:`METRIC_NAMES`.
-        When ``e[0] == 0`` the relative band is empty: ``settling_time_rel`` is then ``0.0``
-        if the error stays exactly zero and ``inf`` otherwise.
+        When ``e[0] == 0`` (a tracking task started on its reference) the relative band is
+        undefined: ``settling_time_rel`` is then ``nan`` and ``settled_rel`` is ``False``; use
+        the absolute band.
     """
     t, e = _time_and(t, "e", e)
     _, tau = _time_and(t, "tau", tau)
     if not (rel_band > 0 and math.isfinite(rel_band)):
         raise ValueError(f"rel_band must be a finite number > 0, got {rel_band}")
     e0 = abs(float(e[0]))
-    if e0 > 0 and math.isfinite(e0):
-        ts_rel = settling_time(t, e, rel_band * e0)
-    else:
-        ts_rel = 0.0 if np.all(e == 0) else math.inf
+    # no initial error (a tracking task started on its reference): no relative band
+    ts_rel = settling_time(t, e, rel_band * e0) if e0 > 0 and math.isfinite(e0) else math.nan
     ts_abs = settling_time(t, e, abs_band)
     sat = 0.0 if math.isinf(max_torque) else saturation_fraction(tau, max_torque)
     return {
