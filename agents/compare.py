@@ -191,6 +191,11 @@ def plot_overlay(
     units = {"angle": "q (rad)", "error": "e = q - qd (rad)", "torque": "τ (N·m)"}
     fig = Figure(figsize=(11, 2.6 * len(panels) + 0.6), layout="constrained")
     axes = fig.subplots(len(panels), 2, sharex=True, squeeze=False)
+    # smoother torques on top: a chattering law would otherwise hide every other line
+    variation = [
+        float(np.sum(np.abs(np.diff(r.trajectories[episode].tau, axis=0)))) for r in results
+    ]
+    zorder = {id(r): 2.0 + 1.0 / (1.0 + v) for r, v in zip(results, variation, strict=True)}
     for r in results:
         tr = r.trajectories[episode]
         keep = slice(None) if t_max is None else tr.t <= t_max
@@ -199,7 +204,7 @@ def plot_overlay(
             for row, panel in enumerate(panels):
                 ax = axes[row, j]
                 y = {"angle": tr.q, "error": tr.error, "torque": tr.tau}[panel][keep, j]
-                ax.plot(t, y, lw=1.0, label=r.policy)
+                ax.plot(t, y, lw=1.0, label=r.policy, zorder=zorder[id(r)])
                 if panel == "angle" and r is results[0]:
                     ax.plot(t, tr.qd[keep, j], "k--", lw=0.8, label="reference")
     for j in range(2):

@@ -105,14 +105,17 @@ def plot_heatmap(
     results: dict[tuple[str, float, float], EvalResult], policy: str, metric: str, path: Path
 ) -> Path:
     """Heatmap of ``metric`` over the grid for ``policy``, one panel per joint (annotated)."""
+    from matplotlib import colormaps
     from matplotlib.figure import Figure
+
+    cmap = colormaps["viridis"].with_extremes(bad="0.85")  # grey: never settled / undefined
 
     fig = Figure(figsize=(10, 4.2), layout="constrained")
     axes = fig.subplots(1, 2, squeeze=False)[0]
     for j, ax in enumerate(axes):
         scales, amps, values = grid(results, policy, metric, j + 1)
         shown = np.ma.masked_invalid(values)
-        image = ax.imshow(shown, origin="lower", aspect="auto", cmap="viridis")
+        image = ax.imshow(shown, origin="lower", aspect="auto", cmap=cmap)
         ax.set_xticks(range(len(amps)), [f"{a:g}" for a in amps])
         ax.set_yticks(range(len(scales)), [f"{m:g}" for m in scales])
         ax.set_xlabel("disturbance amplitude (N·m)")
@@ -121,8 +124,9 @@ def plot_heatmap(
         for i in range(len(scales)):
             for k in range(len(amps)):
                 v = values[i, k]
-                text = "never" if math.isinf(v) else f"{v:.3g}"
-                ax.text(k, i, text, ha="center", va="center", fontsize=7, color="w")
+                text = "never" if math.isinf(v) else "n/a" if math.isnan(v) else f"{v:.3g}"
+                color = "w" if math.isfinite(v) else "k"
+                ax.text(k, i, text, ha="center", va="center", fontsize=7, color=color)
         fig.colorbar(image, ax=ax, label=f"{metric} [{METRIC_UNITS[metric]}]")
     fig.suptitle(f"{policy}: {metric} (episode mean)")
     path.parent.mkdir(parents=True, exist_ok=True)
