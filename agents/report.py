@@ -67,6 +67,30 @@ def _thesis_bl(env: Any, nominal: Any) -> Any:
         return baselines.make("smc-bl", env, nominal=nominal, phi=THESIS_PHI)
 
 
+SMC_DESIGNED: Final = "smc-bl (K designed for 1-10x mass)"
+DESIGN_MASS_FACTOR: Final = (1.0, 10.0)
+"""Mass bound the designed SMC is built for: the plant is 1 to 10 times the 1 kg model."""
+
+
+def designed_smc() -> NamedPolicy:
+    """Boundary-layer SMC whose ``K`` is designed (Slotine & Li) for plant masses 1-10x the model.
+
+    Uses :func:`baselines.smc.design_switching_gains` with one common mass factor in
+    :data:`DESIGN_MASS_FACTOR` and its other defaults; the layer is the discrete-time default.
+    """
+
+    def build(env: Any, nominal: Any) -> Any:
+        import baselines
+        from baselines.smc import design_switching_gains
+
+        design = design_switching_gains(
+            nominal, mass_factor=DESIGN_MASS_FACTOR, common_mass_factor=True
+        )
+        return baselines.make("smc-bl", env, nominal=nominal, k=design.gains.k)
+
+    return NamedPolicy(SMC_DESIGNED, build)
+
+
 def thesis_policies() -> list[Any]:
     """The policies the report runs: pid, smc, the thesis's and the project's layer, ctc."""
     return ["pid", "smc", NamedPolicy(SMC_THESIS_BL, _thesis_bl), "smc-bl", "ctc"]
@@ -108,6 +132,8 @@ def run_experiments(on_episode: Callable[[], None] | None = None) -> Experiments
     scenarios = [BUILTIN_SCENARIOS[name] for name in THESIS_SCENARIOS]
     dt = scenarios[0].config.dt
     results = run_compare(thesis_policies(), scenarios, on_episode=on_episode)
+    heavy = BUILTIN_SCENARIOS["thesis-heavy"]
+    results.update(run_compare([designed_smc()], [heavy], on_episode=on_episode))
     dt_fine, ratio, ratio_fine = fine_dt(dt)
     fine_policies = ["smc", NamedPolicy(SMC_THESIS_BL, _thesis_bl)]
     fine = run_compare(fine_policies, scenarios[:1], dt=dt_fine, on_episode=on_episode)
@@ -117,6 +143,7 @@ def run_experiments(on_episode: Callable[[], None] | None = None) -> Experiments
 def experiment_episodes() -> int:
     """Episodes :func:`run_experiments` runs (for a progress bar)."""
     n = len(thesis_policies()) * sum(BUILTIN_SCENARIOS[s].episodes for s in THESIS_SCENARIOS)
+    n += BUILTIN_SCENARIOS["thesis-heavy"].episodes
     return n + 2 * BUILTIN_SCENARIOS["thesis-nominal"].episodes
 
 
@@ -175,21 +202,28 @@ def _combine(per_variant: dict[str, str]) -> str:
         return "does not hold"
     distinct = set(per_variant.values())
     if len(distinct) == 1:
-        return f"holds only on {distinct.pop().removesuffix(' only')} (every SMC variant)"
+        every = " (every SMC variant)" if len(per_variant) > 1 else ""
+        return f"holds only on {distinct.pop().removesuffix(' only')}{every}"
     parts = [f"{name}: {v}" for name, v in per_variant.items() if v != "neither joint"]
     return "holds only for " + "; ".join(parts)
 
 
 def _beats_claim(
-    number: int, text: str, figures: str, reading: str, results: Results, scenario: str
+    number: int,
+    text: str,
+    figures: str,
+    reading: str,
+    results: Results,
+    scenario: str,
+    variants: Sequence[str] = ("smc", SMC_THESIS_BL, "smc-bl"),
 ) -> Claim:
     pid = results[("pid", scenario)]
-    numbers, verdicts = [f"pid IAE {_iae(pid)}"], {}
-    for name in ("smc", SMC_THESIS_BL, "smc-bl"):
+    numbers, verdicts = [f"pid IAE {_iae(pid)}, t_s {_settle(pid)}"], {}
+    for name in variants:
         r = results[(name, scenario)]
         passes = [_m(r, TRACKING_METRIC, j) < _m(pid, TRACKING_METRIC, j) for j in (1, 2)]
         verdicts[name] = _joint_verdict(passes)
-        numbers.append(f"{name} IAE {_iae(r)}")
+        numbers.append(f"{name} IAE {_iae(r)}, t_s {_settle(r)}")
     return Claim(
         number,
         text,
@@ -203,6 +237,11 @@ def _beats_claim(
 
 def _iae(r: EvalResult) -> str:
     return f"({_fmt(_m(r, 'iae', 1))}, {_fmt(_m(r, 'iae', 2))})"
+
+
+def _settle(r: EvalResult) -> str:
+    t = [_m(r, "settling_time_rel", j) for j in (1, 2)]
+    return "(" + ", ".join("never" if math.isinf(v) else f"{_fmt(v)} s" for v in t) + ")"
 
 
 def evaluate_claims(ex: Experiments) -> list[Claim]:
@@ -316,6 +355,18 @@ def evaluate_claims(ex: Experiments) -> list[Claim]:
             5,
             "SMC beats PID under heavier masses",
             "4.16-4.19",
+            "plant 10 kg, model left at 1 kg, but K designed for masses 1-10x the model "
+            "(Slotine & Li; not in the thesis)",
+            res,
+            "thesis-heavy",
+            variants=(SMC_DESIGNED,),
+        )
+    )
+    claims.append(
+        _beats_claim(
+            5,
+            "SMC beats PID under heavier masses",
+            "4.16-4.19",
             "plant 10 kg, controller model updated to 10 kg",
             res,
             "thesis-heavy-known",
@@ -419,7 +470,7 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
     md.append(
         markdown_table(
             ["scenario", *policies],
-            [[s, *(_fmt(peaks[s][p]) for p in policies)] for s in peaks],
+            [[s, *(_fmt(peaks[s][p]) if p in peaks[s] else "-" for p in policies)] for s in peaks],
         )
     )
     md += ["## Figures and tables", ""]
