@@ -23,6 +23,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
+import numpy as np
+
 from agents.compare import (
     KEY_METRICS,
     Results,
@@ -460,7 +462,9 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
         "",
         markdown_table(CLAIM_HEADER, [c.row() for c in claims]),
         f"Torque limits: {NON_BINDING_TORQUE:g} N·m on every thesis scenario (the thesis has "
-        "none); the peaks below show that they never bind.",
+        "none); the peaks below show that they never bind. The price is resolution: actions are "
+        "float32 in [-1, 1], so torques are quantized to about "
+        f"{NON_BINDING_TORQUE * 2.0**-24:.1g} N·m.",
         "",
         "## Peak torques (N·m, max over joints and episodes)",
         "",
@@ -473,7 +477,7 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
             [[s, *(_fmt(peaks[s][p]) if p in peaks[s] else "-" for p in policies)] for s in peaks],
         )
     )
-    md += ["## Figures and tables", ""]
+    md += [_scaling_note(ex.results), "", "## Figures and tables", ""]
     for fname, title, scenario, names in FIGURES:
         rs = _scenario_results(ex.results, scenario, names)
         if fname.startswith("fig_4_8"):
@@ -527,6 +531,32 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
     }
     atomic_write_csv(folder / "metrics.csv", tidy_header(), tidy_rows(all_results))
     return claims
+
+
+def _scaling_note(results: Results) -> str:
+    """Compare the motion of reading 2 of the 10 kg test with the nominal run, per policy."""
+    diffs = {}
+    for (policy, scenario), r in results.items():
+        other = results.get((policy, "thesis-nominal"))
+        if scenario == "thesis-heavy-known" and other is not None:
+            diffs[policy] = max(
+                float(np.max(np.abs(a.q - b.q)))
+                for a, b in zip(r.trajectories, other.trajectories, strict=True)
+            )
+    if not diffs:
+        return ""
+    worst = max(diffs.values())
+    text = (
+        f"Reading 2 of the 10 kg test against the nominal run: the largest joint-angle "
+        f"difference over all policies is {worst:.3g} rad."
+    )
+    if worst < 1e-6:
+        text += (
+            " Scaling both masses and the controller's model by the same factor scales M, c and "
+            "G alike, so M⁻¹(c + G) and every closed loop above are unchanged: this reading "
+            "repeats the nominal experiment with torques 10 times larger."
+        )
+    return text
 
 
 def _relabel(r: EvalResult, name: str) -> EvalResult:
