@@ -343,3 +343,15 @@ def test_interpreted_path_matches_compiled() -> None:
         a, b = _flatten(compiled[key]), _flatten(interpreted[key])
         assert a.shape == b.shape
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+
+
+def test_gymnasium_vector_wrappers_work() -> None:
+    envs = gym.wrappers.vector.RecordEpisodeStatistics(make_vec(3, max_episode_steps=7))
+    envs = gym.wrappers.vector.NormalizeObservation(envs)
+    envs.reset(seed=0)
+    lengths = []
+    for _ in range(16):
+        *_, info = envs.step(np.zeros((3, 2), dtype=np.float32))
+        if "episode" in info:
+            lengths += info["episode"]["l"][info["_episode"]].tolist()
+    assert lengths == [7] * 6
