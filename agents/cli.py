@@ -21,6 +21,7 @@ from typing import Any, NoReturn
 
 from agents import policies as policy_names
 from agents.io import OutputDir, OutputExistsError
+from agents.sweep import DEFAULT_AMPLITUDES, DEFAULT_MASS_SCALES, DEFAULT_METRICS
 from two_link_env.scenarios import (
     BUILTIN_SCENARIOS,
     THESIS_SCENARIOS,
@@ -66,48 +67,31 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
 # --------------------------------------------------------------------------- argument types
 
 
-def positive_int(text: str) -> int:
-    """An integer >= 1."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
-    return value
+def number_type(kind: type, minimum: float, *, strict: bool = False) -> Any:
+    """An argparse ``type``: a finite ``kind`` (int or float) ``>= minimum`` (``>`` if strict).
+
+    The error message states the allowed range; argparse names the option.
+    """
+    bound = f"{'>' if strict else '>='} {minimum:g}"
+    what = f"{'an integer' if kind is int else 'a finite number'} {bound}"
+
+    def parse(text: str) -> Any:
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not math.isfinite(value) or value < minimum or (strict and value == minimum):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+        return value
+
+    parse.__name__ = f"{kind.__name__} {bound}"  # what argparse shows as the type's name
+    return parse
 
 
-def seed_int(text: str) -> int:
-    """An integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
-
-
-def positive_float(text: str) -> float:
-    """A finite number > 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    """A finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text!r}") from None
-    if not (math.isfinite(value) and value >= 0):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
+positive_int = number_type(int, 1)
+seed_int = number_type(int, 0)
+positive_float = number_type(float, 0.0, strict=True)
+non_negative_float = number_type(float, 0.0)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -492,7 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--mass-scales",
         nargs="+",
         type=positive_float,
-        default=[0.5, 1.0, 2.0, 5.0, 10.0],
+        default=list(DEFAULT_MASS_SCALES),
         metavar="X",
         help="factors on both plant masses",
     )
@@ -500,7 +484,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--amplitudes",
         nargs="+",
         type=non_negative_float,
-        default=[0.0, 2.0, 5.0, 10.0],
+        default=list(DEFAULT_AMPLITUDES),
         metavar="A",
         help="sinusoidal disturbance amplitudes (N·m)",
     )
@@ -510,7 +494,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--metrics",
         nargs="+",
-        default=["iae", "settling_time_rel", "peak_torque", "torque_variation"],
+        default=list(DEFAULT_METRICS),
         metavar="METRIC",
         help="metrics to draw as heatmaps",
     )
