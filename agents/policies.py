@@ -21,7 +21,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final, Protocol
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,22 +31,6 @@ from two_link_env.params import ArmParams
 
 PPO_PREFIX: Final = "ppo:"
 SHIPPED_NAME: Final = "ppo"
-
-
-class Policy(Protocol):
-    """SB3's ``predict`` plus ``reset``: what baselines and loaded agents provide."""
-
-    def predict(
-        self,
-        observation: NDArray[np.float32],
-        state: Any = None,
-        episode_start: Any = None,
-        deterministic: bool = True,
-    ) -> tuple[NDArray[np.float32], Any]:
-        """Normalized action(s) and the new recurrent state."""
-
-    def reset(self) -> None:
-        """Clear the policy's memory."""
 
 
 class UnknownPolicyError(ValueError):
