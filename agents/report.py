@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
@@ -126,7 +126,6 @@ class Experiments:
     dt_fine: float
     ratio: tuple[float, float]
     ratio_fine: tuple[float, float]
-    notes: list[str] = field(default_factory=list)
 
 
 def run_experiments(on_episode: Callable[[], None] | None = None) -> Experiments:
