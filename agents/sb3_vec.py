@@ -57,7 +57,7 @@ class TwoLinkArmVecEnv(VecEnv):
         num_envs: Number of arms, >= 1.
         seed: Seed of the first ``reset()`` (arm ``i`` gets ``seed + i``); ``None`` draws one.
         max_episode_steps: Time limit per episode (steps), or ``None`` for none.
-        num_threads: Threads of the compiled step (see ``TwoLinkArmVectorEnv``).
+        num_threads: Threads of the compiled step, or ``"auto"`` (see ``TwoLinkArmVectorEnv``).
         **env_kwargs: Keywords of ``TwoLinkArmEnv`` (``task``, ``randomization``, ...).
 
     Example:
@@ -76,7 +76,7 @@ class TwoLinkArmVecEnv(VecEnv):
         *,
         seed: int | None = None,
         max_episode_steps: int | None = 1000,
-        num_threads: int = 1,
+        num_threads: int | str = 1,
         **env_kwargs: Any,
     ) -> None:
         """Build the vector env; see the class docstring."""

@@ -15,7 +15,7 @@ table) to ``--out``. What is measured, with random actions drawn before the cloc
   info and autoreset: each window is ``max_episode_steps + 1`` steps from a reset, so it holds
   exactly one episode end and one autoreset of every arm (the default episode is 1000 steps);
 * one row with randomization, disturbances and observation noise on (per-arm sampling at reset),
-  and one with the compiled step on two threads (``num_threads=2``);
+  and ones with the compiled step on two threads (``num_threads=2`` and ``"auto"``);
 * peak and retained traced memory (``tracemalloc``) per arm at each N;
 * PPO (stable-baselines3, ``torch`` on one thread) training steps/s on the SB3 adapter, on a
   ``DummyVecEnv`` of our single env and on a ``DummyVecEnv`` of ``Pendulum-v1``, with the same
@@ -300,8 +300,10 @@ def run(settings: Settings, progress: Callable[[str], None] = lambda s: None) ->
             group.append(
                 add(f"native_randomized_{n}", vector_rate(make, n, steps), n=n, steps=steps)
             )
-            make = make_native(n, settings.max_episode_steps, num_threads=2)
-            group.append(add(f"native_2threads_{n}", vector_rate(make, n, steps), n=n, steps=steps))
+            for threads in (2, "auto"):
+                make = make_native(n, settings.max_episode_steps, num_threads=threads)
+                name = f"native_{threads}threads_{n}"
+                group.append(add(name, vector_rate(make, n, steps), n=n, steps=steps))
         for _ in range(settings.repeats):
             for name, measure in group:
                 raw[name].append(measure())
@@ -407,12 +409,13 @@ def markdown(result: dict[str, Any]) -> str:
             f"{med[key] / med[f'cartpole_{rn}']:.2f} | – | {mem['retained_bytes_per_arm']:.0f} | "
             f"{mem['peak_bytes_per_arm']:.0f} |"
         )
-    key = f"native_2threads_{rn}"
-    if key in s:
-        lines.append(
-            f"| {rn}, num_threads=2 | {_fmt_rate(s[key])} | – | – | "
-            f"{med[key] / med[f'cartpole_{rn}']:.2f} | – | – | – |"
-        )
+    for threads in (2, "auto"):
+        key = f"native_{threads}threads_{rn}"
+        if key in s:
+            lines.append(
+                f"| {rn}, num_threads={threads} | {_fmt_rate(s[key])} | – | – | "
+                f"{med[key] / med[f'cartpole_{rn}']:.2f} | – | – | – |"
+            )
     ppo = result["meta"]["ppo_adapter"]
     lines += [
         "",

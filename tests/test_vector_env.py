@@ -230,7 +230,7 @@ def test_outputs_handed_out_stay_valid() -> None:
 def test_threads_give_identical_results() -> None:
     n = PARALLEL_MIN_ARMS
     out = []
-    for threads in (1, 2):
+    for threads in (1, 2, "auto"):
         envs = make_vec(n, num_threads=threads, max_episode_steps=12, task="random", max_speed=8.0)
         obs, _ = envs.reset(seed=3)
         rng = np.random.default_rng(1)
@@ -239,6 +239,7 @@ def test_threads_give_identical_results() -> None:
             trace.append(envs.step(rng.uniform(-1, 1, (n, 2)))[0])
         out.append(np.array(trace))
     np.testing.assert_array_equal(out[0], out[1])
+    np.testing.assert_array_equal(out[0], out[2])
 
 
 @pytest.mark.parametrize(
@@ -249,6 +250,7 @@ def test_threads_give_identical_results() -> None:
         ({"num_envs": 2, "autoreset_mode": "Sometimes"}, ValueError),
         ({"num_envs": 2, "max_episode_steps": 0}, ValueError),
         ({"num_envs": 2, "num_threads": 0}, ValueError),
+        ({"num_envs": 2, "num_threads": "many"}, TypeError),
         ({"num_envs": 2, "render_mode": "human"}, ValueError),
         ({"num_envs": 2, "dt": -1.0}, ValueError),
         ({"num_envs": 2, "task": "dance"}, ValueError),

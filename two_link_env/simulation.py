@@ -7,6 +7,7 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -35,6 +36,9 @@ PARALLEL_BLOCKS: Final = 64
 """With ``num_threads > 1`` the arms are split into this many blocks, taken by idle threads."""
 PARALLEL_MIN_ARMS: Final = 1024
 """Smaller batches always run the serial kernel (starting threads would cost more)."""
+AUTO_PERIOD: Final = 256
+"""With ``num_threads="auto"`` one serial and one threaded step are timed every this many steps;
+the faster kernel runs until the next probe (a loaded machine makes threads slower)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,14 +232,25 @@ class ArmBatch:
         config: The env configuration shared by all arms.
         n: Number of arms, >= 1.
         num_threads: Threads of the compiled step (Numba ``prange``) for batches of at least
-            :data:`PARALLEL_MIN_ARMS` arms; 1 (the default) runs the serial kernel. Results are
-            bit-identical for any thread count.
+            :data:`PARALLEL_MIN_ARMS` arms; 1 (the default) runs the serial kernel; ``"auto"``
+            uses all of Numba's threads when a periodic timing (:data:`AUTO_PERIOD`) finds them
+            faster than one. Results are bit-identical for any choice.
     """
 
-    def __init__(self, config: EnvConfig, n: int, num_threads: int = 1) -> None:
+    def __init__(self, config: EnvConfig, n: int, num_threads: int | str = 1) -> None:
         self.config = config
         self.n = n
         self.num_threads = num_threads
+        self._auto = num_threads == "auto"
+        if _numba_threads_available():
+            limit = _jit._numba.config.NUMBA_NUM_THREADS
+            self._threads = limit if self._auto else min(int(num_threads), limit)
+        else:
+            self._threads = 1
+        self._can_parallel = self._threads > 1 and n >= PARALLEL_MIN_ARMS
+        self._use_parallel = self._can_parallel and not self._auto
+        self._probe_step = -1
+        self._probe_serial = 0.0
         n_terms = config.n_terms
         self.x = np.zeros((n, 4))
         self.k = np.zeros(n, dtype=np.int64)
@@ -344,21 +359,45 @@ class ArmBatch:
             for i in np.flatnonzero((idx == 0) & active):
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
-        if self.num_threads > 1 and self.n >= PARALLEL_MIN_ARMS and _numba_threads_available():
-            nb = _jit._numba
-            threads = min(self.num_threads, nb.config.NUMBA_NUM_THREADS)
-            previous = nb.get_num_threads()
-            nb.set_num_threads(threads)
-            chunk = nb.set_parallel_chunksize(1)  # blocks are handed out dynamically
-            try:
-                code = self._call(kernel.step_arms_parallel_compiled, active, PARALLEL_BLOCKS)
-            finally:
-                nb.set_parallel_chunksize(chunk)
-                nb.set_num_threads(previous)
-        else:
+        if not self._can_parallel:
             code = self._call(kernel.step_arms_compiled, active)
+        elif not self._auto:
+            code = self._step_parallel(active)
+        else:
+            code = self._step_auto(active)
         if code == kernel.ERR_NONFINITE_ACTION:
             raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
+
+    def _step_parallel(self, active: NDArray[np.bool_]) -> int:
+        nb = _jit._numba
+        previous = nb.get_num_threads()
+        nb.set_num_threads(self._threads)
+        chunk = nb.set_parallel_chunksize(1)  # blocks are handed out dynamically
+        try:
+            return self._call(kernel.step_arms_parallel_compiled, active, PARALLEL_BLOCKS)
+        finally:
+            nb.set_parallel_chunksize(chunk)
+            nb.set_num_threads(previous)
+
+    def _step_auto(self, active: NDArray[np.bool_]) -> int:
+        self._probe_step = (self._probe_step + 1) % AUTO_PERIOD
+        if self._probe_step > 1:
+            if self._use_parallel:
+                return self._step_parallel(active)
+            return self._call(kernel.step_arms_compiled, active)
+        t0 = time.perf_counter()
+        if self._probe_step == 0:
+            code = self._call(kernel.step_arms_compiled, active)
+            self._probe_serial = time.perf_counter() - t0
+        else:
+            code = self._step_parallel(active)
+            self._use_parallel = time.perf_counter() - t0 < 0.9 * self._probe_serial
+        return code
+
+    @property
+    def uses_threads(self) -> bool:
+        """Whether the threaded kernel is in use (``"auto"``: as of the last timing)."""
+        return self._use_parallel
 
     def _call(self, func: Any, active: NDArray[np.bool_], *extra: Any) -> int:
         return func(

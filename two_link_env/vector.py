@@ -126,8 +126,9 @@ class TwoLinkArmVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], ND
 
     ``num_envs`` (>= 1), ``max_episode_steps`` (int >= 1 or ``None``, default 1000),
     ``autoreset_mode`` (above), ``num_threads`` (threads of the compiled step for batches of
-    at least 1024 arms, >= 1, default 1: more threads only pay on otherwise idle cores and are
-    much slower when another process holds one; results are identical), ``render_mode``
+    at least 1024 arms, >= 1 or ``"auto"``, default 1: more threads only pay on otherwise idle
+    cores and are much slower when another process holds one; ``"auto"`` times both every 256
+    steps and runs the faster; results are identical), ``render_mode``
     (``None`` or ``"rgb_array"``: ``render()`` returns frames of the first :data:`RENDER_ARMS`
     arms), and every keyword of
     :class:`~two_link_env.env.TwoLinkArmEnv` with the same meaning and validation.
@@ -164,7 +165,7 @@ class TwoLinkArmVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], ND
         *,
         max_episode_steps: int | None = MAX_EPISODE_STEPS,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
-        num_threads: int = 1,
+        num_threads: int | str = 1,
         dt: float = 0.01,
         substeps: int = 2,
         params: ArmParams | dict[str, Any] | None = None,
@@ -186,7 +187,9 @@ class TwoLinkArmVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], ND
             None if max_episode_steps is None else _count("max_episode_steps", max_episode_steps, 1)
         )
         self.autoreset_mode = _as_mode(autoreset_mode)
-        self.num_threads = _count("num_threads", num_threads, 1)
+        self.num_threads = (
+            num_threads if num_threads == "auto" else _count("num_threads", num_threads, 1)
+        )
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
