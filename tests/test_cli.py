@@ -117,7 +117,11 @@ def test_compare_cli(tmp_path, tiny, capsys):
     rows = read_csv(out / "metrics.csv")
     assert rows[0][:2] == ["policy", "scenario"]
     assert len(rows) == 1 + 2 * 2 * 2
-    assert "| scenario | policy | joint |" in (out / "summary.md").read_text()
+    summary = (out / "summary.md").read_text()
+    assert "| scenario | policy | joint |" in summary
+    table = [ln for ln in summary.splitlines() if ln.startswith("|")]
+    widths = {len(ln.replace("\\|", "").split("|")) for ln in table}
+    assert len(widths) == 1  # every row has the header's number of cells ("|τ|" is escaped)
     assert {p.name for p in (out / "figures").iterdir()} == {"tiny.png", "thesis-nominal.png"}
     # a second run into the same folder is refused, nothing touched
     before = (out / "metrics.csv").read_bytes()
