@@ -1,0 +1,55 @@
+"""Root pytest configuration: the environment of the notebooks executed by nbmake.
+
+``python -m pytest`` runs ``notebooks/*.ipynb`` with nbmake (``--nbmake`` in ``addopts``), each
+in a fresh Jupyter kernel: a subprocess whose working directory is ``notebooks/`` and whose
+environment is this process's. While a notebook item runs (and only then), this sets
+
+* ``TWO_LINK_ARM_QUICK=1``, unless it is already set: the notebooks' small CI settings
+  (``TWO_LINK_ARM_QUICK=0 python -m pytest notebooks/`` runs them at full settings);
+* the repository root first on ``PYTHONPATH``, so the kernel imports this checkout even where
+  it is not pip-installed;
+* one BLAS/torch thread and pygame's quiet, window-less drivers.
+
+The previous values are restored afterwards, so the tests in ``tests/`` never see them.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent
+
+
+def notebook_environment(environ: dict[str, str]) -> dict[str, str]:
+    """The variables to set for a notebook kernel, given the current environment."""
+    path = environ.get("PYTHONPATH", "")
+    return {
+        "TWO_LINK_ARM_QUICK": environ.get("TWO_LINK_ARM_QUICK", "1"),
+        "PYTHONPATH": os.pathsep.join(p for p in (str(ROOT), path) if p),
+        "OMP_NUM_THREADS": environ.get("OMP_NUM_THREADS", "1"),
+        "SDL_VIDEODRIVER": environ.get("SDL_VIDEODRIVER", "dummy"),
+        "SDL_AUDIODRIVER": environ.get("SDL_AUDIODRIVER", "dummy"),
+        "PYGAME_HIDE_SUPPORT_PROMPT": "1",
+    }
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item: pytest.Item) -> Iterator[None]:
+    """Run a notebook item with :func:`notebook_environment` set; other items unchanged."""
+    if item.path.suffix != ".ipynb":
+        return (yield)
+    changes = notebook_environment(dict(os.environ))
+    saved = {key: os.environ.get(key) for key in changes}
+    os.environ.update(changes)
+    try:
+        return (yield)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
