@@ -49,8 +49,12 @@ SMC_THESIS_BL: Final = "smc-bl (thesis Φ=0.01)"
 
 SETTLE_TARGET: Final = 1.5
 """Claim 1: "SMC brings joint 1 to the target in about 1.5 s"."""
-SETTLE_TOLERANCE: Final = 0.5
-"""We read "about 1.5 s" as a 2 % settling time within ±0.5 s of 1.5 s."""
+SETTLE_TOLERANCE: Final = 0.15
+"""We read "about 1.5 s" as a 2 % settling time within ±10 % (±0.15 s) of 1.5 s.
+
+With the thesis's own gains (λ = 4, K = 10) the consistent law settles joint 1 in 1.83 s, also
+in continuous time (``tests/test_baselines_claims.py``), so the claim does not hold as stated.
+"""
 CHATTER_RATIO: Final = 0.1
 """Chattering counts as removed when TV(τ)/s falls to at most 10 % of the sign law's."""
 ALIKE_RATIO: Final = 0.1
