@@ -25,6 +25,7 @@ own fixed seeds (``eval.seed + i``), the same at every evaluation.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import io
 import json
@@ -33,10 +34,12 @@ import os
 import pickle
 import re
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, Final
 
@@ -763,13 +766,14 @@ def _learn(
     remaining = config.n_timesteps - model.num_timesteps
     try:
         if remaining > 0:
-            model.learn(
-                total_timesteps=remaining,
-                callback=callback,
-                reset_num_timesteps=checkpoint is None,
-                tb_log_name=card["run_name"],
-                progress_bar=progress_bar,
-            )
+            with _sigterm_as_interrupt():
+                model.learn(
+                    total_timesteps=remaining,
+                    callback=callback,
+                    reset_num_timesteps=checkpoint is None,
+                    tb_log_name=card["run_name"],
+                    progress_bar=progress_bar,
+                )
     except KeyboardInterrupt:
         ckpt = run.checkpoint(model, model.num_timesteps, keep=True)
         card["status"] = "interrupted"
@@ -794,6 +798,23 @@ def _learn(
         )
     log(f"done: {n} steps in {run.wall():.0f} s; agent in {run_dir}")
     return run_dir
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """Treat SIGTERM like Ctrl-C while training (a checkpoint is saved either way)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _check_seed(seed: int) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
@@ -21,13 +22,18 @@ PROG = "two-link-arm train"
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
-DESCRIPTION = (
+DESCRIPTION = textwrap.fill(
     "Train PPO (stable-baselines3) on TwoLinkArm-v0 from a zoo-style YAML config (default: the "
     "tuned agents/configs/ppo_two_link_arm.yaml). Writes into --out: run_card.json, config.yml, "
     "the final agent (model.zip, vecnormalize.pkl, agent.json), best/ (best evaluation), "
     "checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) or use it as "
-    "policy ppo:DIR/model.zip."
+    "policy ppo:DIR/model.zip.",
+    width=79,
 )
+
+
+class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
+    pass
 
 
 def _timesteps(text: str) -> int:
@@ -96,7 +102,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "train",
         help="train PPO (writes a run folder with the agent)",
         description=DESCRIPTION,
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=_Formatter,
         epilog="example:\n  two-link-arm train --algo ppo --seed 0 --out runs/ppo",
     )
     configure(p)
@@ -185,9 +191,7 @@ class _Parser(argparse.ArgumentParser):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Standalone entry point (``python -m agents.train_cli``)."""
-    parser = _Parser(
-        prog=PROG, description=DESCRIPTION, formatter_class=argparse.ArgumentDefaultsHelpFormatter
-    )
+    parser = _Parser(prog=PROG, description=DESCRIPTION, formatter_class=_Formatter)
     configure(parser)
     return run(parser.parse_args(argv))
 

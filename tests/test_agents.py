@@ -352,3 +352,35 @@ def test_shipped_agent_reaches_random_targets():
     result = evaluate(agent, get_scenario("random-targets"), episodes=20, seed=0)
     success = [all(m["success"] for m in ep) for ep in result.metrics]
     assert np.mean(success) >= 0.9, success
+
+
+def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
+    import signal
+    import time
+
+    import yaml
+
+    long = {"TwoLinkArm-v0": {**TINY["TwoLinkArm-v0"], "n_timesteps": 10_000_000}}
+    conf = tmp_path / "long.yaml"
+    conf.write_text(yaml.safe_dump(long))
+    out = tmp_path / "run"
+    argv = ["--config", str(conf), "--seed", "1", "--out", str(out), "--no-progress"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.train_cli", *argv],
+        cwd=Path(__file__).parents[1],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    card = out / "run_card.json"
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and proc.poll() is None:
+        if card.is_file() and json.loads(card.read_text()).get("status") == "running":
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err
+    assert "--resume" in err
+    assert json.loads(card.read_text())["status"] == "interrupted"
+    assert tr.checkpoints(out), "no checkpoint after Ctrl-C"

@@ -2,7 +2,7 @@
 # stable-baselines3 PPO keywords one to one). See agents/config.py for every key.
 TwoLinkArm-v0:
   n_envs: 16
-  n_timesteps: 1000000
+  n_timesteps: 1500000
   policy: MlpPolicy
   # Train on the evaluation scenario itself: start and target uniform in [-pi, pi] per joint,
   # 1 kg arm, 200 N.m limits.
@@ -12,9 +12,9 @@ TwoLinkArm-v0:
     divergence_penalty: 1000.0
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   # tanh(e / s): normalized errors of 0.02 rad are invisible next to errors of radians.
-  features: {error_scales: [0.2, 0.05, 0.01], velocity_scales: [1.0]}
-  # Training-only bonus 1.0 * exp(-|e| / 0.03) per step: pays for precision near the target.
-  shaping: {precision_weight: 1.0, precision_scale: 0.03, action_scale: 1.0}
+  features: {error_scales: [0.1, 0.02], velocity_scales: [1.0]}
+  # Training-only bonus 0.5 * exp(-|e| / 0.05) per step: pays for precision near the target.
+  shaping: {precision_weight: 0.5, precision_scale: 0.05, action_scale: 1.0}
   eval: {freq: 50000, episodes: 20, seed: 1000000, scenario: random-targets, success_threshold: 0.9}
   checkpoint_freq: 100000
   policy_kwargs:
