@@ -321,19 +321,26 @@ class ShapingConfig:
         precision_scale: Scale (rad) of the bonus, > 0.
         action_scale: The policy's output in [-1, 1] is multiplied by this before it reaches
             the env (the agent applies the same factor at evaluation), in (0, 1].
+        action_rate_weight: Weight ``w`` of the penalty ``-w * ‖a_t - a_{t-1}‖²`` on the change
+            of the env action between steps (``a_{-1} = 0`` at each reset), >= 0; discourages
+            torque chattering.
     """
 
     precision_weight: float = 0.0
     precision_scale: float = 0.05
     action_scale: float = 1.0
+    action_rate_weight: float = 0.0
 
     @classmethod
     def from_dict(cls, data: Any, where: str) -> ShapingConfig:
         """Validate a ``shaping`` mapping."""
-        d = _check_keys(data, ("precision_weight", "precision_scale", "action_scale"), where)
+        keys = ("precision_weight", "precision_scale", "action_scale", "action_rate_weight")
+        d = _check_keys(data, keys, where)
         kw = {k: _number(v, f"{where}.{k}") for k, v in d.items()}
         if kw.get("precision_weight", 0.0) < 0:
             raise ConfigError(f"{where}.precision_weight: must be >= 0")
+        if kw.get("action_rate_weight", 0.0) < 0:
+            raise ConfigError(f"{where}.action_rate_weight: must be >= 0")
         if kw.get("precision_scale", 1.0) <= 0:
             raise ConfigError(f"{where}.precision_scale: must be > 0")
         if not 0 < kw.get("action_scale", 1.0) <= 1:

@@ -164,7 +164,7 @@ def _training_wrapper_class() -> type:
         Args:
             venv: The base (monitored) VecEnv.
             features: Extra observation features (also applied to ``terminal_observation``).
-            shaping: Reward bonus and action scale.
+            shaping: Reward bonus, action-rate penalty and action scale.
         """
 
         def __init__(self, venv: Any, features: FeatureConfig, shaping: ShapingConfig) -> None:
@@ -173,13 +173,17 @@ def _training_wrapper_class() -> type:
             super().__init__(venv, observation_space=obs_space)
             self.features = features
             self.shaping = shaping
+            self.prev_action = np.zeros((self.num_envs, 2))
+            self.action = np.zeros((self.num_envs, 2))
 
         def reset(self) -> Any:
+            self.prev_action[:] = 0.0
             return self.features.apply(self.venv.reset())
 
         def step_async(self, actions: np.ndarray) -> None:
             a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-            self.venv.step_async(a * self.shaping.action_scale)
+            self.action = a * self.shaping.action_scale
+            self.venv.step_async(self.action)
 
         def step_wait(self) -> Any:
             obs, rewards, dones, infos = self.venv.step_wait()
@@ -193,6 +197,11 @@ def _training_wrapper_class() -> type:
             if w > 0:
                 norm = np.sqrt(np.sum(err * err, axis=1))
                 rewards = rewards + w * np.exp(-norm / self.shaping.precision_scale)
+            wr = self.shaping.action_rate_weight
+            if wr > 0:
+                da = self.action - self.prev_action
+                rewards = rewards - wr * np.sum(da * da, axis=1)
+            self.prev_action = np.where(np.asarray(dones)[:, None], 0.0, self.action)
             return self.features.apply(obs), rewards.astype(np.float32), dones, infos
 
     return TrainingWrapper

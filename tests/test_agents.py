@@ -384,3 +384,33 @@ def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
     assert "--resume" in err
     assert json.loads(card.read_text())["status"] == "interrupted"
     assert tr.checkpoints(out), "no checkpoint after Ctrl-C"
+
+
+@pytest.mark.parametrize("backend", ["native", "dummy"])
+def test_training_wrapper_shapes_reward_features_and_actions(backend):
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    env_config = cfg.resolve_env_config(cfg.config_from_dict(TINY))
+    features = cfg.FeatureConfig(error_scales=(0.1,), velocity_scales=())
+    shaping = cfg.ShapingConfig(
+        precision_weight=0.7, precision_scale=0.05, action_scale=0.5, action_rate_weight=2.0
+    )
+    raw = tr.make_base_venv(env_config, 3, seed=11, backend=backend)
+    wrapped = tr._training_wrapper_class()(
+        VecMonitor(tr.make_base_venv(env_config, 3, seed=11, backend=backend)), features, shaping
+    )
+    obs_raw, obs = raw.reset(), wrapped.reset()
+    assert obs.shape == (3, 18)
+    np.testing.assert_array_equal(obs[:, :16], obs_raw)
+    rng = np.random.default_rng(0)
+    prev = np.zeros((3, 2))
+    for _ in range(5):
+        a = rng.uniform(-1.5, 1.5, size=(3, 2)).astype(np.float32)
+        env_a = np.clip(a, -1, 1) * 0.5
+        obs_raw, r_raw, _, _ = raw.step(env_a.astype(np.float32))
+        obs, r, _, _ = wrapped.step(a)
+        np.testing.assert_array_equal(obs[:, :16], obs_raw)
+        e = np.linalg.norm(obs_raw[:, 14:16].astype(np.float64), axis=1)
+        expected = r_raw + 0.7 * np.exp(-e / 0.05) - 2.0 * np.sum((env_a - prev) ** 2, axis=1)
+        np.testing.assert_allclose(r, expected, rtol=1e-5, atol=1e-4)
+        prev = env_a
