@@ -51,7 +51,9 @@ def _report(card: dict, source: str, process_wall: float | None) -> dict:
         "process_wall_time_s": process_wall,
         "evaluations": evals,
         "cpu_count": os.cpu_count(),
-        "load_average_1min_at_end": os.getloadavg()[0] if hasattr(os, "getloadavg") else None,
+        "load_average_1min_at_end": (
+            round(os.getloadavg()[0], 2) if hasattr(os, "getloadavg") else None
+        ),
         "platform": platform.platform(),
         "libraries": card.get("libraries"),
     }
@@ -69,7 +71,14 @@ def _markdown(r: dict) -> str:
         f"| {'yes' if r['reached'] else 'no'} | {r['success_threshold']:.0%} | "
         f"{r['wall_time_s']} | {r['train_time_s']} | {r['num_timesteps']} |",
         "",
-        "Evaluations (20 fixed-seed episodes each, deterministic actions):",
+        "Whole process (imports, env compile, training to competence, saving): "
+        + (
+            "n/a (read from a run)"
+            if r["process_wall_time_s"] is None
+            else f"{r['process_wall_time_s']} s."
+        ),
+        "",
+        "Evaluations (fixed-seed episodes, deterministic actions):",
         "",
         "| env steps | wall (s) | success rate | mean tail error (rad) |",
         "|---|---|---|---|",
@@ -93,6 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     args = p.parse_args(argv)
 
+    t_start = time.perf_counter()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     if args.from_run is not None:
         run_dir = Path(args.from_run)
@@ -114,6 +124,7 @@ def main(argv: list[str] | None = None) -> int:
             wall = time.perf_counter() - t0
             card = json.loads((run_dir / "run_card.json").read_text())
         report = _report(card, "fresh training run (benchmarks/time_to_competence.py)", wall)
+        report["process_wall_time_s"] = round(time.perf_counter() - t_start, 1)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     from agents.io import atomic_write_json, atomic_write_text
