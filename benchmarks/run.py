@@ -163,6 +163,26 @@ def vector_rate(make: Callable[[], Any], n: int, steps: int, seed: int = 0) -> C
     return measure
 
 
+def kernel_rate(n: int, steps: int, seed: int = 0) -> Callable[[], float]:
+    """A measurement: arm-steps/s of the bare compiled step (``ArmBatch.step``: no info, no
+    autoreset, no fresh output arrays), the limit the vector env is measured against."""
+    from two_link_env.simulation import ArmBatch, EnvConfig
+
+    batch = ArmBatch(EnvConfig(), n)
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, size=(64, n, 2))
+
+    def measure() -> float:
+        batch.load_rows(np.arange(n), None)
+        t0 = time.perf_counter()
+        for s in range(steps):
+            batch.action[:] = actions[s % 64]
+            batch.step()
+        return n * steps / (time.perf_counter() - t0)
+
+    measure()
+    return measure
+
+
 def make_native(n: int, max_episode_steps: int, **kw: Any) -> Callable[[], Any]:
     return lambda: gym.make_vec(
         "TwoLinkArm-v0",
@@ -300,6 +320,7 @@ def run(settings: Settings, progress: Callable[[str], None] = lambda s: None) ->
             group.append(
                 add(f"native_randomized_{n}", vector_rate(make, n, steps), n=n, steps=steps)
             )
+            group.append(add(f"kernel_{n}", kernel_rate(n, steps), n=n, steps=steps))
             for threads in (2, "auto"):
                 make = make_native(n, settings.max_episode_steps, num_threads=threads)
                 name = f"native_{threads}threads_{n}"
@@ -408,6 +429,12 @@ def markdown(result: dict[str, Any]) -> str:
             f"| {rn}, randomized + disturbances + noise | {_fmt_rate(s[key])} | – | – | "
             f"{med[key] / med[f'cartpole_{rn}']:.2f} | – | {mem['retained_bytes_per_arm']:.0f} | "
             f"{mem['peak_bytes_per_arm']:.0f} |"
+        )
+    key = f"kernel_{rn}"
+    if key in s:
+        lines.append(
+            f"| {rn}, bare compiled step (no info/autoreset) | {_fmt_rate(s[key])} | – | – | "
+            f"{med[key] / med[f'cartpole_{rn}']:.2f} | – | – | – |"
         )
     for threads in (2, "auto"):
         key = f"native_{threads}threads_{rn}"
