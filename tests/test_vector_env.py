@@ -82,6 +82,8 @@ def test_make_vec_returns_native_env() -> None:
     assert all(info[f"_{k}"].all() for k in INFO_KEYS)
     envs.close()
     assert envs.closed
+    # with a vector_entry_point registered, make_vec picks it by default
+    assert isinstance(gym.make_vec("TwoLinkArm-v0", num_envs=2).unwrapped, TwoLinkArmVectorEnv)
 
 
 @pytest.mark.parametrize("mode", ["NextStep", "SameStep"])
