@@ -8,7 +8,10 @@ environment is this process's. While a notebook item runs (and only then), this 
   (``TWO_LINK_ARM_QUICK=0 python -m pytest notebooks/`` runs them at full settings);
 * the repository root first on ``PYTHONPATH``, so the kernel imports this checkout even where
   it is not pip-installed;
-* one BLAS/torch thread and pygame's quiet, window-less drivers.
+* one BLAS/torch thread and pygame's quiet, window-less drivers;
+* ``PYTHONWARNINGS=error`` (except ``PendingDeprecationWarning``, which ipykernel itself emits
+  at shutdown), so that a warning raised by a notebook's code fails it, as pytest's
+  ``filterwarnings = ["error"]`` does for the tests.
 
 The previous values are restored afterwards, so the tests in ``tests/`` never see them.
 """
@@ -34,6 +37,7 @@ def notebook_environment(environ: dict[str, str]) -> dict[str, str]:
         "SDL_VIDEODRIVER": environ.get("SDL_VIDEODRIVER", "dummy"),
         "SDL_AUDIODRIVER": environ.get("SDL_AUDIODRIVER", "dummy"),
         "PYGAME_HIDE_SUPPORT_PROMPT": "1",
+        "PYTHONWARNINGS": environ.get("PYTHONWARNINGS", "error,ignore::PendingDeprecationWarning"),
     }
 
 

@@ -111,7 +111,16 @@ def test_notebook_environment_defaults_to_quick_and_keeps_user_choices() -> None
     assert quick["TWO_LINK_ARM_QUICK"] == "1"
     assert quick["PYTHONPATH"] == str(ROOT)
     assert quick["OMP_NUM_THREADS"] == "1"
-    full = env({"TWO_LINK_ARM_QUICK": "0", "PYTHONPATH": "/elsewhere", "OMP_NUM_THREADS": "4"})
+    assert quick["PYTHONWARNINGS"].split(",")[0] == "error"  # notebook warnings fail CI
+    full = env(
+        {
+            "TWO_LINK_ARM_QUICK": "0",
+            "PYTHONPATH": "/elsewhere",
+            "OMP_NUM_THREADS": "4",
+            "PYTHONWARNINGS": "default",
+        }
+    )
     assert full["TWO_LINK_ARM_QUICK"] == "0"
     assert full["PYTHONPATH"].split(os.pathsep) == [str(ROOT), "/elsewhere"]
     assert full["OMP_NUM_THREADS"] == "4"
+    assert full["PYTHONWARNINGS"] == "default"
