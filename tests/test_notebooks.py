@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DIR = ROOT / "notebooks"
 NOTEBOOKS = ["01_quickstart.ipynb", "02_reproduce_thesis.ipynb", "03_train_and_compare.ipynb"]
 ALLOWED_IMPORTS = {
-    "os", "tempfile", "warnings", "dataclasses", "pathlib",
+    "os", "shutil", "tempfile", "warnings", "dataclasses", "pathlib",
     "gymnasium", "numpy", "matplotlib", "IPython", "sympy",
     "two_link_env", "baselines", "agents",
 }  # fmt: skip
