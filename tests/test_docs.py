@@ -55,3 +55,11 @@ def test_readme_test_command_is_what_ci_runs() -> None:
     assert match, "README must show the test command under '# Run the tests'"
     command = match.group(1).strip().splitlines()[-1].split("&&")[-1].strip()
     assert command in ci
+
+
+def test_pyproject_runs_the_notebooks_with_the_tests() -> None:
+    import tomllib
+
+    options = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["pytest"]["ini_options"]
+    assert "notebooks" in options["testpaths"]
+    assert "--nbmake" in options["addopts"]

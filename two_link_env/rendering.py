@@ -33,9 +33,8 @@ class ArmRenderer:
         self._pg = _import_pygame()
         self._mode = mode
         self._fps = fps
-        self._pg.init()
+        self._pg.display.init()  # not pygame.init(): no audio device is needed
         if mode == "human":
-            self._pg.display.init()
             self._screen = self._pg.display.set_mode((SIZE, SIZE))
             self._clock = self._pg.time.Clock()
         else:
@@ -89,6 +88,4 @@ class ArmRenderer:
 
     def close(self) -> None:
         """Release pygame's display."""
-        if self._mode == "human":
-            self._pg.display.quit()
-        self._pg.quit()
+        self._pg.display.quit()
