@@ -67,7 +67,8 @@ class Settings:
     """Sizes of one benchmark run."""
 
     repeats: int = 3
-    single_steps: int = 20_000
+    single_steps: int = 3000
+    single_repeats: int = 15
     vector_sizes: tuple[int, ...] = (1, 64, 1024, 4096, 16384)
     max_episode_steps: int = 1000
     sync_sizes: tuple[int, ...] = (1, 64, 1024)
@@ -88,6 +89,7 @@ class Settings:
         return cls(
             repeats=1,
             single_steps=300,
+            single_repeats=1,
             vector_sizes=(1, 16),
             max_episode_steps=50,
             sync_sizes=(1, 4),
@@ -295,9 +297,14 @@ def run(settings: Settings, progress: Callable[[str], None] = lambda s: None) ->
         add(f"single_{env_id}", single_env_rate(env_id, settings.single_steps), env=env_id)
         for env_id in ("TwoLinkArm-v0", "Acrobot-v1", "Pendulum-v1")
     ]
-    for _ in range(settings.repeats):
+    for _ in range(max(settings.repeats, settings.single_repeats)):
         for name, measure in singles:
             raw[name].append(measure())
+    ours = raw["single_TwoLinkArm-v0"]
+    paired = {
+        env_id: [a / b for a, b in zip(ours, raw[f"single_{env_id}"], strict=True)]
+        for env_id in ("Acrobot-v1", "Pendulum-v1")
+    }
 
     steps = settings.max_episode_steps + 1
     memory: dict[str, dict[str, float]] = {}
@@ -365,6 +372,7 @@ def run(settings: Settings, progress: Callable[[str], None] = lambda s: None) ->
         "meta": meta,
         "summary": {k: summary(v) for k, v in raw.items()},
         "memory": memory,
+        "single_paired_ratios": {k: summary(v) for k, v in paired.items()},
     }
 
 
@@ -392,13 +400,18 @@ def markdown(result: dict[str, Any]) -> str:
         "",
         "## Single env (`gym.make`, random actions drawn beforehand)",
         "",
-        "| env | steps/s | ratio TwoLinkArm / env |",
-        "|---|---|---|",
+        f"{len(result['raw']['single_TwoLinkArm-v0'])} short windows of "
+        f"{result['settings']['single_steps']} steps, the envs alternating.",
+        "",
+        "| env | steps/s | TwoLinkArm / env (ratio of medians) | paired ratios, median (min–max) |",
+        "|---|---|---|---|",
     ]
     ours = med["single_TwoLinkArm-v0"]
     for env_id in ("TwoLinkArm-v0", "Acrobot-v1", "Pendulum-v1"):
         key = f"single_{env_id}"
-        lines.append(f"| {env_id} | {_fmt_rate(s[key])} | {ours / med[key]:.2f} |")
+        pr = result["single_paired_ratios"].get(env_id)
+        cell = f"{pr['median']:.2f} ({pr['min']:.2f}–{pr['max']:.2f})" if pr else "–"
+        lines.append(f"| {env_id} | {_fmt_rate(s[key])} | {ours / med[key]:.2f} | {cell} |")
     lines += [
         "",
         "## Vector envs: env-steps/s (arms × steps / s), obs + reward + info + autoreset",

@@ -138,8 +138,8 @@ def actions_finite(action, active):
     return True
 
 
-def step_arms(x, k, action, active, plant, terms, ref, noise, dt, substeps, weights, max_speed,
-              obs, out, diverged):  # fmt: skip
+def step_arms(x, k, action, plant, terms, ref, noise, dt, substeps, weights, max_speed,
+              obs, out, diverged, active):  # fmt: skip
     """Advance every arm with ``active[i]`` by one control period; 0, or -1 on a bad action.
 
     Returns -1 (and steps no arm) if the action of an active arm is not finite. See
@@ -152,8 +152,8 @@ def step_arms(x, k, action, active, plant, terms, ref, noise, dt, substeps, weig
     return 0
 
 
-def step_arms_parallel(x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
-                       max_speed, obs, out, diverged, n_chunks):  # fmt: skip
+def step_arms_parallel(x, k, action, plant, terms, ref, noise, dt, substeps, weights,
+                       max_speed, obs, out, diverged, active, n_chunks):  # fmt: skip
     """:func:`step_arms` with the arms split into ``n_chunks`` blocks run on Numba's threads.
 
     Arms are independent, so every arm's result is bit-identical to the serial kernel's.

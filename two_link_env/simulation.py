@@ -258,13 +258,14 @@ class ArmBatch:
         self.terms = np.zeros((n, n_terms, 6))
         self.ref = np.zeros((n, 2, 6))
         self.noise = np.zeros((n, 4))
-        self.obs = np.zeros((n, OBS_DIM), dtype=np.float32)
-        self.out = np.zeros((n, len(kernel.OUT_COLUMNS)))
         self.diverged = np.zeros(n, dtype=bool)
         self.action = np.zeros((n, 2))
+        self._obs = np.zeros((n, OBS_DIM), dtype=np.float32)
+        self._out = np.zeros((n, len(kernel.OUT_COLUMNS)))
+        self._weights = config.weights()
+        self._pack()
         self.params: list[ArmParams] = [config.params] * n
         self._all = np.ones(n, dtype=bool)
-        self._weights = config.weights()
         self._noise_std = np.array(
             [config.observation_noise[0]] * 2 + [config.observation_noise[1]] * 2
         )
@@ -279,10 +280,39 @@ class ArmBatch:
         """The one episode of a configuration without randomness (see :func:`episode_is_fixed`)."""
         return self._template
 
+    def _pack(self) -> None:
+        """The kernel's arguments, packed once (the arrays are updated in place)."""
+        c = self.config
+        self._args = (
+            self.x, self.k, self.action, self.plant, self.terms, self.ref, self.noise,
+            c.dt, c.substeps, self._weights, c.max_speed, self._obs, self._out, self.diverged,
+        )  # fmt: skip
+
+    @property
+    def obs(self) -> NDArray[np.float32]:
+        """Observations of all arms, ``(n, OBS_DIM)`` float32."""
+        return self._obs
+
+    @obs.setter
+    def obs(self, value: NDArray[np.float32]) -> None:
+        self._obs = value
+        self._pack()
+
+    @property
+    def out(self) -> NDArray[np.float64]:
+        """Reward terms, torques and reference of all arms, ``(n, len(OUT_COLUMNS))``."""
+        return self._out
+
+    @out.setter
+    def out(self, value: NDArray[np.float64]) -> None:
+        self._out = value
+        self._pack()
+
     def fresh_outputs(self) -> None:
         """Point :attr:`obs` and :attr:`out` at new arrays (their contents are undefined)."""
-        self.obs = np.empty_like(self.obs)
-        self.out = np.empty_like(self.out)
+        self._obs = np.empty_like(self._obs)
+        self._out = np.empty_like(self._out)
+        self._pack()
 
     def load(self, i: int, episode: Episode) -> None:
         """Start arm ``i`` on ``episode`` (clock to 0) and compute its first observation."""
@@ -360,7 +390,7 @@ class ArmBatch:
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
         if not self._can_parallel:
-            code = self._call(kernel.step_arms_compiled, active)
+            code = kernel.step_arms_compiled(*self._args, active)
         elif not self._auto:
             code = self._step_parallel(active)
         else:
@@ -400,11 +430,7 @@ class ArmBatch:
         return self._use_parallel
 
     def _call(self, func: Any, active: NDArray[np.bool_], *extra: Any) -> int:
-        return func(
-            self.x, self.k, self.action, active, self.plant, self.terms, self.ref, self.noise,
-            self.config.dt, self.config.substeps, self._weights, self.config.max_speed,
-            self.obs, self.out, self.diverged, *extra,
-        )  # fmt: skip
+        return func(*self._args, active, *extra)
 
     @property
     def time(self) -> NDArray[np.float64]:
