@@ -266,6 +266,7 @@ class ArmBatch:
         self._pack()
         self.params: list[ArmParams] = [config.params] * n
         self._all = np.ones(n, dtype=bool)
+        self._all8 = self._all.view(np.uint8)
         self._noise_std = np.array(
             [config.observation_noise[0]] * 2 + [config.observation_noise[1]] * 2
         )
@@ -281,11 +282,15 @@ class ArmBatch:
         return self._template
 
     def _pack(self) -> None:
-        """The kernel's arguments, packed once (the arrays are updated in place)."""
+        """The kernel's arguments, packed once (the arrays are updated in place).
+
+        Boolean arrays go in as ``uint8`` views: Numba's dispatcher types those faster.
+        """
         c = self.config
         self._args = (
             self.x, self.k, self.action, self.plant, self.terms, self.ref, self.noise,
-            c.dt, c.substeps, self._weights, c.max_speed, self._obs, self._out, self.diverged,
+            c.dt, c.substeps, self._weights, c.max_speed, self._obs, self._out,
+            self.diverged.view(np.uint8),
         )  # fmt: skip
 
     @property
@@ -378,9 +383,9 @@ class ArmBatch:
         Raises:
             ValueError: If an action of a stepped arm is NaN or infinite (no arm is stepped).
         """
-        if active is None:
-            active = self._all
         if self._noise_blocks is not None:
+            if active is None:
+                active = self._all
             if not np.isfinite(self.action[active]).all():
                 raise ValueError(
                     f"action must be finite (no NaN or inf); got {self.action.tolist()}"
@@ -389,6 +394,7 @@ class ArmBatch:
             for i in np.flatnonzero((idx == 0) & active):
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
+        active = self._all8 if active is None else active.view(np.uint8)
         if not self._can_parallel:
             code = kernel.step_arms_compiled(*self._args, active)
         elif not self._auto:
@@ -398,7 +404,7 @@ class ArmBatch:
         if code == kernel.ERR_NONFINITE_ACTION:
             raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
 
-    def _step_parallel(self, active: NDArray[np.bool_]) -> int:
+    def _step_parallel(self, active: NDArray[np.uint8]) -> int:
         nb = _jit._numba
         previous = nb.get_num_threads()
         nb.set_num_threads(self._threads)
@@ -409,7 +415,7 @@ class ArmBatch:
             nb.set_parallel_chunksize(chunk)
             nb.set_num_threads(previous)
 
-    def _step_auto(self, active: NDArray[np.bool_]) -> int:
+    def _step_auto(self, active: NDArray[np.uint8]) -> int:
         self._probe_step = (self._probe_step + 1) % AUTO_PERIOD
         if self._probe_step > 1:
             if self._use_parallel:
@@ -429,7 +435,7 @@ class ArmBatch:
         """Whether the threaded kernel is in use (``"auto"``: as of the last timing)."""
         return self._use_parallel
 
-    def _call(self, func: Any, active: NDArray[np.bool_], *extra: Any) -> int:
+    def _call(self, func: Any, active: NDArray[np.uint8], *extra: Any) -> int:
         return func(*self._args, active, *extra)
 
     @property
