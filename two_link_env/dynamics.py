@@ -45,38 +45,52 @@ FloatArray = NDArray[np.float64]
 # ---------------------------------------------------------------------------------------------
 
 
-def mass_matrix_elements(q2, m1, m2, l1, l2):
-    """Entries ``(M11, M12, M22)`` of the symmetric inertia matrix."""
-    c2 = np.cos(q2)
+def mass_matrix_elements(c2, m1, m2, l1, l2):
+    """Entries ``(M11, M12, M22)`` of the symmetric inertia matrix, from ``c2 = cos q2``."""
     m22 = m2 * l2 * l2
     m12 = m22 + m2 * l1 * l2 * c2
     m11 = (m1 + m2) * l1 * l1 + m22 + 2.0 * m2 * l1 * l2 * c2
     return m11, m12, m22
 
 
-def coriolis_elements(q2, dq1, dq2, m2, l1, l2):
-    """Coriolis/centrifugal vector ``c = [-h (2 q̇1 q̇2 + q̇2²), +h q̇1²]``, ``h = m2 l1 l2 sin q2``.
+def coriolis_elements(s2, dq1, dq2, m2, l1, l2):
+    """Coriolis/centrifugal vector ``c = [-h (2 q̇1 q̇2 + q̇2²), +h q̇1²]``, ``h = m2 l1 l2 s2``.
+
+    ``s2 = sin q2``.
 
     The ``+h q̇1²`` of joint 2 is the Lagrangian's result; the thesis's eq. 3.26 prints
     ``-h q̇1 q̇2`` there, which is wrong (thesis error 1).
     """
-    h = m2 * l1 * l2 * np.sin(q2)
+    h = m2 * l1 * l2 * s2
     return -h * (2.0 * dq1 * dq2 + dq2 * dq2), h * dq1 * dq1
 
 
-def gravity_elements(q1, q2, m1, m2, l1, l2, g):
-    """Gravity torque vector ``G(q)`` (angles from the upward vertical)."""
-    s12 = np.sin(q1 + q2)
+def gravity_elements(s1, s12, m1, m2, l1, l2, g):
+    """Gravity torque vector ``G(q)`` from ``s1 = sin q1`` and ``s12 = sin(q1 + q2)``.
+
+    Angles are measured from the upward vertical.
+    """
     g2 = -m2 * g * l2 * s12
-    g1 = -(m1 + m2) * g * l1 * np.sin(q1) + g2
+    g1 = -(m1 + m2) * g * l1 * s1 + g2
     return g1, g2
+
+
+def trig_elements(q1, q2):
+    """``(sin q1, sin q2, cos q2, sin(q1 + q2))``: the only transcendental terms of the model.
+
+    ``sin(q1 + q2)`` is expanded so that each angle needs one sine and one cosine.
+    """
+    s1, c1 = np.sin(q1), np.cos(q1)
+    s2, c2 = np.sin(q2), np.cos(q2)
+    return s1, s2, c2, s1 * c2 + c1 * s2
 
 
 def acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2):
     """Joint accelerations ``q̈ = M⁻¹ (τ - c - G - b q̇)`` by the closed-form 2×2 inverse."""
-    m11, m12, m22 = mass_matrix_elements(q2, m1, m2, l1, l2)
-    c1, c2 = coriolis_elements(q2, dq1, dq2, m2, l1, l2)
-    g1, g2 = gravity_elements(q1, q2, m1, m2, l1, l2, g)
+    s1, s2, cos2, s12 = trig_elements(q1, q2)
+    m11, m12, m22 = mass_matrix_elements(cos2, m1, m2, l1, l2)
+    c1, c2 = coriolis_elements(s2, dq1, dq2, m2, l1, l2)
+    g1, g2 = gravity_elements(s1, s12, m1, m2, l1, l2, g)
     r1 = tau1 - c1 - g1 - b1 * dq1
     r2 = tau2 - c2 - g2 - b2 * dq2
     inv_det = 1.0 / (m11 * m22 - m12 * m12)
@@ -85,9 +99,10 @@ def acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b
 
 def inverse_dynamics_elements(q1, q2, dq1, dq2, ddq1, ddq2, m1, m2, l1, l2, g, b1, b2):
     """Joint torques ``τ = M q̈ + c + G + b q̇`` (the inverse of :func:`acceleration_elements`)."""
-    m11, m12, m22 = mass_matrix_elements(q2, m1, m2, l1, l2)
-    c1, c2 = coriolis_elements(q2, dq1, dq2, m2, l1, l2)
-    g1, g2 = gravity_elements(q1, q2, m1, m2, l1, l2, g)
+    s1, s2, cos2, s12 = trig_elements(q1, q2)
+    m11, m12, m22 = mass_matrix_elements(cos2, m1, m2, l1, l2)
+    c1, c2 = coriolis_elements(s2, dq1, dq2, m2, l1, l2)
+    g1, g2 = gravity_elements(s1, s12, m1, m2, l1, l2, g)
     tau1 = m11 * ddq1 + m12 * ddq2 + c1 + g1 + b1 * dq1
     tau2 = m12 * ddq1 + m22 * ddq2 + c2 + g2 + b2 * dq2
     return tau1, tau2
@@ -95,7 +110,7 @@ def inverse_dynamics_elements(q1, q2, dq1, dq2, ddq1, ddq2, m1, m2, l1, l2, g, b
 
 def energy_elements(q1, q2, dq1, dq2, m1, m2, l1, l2, g):
     """Kinetic and potential energy ``(KE, PE)`` in joules."""
-    m11, m12, m22 = mass_matrix_elements(q2, m1, m2, l1, l2)
+    m11, m12, m22 = mass_matrix_elements(np.cos(q2), m1, m2, l1, l2)
     ke = 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
     y1 = l1 * np.cos(q1)
     y2 = y1 + l2 * np.cos(q1 + q2)
@@ -126,6 +141,7 @@ def rk4_substeps_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b
 
 
 ELEMENT_FUNCTIONS = (
+    trig_elements,
     mass_matrix_elements,
     coriolis_elements,
     gravity_elements,
@@ -164,7 +180,7 @@ def mass_matrix(q: ArrayLike, params: ArmParams) -> FloatArray:
     """
     q = _split(q, 2, "q")
     m1, m2, l1, l2, _ = _p(params)
-    m11, m12, m22 = mass_matrix_elements(q[..., 1], m1, m2, l1, l2)
+    m11, m12, m22 = mass_matrix_elements(np.cos(q[..., 1]), m1, m2, l1, l2)
     m22 = np.broadcast_to(m22, m11.shape)
     return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
 
@@ -173,7 +189,7 @@ def coriolis(q: ArrayLike, dq: ArrayLike, params: ArmParams) -> FloatArray:
     """Coriolis and centrifugal torques ``c(q, q̇)`` (N·m), shape ``(..., 2)``."""
     q, dq = _split(q, 2, "q"), _split(dq, 2, "dq")
     _, m2, l1, l2, _ = _p(params)
-    c1, c2 = coriolis_elements(q[..., 1], dq[..., 0], dq[..., 1], m2, l1, l2)
+    c1, c2 = coriolis_elements(np.sin(q[..., 1]), dq[..., 0], dq[..., 1], m2, l1, l2)
     return np.stack(np.broadcast_arrays(c1, c2), -1)
 
 
@@ -192,7 +208,8 @@ def gravity(q: ArrayLike, params: ArmParams) -> FloatArray:
     """Gravity torques ``G(q)`` (N·m), shape ``(..., 2)``."""
     q = _split(q, 2, "q")
     m1, m2, l1, l2, g = _p(params)
-    return np.stack(gravity_elements(q[..., 0], q[..., 1], m1, m2, l1, l2, g), -1)
+    s1, _, _, s12 = trig_elements(q[..., 0], q[..., 1])
+    return np.stack(gravity_elements(s1, s12, m1, m2, l1, l2, g), -1)
 
 
 def friction_torque(dq: ArrayLike, params: ArmParams) -> FloatArray:
