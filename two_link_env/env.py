@@ -31,21 +31,26 @@ def action_space() -> spaces.Box:
 
 
 def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
-    """The ``info`` of arm ``i`` after a step or a reset (same keys every time)."""
-    x, out = batch.x[i], batch.out[i]
+    """The ``info`` of arm ``i`` after a step or a reset (same keys every time).
+
+    The arrays are views of one private copy of the arm's output row, so they stay valid after
+    later steps.
+    """
+    out = batch.out[i].copy()
+    r_track, r_vel, r_ctrl, r_div = out[1:5].tolist()
     return {
         "t": float(batch.k[i] * batch.config.dt),
-        "q": x[0:2].copy(),
-        "dq": x[2:4].copy(),
-        "qd": out[9:11].copy(),
-        "dqd": out[11:13].copy(),
-        "ddqd": out[13:15].copy(),
-        "tau": out[5:7].copy(),
-        "tau_dist": out[7:9].copy(),
-        "reward_tracking": float(out[1]),
-        "reward_velocity": float(out[2]),
-        "reward_control": float(out[3]),
-        "reward_divergence": float(out[4]),
+        "q": out[15:17],
+        "dq": out[17:19],
+        "qd": out[9:11],
+        "dqd": out[11:13],
+        "ddqd": out[13:15],
+        "tau": out[5:7],
+        "tau_dist": out[7:9],
+        "reward_tracking": r_track,
+        "reward_velocity": r_vel,
+        "reward_control": r_ctrl,
+        "reward_divergence": r_div,
         "diverged": bool(batch.diverged[i]),
     }
 

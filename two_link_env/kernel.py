@@ -12,7 +12,8 @@ Packed per-arm arrays (rows = arms):
 * ``weights`` (4,): tracking, velocity, control weights and the divergence penalty.
 
 Outputs (written in place): ``obs`` (N, OBS_DIM) float32, ``out`` (N, :data:`OUT_COLUMNS`)
-float64 with the reward, its terms, the applied and disturbance torques and the reference, and
+float64 with the reward, its terms, the applied and disturbance torques, the reference and the
+post-step true state, and
 ``diverged`` (N,) bool.
 """
 
@@ -37,6 +38,7 @@ OUT_COLUMNS: Final = (
     "reward", "reward_tracking", "reward_velocity", "reward_control", "reward_divergence",
     "tau1", "tau2", "tau_dist1", "tau_dist2",
     "qd1", "qd2", "dqd1", "dqd2", "ddqd1", "ddqd2",
+    "q1", "q2", "dq1", "dq2",
 )  # fmt: skip
 """Columns of the ``out`` array."""
 
@@ -44,6 +46,7 @@ OUT_REWARD: Final = slice(0, 5)
 OUT_TAU: Final = slice(5, 7)
 OUT_TAU_DIST: Final = slice(7, 9)
 OUT_REF: Final = slice(9, 15)
+OUT_STATE: Final = slice(15, 19)
 
 ERR_NONFINITE_ACTION: Final = -1
 
@@ -72,9 +75,11 @@ def observe_arms(x, k, ref, noise, dt, rows, obs, out):
     """Write the observation and reference of arms ``rows`` without stepping (used at reset)."""
     for n in range(rows.shape[0]):
         i = rows[n]
-        r = reference_elements(ref[i], k[i] * dt)
-        for c in range(6):
-            out[i, 9 + c] = r[c]
+        o = out[i]
+        r = o[9:15]
+        reference_elements(ref[i], k[i] * dt, r)
+        for c in range(4):
+            o[15 + c] = x[i, c]
         observation_elements(
             obs[i], x[i, 0] + noise[i, 0], x[i, 1] + noise[i, 1],
             x[i, 2] + noise[i, 2], x[i, 3] + noise[i, 3], r,
@@ -111,7 +116,9 @@ def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         if not bad:
             x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q1, q2, dq1, dq2
         k[i] += 1
-        r = reference_elements(ref[i], k[i] * dt)
+        o = out[i]
+        r = o[9:15]
+        reference_elements(ref[i], k[i] * dt, r)
         q1, q2, dq1, dq2 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
         e1, e2 = q1 - r[0], q2 - r[1]
         de1, de2 = dq1 - r[2], dq2 - r[3]
@@ -119,12 +126,10 @@ def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         r_vel = -weights[1] * (de1 * de1 + de2 * de2)
         r_ctrl = -weights[2] * (a1 * a1 + a2 * a2)
         r_div = -weights[3] if bad else 0.0
-        o = out[i]
         o[0] = r_track + r_vel + r_ctrl + r_div
         o[1], o[2], o[3], o[4] = r_track, r_vel, r_ctrl, r_div
         o[5], o[6], o[7], o[8] = tau1, tau2, d1, d2
-        for c in range(6):
-            o[9 + c] = r[c]
+        o[15], o[16], o[17], o[18] = q1, q2, dq1, dq2
         observation_elements(
             obs[i], q1 + noise[i, 0], q2 + noise[i, 1], dq1 + noise[i, 2], dq2 + noise[i, 3], r
         )

@@ -141,9 +141,11 @@ def as_task(task: str | Task) -> Task:
     )
 
 
-def reference_elements(ref, t):
-    """Reference ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)`` at time ``t`` (scalar kernel formula)."""
-    out = np.zeros(6)
+def reference_elements(ref, t, out):
+    """Write the reference ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)`` at time ``t`` into ``out``.
+
+    The scalar kernel formula; ``out`` is any writable array of 6 values.
+    """
     for j in range(2):
         q_start = ref[j, 0]
         delta = ref[j, 1] - q_start
@@ -163,9 +165,10 @@ def reference_elements(ref, t):
         out[j] = q_start + delta * s + amp * sn
         out[2 + j] = delta * ds + amp * w * np.cos(arg)
         out[4 + j] = delta * dds - amp * w * w * sn
-    return out
 
 
 def reference(ref: np.ndarray, t: float) -> np.ndarray:
     """Evaluate a reference table at ``t``: ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)``."""
-    return reference_elements(np.asarray(ref, dtype=float).reshape(2, 6), float(t))
+    out = np.empty(6)
+    reference_elements(np.asarray(ref, dtype=float).reshape(2, 6), float(t), out)
+    return out
