@@ -37,7 +37,7 @@ TwoLinkArm-v0:
   features:
     error_scales: [0.1, 0.02]
     velocity_scales: [1.0]
-  shaping: {precision_weight: 0.5, precision_scale: 0.05, action_scale: 1.0}
+  shaping: {precision_weight: 0.5, precision_scale: 0.05, action_scale: 1.0, action_rate_weight: 0.5}
   eval: {freq: 50000, episodes: 20, seed: 1000000, scenario: random-targets, success_threshold: 0.9}
   checkpoint_freq: 100000
   policy_kwargs:
