@@ -88,10 +88,14 @@ def test_console_script_is_installed(wheel_venv: Path, tmp_path: Path) -> None:
 
 
 def test_import_registers_and_imports_nothing_heavy() -> None:
+    """Importing the packages pulls in no ML, plotting or rendering library.
+
+    (PyYAML and SciPy may be loaded: Numba's own start-up imports them when installed.)
+    """
     code = (
         "import sys, gymnasium as gym, two_link_env, baselines, agents\n"
         "assert 'TwoLinkArm-v0' in gym.registry\n"
-        "heavy = [m for m in ('torch', 'stable_baselines3', 'matplotlib', 'pygame', 'yaml') "
+        "heavy = [m for m in ('torch', 'stable_baselines3', 'matplotlib', 'pygame', 'tqdm') "
         "if m in sys.modules]\n"
         "print(heavy)\n"
     )
