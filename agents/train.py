@@ -719,6 +719,12 @@ def resume(
         }
     )
     card["settings"] = config.to_dict()
+    # After a hard kill the card may be ahead of the last checkpoint: forget what is redone.
+    card["evaluations"] = [e for e in card.get("evaluations", []) if e["num_timesteps"] <= steps]
+    ttc = card.get("time_to_competence")
+    if ttc is not None and ttc["num_timesteps"] > steps:
+        card["time_to_competence"] = None
+    card["num_timesteps"] = steps
     aio.atomic_write_text(run_dir / CONFIG_FILE, dump_config(config))
     log(f"resuming {run_dir} from {ckpt.name} ({steps} steps)")
     return _learn(run_dir, config, int(card["seed"]), card, ckpt, backend, progress_bar, log)
