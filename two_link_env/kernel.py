@@ -99,14 +99,14 @@ def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
     for i in range(lo, hi):
         if not active[i]:
             continue
-        p = plant[i]
-        tau1 = action_to_torque_elements(action[i, 0], p[7])
-        tau2 = action_to_torque_elements(action[i, 1], p[8])
-        a1, a2 = tau1 / p[7], tau2 / p[8]
+        tau1 = action_to_torque_elements(action[i, 0], plant[i, 7])
+        tau2 = action_to_torque_elements(action[i, 1], plant[i, 8])
+        a1, a2 = tau1 / plant[i, 7], tau2 / plant[i, 8]
         d1, d2 = disturbance_elements(terms[i], k[i] * dt)
         q1, q2, dq1, dq2 = rk4_substeps_elements(
             x[i, 0], x[i, 1], x[i, 2], x[i, 3], tau1 + d1, tau2 + d2,
-            p[0], p[1], p[2], p[3], p[4], p[5], p[6], h, substeps,
+            plant[i, 0], plant[i, 1], plant[i, 2], plant[i, 3], plant[i, 4], plant[i, 5],
+            plant[i, 6], h, substeps,
         )  # fmt: skip
         bad = not (
             np.isfinite(q1) and np.isfinite(q2) and np.isfinite(dq1) and np.isfinite(dq2)

@@ -158,13 +158,17 @@ def reference_elements(ref, t, out):
             dds = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (move_time * move_time)
         else:
             s, ds, dds = 1.0, 0.0, 0.0
-        w = 2.0 * np.pi * ref[j, 4]
-        arg = w * t + ref[j, 5]
+        out[j] = q_start + delta * s
+        out[2 + j] = delta * ds
+        out[4 + j] = delta * dds
         amp = ref[j, 3]
-        sn = np.sin(arg)
-        out[j] = q_start + delta * s + amp * sn
-        out[2 + j] = delta * ds + amp * w * np.cos(arg)
-        out[4 + j] = delta * dds - amp * w * w * sn
+        if amp != 0.0:  # a sinusoidal reference (no trigonometry for set points)
+            w = 2.0 * np.pi * ref[j, 4]
+            arg = w * t + ref[j, 5]
+            sn = np.sin(arg)
+            out[j] += amp * sn
+            out[2 + j] += amp * w * np.cos(arg)
+            out[4 + j] -= amp * w * w * sn
 
 
 def reference(ref: np.ndarray, t: float) -> np.ndarray:
