@@ -50,6 +50,18 @@ class OutputExistsError(FileExistsError):
     """``--out`` names a non-empty folder and ``--force`` was not given (or it is not ours)."""
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def make_public(path: str | Path) -> None:
+    """Give a file or folder made by ``tempfile`` (mode 0600/0700) the usual umask-based mode."""
+    path = Path(path)
+    os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
+
+
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
     path = Path(path)
@@ -60,6 +72,7 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        make_public(tmp)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -151,6 +164,7 @@ class OutputDir:
         self.staging = Path(
             tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
         )
+        make_public(self.staging)
 
     def __truediv__(self, name: str) -> Path:
         """A path inside the staging folder."""

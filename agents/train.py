@@ -354,6 +354,7 @@ def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
+    aio.make_public(staging)
     try:
         (staging / MODEL_FILE).write_bytes(_model_bytes(model))
         (staging / VECNORMALIZE_FILE).write_bytes(_vecnormalize_bytes(venv))

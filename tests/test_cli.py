@@ -330,3 +330,16 @@ def test_ppo_path_policy_end_to_end(tmp_path, tiny):
     assert card["settings"]["policy_max_torque"] == [200.0, 200.0]
     traj = np.loadtxt(out / "trajectories" / "episode_0000.csv", delimiter=",", skiprows=1)
     assert np.abs(traj[:, 7:9]).max() <= 200.0 + 1e-9
+
+
+def test_outputs_get_the_umask_mode_not_tempfiles_private_one(tmp_path: Path) -> None:
+    import os
+
+    from agents.io import atomic_write_text
+
+    old = os.umask(0o022)
+    try:
+        target = atomic_write_text(tmp_path / "a.csv", "x\n")
+    finally:
+        os.umask(old)
+    assert target.stat().st_mode & 0o777 == 0o644
