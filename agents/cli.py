@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import math
 import sys
 import time
 from collections.abc import Sequence
@@ -20,6 +19,7 @@ from types import ModuleType
 from typing import Any, NoReturn
 
 from agents import policies as policy_names
+from agents.argtypes import non_negative_float, positive_float, positive_int, seed_int
 from agents.io import OutputDir, OutputExistsError
 from agents.sweep import DEFAULT_AMPLITUDES, DEFAULT_MASS_SCALES, DEFAULT_METRICS
 from two_link_env.scenarios import (
@@ -65,33 +65,6 @@ class _Formatter(argparse.RawDescriptionHelpFormatter):
 
 
 # --------------------------------------------------------------------------- argument types
-
-
-def number_type(kind: type, minimum: float, *, strict: bool = False) -> Any:
-    """An argparse ``type``: a finite ``kind`` (int or float) ``>= minimum`` (``>`` if strict).
-
-    The error message states the allowed range; argparse names the option.
-    """
-    bound = f"{'>' if strict else '>='} {minimum:g}"
-    what = f"{'an integer' if kind is int else 'a finite number'} {bound}"
-
-    def parse(text: str) -> Any:
-        try:
-            value = kind(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
-        if not math.isfinite(value) or value < minimum or (strict and value == minimum):
-            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
-        return value
-
-    parse.__name__ = f"{kind.__name__} {bound}"  # what argparse shows as the type's name
-    return parse
-
-
-positive_int = number_type(int, 1)
-seed_int = number_type(int, 0)
-positive_float = number_type(float, 0.0, strict=True)
-non_negative_float = number_type(float, 0.0)
 
 
 # --------------------------------------------------------------------------- helpers

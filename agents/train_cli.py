@@ -18,6 +18,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
+from agents.argtypes import positive_int
+
 PROG = "two-link-arm train"
 EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
@@ -47,16 +49,6 @@ def _timesteps(text: str) -> int:
     return int(value)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
-    return value
-
-
 def _seed(text: str) -> int:
     try:
         value = int(text)
@@ -78,7 +70,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--seed", type=_seed, default=None, metavar="K", help="seed (drawn if absent)")
     p.add_argument(
-        "--n-envs", type=_positive_int, default=None, metavar="N", help="parallel training arms"
+        "--n-envs", type=positive_int, default=None, metavar="N", help="parallel training arms"
     )
     p.add_argument(
         "--scenario", default=None, metavar="S", help="training scenario (name or YAML file)"

@@ -50,6 +50,7 @@ import gymnasium as gym
 import numpy as np
 
 import two_link_env  # noqa: F401
+from agents.argtypes import positive_int
 from two_link_env import BandLimitedNoise, ParamRandomization, Sinusoid, UniformScale
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -506,23 +507,13 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"benchmarks.run: error: {message}\n")
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
-    return value
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit status."""
     parser = _Parser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results",
                         help="output folder (default: benchmarks/results)")  # fmt: skip
     parser.add_argument("--quick", action="store_true", help="tiny sizes: a smoke run")
-    parser.add_argument("--repeats", type=_positive_int, default=None,
+    parser.add_argument("--repeats", type=positive_int, default=None,
                         help="repeats per measurement (default 3; 1 with --quick)")  # fmt: skip
     args = parser.parse_args(argv)
     settings = Settings.quick() if args.quick else Settings()

@@ -55,7 +55,28 @@ def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
     }
 
 
-class TwoLinkArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
+class ConfigAccessors:
+    """Read-only views of ``self.config`` shared by the single and the vector env."""
+
+    config: EnvConfig
+
+    @property
+    def dt(self) -> float:
+        """Control period (s)."""
+        return self.config.dt
+
+    @property
+    def nominal_params(self) -> ArmParams:
+        """The configured nominal plant (what a controller's model should be built from)."""
+        return self.config.params
+
+    @property
+    def max_torque(self) -> tuple[float, float]:
+        """Per-joint torque limit (N·m)."""
+        return self.config.max_torque
+
+
+class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.float32]]):
     r"""Planar two-link arm in a vertical plane, driven by joint torques.
 
     ## Description
@@ -223,21 +244,6 @@ class TwoLinkArmEnv(gym.Env[NDArray[np.float32], NDArray[np.float32]]):
         self._batch = ArmBatch(self.config, 1)
         self._renderer = None
         self._has_reset = False
-
-    @property
-    def dt(self) -> float:
-        """Control period (s)."""
-        return self.config.dt
-
-    @property
-    def nominal_params(self) -> ArmParams:
-        """The configured nominal plant (what a controller's model should be built from)."""
-        return self.config.params
-
-    @property
-    def max_torque(self) -> tuple[float, float]:
-        """Per-joint torque limit (N·m)."""
-        return self.config.max_torque
 
     @property
     def plant_params(self) -> ArmParams:

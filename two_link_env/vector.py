@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from two_link_env import MAX_EPISODE_STEPS
 from two_link_env.disturbances import Disturbance
-from two_link_env.env import action_space, observation_space
+from two_link_env.env import ConfigAccessors, action_space, observation_space
 from two_link_env.params import ArmParams, ParamRandomization
 from two_link_env.simulation import RESET_OPTION_KEYS, ArmBatch, EnvConfig, sample_episode
 from two_link_env.tasks import Task
@@ -76,7 +76,9 @@ def _subset(full: dict[str, Any], rows: NDArray[np.int64], n: int) -> dict[str, 
     return out
 
 
-class TwoLinkArmVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[np.float64]]):
+class TwoLinkArmVectorEnv(
+    ConfigAccessors, VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[np.float64]]
+):
     r"""``N`` independent two-link arms in one NumPy/Numba batch (a Gymnasium ``VectorEnv``).
 
     Each arm is a :class:`~two_link_env.env.TwoLinkArmEnv` with its own
@@ -230,21 +232,6 @@ class TwoLinkArmVectorEnv(VectorEnv[NDArray[np.float32], NDArray[np.float32], ND
         self._renderer = None
 
     # -- properties ------------------------------------------------------------------------------
-
-    @property
-    def dt(self) -> float:
-        """Control period (s)."""
-        return self.config.dt
-
-    @property
-    def nominal_params(self) -> ArmParams:
-        """The configured nominal plant (what a controller's model should be built from)."""
-        return self.config.params
-
-    @property
-    def max_torque(self) -> tuple[float, float]:
-        """Per-joint torque limit (N·m)."""
-        return self.config.max_torque
 
     @property
     def plant_params(self) -> tuple[ArmParams, ...]:
