@@ -352,6 +352,10 @@ def test_bad_actions_raise_and_leave_state_untouched() -> None:
             env.step(bad)
     with pytest.raises(ValueError, match=r"action must have shape \(2,\)"):
         env.step(np.zeros(3))
+    with pytest.raises(TypeError, match=r"action must be a numeric array of shape \(2,\)"):
+        env.step(["left", "right"])
+    with pytest.raises(TypeError, match=r"action must be a numeric array of shape \(2,\)"):
+        env.step(np.array(["a", "b"]))
     env2 = TwoLinkArmEnv(observation_noise=0.01)
     env2.reset(seed=0)
     o1 = env.step(np.zeros(2))[0]

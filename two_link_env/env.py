@@ -37,9 +37,9 @@ def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
     later steps.
     """
     out = batch.out[i].copy()
-    r_track, r_vel, r_ctrl, r_div = out[1:5].tolist()
+    _, r_track, r_vel, r_ctrl, r_div = out[:5].tolist()
     return {
-        "t": float(batch.k[i] * batch.config.dt),
+        "t": out[19].item(),
         "q": out[15:17],
         "dq": out[17:19],
         "qd": out[9:11],
@@ -270,11 +270,17 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         """Apply ``action`` for one control period ``dt``."""
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
-        a = np.asarray(action, dtype=np.float64)
+        batch = self._batch
+        try:
+            a = action if isinstance(action, np.ndarray) else np.asarray(action, dtype=np.float64)
+            if a.shape == (2,):
+                batch.action[0] = a  # cast to float64
+        except (TypeError, ValueError):
+            raise TypeError(
+                f"action must be a numeric array of shape (2,) in [-1, 1], got {action!r}"
+            ) from None
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,), got {a.shape}")
-        batch = self._batch
-        batch.action[0] = a
         batch.step()
         if self.render_mode == "human":
             self.render()

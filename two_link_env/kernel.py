@@ -12,8 +12,8 @@ Packed per-arm arrays (rows = arms):
 * ``weights`` (4,): tracking, velocity, control weights and the divergence penalty.
 
 Outputs (written in place): ``obs`` (N, OBS_DIM) float32, ``out`` (N, :data:`OUT_COLUMNS`)
-float64 with the reward, its terms, the applied and disturbance torques, the reference and the
-post-step true state, and
+float64 with the reward, its terms, the applied and disturbance torques, the reference, the
+post-step true state and the time, and
 ``diverged`` (N,) bool.
 """
 
@@ -39,6 +39,7 @@ OUT_COLUMNS: Final = (
     "tau1", "tau2", "tau_dist1", "tau_dist2",
     "qd1", "qd2", "dqd1", "dqd2", "ddqd1", "ddqd2",
     "q1", "q2", "dq1", "dq2",
+    "t",
 )  # fmt: skip
 """Columns of the ``out`` array."""
 
@@ -47,6 +48,7 @@ OUT_TAU: Final = slice(5, 7)
 OUT_TAU_DIST: Final = slice(7, 9)
 OUT_REF: Final = slice(9, 15)
 OUT_STATE: Final = slice(15, 19)
+OUT_TIME: Final = 19
 
 ERR_NONFINITE_ACTION: Final = -1
 
@@ -80,6 +82,7 @@ def observe_arms(x, k, ref, noise, dt, rows, obs, out):
         reference_elements(ref[i], k[i] * dt, r)
         for c in range(4):
             o[15 + c] = x[i, c]
+        o[19] = k[i] * dt
         observation_elements(
             obs[i], x[i, 0] + noise[i, 0], x[i, 1] + noise[i, 1],
             x[i, 2] + noise[i, 2], x[i, 3] + noise[i, 3], r,
@@ -130,6 +133,7 @@ def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         o[1], o[2], o[3], o[4] = r_track, r_vel, r_ctrl, r_div
         o[5], o[6], o[7], o[8] = tau1, tau2, d1, d2
         o[15], o[16], o[17], o[18] = q1, q2, dq1, dq2
+        o[19] = k[i] * dt
         observation_elements(
             obs[i], q1 + noise[i, 0], q2 + noise[i, 1], dq1 + noise[i, 2], dq2 + noise[i, 3], r
         )
