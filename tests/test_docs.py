@@ -73,3 +73,14 @@ def test_readme_python_examples_run() -> None:
     for block in blocks:
         exec(compile(block, "README.md", "exec"), namespace)
     assert namespace["action"].shape == (2,)
+
+
+def test_vector_env_keywords_and_defaults_equal_the_single_envs() -> None:
+    from two_link_env.vector import TwoLinkArmVectorEnv
+
+    single = inspect.signature(TwoLinkArmEnv.__init__).parameters
+    vector = inspect.signature(TwoLinkArmVectorEnv.__init__).parameters
+    for name, param in single.items():
+        if name != "self":
+            assert name in vector, name
+            assert vector[name].default == param.default, name
