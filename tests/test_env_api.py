@@ -386,3 +386,46 @@ def test_render_without_mode_warns() -> None:
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.render() is None
+
+
+@pytest.mark.parametrize("onset", [0.05, 0.14, 0.2, 0.23, 1.0, 3.37])
+def test_impulse_lasts_exactly_its_duration_whatever_the_rounding(onset: float) -> None:
+    env = TwoLinkArmEnv(disturbance=Impulse(amplitude=(20.0, 0.0), time=onset, duration=0.01))
+    env.reset(seed=0)
+    active = [env.step(np.zeros(2, np.float32))[4]["tau_dist"][0] != 0 for _ in range(400)]
+    assert sum(active) == 1
+
+
+def test_tracking_target_option_moves_the_start_with_the_reference() -> None:
+    env = TwoLinkArmEnv(task=TrackingTask(center=0.0, amplitude=0.0))
+    obs, info = env.reset(seed=0, options={"qd": (1.0, -1.0)})
+    np.testing.assert_array_equal(info["q"], [1.0, -1.0])
+    np.testing.assert_array_equal(obs[14:16], [0.0, 0.0])
+
+
+def test_bad_reset_options_leave_the_generator_untouched() -> None:
+    env, ref = TwoLinkArmEnv(task="random"), TwoLinkArmEnv(task="random")
+    env.reset(seed=1)
+    ref.reset(seed=1)
+    with pytest.raises(ValueError, match="must be finite"):
+        env.reset(seed=2, options={"q0": (np.nan, 0.0)})
+    np.testing.assert_array_equal(env.reset()[0], ref.reset()[0])
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: BandLimitedNoise(std=-1.0), r"std\[0\] must be >= 0"),
+        (lambda: Step(time=-5.0), r"time\[0\] must be >= 0"),
+        (lambda: Impulse(time=(0.0, -1.0)), r"time\[1\] must be >= 0"),
+        (lambda: ParamRandomization(m1=UniformScale(0.0, 1.0)), "m1 must be > 0"),
+        (lambda: ParamRandomization(friction=-1.0), "friction must be >= 0"),
+        (
+            lambda: TwoLinkArmEnv(randomization=ParamRandomization(friction=UniformScale(0.5, 2))),
+            "zero nominal friction",
+        ),
+    ],
+)
+def test_disturbance_and_randomization_ranges_are_checked(make, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        make()

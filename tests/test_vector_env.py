@@ -359,3 +359,23 @@ def test_gymnasium_vector_wrappers_work() -> None:
         if "episode" in info:
             lengths += info["episode"]["l"][info["_episode"]].tolist()
     assert lengths == [7] * 6
+
+
+def test_bad_actions_and_options_leave_the_vector_env_untouched() -> None:
+    from two_link_env.vector import TwoLinkArmVectorEnv
+
+    env = TwoLinkArmVectorEnv(3, autoreset_mode="Disabled", task="random")
+    ref = TwoLinkArmVectorEnv(3, autoreset_mode="Disabled", task="random")
+    obs0, _ = env.reset(seed=0)
+    ref.reset(seed=0)
+    with pytest.raises(ValueError, match="actions must be finite"):
+        env.step(np.full((3, 2), np.nan))
+    with pytest.raises(TypeError, match="actions must be a numeric array"):
+        env.step([["a", "b"]] * 3)
+    with pytest.raises(ValueError, match="must be finite"):
+        env.reset(options={"q0": [[0.0, 0.0], [0.0, 0.0], [np.inf, 0.0]]})
+    mask = np.array([True, False, False])
+    got, _ = env.reset(options={"reset_mask": mask})
+    want, _ = ref.reset(options={"reset_mask": mask})
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(got[1:], obs0[1:])

@@ -11,8 +11,9 @@ compiled versions, while the module-level Python functions stay untouched for Nu
 
 from __future__ import annotations
 
+import hashlib
 import types
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 try:  # pragma: no cover - depends on the installation, not on a branch
@@ -21,6 +22,33 @@ except ImportError:  # pragma: no cover
     _numba = None
 
 HAVE_NUMBA = _numba is not None
+
+
+def _hash_code(h: Any, code: types.CodeType, globals_: dict[str, Any]) -> None:
+    h.update(code.co_code)
+    h.update(repr(code.co_names).encode())
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            _hash_code(h, const, globals_)
+        else:
+            h.update(repr(const).encode())
+    for name in code.co_names:  # numeric globals are frozen into the compiled code
+        value = globals_.get(name)
+        if isinstance(value, (bool, int, float)):
+            h.update(f"{name}={value!r}".encode())
+
+
+def family_digest(funcs: Iterable[Callable[..., Any]]) -> str:
+    """A short hash of the code (and numeric globals) of ``funcs``.
+
+    Numba's on-disk cache is keyed by the file of each function only, so a compiled caller would
+    keep an edited callee from another module. The digest goes into every compiled function's
+    cache name: any change in the family compiles it anew.
+    """
+    h = hashlib.sha1()
+    for f in funcs:
+        _hash_code(h, f.__code__, f.__globals__)
+    return h.hexdigest()[:12]
 
 
 def jit_family(*funcs: Callable[..., Any]) -> types.SimpleNamespace:
@@ -39,12 +67,13 @@ def jit_family(*funcs: Callable[..., Any]) -> types.SimpleNamespace:
             setattr(out, f.__name__, f)
         return out
     compiled: dict[str, Any] = {}
+    digest = family_digest(funcs)
     for f in funcs:
         namespace = dict(f.__globals__)
         namespace.update(compiled)
         clone = types.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
         clone.__module__ = f.__module__
-        clone.__qualname__ = f.__qualname__
+        clone.__qualname__ = f"{f.__qualname__}_{digest}"  # the cache file's name
         clone.__doc__ = f.__doc__
         compiled[f.__name__] = _numba.njit(cache=True, error_model="numpy")(clone)
         setattr(out, f.__name__, compiled[f.__name__])

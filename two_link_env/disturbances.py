@@ -39,6 +39,19 @@ _HALF_PI: Final = 0.5 * math.pi
 PerJoint = PerJointDist
 
 
+def _onset(kind: str, times: tuple[float, float]) -> tuple[float, float]:
+    if min(times) < 0:
+        raise ValueError(f"{kind} time must be >= 0 s, sampled {times}")
+    return times
+
+
+def _fixed_non_negative(name: str, value: tuple) -> None:
+    """Reject fixed (non-sampled) per-joint values below 0 at construction."""
+    for j, v in enumerate(value):
+        if isinstance(v, float) and v < 0:
+            raise ValueError(f"{name}[{j}] must be >= 0, got {v}")
+
+
 def _rows(joint_values: list[tuple[float, float, float, float, float]]) -> np.ndarray:
     return np.array(
         [(j, a, f, p, t0, t1) for j, (a, f, p, t0, t1) in enumerate(joint_values)], dtype=float
@@ -88,11 +101,12 @@ class Step:
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", sampled_pair("amplitude", self.amplitude))
         object.__setattr__(self, "time", sampled_pair("time", self.time))
+        _fixed_non_negative("time", self.time)
 
     def terms(self, rng: np.random.Generator) -> np.ndarray:
         """Sample and return the term table (2 rows)."""
         a = sample_pair(self.amplitude, rng)
-        t0 = sample_pair(self.time, rng)
+        t0 = _onset("Step", sample_pair(self.time, rng))
         return _rows([(a[j], 0.0, _HALF_PI, t0[j], _INF) for j in range(2)])
 
 
@@ -116,12 +130,13 @@ class Impulse:
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", sampled_pair("amplitude", self.amplitude))
         object.__setattr__(self, "time", sampled_pair("time", self.time))
+        _fixed_non_negative("time", self.time)
         object.__setattr__(self, "duration", _positive("duration", self.duration))
 
     def terms(self, rng: np.random.Generator) -> np.ndarray:
         """Sample and return the term table (2 rows)."""
         a = sample_pair(self.amplitude, rng)
-        t0 = sample_pair(self.time, rng)
+        t0 = _onset("Impulse", sample_pair(self.time, rng))
         return _rows([(a[j], 0.0, _HALF_PI, t0[j], t0[j] + self.duration) for j in range(2)])
 
 
@@ -146,15 +161,21 @@ class BandLimitedNoise:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "std", sampled_pair("std", self.std))
+        _fixed_non_negative("std", self.std)
         object.__setattr__(self, "cutoff", _positive("cutoff", self.cutoff))
-        if isinstance(self.n_components, bool) or not isinstance(self.n_components, int):
-            raise TypeError("n_components must be an int")
+        if isinstance(self.n_components, bool) or not isinstance(
+            self.n_components, (int, np.integer)
+        ):
+            raise TypeError(f"n_components must be an int >= 1, got {self.n_components!r}")
+        object.__setattr__(self, "n_components", int(self.n_components))
         if self.n_components < 1:
             raise ValueError(f"n_components must be >= 1, got {self.n_components}")
 
     def terms(self, rng: np.random.Generator) -> np.ndarray:
         """Sample and return the term table (``2 * n_components`` rows)."""
         std = sample_pair(self.std, rng)
+        if min(std) < 0:
+            raise ValueError(f"BandLimitedNoise std must be >= 0 N·m, sampled {std}")
         n = self.n_components
         freqs = self.cutoff * (1.0 - rng.random((2, n)))  # in (0, cutoff]
         phases = 2.0 * math.pi * rng.random((2, n))
@@ -233,12 +254,20 @@ def sample_terms(disturbances: tuple[Disturbance, ...], rng: np.random.Generator
     return np.concatenate([d.terms(rng) for d in disturbances], axis=0)
 
 
+WINDOW_TOLERANCE: Final = 1e-9
+"""Seconds by which window edges are moved earlier, so that ``k * dt`` rounding below an edge
+(``0.2 + 0.01`` vs ``21 * 0.01``) neither drops nor adds a control period."""
+
+
 def disturbance_elements(terms, t):
-    """Sum of the terms at time ``t`` per joint: ``(d1, d2)`` in N·m (scalar kernel formula)."""
+    """Sum of the terms at time ``t`` per joint: ``(d1, d2)`` in N·m (scalar kernel formula).
+
+    A term is active while ``t_start <= t < t_end``, both edges less :data:`WINDOW_TOLERANCE`.
+    """
     d1 = 0.0
     d2 = 0.0
     for r in range(terms.shape[0]):
-        if terms[r, 4] <= t < terms[r, 5]:
+        if terms[r, 4] - WINDOW_TOLERANCE <= t < terms[r, 5] - WINDOW_TOLERANCE:
             v = terms[r, 1] * np.sin(2.0 * np.pi * terms[r, 2] * t + terms[r, 3])
             if terms[r, 0] == 0.0:
                 d1 += v

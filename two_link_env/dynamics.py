@@ -35,7 +35,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from two_link_env.params import ArmParams
+from two_link_env.params import ArmParams, _positive
 
 FloatArray = NDArray[np.float64]
 
@@ -215,6 +215,7 @@ def gravity(q: ArrayLike, params: ArmParams) -> FloatArray:
 def friction_torque(dq: ArrayLike, params: ArmParams) -> FloatArray:
     """Viscous friction torque ``-b q̇`` (N·m), shape ``(..., 2)``."""
     dq = _split(dq, 2, "dq")
+    _p(params)
     return -np.asarray(params.friction) * dq
 
 
@@ -283,8 +284,7 @@ def rk4_step(
         params: Arm parameters.
         substeps: Number of equal RK4 steps, >= 1.
     """
-    if not dt > 0:
-        raise ValueError(f"dt must be > 0, got {dt}")
+    dt = _positive("dt", dt)
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
     x, tau = _split(x, 4, "x"), _split(tau, 2, "tau")

@@ -12,7 +12,13 @@ from numpy.typing import NDArray
 from two_link_env.disturbances import Disturbance
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import ArmParams, ParamRandomization
-from two_link_env.simulation import ArmBatch, EnvConfig, params_info, sample_episode
+from two_link_env.simulation import (
+    ArmBatch,
+    EnvConfig,
+    params_info,
+    parse_options,
+    sample_episode,
+)
 from two_link_env.tasks import Task
 
 RENDER_MODES = ("human", "rgb_array")
@@ -254,6 +260,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Start an episode; see the class docstring for ``options``."""
+        parse_options(options)  # validate before the generator is reseeded
         super().reset(seed=seed)
         episode = sample_episode(self.config, self.np_random, options)
         self._batch.load(0, episode)

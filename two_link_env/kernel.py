@@ -68,7 +68,8 @@ def compile_with(func: Any, compiled: dict[str, Any], **options: Any) -> Any:
     namespace.update(compiled)
     clone = types.FunctionType(func.__code__, namespace, func.__name__, func.__defaults__)
     clone.__module__ = func.__module__
-    clone.__qualname__ = func.__qualname__
+    callees = [d.py_func for d in compiled.values() if hasattr(d, "py_func")]
+    clone.__qualname__ = f"{func.__qualname__}_{_jit.family_digest([func, *callees])}"
     clone.__doc__ = func.__doc__
     return _jit._numba.njit(cache=True, error_model="numpy", **options)(clone)
 

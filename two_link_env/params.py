@@ -205,7 +205,15 @@ class ParamRandomization:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            object.__setattr__(self, f.name, check_distribution(f.name, getattr(self, f.name)))
+            spec = check_distribution(f.name, getattr(self, f.name))
+            object.__setattr__(self, f.name, spec)
+            low = spec if isinstance(spec, float) else getattr(spec, "low", None)
+            if low is None:
+                continue
+            if f.name == "friction" and low < 0:
+                raise ValueError(f"friction must be >= 0 (N·m·s/rad), got low {low}")
+            if f.name != "friction" and low <= 0:
+                raise ValueError(f"{f.name} must be > 0, got {spec!r}")
 
     def sample(self, rng: np.random.Generator, nominal: ArmParams) -> ArmParams:
         """Draw one plant from ``nominal`` and this specification."""

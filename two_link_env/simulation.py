@@ -20,6 +20,7 @@ from two_link_env.observation import OBS_DIM
 from two_link_env.params import (
     ArmParams,
     ParamRandomization,
+    UniformScale,
     _finite,
     _non_negative,
     _positive,
@@ -83,6 +84,13 @@ class EnvConfig:
                     "randomization must be None or a ParamRandomization, got "
                     f"{type(self.randomization).__name__}"
                 )
+        if isinstance(getattr(self.randomization, "friction", None), UniformScale) and (
+            0.0 in self.params.friction
+        ):
+            raise ValueError(
+                "randomization.friction is a UniformScale of a zero nominal friction, which is "
+                "always 0; use UniformAbsolute(low, high) (N·m·s/rad)"
+            )
         object.__setattr__(self, "disturbances", as_disturbances(self.disturbances))
         object.__setattr__(
             self,
@@ -180,6 +188,8 @@ def sample_episode(
     else:
         plant = config.params
     x0, ref = config.task.sample(rng)
+    if "qd" in opts and isinstance(config.task, TrackingTask):
+        x0[:2] += np.asarray(opts["qd"]) - ref[:, 1]  # start at the moved reference
     if "q0" in opts:
         x0[:2] = opts["q0"]
         if isinstance(config.task, SetpointTask):

@@ -23,7 +23,13 @@ from two_link_env import MAX_EPISODE_STEPS
 from two_link_env.disturbances import Disturbance
 from two_link_env.env import ConfigAccessors, action_space, observation_space
 from two_link_env.params import ArmParams, ParamRandomization
-from two_link_env.simulation import RESET_OPTION_KEYS, ArmBatch, EnvConfig, sample_episode
+from two_link_env.simulation import (
+    RESET_OPTION_KEYS,
+    ArmBatch,
+    EnvConfig,
+    parse_options,
+    sample_episode,
+)
 from two_link_env.tasks import Task
 
 INFO_KEYS: Final = (
@@ -353,6 +359,8 @@ class TwoLinkArmVectorEnv(
             raise RuntimeError("the first reset() must reset every arm (no reset_mask)")
         seeds = self._arm_seeds(seed)
         arm_options = self._arm_options(options, rows) if options else None
+        for arm_option in arm_options or ():
+            parse_options(arm_option)  # validate every arm's options before any state changes
         for i in rows.tolist():
             if seeds[i] is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(int(seeds[i]))
@@ -406,9 +414,17 @@ class TwoLinkArmVectorEnv(
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
         b = self._batch
-        a = np.asarray(actions)
+        try:
+            a = np.asarray(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(
+                f"actions must be a numeric array of shape ({self.num_envs}, 2), got {actions!r}"
+            ) from None
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
+        stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else ...
+        if not np.isfinite(a[stepped]).all():
+            raise ValueError(f"actions must be finite (no NaN or inf); got {a.tolist()}")
         b.fresh_outputs()
         b.action[:] = a
         final_obs = None
