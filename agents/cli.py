@@ -77,11 +77,20 @@ def _progress(total: int, enabled: bool, desc: str) -> Any:
     return tqdm(total=total, desc=desc, unit="ep", disable=None if enabled else True, leave=False)
 
 
+def _unique(kind: str, names: Sequence[str]) -> None:
+    repeated = sorted({n for n in names if list(names).count(n) > 1})
+    if repeated:
+        raise UsageError(f"{kind} named more than once: {', '.join(repeated)}")
+
+
 def _scenarios(names: Sequence[str]) -> list[Scenario]:
-    return [get_scenario(n) for n in names]
+    scenarios = [get_scenario(n) for n in names]
+    _unique("scenario", [s.name for s in scenarios])
+    return scenarios
 
 
 def _check_policies(names: Sequence[str]) -> None:
+    _unique("policy", names)
     for name in names:
         policy_names.check_name(name)
 
@@ -215,6 +224,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     _check_policies(args.policies)
+    args.mass_scales = list(dict.fromkeys(args.mass_scales))  # a repeated cell adds nothing
+    args.amplitudes = list(dict.fromkeys(args.amplitudes))
     unknown = [m for m in args.metrics if m not in METRIC_NAMES]
     if unknown:
         raise UsageError(f"unknown metric(s) {unknown}; valid: {', '.join(METRIC_NAMES)}")
@@ -504,6 +515,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(handler(args))
     except (UsageError, ScenarioError, OutputExistsError, policy_names.UnknownPolicyError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:  # e.g. --out inside a file, or not writable
+        where = f" {exc.filename!r}" if exc.filename else ""
+        print(f"{prog}: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; no output was written", file=sys.stderr)

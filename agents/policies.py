@@ -185,7 +185,18 @@ def adapt_to_env(policy: Any, env: Any) -> Any:
     """Wrap ``policy`` in :class:`TorqueRescaled` if its ``max_torque`` differs from ``env``'s.
 
     A policy without a ``max_torque`` attribute is taken to act in the env's units as it is.
+
+    Raises:
+        UnknownPolicyError: If the policy was built for another control period ``dt`` (a trained
+            agent acts at the period it was trained at).
     """
+    own_dt = getattr(policy, "dt", None)
+    env_dt = float(env.unwrapped.config.dt)
+    if own_dt is not None and not np.isclose(float(own_dt), env_dt, rtol=1e-9, atol=0.0):
+        raise UnknownPolicyError(
+            f"policy {policy!r} acts at dt={float(own_dt):g} s, the scenario at dt={env_dt:g} s; "
+            "evaluate it at its own control period"
+        )
     env_limit = tuple(float(v) for v in env.unwrapped.config.max_torque)
     own = policy_max_torque(policy, env)
     return policy if own == env_limit else TorqueRescaled(policy, own, env_limit)

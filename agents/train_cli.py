@@ -166,7 +166,7 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted before training started; nothing to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ConfigError, OutputExistsError, FileNotFoundError, ValueError, TypeError) as exc:
+    except (ConfigError, OutputExistsError, OSError, ValueError, TypeError) as exc:
         return _fail(str(exc))
     if not quiet:
         print(Path(run_dir))

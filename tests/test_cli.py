@@ -323,8 +323,12 @@ def test_ppo_path_policy_end_to_end(tmp_path, tiny):
     assert done.returncode == 0, done.stderr
     out = tmp_path / "ev"
     code = cli.main(["evaluate", "--policy", f"ppo:{run}", "--scenario", "thesis-nominal",
-                     "--dt", "0.05", "--out", str(out), "-q"])  # fmt: skip
+                     "--out", str(out), "-q"])  # fmt: skip
     assert code == 0
+    # an agent acts at the control period it was trained at: another --dt is refused
+    refused = cli.main(["evaluate", "--policy", f"ppo:{run}", "--scenario", "thesis-nominal",
+                        "--dt", "0.05", "--out", str(tmp_path / "ev2"), "-q"])  # fmt: skip
+    assert refused == 2
     card = json.loads((out / "run_card.json").read_text())
     # the agent's own 200 N·m limit, not the thesis scenario's 1e4 N·m
     assert card["settings"]["policy_max_torque"] == [200.0, 200.0]
@@ -343,3 +347,39 @@ def test_outputs_get_the_umask_mode_not_tempfiles_private_one(tmp_path: Path) ->
     finally:
         os.umask(old)
     assert target.stat().st_mode & 0o777 == 0o644
+
+
+def test_review_bad_inputs_exit_2_with_one_line(tmp_path: Path, capsys) -> None:
+    from agents.cli import main
+
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    cases = [
+        ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--episodes", "1",
+         "--out", str(blocker / "sub")],
+        ["compare", "--policies", "pid", "pid", "--scenarios", "thesis-nominal", "--out",
+         str(tmp_path / "c1")],
+        ["compare", "--policies", "pid", "--scenarios", "thesis-nominal", "thesis-nominal",
+         "--out", str(tmp_path / "c2")],
+        ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--dt", "1e-300",
+         "--out", str(tmp_path / "e1")],
+        ["evaluate", "--policy", "ppo", "--scenario", "thesis-nominal", "--dt", "0.005",
+         "--episodes", "1", "--out", str(tmp_path / "e2")],
+    ]  # fmt: skip
+    for argv in cases:
+        capsys.readouterr()
+        assert main([*argv, "--no-progress"]) == 2, argv
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        assert "Traceback" not in err
+
+
+def test_sweep_ignores_repeated_grid_values(tmp_path: Path) -> None:
+    from agents.cli import main
+
+    out = tmp_path / "sweep"
+    argv = ["sweep", "--policies", "pid", "--mass-scales", "1", "--amplitudes", "0", "0",
+            "--episodes", "1", "--no-figures", "--no-progress", "-q",
+            "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    assert len((out / "sweep.csv").read_text().strip().splitlines()) == 1 + 2  # one cell, 2 joints

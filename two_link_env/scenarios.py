@@ -61,6 +61,10 @@ TASK_KINDS: Final = ("setpoint", "tracking", "random")
 DISTRIBUTION_KINDS: Final = {"uniform_scale": UniformScale, "uniform_absolute": UniformAbsolute}
 
 
+MAX_STEPS: Final = 10_000_000
+"""Longest episode a scenario may ask for (control steps), e.g. 1000 s at dt = 0.1 ms."""
+
+
 class ScenarioError(ValueError):
     """A scenario name, file or key is invalid; the message names the file and key."""
 
@@ -111,10 +115,16 @@ class Scenario:
             raise ScenarioError(
                 f"duration {self.duration} s is shorter than one control period dt={self.config.dt}"
             )
+        if self.steps() > MAX_STEPS:
+            raise ScenarioError(
+                f"duration {self.duration} s at dt={self.config.dt} s is {self.steps()} steps; "
+                f"at most {MAX_STEPS} per episode"
+            )
 
     def steps(self, dt: float | None = None) -> int:
         """Control steps per episode at ``dt`` (default: the scenario's own ``dt``)."""
-        return round(self.duration / (self.config.dt if dt is None else dt))
+        steps = self.duration / (self.config.dt if dt is None else dt)
+        return round(steps) if steps < 10 * MAX_STEPS else 10 * MAX_STEPS
 
     def seeds(self) -> list[int]:
         """The reset seed of every episode: ``seed, seed + 1, ...``."""
