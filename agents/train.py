@@ -569,11 +569,19 @@ def _check_run_dir(out_dir: Path, force: bool) -> None:
             )
 
 
-def _prepare_run_dir(out_dir: Path, force: bool) -> None:
+def _prepare_run_dir(out_dir: Path, force: bool) -> Path | None:
+    """Make ``out_dir`` empty; a previous run (``--force``) is moved aside and returned.
+
+    The caller deletes the old run once the new one has saved something, and puts it back if
+    the new one fails before that.
+    """
     _check_run_dir(out_dir, force)
+    old = None
     if out_dir.is_dir() and any(out_dir.iterdir()):
-        shutil.rmtree(out_dir)
+        old = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.old-", dir=out_dir.parent))
+        os.replace(out_dir, old / "run")
     out_dir.mkdir(parents=True, exist_ok=True)
+    return old
 
 
 def draw_seed() -> int:
@@ -650,7 +658,34 @@ def train(
         seed = draw_seed()
         log(f"seed not given; drew seed {seed} (saved in the run card)")
     _check_seed(seed)
-    _prepare_run_dir(out_dir, force)
+    old = _prepare_run_dir(out_dir, force)
+    try:
+        return _start(
+            out_dir, config, seed, command, backend, progress_bar, log, stop_at_competence
+        )
+    except TrainingInterrupted:
+        raise  # the new run holds a checkpoint: the replaced run is not needed
+    except BaseException:
+        if old is not None:  # nothing of the new run worth keeping: restore the old one
+            shutil.rmtree(out_dir, ignore_errors=True)
+            os.replace(old / "run", out_dir)
+        raise
+    finally:
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _start(
+    out_dir: Path,
+    config: ExperimentConfig,
+    seed: int,
+    command: Sequence[str] | None,
+    backend: str,
+    progress_bar: bool,
+    log: Callable[[str], None],
+    stop_at_competence: bool,
+) -> Path:
+    """Write the run card and config of a new run in ``out_dir`` and train it."""
     card = aio.run_card(
         "train",
         settings=config.to_dict(),

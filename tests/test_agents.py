@@ -414,3 +414,21 @@ def test_training_wrapper_shapes_reward_features_and_actions(backend):
         expected = r_raw + 0.7 * np.exp(-e / 0.05) - 2.0 * np.sum((env_a - prev) ** 2, axis=1)
         np.testing.assert_allclose(r, expected, rtol=1e-5, atol=1e-4)
         prev = env_a
+
+
+def test_force_keeps_the_old_run_when_the_new_one_fails_to_start(tmp_path, monkeypatch) -> None:
+    from agents import train as train_module
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run_card.json").write_text('{"tool": "train"}')
+    (run / "model.zip").write_bytes(b"old agent")
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("setup failed")
+
+    monkeypatch.setattr(train_module, "_learn", broken)
+    with pytest.raises(RuntimeError, match="setup failed"):
+        train_module.train(None, run, timesteps=64, seed=0, force=True)
+    assert (run / "model.zip").read_bytes() == b"old agent"
+    assert [p.name for p in tmp_path.iterdir()] == ["run"]
