@@ -20,6 +20,7 @@ you trust.
 from __future__ import annotations
 
 import json
+import math
 import pickle
 from pathlib import Path
 from typing import Any, Final
@@ -199,7 +200,33 @@ def _read_meta(meta_path: Path) -> dict[str, Any]:
     ]
     if missing:
         raise ValueError(f"agent file {str(meta_path)!r} lacks key(s) {missing}")
+    _check_meta_values(meta, meta_path)
     return meta
+
+
+def _positive_numbers(value: Any, length: int | None) -> bool:
+    if not isinstance(value, list) or (length is not None and len(value) != length):
+        return False
+    return all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) and v > 0
+        for v in value
+    )
+
+
+def _check_meta_values(meta: dict[str, Any], meta_path: Path) -> None:
+    """Reject an ``agent.json`` whose values have the wrong type, shape or range."""
+    where = f"agent file {str(meta_path)!r}"
+    features = meta["features"]
+    if not isinstance(features, dict) or set(features) != {"error_scales", "velocity_scales"}:
+        raise ValueError(f"{where}: 'features' must map error_scales/velocity_scales to lists")
+    for key, value in features.items():
+        if not _positive_numbers(value, None):
+            raise ValueError(f"{where}: features.{key} must be a list of numbers > 0")
+    if not _positive_numbers(meta["max_torque"], 2):
+        raise ValueError(f"{where}: 'max_torque' must be 2 numbers > 0 (N·m)")
+    for key in ("action_scale", "dt", "clip_obs", "epsilon"):
+        if not _positive_numbers([meta[key]], 1):
+            raise ValueError(f"{where}: {key!r} must be a finite number > 0")
 
 
 def _read_obs_stats(path: Path, dim: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

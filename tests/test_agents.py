@@ -432,3 +432,26 @@ def test_force_keeps_the_old_run_when_the_new_one_fails_to_start(tmp_path, monke
         train_module.train(None, run, timesteps=64, seed=0, force=True)
     assert (run / "model.zip").read_bytes() == b"old agent"
     assert [p.name for p in tmp_path.iterdir()] == ["run"]
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "match"),
+    [
+        ("features", {}, "'features' must map"),
+        ("max_torque", [1.0], "'max_torque' must be 2 numbers"),
+        ("epsilon", "x", "'epsilon' must be a finite number"),
+    ],
+)
+def test_a_parseable_but_wrong_agent_file_errors_cleanly(tmp_path, key, value, match) -> None:
+    import json
+    import shutil
+
+    from agents.ppo import load, shipped_agent_path
+
+    folder = tmp_path / "agent"
+    shutil.copytree(shipped_agent_path().parent, folder)
+    meta = json.loads((folder / "agent.json").read_text())
+    meta[key] = value
+    (folder / "agent.json").write_text(json.dumps(meta))
+    with pytest.raises(ValueError, match=match):
+        load(folder)
