@@ -147,6 +147,11 @@ class OutputDir:
     def __init__(self, path: str | Path, force: bool = False) -> None:
         """Check ``path`` and create the staging folder beside it."""
         self.path = Path(path)
+        if Path.cwd().resolve().is_relative_to(self.path.resolve()):
+            raise OutputExistsError(
+                f"--out {str(self.path)!r} is the current folder or one above it; choose a new "
+                "folder (e.g. runs/NAME)"
+            )
         if self.path.exists() and not self.path.is_dir():
             raise OutputExistsError(f"--out {str(self.path)!r} is a file, not a folder")
         if self.path.is_dir() and any(self.path.iterdir()):
@@ -176,7 +181,13 @@ class OutputDir:
         if self.path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.old-", dir=self.path.parent))
             os.replace(self.path, old / "out")
-        os.replace(self.staging, self.path)
+        try:
+            os.replace(self.staging, self.path)
+        except BaseException:
+            if old is not None:  # put the previous output back
+                os.replace(old / "out", self.path)
+                shutil.rmtree(old, ignore_errors=True)
+            raise
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
         return self.path
@@ -190,7 +201,11 @@ class OutputDir:
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         if exc_type is None:
-            self.commit()
+            try:
+                self.commit()
+            except BaseException:
+                self.discard()
+                raise
         else:
             self.discard()
 

@@ -383,3 +383,14 @@ def test_sweep_ignores_repeated_grid_values(tmp_path: Path) -> None:
             "--out", str(out)]  # fmt: skip
     assert main(argv) == 0
     assert len((out / "sweep.csv").read_text().strip().splitlines()) == 1 + 2  # one cell, 2 joints
+
+
+def test_out_may_not_be_the_current_folder(tmp_path: Path, monkeypatch, capsys) -> None:
+    from agents.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    argv = ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--episodes", "1",
+            "--no-progress", "--out", "."]  # fmt: skip
+    assert main(argv) == 2
+    assert "current folder" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
