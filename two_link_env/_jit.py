@@ -51,6 +51,25 @@ def family_digest(funcs: Iterable[Callable[..., Any]]) -> str:
     return h.hexdigest()[:12]
 
 
+def compile_over(
+    func: Callable[..., Any], compiled: dict[str, Any], digest: str, **options: Any
+) -> Any:
+    """``numba.njit(cache=True, **options)`` of ``func`` rebuilt to call the ``compiled`` functions.
+
+    The clone runs over a copy of ``func``'s module globals updated with ``compiled``; ``digest``
+    (see :func:`family_digest`) goes into its cache name.
+    """
+    namespace = dict(func.__globals__)
+    namespace.update(compiled)
+    clone = types.FunctionType(
+        func.__code__, namespace, func.__name__, func.__defaults__, func.__closure__
+    )
+    clone.__module__ = func.__module__
+    clone.__qualname__ = f"{func.__qualname__}_{digest}"  # the cache file's name
+    clone.__doc__ = func.__doc__
+    return _numba.njit(cache=True, error_model="numpy", **options)(clone)
+
+
 def jit_family(*funcs: Callable[..., Any]) -> types.SimpleNamespace:
     """Compile ``funcs`` (callees before callers) so that they call each other compiled.
 
@@ -69,12 +88,6 @@ def jit_family(*funcs: Callable[..., Any]) -> types.SimpleNamespace:
     compiled: dict[str, Any] = {}
     digest = family_digest(funcs)
     for f in funcs:
-        namespace = dict(f.__globals__)
-        namespace.update(compiled)
-        clone = types.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
-        clone.__module__ = f.__module__
-        clone.__qualname__ = f"{f.__qualname__}_{digest}"  # the cache file's name
-        clone.__doc__ = f.__doc__
-        compiled[f.__name__] = _numba.njit(cache=True, error_model="numpy")(clone)
+        compiled[f.__name__] = compile_over(f, compiled, digest)
         setattr(out, f.__name__, compiled[f.__name__])
     return out

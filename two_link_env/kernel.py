@@ -19,7 +19,6 @@ post-step true state and the time, and
 
 from __future__ import annotations
 
-import types
 from typing import Any, Final
 
 import numpy as np
@@ -56,22 +55,14 @@ prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
 
 def compile_with(func: Any, compiled: dict[str, Any], **options: Any) -> Any:
-    """Compile ``func`` with Numba ``options`` so that it calls the ``compiled`` functions.
+    """Compile ``func`` with Numba ``options`` (``parallel=True``) over the ``compiled`` family.
 
-    Like :func:`two_link_env._jit.jit_family` for one function that needs options of its own
-    (``parallel=True``); without Numba, ``func`` itself (``prange`` is then
-    ``range``).
+    Without Numba, ``func`` itself (``prange`` is then ``range``).
     """
     if not _jit.HAVE_NUMBA:  # pragma: no cover
         return func
-    namespace = dict(func.__globals__)
-    namespace.update(compiled)
-    clone = types.FunctionType(func.__code__, namespace, func.__name__, func.__defaults__)
-    clone.__module__ = func.__module__
     callees = [d.py_func for d in compiled.values() if hasattr(d, "py_func")]
-    clone.__qualname__ = f"{func.__qualname__}_{_jit.family_digest([func, *callees])}"
-    clone.__doc__ = func.__doc__
-    return _jit._numba.njit(cache=True, error_model="numpy", **options)(clone)
+    return _jit.compile_over(func, compiled, _jit.family_digest([func, *callees]), **options)
 
 
 def observe_arms(x, k, ref, noise, dt, rows, obs, out):
