@@ -23,6 +23,7 @@ from two_link_env import (
     UniformAbsolute,
     UniformScale,
 )
+from two_link_env.kernel import BLOCK
 from two_link_env.simulation import PARALLEL_MIN_ARMS
 from two_link_env.vector import INFO_KEYS, TwoLinkArmVectorEnv
 
@@ -120,9 +121,14 @@ def test_identical_to_sync_vector_env(mode: str, max_speed: float) -> None:
         assert native.unwrapped._batch.diverged.any() or dones > 2 * n
 
 
-def test_arm_i_equals_single_env_seeded_s_plus_i() -> None:
-    """Arm i of a vector env seeded s == gym.make env reset with seed s + i, across autoresets."""
-    n, s, limit = 4, 100, 30
+@pytest.mark.parametrize(("n", "steps", "limit"), [(4, 75, 30), (2 * BLOCK + 7, 25, 10)])
+def test_arm_i_equals_single_env_seeded_s_plus_i(n: int, steps: int, limit: int) -> None:
+    """Arm i of a vector env seeded s == gym.make env reset with seed s + i, across autoresets.
+
+    With 2 blocks + 7 arms, most arms run in SIMD lanes of the kernel and the last few in its
+    scalar remainder loop, while each single env is a batch of one: still bit-identical.
+    """
+    s = 100
     kw = {**RANDOM_KW, "max_speed": 6.0}
     envs = make_vec(n, max_episode_steps=limit, **kw)
     singles = [gym.make("TwoLinkArm-v0", max_episode_steps=limit, **kw) for _ in range(n)]
@@ -136,7 +142,7 @@ def test_arm_i_equals_single_env_seeded_s_plus_i() -> None:
     need_reset = [False] * n
     rng = np.random.default_rng(0)
     n_resets = 0
-    for _ in range(75):
+    for _ in range(steps):
         actions = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
         obs, rew, term, trunc, info = envs.step(actions)
         for i, e in enumerate(singles):

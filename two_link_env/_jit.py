@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import types
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 try:  # pragma: no cover - depends on the installation, not on a branch
@@ -70,24 +70,42 @@ def compile_over(
     return _numba.njit(cache=True, error_model="numpy", **options)(clone)
 
 
-def jit_family(*funcs: Callable[..., Any]) -> types.SimpleNamespace:
+def jit_family(
+    *funcs: Callable[..., Any],
+    over: Mapping[str, Any] | None = None,
+    replace: Mapping[str, Callable[..., Any]] | None = None,
+    inline: bool = False,
+) -> types.SimpleNamespace:
     """Compile ``funcs`` (callees before callers) so that they call each other compiled.
 
     Each function is rebuilt over a copy of its module's globals in which the earlier functions of
-    the family are replaced by their compiled versions, then passed to ``numba.njit(cache=True)``.
-    Without Numba the functions are returned as they are.
+    the family (and those of ``over``) are replaced by their compiled versions, then passed to
+    ``numba.njit(cache=True)``. Without Numba the functions are returned as they are.
+
+    Args:
+        funcs: The functions, callees first.
+        over: Compiled functions (an earlier family's ``vars``) that ``funcs`` may call.
+        replace: ``{name: function}``: compile ``function`` under the name of the family member
+            ``name`` (same signature), e.g. a vectorizable ``sincos`` for libm's.
+        inline: Compile with Numba's ``inline="always"``, so that callers get the bodies inlined
+            (what lets a compiled loop over arms run as SIMD).
 
     Returns:
         A namespace with one attribute per function name.
     """
+    replace = dict(replace or {})
+    funcs = tuple(replace.get(f.__name__, f) for f in funcs)
+    names = [next((n for n, r in replace.items() if r is f), f.__name__) for f in funcs]
     out = types.SimpleNamespace()
     if _numba is None:  # pragma: no cover
-        for f in funcs:
-            setattr(out, f.__name__, f)
+        for name, f in zip(names, funcs, strict=True):
+            setattr(out, name, f)
         return out
-    compiled: dict[str, Any] = {}
-    digest = family_digest(funcs)
-    for f in funcs:
-        compiled[f.__name__] = compile_over(f, compiled, digest)
-        setattr(out, f.__name__, compiled[f.__name__])
+    compiled: dict[str, Any] = dict(over or {})
+    callees = [d.py_func for d in compiled.values() if hasattr(d, "py_func")]
+    digest = family_digest([*funcs, *callees])
+    options = {"inline": "always"} if inline else {}
+    for name, f in zip(names, funcs, strict=True):
+        compiled[name] = compile_over(f, compiled, digest, **options)
+        setattr(out, name, compiled[name])
     return out

@@ -259,17 +259,18 @@ WINDOW_TOLERANCE: Final = 1e-9
 (``0.2 + 0.01`` vs ``21 * 0.01``) neither drops nor adds a control period."""
 
 
-def disturbance_elements(terms, t):
-    """Sum of the terms at time ``t`` per joint: ``(d1, d2)`` in N·m (scalar kernel formula).
+def disturbance_elements(terms, i, t):
+    """Sum of the terms of arm ``i`` at time ``t`` per joint: ``(d1, d2)`` in N·m.
 
-    A term is active while ``t_start <= t < t_end``, both edges less :data:`WINDOW_TOLERANCE`.
+    The scalar kernel formula; ``terms`` is the packed ``(N, T, 6)`` table. A term is active
+    while ``t_start <= t < t_end``, both edges less :data:`WINDOW_TOLERANCE`.
     """
     d1 = 0.0
     d2 = 0.0
-    for r in range(terms.shape[0]):
-        if terms[r, 4] - WINDOW_TOLERANCE <= t < terms[r, 5] - WINDOW_TOLERANCE:
-            v = terms[r, 1] * np.sin(2.0 * np.pi * terms[r, 2] * t + terms[r, 3])
-            if terms[r, 0] == 0.0:
+    for r in range(terms.shape[1]):
+        if terms[i, r, 4] - WINDOW_TOLERANCE <= t < terms[i, r, 5] - WINDOW_TOLERANCE:
+            v = terms[i, r, 1] * np.sin(2.0 * np.pi * terms[i, r, 2] * t + terms[i, r, 3])
+            if terms[i, r, 0] == 0.0:
                 d1 += v
             else:
                 d2 += v
@@ -279,4 +280,4 @@ def disturbance_elements(terms, t):
 def disturbance_torque(terms: np.ndarray, t: float) -> np.ndarray:
     """Disturbance torque (N·m) of a term table at time ``t``, shape ``(2,)``."""
     terms = np.asarray(terms, dtype=float).reshape(-1, 6)
-    return np.array(disturbance_elements(terms, float(_finite("t", t))))
+    return np.array(disturbance_elements(terms[None], 0, float(_finite("t", t))))

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from two_link_env.params import ArmParams, _positive
+from two_link_env.trig import sincos
 
 FloatArray = NDArray[np.float64]
 
@@ -78,10 +79,12 @@ def gravity_elements(s1, s12, m1, m2, l1, l2, g):
 def trig_elements(q1, q2):
     """``(sin q1, sin q2, cos q2, sin(q1 + q2))``: the only transcendental terms of the model.
 
-    ``sin(q1 + q2)`` is expanded so that each angle needs one sine and one cosine.
+    ``sin(q1 + q2)`` is expanded so that each angle needs one sine and one cosine, both from
+    :func:`~two_link_env.trig.sincos` (libm; the step kernel compiles the vectorizable
+    :func:`~two_link_env.trig.sincos_poly` in its place).
     """
-    s1, c1 = np.sin(q1), np.cos(q1)
-    s2, c2 = np.sin(q2), np.cos(q2)
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
     return s1, s2, c2, s1 * c2 + c1 * s2
 
 
@@ -118,29 +121,39 @@ def energy_elements(q1, q2, dq1, dq2, m1, m2, l1, l2, g):
     return ke, pe
 
 
+def rk4_step_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, h):
+    """One classical RK4 step of size ``h`` with the torque held constant (zero-order hold)."""
+    hh = 0.5 * h
+    a1, a2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
+    k1q1, k1q2, k1d1, k1d2 = dq1, dq2, a1, a2
+    x1, x2, v1, v2 = q1 + hh * k1q1, q2 + hh * k1q2, dq1 + hh * k1d1, dq2 + hh * k1d2
+    a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
+    k2q1, k2q2, k2d1, k2d2 = v1, v2, a1, a2
+    x1, x2, v1, v2 = q1 + hh * k2q1, q2 + hh * k2q2, dq1 + hh * k2d1, dq2 + hh * k2d2
+    a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
+    k3q1, k3q2, k3d1, k3d2 = v1, v2, a1, a2
+    x1, x2, v1, v2 = q1 + h * k3q1, q2 + h * k3q2, dq1 + h * k3d1, dq2 + h * k3d2
+    a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
+    s = h / 6.0
+    return (
+        q1 + s * (k1q1 + 2.0 * (k2q1 + k3q1) + v1),
+        q2 + s * (k1q2 + 2.0 * (k2q2 + k3q2) + v2),
+        dq1 + s * (k1d1 + 2.0 * (k2d1 + k3d1) + a1),
+        dq2 + s * (k1d2 + 2.0 * (k2d2 + k3d2) + a2),
+    )
+
+
 def rk4_substeps_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, h, n):
-    """``n`` classical RK4 steps of size ``h`` with the torque held constant (zero-order hold)."""
+    """``n`` RK4 steps of size ``h`` (:func:`rk4_step_elements`) with the torque held."""
     for _ in range(n):
-        a1, a2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
-        k1q1, k1q2, k1d1, k1d2 = dq1, dq2, a1, a2
-        hh = 0.5 * h
-        x1, x2, v1, v2 = q1 + hh * k1q1, q2 + hh * k1q2, dq1 + hh * k1d1, dq2 + hh * k1d2
-        a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
-        k2q1, k2q2, k2d1, k2d2 = v1, v2, a1, a2
-        x1, x2, v1, v2 = q1 + hh * k2q1, q2 + hh * k2q2, dq1 + hh * k2d1, dq2 + hh * k2d2
-        a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
-        k3q1, k3q2, k3d1, k3d2 = v1, v2, a1, a2
-        x1, x2, v1, v2 = q1 + h * k3q1, q2 + h * k3q2, dq1 + h * k3d1, dq2 + h * k3d2
-        a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
-        s = h / 6.0
-        q1 = q1 + s * (k1q1 + 2.0 * (k2q1 + k3q1) + v1)
-        q2 = q2 + s * (k1q2 + 2.0 * (k2q2 + k3q2) + v2)
-        dq1 = dq1 + s * (k1d1 + 2.0 * (k2d1 + k3d1) + a1)
-        dq2 = dq2 + s * (k1d2 + 2.0 * (k2d2 + k3d2) + a2)
+        q1, q2, dq1, dq2 = rk4_step_elements(
+            q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, h
+        )
     return q1, q2, dq1, dq2
 
 
 ELEMENT_FUNCTIONS = (
+    sincos,
     trig_elements,
     mass_matrix_elements,
     coriolis_elements,
@@ -148,6 +161,7 @@ ELEMENT_FUNCTIONS = (
     acceleration_elements,
     inverse_dynamics_elements,
     energy_elements,
+    rk4_step_elements,
     rk4_substeps_elements,
 )
 """The scalar formulas, callees first: what :func:`two_link_env._jit.jit_family` compiles."""

@@ -15,6 +15,13 @@ Outputs (written in place): ``obs`` (N, OBS_DIM) float32, ``out`` (N, :data:`OUT
 float64 with the reward, its terms, the applied and disturbance torques, the reference, the
 post-step true state and the time, and
 ``diverged`` (N,) bool.
+
+Speed: arms are stepped :data:`BLOCK` at a time. Their states, torques and plants are gathered
+into the columns of a small scratch array, and the RK4 loop runs over those columns with the arm
+index innermost, so the compiler turns it into SIMD code (AVX2 here: four arms per instruction).
+That needs the physics inlined and free of library calls, hence the polynomial
+:func:`~two_link_env.trig.sincos_poly` compiled in place of libm's ``sin``/``cos`` for this
+family, and no per-arm array views (each would cost a reference count).
 """
 
 from __future__ import annotations
@@ -27,9 +34,10 @@ from two_link_env import _jit, dynamics
 from two_link_env._jit import jit_family
 from two_link_env.actions import action_to_torque_elements
 from two_link_env.disturbances import disturbance_elements
-from two_link_env.dynamics import rk4_substeps_elements
+from two_link_env.dynamics import rk4_step_elements
 from two_link_env.observation import observation_elements
 from two_link_env.tasks import reference_elements
+from two_link_env.trig import sincos_poly
 
 PLANT_COLUMNS: Final = ("m1", "m2", "l1", "l2", "g", "b1", "b2", "max_torque1", "max_torque2")
 
@@ -51,6 +59,13 @@ OUT_TIME: Final = 19
 
 ERR_NONFINITE_ACTION: Final = -1
 
+BLOCK: Final = 128
+"""Arms integrated together in one SIMD pass (their scratch columns stay in the L1 cache)."""
+
+SCRATCH_ROWS: Final = 17
+"""Rows of a block's scratch: state (4), total torque (2), plant (7), applied and disturbance
+torques (4)."""
+
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
 
@@ -65,20 +80,93 @@ def compile_with(func: Any, compiled: dict[str, Any], **options: Any) -> Any:
     return _jit.compile_over(func, compiled, _jit.family_digest([func, *callees]), **options)
 
 
+def rk4_block(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, n, h, substeps):
+    """``substeps`` RK4 steps of size ``h`` of columns ``0 <= j < n`` of the scratch, in place.
+
+    The loop over arms is innermost and branch-free, so the compiler runs it as SIMD; every
+    lane does exactly the scalar arithmetic of :func:`~two_link_env.dynamics.rk4_step_elements`.
+    """
+    for _ in range(substeps):
+        for j in range(n):
+            q1[j], q2[j], dq1[j], dq2[j] = rk4_step_elements(
+                q1[j], q2[j], dq1[j], dq2[j], tau1[j], tau2[j],
+                m1[j], m2[j], l1[j], l2[j], g[j], b1[j], b2[j], h,
+            )  # fmt: skip
+
+
+def observe_arm(i, x, k, ref, noise, dt, obs, out):
+    """Write arm ``i``'s reference, state and time (``out``) and its observation (``obs``)."""
+    t = k[i] * dt
+    qd1, dqd1, ddqd1 = reference_elements(
+        ref[i, 0, 0], ref[i, 0, 1], ref[i, 0, 2], ref[i, 0, 3], ref[i, 0, 4], ref[i, 0, 5], t
+    )
+    qd2, dqd2, ddqd2 = reference_elements(
+        ref[i, 1, 0], ref[i, 1, 1], ref[i, 1, 2], ref[i, 1, 3], ref[i, 1, 4], ref[i, 1, 5], t
+    )
+    out[i, 9], out[i, 10], out[i, 11], out[i, 12], out[i, 13], out[i, 14] = (
+        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2
+    )  # fmt: skip
+    out[i, 15], out[i, 16], out[i, 17], out[i, 18] = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+    out[i, 19] = t
+    observation_elements(
+        obs, i, x[i, 0] + noise[i, 0], x[i, 1] + noise[i, 1],
+        x[i, 2] + noise[i, 2], x[i, 3] + noise[i, 3],
+        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+    )  # fmt: skip
+
+
 def observe_arms(x, k, ref, noise, dt, rows, obs, out):
     """Write the observation and reference of arms ``rows`` without stepping (used at reset)."""
     for n in range(rows.shape[0]):
-        i = rows[n]
-        o = out[i]
-        r = o[9:15]
-        reference_elements(ref[i], k[i] * dt, r)
-        for c in range(4):
-            o[15 + c] = x[i, c]
-        o[19] = k[i] * dt
-        observation_elements(
-            obs[i], x[i, 0] + noise[i, 0], x[i, 1] + noise[i, 1],
-            x[i, 2] + noise[i, 2], x[i, 3] + noise[i, 3], r,
+        observe_arm(rows[n], x, k, ref, noise, dt, obs, out)
+
+
+def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
+               max_speed, obs, out, diverged, w):  # fmt: skip
+    """Advance arms ``lo <= i < hi`` (at most :data:`BLOCK`) with ``active[i]``; ``w``: scratch.
+
+    Three passes: gather each arm's state, torques and plant into the columns of ``w``;
+    integrate them all in :func:`rk4_block`; then, per active arm, check, store, observe and
+    reward. Inactive arms are integrated too (branch-free) but nothing of theirs is written.
+    """
+    n = hi - lo
+    for j in range(n):
+        i = lo + j
+        tau1 = action_to_torque_elements(action[i, 0], plant[i, 7])
+        tau2 = action_to_torque_elements(action[i, 1], plant[i, 8])
+        d1, d2 = disturbance_elements(terms, i, k[i] * dt)
+        w[0, j], w[1, j], w[2, j], w[3, j] = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+        w[4, j], w[5, j] = tau1 + d1, tau2 + d2
+        for c in range(7):
+            w[6 + c, j] = plant[i, c]
+        w[13, j], w[14, j], w[15, j], w[16, j] = tau1, tau2, d1, d2
+    rk4_block(w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12],
+              n, dt / substeps, substeps)  # fmt: skip
+    for j in range(n):
+        i = lo + j
+        if not active[i]:
+            continue
+        q1, q2, dq1, dq2 = w[0, j], w[1, j], w[2, j], w[3, j]
+        bad = not (
+            np.isfinite(q1) and np.isfinite(q2) and np.isfinite(dq1) and np.isfinite(dq2)
+            and abs(dq1) <= max_speed and abs(dq2) <= max_speed
         )  # fmt: skip
+        diverged[i] = bad
+        if not bad:
+            x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q1, q2, dq1, dq2
+        k[i] += 1
+        observe_arm(i, x, k, ref, noise, dt, obs, out)
+        e1, e2 = x[i, 0] - out[i, 9], x[i, 1] - out[i, 10]
+        de1, de2 = x[i, 2] - out[i, 11], x[i, 3] - out[i, 12]
+        tau1, tau2 = w[13, j], w[14, j]
+        a1, a2 = tau1 / plant[i, 7], tau2 / plant[i, 8]
+        r_track = -weights[0] * np.sqrt(e1 * e1 + e2 * e2)
+        r_vel = -weights[1] * (de1 * de1 + de2 * de2)
+        r_ctrl = -weights[2] * (a1 * a1 + a2 * a2)
+        r_div = -weights[3] if bad else 0.0
+        out[i, 0] = r_track + r_vel + r_ctrl + r_div
+        out[i, 1], out[i, 2], out[i, 3], out[i, 4] = r_track, r_vel, r_ctrl, r_div
+        out[i, 5], out[i, 6], out[i, 7], out[i, 8] = tau1, tau2, w[15, j], w[16, j]
 
 
 def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
@@ -88,47 +176,14 @@ def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
     Per arm: clip the action and scale it to N·m; evaluate the disturbance at the start of the
     period; integrate ``substeps`` RK4 steps with both torques held; on a non-finite or absurd
     result (``|dq| > max_speed``) keep the previous state and flag ``diverged``; then compute the
-    observation, and the reward on the post-step state. Inactive arms are left untouched.
+    observation, and the reward on the post-step state. Inactive arms are left untouched. The
+    arms go through :func:`step_block` :data:`BLOCK` at a time; no arm's result depends on the
+    block it is in.
     """
-    h = dt / substeps
-    for i in range(lo, hi):
-        if not active[i]:
-            continue
-        tau1 = action_to_torque_elements(action[i, 0], plant[i, 7])
-        tau2 = action_to_torque_elements(action[i, 1], plant[i, 8])
-        a1, a2 = tau1 / plant[i, 7], tau2 / plant[i, 8]
-        d1, d2 = disturbance_elements(terms[i], k[i] * dt)
-        q1, q2, dq1, dq2 = rk4_substeps_elements(
-            x[i, 0], x[i, 1], x[i, 2], x[i, 3], tau1 + d1, tau2 + d2,
-            plant[i, 0], plant[i, 1], plant[i, 2], plant[i, 3], plant[i, 4], plant[i, 5],
-            plant[i, 6], h, substeps,
-        )  # fmt: skip
-        bad = not (
-            np.isfinite(q1) and np.isfinite(q2) and np.isfinite(dq1) and np.isfinite(dq2)
-            and abs(dq1) <= max_speed and abs(dq2) <= max_speed
-        )  # fmt: skip
-        diverged[i] = bad
-        if not bad:
-            x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q1, q2, dq1, dq2
-        k[i] += 1
-        o = out[i]
-        r = o[9:15]
-        reference_elements(ref[i], k[i] * dt, r)
-        q1, q2, dq1, dq2 = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
-        e1, e2 = q1 - r[0], q2 - r[1]
-        de1, de2 = dq1 - r[2], dq2 - r[3]
-        r_track = -weights[0] * np.sqrt(e1 * e1 + e2 * e2)
-        r_vel = -weights[1] * (de1 * de1 + de2 * de2)
-        r_ctrl = -weights[2] * (a1 * a1 + a2 * a2)
-        r_div = -weights[3] if bad else 0.0
-        o[0] = r_track + r_vel + r_ctrl + r_div
-        o[1], o[2], o[3], o[4] = r_track, r_vel, r_ctrl, r_div
-        o[5], o[6], o[7], o[8] = tau1, tau2, d1, d2
-        o[15], o[16], o[17], o[18] = q1, q2, dq1, dq2
-        o[19] = k[i] * dt
-        observation_elements(
-            obs[i], q1 + noise[i, 0], q2 + noise[i, 1], dq1 + noise[i, 2], dq2 + noise[i, 3], r
-        )
+    w = np.empty((SCRATCH_ROWS, BLOCK))
+    for b in range(lo, hi, BLOCK):
+        step_block(b, min(b + BLOCK, hi), x, k, action, active, plant, terms, ref, noise, dt,
+                   substeps, weights, max_speed, obs, out, diverged, w)  # fmt: skip
 
 
 def actions_finite(action, active):
@@ -169,17 +224,28 @@ def step_arms_parallel(x, k, action, plant, terms, ref, noise, dt, substeps, wei
     return 0
 
 
-_compiled = jit_family(
+_elements = jit_family(
     *dynamics.ELEMENT_FUNCTIONS,
     action_to_torque_elements,
     disturbance_elements,
     reference_elements,
     observation_elements,
+    replace={"sincos": sincos_poly},
+    inline=True,
+)
+"""The scalar formulas, inlined into their callers; ``sincos`` is the vectorizable polynomial."""
+_compiled = jit_family(
+    rk4_block,
+    observe_arm,
     observe_arms,
     actions_finite,
+    step_block,
     step_range,
     step_arms,
+    over=vars(_elements),
 )
 observe_arms_compiled = _compiled.observe_arms
 step_arms_compiled = _compiled.step_arms
-step_arms_parallel_compiled = compile_with(step_arms_parallel, vars(_compiled), parallel=True)
+step_arms_parallel_compiled = compile_with(
+    step_arms_parallel, {**vars(_elements), **vars(_compiled)}, parallel=True
+)

@@ -14,6 +14,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
+from two_link_env.trig import sincos
+
 OBS_NAMES: Final = (
     "cos_q1", "cos_q2", "sin_q1", "sin_q2",
     "q1", "q2", "dq1", "dq2",
@@ -42,20 +44,26 @@ DDQD: Final = slice(12, 14)
 ERROR: Final = slice(14, 16)
 
 
-def observation_elements(obs, q1, q2, dq1, dq2, r):
-    """Write one observation row from the measured state and the reference ``r`` (6 values)."""
-    obs[0] = np.cos(q1)
-    obs[1] = np.cos(q2)
-    obs[2] = np.sin(q1)
-    obs[3] = np.sin(q2)
-    obs[4] = q1
-    obs[5] = q2
-    obs[6] = dq1
-    obs[7] = dq2
-    for k in range(6):
-        obs[8 + k] = r[k]
-    obs[14] = q1 - r[0]
-    obs[15] = q2 - r[1]
+def observation_elements(obs, i, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2):
+    """Write row ``i`` of ``obs`` from the measured state and the reference (kernel formula)."""
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
+    obs[i, 0] = c1
+    obs[i, 1] = c2
+    obs[i, 2] = s1
+    obs[i, 3] = s2
+    obs[i, 4] = q1
+    obs[i, 5] = q2
+    obs[i, 6] = dq1
+    obs[i, 7] = dq2
+    obs[i, 8] = qd1
+    obs[i, 9] = qd2
+    obs[i, 10] = dqd1
+    obs[i, 11] = dqd2
+    obs[i, 12] = ddqd1
+    obs[i, 13] = ddqd2
+    obs[i, 14] = q1 - qd1
+    obs[i, 15] = q2 - qd2
 
 
 def unpack(obs: NDArray[np.floating]) -> dict[str, NDArray[np.float64]]:

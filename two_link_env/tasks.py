@@ -141,38 +141,35 @@ def as_task(task: str | Task) -> Task:
     )
 
 
-def reference_elements(ref, t, out):
-    """Write the reference ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)`` at time ``t`` into ``out``.
+def reference_elements(q_start, q_goal, move_time, amplitude, frequency, phase, t):
+    """``(qd, dqd, ddqd)`` of one joint at time ``t`` from its reference-table row.
 
-    The scalar kernel formula; ``out`` is any writable array of 6 values.
+    The scalar kernel formula (the arguments are the :data:`REFERENCE_COLUMNS`).
     """
-    for j in range(2):
-        q_start = ref[j, 0]
-        delta = ref[j, 1] - q_start
-        move_time = ref[j, 2]
-        if move_time > 0.0 and t < move_time:
-            u = max(t, 0.0) / move_time
-            u2 = u * u
-            s = u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
-            ds = 30.0 * u2 * (1.0 - 2.0 * u + u2) / move_time
-            dds = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (move_time * move_time)
-        else:
-            s, ds, dds = 1.0, 0.0, 0.0
-        out[j] = q_start + delta * s
-        out[2 + j] = delta * ds
-        out[4 + j] = delta * dds
-        amp = ref[j, 3]
-        if amp != 0.0:  # a sinusoidal reference (no trigonometry for set points)
-            w = 2.0 * np.pi * ref[j, 4]
-            arg = w * t + ref[j, 5]
-            sn = np.sin(arg)
-            out[j] += amp * sn
-            out[2 + j] += amp * w * np.cos(arg)
-            out[4 + j] -= amp * w * w * sn
+    delta = q_goal - q_start
+    if move_time > 0.0 and t < move_time:
+        u = max(t, 0.0) / move_time
+        u2 = u * u
+        s = u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
+        ds = 30.0 * u2 * (1.0 - 2.0 * u + u2) / move_time
+        dds = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (move_time * move_time)
+    else:
+        s, ds, dds = 1.0, 0.0, 0.0
+    qd = q_start + delta * s
+    dqd = delta * ds
+    ddqd = delta * dds
+    if amplitude != 0.0:  # a sinusoidal reference (no trigonometry for set points)
+        w = 2.0 * np.pi * frequency
+        arg = w * t + phase
+        sn = np.sin(arg)
+        qd += amplitude * sn
+        dqd += amplitude * w * np.cos(arg)
+        ddqd -= amplitude * w * w * sn
+    return qd, dqd, ddqd
 
 
 def reference(ref: np.ndarray, t: float) -> np.ndarray:
     """Evaluate a reference table at ``t``: ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)``."""
-    out = np.empty(6)
-    reference_elements(np.asarray(ref, dtype=float).reshape(2, 6), float(t), out)
-    return out
+    ref = np.asarray(ref, dtype=float).reshape(2, 6)
+    (qd1, dqd1, ddqd1), (qd2, dqd2, ddqd2) = (reference_elements(*row, float(t)) for row in ref)
+    return np.array([qd1, qd2, dqd1, dqd2, ddqd1, ddqd2])
