@@ -422,9 +422,10 @@ class TwoLinkArmVectorEnv(
             ) from None
         if a.shape != (self.num_envs, 2):
             raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else ...
-        if not np.isfinite(a[stepped]).all():
-            raise ValueError(f"actions must be finite (no NaN or inf); got {a.tolist()}")
+        if not np.isfinite(a).all():  # the arms being reset (NextStep) may send anything
+            stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else ...
+            if not np.isfinite(a[stepped]).all():
+                raise ValueError(f"actions must be finite (no NaN or inf); got {a.tolist()}")
         b.fresh_outputs()
         b.action[:] = a
         final_obs = None
