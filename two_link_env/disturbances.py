@@ -29,6 +29,7 @@ from two_link_env.params import (
     sample_pair,
     sampled_pair,
 )
+from two_link_env.trig import sincos
 
 TERM_COLUMNS: Final = ("joint", "amplitude", "frequency", "phase", "t_start", "t_end")
 """Columns of a disturbance-term table."""
@@ -259,21 +260,34 @@ WINDOW_TOLERANCE: Final = 1e-9
 (``0.2 + 0.01`` vs ``21 * 0.01``) neither drops nor adds a control period."""
 
 
+def disturbance_term_elements(joint, amplitude, frequency, phase, t_start, t_end, t):
+    """Torque ``(v1, v2)`` (N·m) of one term-table row at time ``t``: one of them is 0.
+
+    The scalar kernel formula, branch-free (the kernel evaluates a term for many arms at once).
+    A term acts while ``t_start <= t < t_end``, both edges less :data:`WINDOW_TOLERANCE`.
+    """
+    on = (t_start - WINDOW_TOLERANCE <= t) & (t < t_end - WINDOW_TOLERANCE)
+    v = amplitude * sincos(2.0 * np.pi * frequency * t + phase)[0]
+    v = v if on else 0.0
+    joint1 = joint == 0.0
+    return (v if joint1 else 0.0), (0.0 if joint1 else v)
+
+
 def disturbance_elements(terms, i, t):
     """Sum of the terms of arm ``i`` at time ``t`` per joint: ``(d1, d2)`` in N·m.
 
-    The scalar kernel formula; ``terms`` is the packed ``(N, T, 6)`` table. A term is active
-    while ``t_start <= t < t_end``, both edges less :data:`WINDOW_TOLERANCE`.
+    ``terms`` is the packed ``(N, T, 6)`` table; terms are added in table order, as the
+    kernel does.
     """
     d1 = 0.0
     d2 = 0.0
     for r in range(terms.shape[1]):
-        if terms[i, r, 4] - WINDOW_TOLERANCE <= t < terms[i, r, 5] - WINDOW_TOLERANCE:
-            v = terms[i, r, 1] * np.sin(2.0 * np.pi * terms[i, r, 2] * t + terms[i, r, 3])
-            if terms[i, r, 0] == 0.0:
-                d1 += v
-            else:
-                d2 += v
+        v1, v2 = disturbance_term_elements(
+            terms[i, r, 0], terms[i, r, 1], terms[i, r, 2], terms[i, r, 3], terms[i, r, 4],
+            terms[i, r, 5], t,
+        )  # fmt: skip
+        d1 += v1
+        d2 += v2
     return d1, d2
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from two_link_env import _jit, dynamics
 from two_link_env._jit import jit_family
 from two_link_env.actions import action_to_torque_elements
-from two_link_env.disturbances import disturbance_elements
+from two_link_env.disturbances import disturbance_term_elements
 from two_link_env.dynamics import rk4_step_elements
 from two_link_env.observation import observation_elements
 from two_link_env.tasks import reference_elements
@@ -62,9 +62,9 @@ ERR_NONFINITE_ACTION: Final = -1
 BLOCK: Final = 128
 """Arms integrated together in one SIMD pass (their scratch columns stay in the L1 cache)."""
 
-SCRATCH_ROWS: Final = 17
+SCRATCH_ROWS: Final = 24
 """Rows of a block's scratch: state (4), total torque (2), plant (7), applied and disturbance
-torques (4)."""
+torques (4), time (1), one disturbance-table row (6)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
@@ -92,6 +92,19 @@ def rk4_block(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, n, h, sub
                 q1[j], q2[j], dq1[j], dq2[j], tau1[j], tau2[j],
                 m1[j], m2[j], l1[j], l2[j], g[j], b1[j], b2[j], h,
             )  # fmt: skip
+
+
+def add_term_block(joint, amplitude, frequency, phase, t_start, t_end, t, d1, d2, n):
+    """Add one disturbance term (a gathered table row per arm) to ``d1``, ``d2`` of ``n`` arms.
+
+    Branch-free over the arms, so it vectorizes like :func:`rk4_block`.
+    """
+    for j in range(n):
+        v1, v2 = disturbance_term_elements(
+            joint[j], amplitude[j], frequency[j], phase[j], t_start[j], t_end[j], t[j]
+        )
+        d1[j] += v1
+        d2[j] += v2
 
 
 def observe_arm(i, x, k, ref, noise, dt, obs, out):
@@ -125,21 +138,28 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
                max_speed, obs, out, diverged, w):  # fmt: skip
     """Advance arms ``lo <= i < hi`` (at most :data:`BLOCK`) with ``active[i]``; ``w``: scratch.
 
-    Three passes: gather each arm's state, torques and plant into the columns of ``w``;
-    integrate them all in :func:`rk4_block`; then, per active arm, check, store, observe and
-    reward. Inactive arms are integrated too (branch-free) but nothing of theirs is written.
+    Three passes: gather each arm's state, torques and plant into the columns of ``w`` (the
+    disturbance term by term for all arms, so that it vectorizes too); integrate them all in
+    :func:`rk4_block`; then, per active arm, check, store, observe and reward. Inactive arms
+    are integrated too (branch-free) but nothing of theirs is written.
     """
     n = hi - lo
     for j in range(n):
         i = lo + j
-        tau1 = action_to_torque_elements(action[i, 0], plant[i, 7])
-        tau2 = action_to_torque_elements(action[i, 1], plant[i, 8])
-        d1, d2 = disturbance_elements(terms, i, k[i] * dt)
         w[0, j], w[1, j], w[2, j], w[3, j] = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
-        w[4, j], w[5, j] = tau1 + d1, tau2 + d2
         for c in range(7):
             w[6 + c, j] = plant[i, c]
-        w[13, j], w[14, j], w[15, j], w[16, j] = tau1, tau2, d1, d2
+        w[13, j] = action_to_torque_elements(action[i, 0], plant[i, 7])
+        w[14, j] = action_to_torque_elements(action[i, 1], plant[i, 8])
+        w[15, j], w[16, j] = 0.0, 0.0
+        w[17, j] = k[i] * dt
+    for r in range(terms.shape[1]):  # term by term, in the order disturbance_elements adds them
+        for j in range(n):
+            for c in range(6):
+                w[18 + c, j] = terms[lo + j, r, c]
+        add_term_block(w[18], w[19], w[20], w[21], w[22], w[23], w[17], w[15], w[16], n)
+    for j in range(n):
+        w[4, j], w[5, j] = w[13, j] + w[15, j], w[14, j] + w[16, j]
     rk4_block(w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12],
               n, dt / substeps, substeps)  # fmt: skip
     for j in range(n):
@@ -227,7 +247,7 @@ def step_arms_parallel(x, k, action, plant, terms, ref, noise, dt, substeps, wei
 _elements = jit_family(
     *dynamics.ELEMENT_FUNCTIONS,
     action_to_torque_elements,
-    disturbance_elements,
+    disturbance_term_elements,
     reference_elements,
     observation_elements,
     replace={"sincos": sincos_poly},
@@ -236,6 +256,7 @@ _elements = jit_family(
 """The scalar formulas, inlined into their callers; ``sincos`` is the vectorizable polynomial."""
 _compiled = jit_family(
     rk4_block,
+    add_term_block,
     observe_arm,
     observe_arms,
     actions_finite,
