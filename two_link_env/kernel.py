@@ -80,31 +80,33 @@ def compile_with(func: Any, compiled: dict[str, Any], **options: Any) -> Any:
     return _jit.compile_over(func, compiled, _jit.family_digest([func, *callees]), **options)
 
 
-def rk4_block(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, n, h, substeps):
+def rk4_block(w, n, h, substeps):
     """``substeps`` RK4 steps of size ``h`` of columns ``0 <= j < n`` of the scratch, in place.
 
-    The loop over arms is innermost and branch-free, so the compiler runs it as SIMD; every
-    lane does exactly the scalar arithmetic of :func:`~two_link_env.dynamics.rk4_step_elements`.
+    Rows of ``w``: state (0-3), total torque (4-5), plant (6-12). The loop over arms is
+    innermost and branch-free, so the compiler runs it as SIMD; every lane does exactly the
+    scalar arithmetic of :func:`~two_link_env.dynamics.rk4_step_elements`.
     """
     for _ in range(substeps):
         for j in range(n):
-            q1[j], q2[j], dq1[j], dq2[j] = rk4_step_elements(
-                q1[j], q2[j], dq1[j], dq2[j], tau1[j], tau2[j],
-                m1[j], m2[j], l1[j], l2[j], g[j], b1[j], b2[j], h,
+            w[0, j], w[1, j], w[2, j], w[3, j] = rk4_step_elements(
+                w[0, j], w[1, j], w[2, j], w[3, j], w[4, j], w[5, j],
+                w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j], h,
             )  # fmt: skip
 
 
-def add_term_block(joint, amplitude, frequency, phase, t_start, t_end, t, d1, d2, n):
-    """Add one disturbance term (a gathered table row per arm) to ``d1``, ``d2`` of ``n`` arms.
+def add_term_block(w, n):
+    """Add the disturbance term gathered in rows 18-23 of ``w`` to rows 15-16 (``d1``, ``d2``).
 
-    Branch-free over the arms, so it vectorizes like :func:`rk4_block`.
+    Row 17 is each arm's time. Branch-free over the arms, so it vectorizes like
+    :func:`rk4_block`.
     """
     for j in range(n):
         v1, v2 = disturbance_term_elements(
-            joint[j], amplitude[j], frequency[j], phase[j], t_start[j], t_end[j], t[j]
+            w[18, j], w[19, j], w[20, j], w[21, j], w[22, j], w[23, j], w[17, j]
         )
-        d1[j] += v1
-        d2[j] += v2
+        w[15, j] += v1
+        w[16, j] += v2
 
 
 def observe_arm(i, x, k, ref, noise, dt, obs, out):
@@ -157,11 +159,10 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         for j in range(n):
             for c in range(6):
                 w[18 + c, j] = terms[lo + j, r, c]
-        add_term_block(w[18], w[19], w[20], w[21], w[22], w[23], w[17], w[15], w[16], n)
+        add_term_block(w, n)
     for j in range(n):
         w[4, j], w[5, j] = w[13, j] + w[15, j], w[14, j] + w[16, j]
-    rk4_block(w[0], w[1], w[2], w[3], w[4], w[5], w[6], w[7], w[8], w[9], w[10], w[11], w[12],
-              n, dt / substeps, substeps)  # fmt: skip
+    rk4_block(w, n, dt / substeps, substeps)
     for j in range(n):
         i = lo + j
         if not active[i]:
@@ -200,7 +201,7 @@ def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
     arms go through :func:`step_block` :data:`BLOCK` at a time; no arm's result depends on the
     block it is in.
     """
-    w = np.empty((SCRATCH_ROWS, BLOCK))
+    w = np.empty((SCRATCH_ROWS, min(BLOCK, hi - lo)))
     for b in range(lo, hi, BLOCK):
         step_block(b, min(b + BLOCK, hi), x, k, action, active, plant, terms, ref, noise, dt,
                    substeps, weights, max_speed, obs, out, diverged, w)  # fmt: skip
