@@ -248,6 +248,32 @@ def test_compiled_kernel_matches_numpy_formulas() -> None:
         np.testing.assert_allclose(ours, ref, rtol=1e-13, atol=1e-13)
 
 
+def test_env_kernel_follows_numpy_rk4_step() -> None:
+    """The env's kernel (SIMD, polynomial sincos) and ``rk4_step`` (libm) agree to rounding.
+
+    A driven, damped 5 s swing over several turns of both joints. The two differ only in the
+    last bit of some sin/cos values, and the swing is chaotic, so the difference grows from
+    2e-16: measured worst 4.4e-13 (rad, rad/s).
+    """
+    import gymnasium as gym
+
+    p = ArmParams(m1=1.3, m2=0.8, friction=(0.1, 0.05))
+    env = gym.make("TwoLinkArm-v0", params=p, max_episode_steps=None)
+    env.reset(seed=0)
+    x = THESIS_X0.copy()
+    actions = np.stack(
+        [0.1 * np.sin(np.arange(500) * 0.02), 0.03 * np.cos(np.arange(500) * 0.05)], 1
+    )
+    worst, swept = 0.0, 0.0
+    for a in actions.astype(np.float32):
+        *_, info = env.step(a)
+        x = dyn.rk4_step(x, a.astype(np.float64) * 200.0, 0.01, p, 2)
+        worst = max(worst, float(np.abs(np.concatenate([info["q"], info["dq"]]) - x).max()))
+        swept = max(swept, float(np.abs(x[:2] - THESIS_X0[:2]).max()))
+    assert swept > 2 * math.pi
+    assert worst < 1e-11
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
