@@ -331,11 +331,16 @@ json.dump({"vector": out, "single": single}, sys.stdout)
 """
 
 
-def _rollout(disable_jit: bool) -> dict:
-    env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if disable_jit else "0"}
+NO_NUMBA = "import sys; sys.modules['numba'] = None  # import numba raises ImportError\n"
+
+
+def _rollout(mode: str) -> dict:
+    """The ROLLOUT in a fresh interpreter: ``compiled``, ``disable_jit`` or ``no_numba``."""
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1" if mode == "disable_jit" else "0"}
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")])
+    code = (NO_NUMBA if mode == "no_numba" else "") + ROLLOUT
     res = subprocess.run(
-        [sys.executable, "-c", ROLLOUT], env=env, capture_output=True, text=True, check=True
+        [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
     )
     return json.loads(res.stdout)
 
@@ -346,13 +351,16 @@ def _flatten(x) -> np.ndarray:
     return np.array([float(x)])
 
 
-def test_interpreted_path_matches_compiled() -> None:
-    """Without Numba (NUMBA_DISABLE_JIT=1) the same code gives the same rollouts."""
-    compiled, interpreted = _rollout(False), _rollout(True)
+@pytest.mark.parametrize("mode", ["disable_jit", "no_numba"])
+def test_interpreted_path_matches_compiled(mode: str) -> None:
+    """Interpreted (NUMBA_DISABLE_JIT=1, or Numba not installed), the same code gives the same
+    rollouts bit for bit: the kernel's polynomial sincos is swapped in there too (libm's would
+    differ in the last bits)."""
+    compiled, interpreted = _rollout("compiled"), _rollout(mode)
     for key in ("vector", "single"):
         a, b = _flatten(compiled[key]), _flatten(interpreted[key])
         assert a.shape == b.shape
-        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9)
+        np.testing.assert_array_equal(a, b)
 
 
 def test_gymnasium_vector_wrappers_work() -> None:

@@ -57,7 +57,8 @@ def compile_over(
     """``numba.njit(cache=True, **options)`` of ``func`` rebuilt to call the ``compiled`` functions.
 
     The clone runs over a copy of ``func``'s module globals updated with ``compiled``; ``digest``
-    (see :func:`family_digest`) goes into its cache name.
+    (see :func:`family_digest`) goes into its cache name. Without Numba, the clone itself (same
+    name resolution, interpreted).
     """
     namespace = dict(func.__globals__)
     namespace.update(compiled)
@@ -67,6 +68,8 @@ def compile_over(
     clone.__module__ = func.__module__
     clone.__qualname__ = f"{func.__qualname__}_{digest}"  # the cache file's name
     clone.__doc__ = func.__doc__
+    if _numba is None:  # pragma: no cover
+        return clone
     return _numba.njit(cache=True, error_model="numpy", **options)(clone)
 
 
@@ -80,7 +83,8 @@ def jit_family(
 
     Each function is rebuilt over a copy of its module's globals in which the earlier functions of
     the family (and those of ``over``) are replaced by their compiled versions, then passed to
-    ``numba.njit(cache=True)``. Without Numba the functions are returned as they are.
+    ``numba.njit(cache=True)``. Without Numba the rebuilt functions are returned uncompiled, so
+    that ``replace`` holds there too.
 
     Args:
         funcs: The functions, callees first.
@@ -93,19 +97,14 @@ def jit_family(
     Returns:
         A namespace with one attribute per function name.
     """
-    replace = dict(replace or {})
-    funcs = tuple(replace.get(f.__name__, f) for f in funcs)
-    names = [next((n for n, r in replace.items() if r is f), f.__name__) for f in funcs]
+    replace = replace or {}
+    members = [(f.__name__, replace.get(f.__name__, f)) for f in funcs]
     out = types.SimpleNamespace()
-    if _numba is None:  # pragma: no cover
-        for name, f in zip(names, funcs, strict=True):
-            setattr(out, name, f)
-        return out
     compiled: dict[str, Any] = dict(over or {})
     callees = [d.py_func for d in compiled.values() if hasattr(d, "py_func")]
-    digest = family_digest([*funcs, *callees])
+    digest = family_digest([*(f for _, f in members), *callees])
     options = {"inline": "always"} if inline else {}
-    for name, f in zip(names, funcs, strict=True):
+    for name, f in members:
         compiled[name] = compile_over(f, compiled, digest, **options)
         setattr(out, name, compiled[name])
     return out

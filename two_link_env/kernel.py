@@ -72,10 +72,8 @@ prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 def compile_with(func: Any, compiled: dict[str, Any], **options: Any) -> Any:
     """Compile ``func`` with Numba ``options`` (``parallel=True``) over the ``compiled`` family.
 
-    Without Numba, ``func`` itself (``prange`` is then ``range``).
+    Without Numba, the rebuilt ``func`` uncompiled (``prange`` is then ``range``).
     """
-    if not _jit.HAVE_NUMBA:  # pragma: no cover
-        return func
     callees = [d.py_func for d in compiled.values() if hasattr(d, "py_func")]
     return _jit.compile_over(func, compiled, _jit.family_digest([func, *callees]), **options)
 
