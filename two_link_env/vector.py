@@ -485,12 +485,11 @@ class TwoLinkArmVectorEnv(
         """Info of all arms from the batch; ``params`` for ``reset_rows`` (if any)."""
         b = self._batch
         n = self.num_envs
-        x = b.x.copy()
-        out = b.out
+        out = b.out  # fresh every step, and holds the state and time of every arm
         values = (
-            b.k * self.config.dt,
-            x[:, 0:2],
-            x[:, 2:4],
+            out[:, 19],
+            out[:, 15:17],
+            out[:, 17:19],
             out[:, 9:11],
             out[:, 11:13],
             out[:, 13:15],
@@ -511,12 +510,13 @@ class TwoLinkArmVectorEnv(
             mask = np.zeros(n, dtype=bool)
             mask[reset_rows] = True
             params: dict[str, Any] = {}
-            plant = np.zeros((n, 7))
-            plant[reset_rows] = b.plant[reset_rows, :7]
+            scalars = np.zeros((5, n))  # one fresh row per key
+            scalars[:, reset_rows] = b.plant[reset_rows, :5].T
             for c, key in enumerate(PARAM_KEYS[:5]):
-                params[key] = plant[:, c].copy()
+                params[key] = scalars[c]
                 params[f"_{key}"] = mask.copy()
-            params["friction"] = plant[:, 5:7].copy()
+            params["friction"] = np.zeros((n, 2))
+            params["friction"][reset_rows] = b.plant[reset_rows, 5:7]
             params["_friction"] = mask.copy()
             info["params"], info["_params"] = params, mask
         return info
