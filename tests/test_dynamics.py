@@ -248,12 +248,19 @@ def test_compiled_kernel_matches_numpy_formulas() -> None:
         np.testing.assert_allclose(ours, ref, rtol=1e-13, atol=1e-13)
 
 
+def test_jit_family_refuses_a_replacement_for_no_member() -> None:
+    from two_link_env._jit import jit_family
+
+    with pytest.raises(ValueError, match=r"replace names no function of the family: \['sincoss'\]"):
+        jit_family(*dyn.STEP_ELEMENTS, replace={"sincoss": dyn.sincos})
+
+
 def test_env_kernel_follows_numpy_rk4_step() -> None:
     """The env's kernel (SIMD, polynomial sincos) and ``rk4_step`` (libm) agree to rounding.
 
     A driven, damped 5 s swing over several turns of both joints. The two differ only in the
     last bit of some sin/cos values, and the swing is chaotic, so the difference grows from
-    2e-16: measured worst 4.4e-13 (rad, rad/s).
+    2e-16: measured worst 1.1e-12 (rad, rad/s).
     """
     import gymnasium as gym
 

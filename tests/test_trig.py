@@ -42,8 +42,8 @@ def test_reduction_constants() -> None:
     assert trig.COS_COEFFS[-1] == 1 / math.factorial(16)
 
 
-@pytest.mark.parametrize("limit", [math.pi / 4, 10.0, 1e4, 1e8])
-def test_absolute_error_at_most_one_ulp_of_one(limit: float) -> None:
+@pytest.mark.parametrize("limit", [math.pi / 4, 10.0, 1e4, trig.EXACT_REDUCTION_LIMIT])
+def test_absolute_error_at_most_2p3e_16(limit: float) -> None:
     x = np.random.default_rng(7).uniform(-limit, limit, 20_000)
     s, c = _eval(x)
     assert np.abs(s - np.sin(x)).max() <= 2.3e-16
@@ -52,10 +52,19 @@ def test_absolute_error_at_most_one_ulp_of_one(limit: float) -> None:
 
 def test_beyond_the_exact_reduction_error_stays_below_the_spacing_of_x() -> None:
     rng = np.random.default_rng(8)
-    x = rng.uniform(1.1e8, 1e12, 5_000) * rng.choice([-1.0, 1.0], 5_000)
+    x = 10.0 ** rng.uniform(np.log10(trig.EXACT_REDUCTION_LIMIT), 15.0, 5_000)
+    x *= rng.choice([-1.0, 1.0], x.size)
     s, c = _eval(x)
     assert np.all(np.abs(s - np.sin(x)) < np.spacing(np.abs(x)))
     assert np.all(np.abs(c - np.cos(x)) < np.spacing(np.abs(x)))
+
+
+def test_absurd_arguments_stay_finite_and_bounded() -> None:
+    """Past ~1e16 rad the reduction fails; the values stay in [-1, 1] up to the largest double."""
+    x = 10.0 ** np.random.default_rng(9).uniform(15.0, 308.0, 5_000)
+    s, c = _eval(np.concatenate([x, -x, [np.finfo(float).max, -np.finfo(float).max]]))
+    assert np.all(np.abs(s) <= 1.0)
+    assert np.all(np.abs(c) <= 1.0)
 
 
 def test_multiples_of_half_pi_and_quadrants() -> None:
@@ -73,7 +82,21 @@ def test_non_finite_gives_nan(v: float) -> None:
     assert math.isnan(c)
 
 
+def test_signed_zero() -> None:
+    s, c = SINCOS(-0.0)
+    assert math.copysign(1.0, s) == -1.0
+    assert s == 0.0
+    assert c == 1.0
+
+
+def _bits(values: tuple[float, float]) -> list[int]:
+    return np.array(values, dtype=np.float64).view(np.int64).tolist()
+
+
 def test_interpreted_equals_compiled() -> None:
-    """Plain Python (NUMBA_DISABLE_JIT) and the compiled code round identically."""
-    for v in np.random.default_rng(3).uniform(-50, 50, 500):
-        assert trig.sincos_poly(float(v)) == SINCOS(float(v))
+    """Plain Python (NUMBA_DISABLE_JIT) and the compiled code round identically, bit for bit."""
+    x = np.random.default_rng(3).uniform(-50, 50, 500)
+    special = [-0.0, 0.0, math.nan, 1e10, -3e17, 1e300, math.pi / 4, -math.pi / 2]
+    with np.errstate(invalid="ignore", over="ignore"):
+        for v in [*x.tolist(), *special]:
+            assert _bits(trig.sincos_poly(v)) == _bits(SINCOS(v)), v

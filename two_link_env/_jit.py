@@ -1,9 +1,10 @@
 """Optional Numba compilation of the scalar physics, written once.
 
-The physics is plain Python on scalars (``np.sin``/``np.cos`` and arithmetic), so the same source
-runs three ways: broadcast over NumPy arrays (the public batch functions in
-:mod:`two_link_env.dynamics`), compiled by Numba on scalars inside the batched step kernel, or
-interpreted when Numba is missing or disabled (``NUMBA_DISABLE_JIT=1``, Numba's own switch).
+The physics is plain Python on scalars (arithmetic, and ``sincos`` from
+:mod:`two_link_env.trig`), so the same source runs three ways: broadcast over NumPy arrays (the
+public batch functions in :mod:`two_link_env.dynamics`, libm's sin/cos), compiled by Numba on
+scalars inside the batched step kernel (with the polynomial sin/cos swapped in), or interpreted
+when Numba is missing or disabled (``NUMBA_DISABLE_JIT=1``, Numba's own switch; the same swap).
 
 :func:`jit_family` compiles a group of such functions so that calls between them resolve to the
 compiled versions, while the module-level Python functions stay untouched for NumPy use.
@@ -98,6 +99,9 @@ def jit_family(
         A namespace with one attribute per function name.
     """
     replace = replace or {}
+    unknown = set(replace) - {f.__name__ for f in funcs}
+    if unknown:
+        raise ValueError(f"replace names no function of the family: {sorted(unknown)}")
     members = [(f.__name__, replace.get(f.__name__, f)) for f in funcs]
     out = types.SimpleNamespace()
     compiled: dict[str, Any] = dict(over or {})

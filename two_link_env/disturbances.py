@@ -273,19 +273,17 @@ def disturbance_term_elements(joint, amplitude, frequency, phase, t_start, t_end
     return (v if joint1 else 0.0), (0.0 if joint1 else v)
 
 
-def disturbance_elements(terms, i, t):
-    """Sum of the terms of arm ``i`` at time ``t`` per joint: ``(d1, d2)`` in N·m.
+def disturbance_elements(terms, t):
+    """Sum of the rows of a ``(T, 6)`` term table at time ``t`` per joint: ``(d1, d2)`` in N·m.
 
-    ``terms`` is the packed ``(N, T, 6)`` table; terms are added in table order, as the
-    kernel does.
+    Rows are added in table order, as the kernel does (a block of arms at a time).
     """
     d1 = 0.0
     d2 = 0.0
-    for r in range(terms.shape[1]):
+    for r in range(terms.shape[0]):
         v1, v2 = disturbance_term_elements(
-            terms[i, r, 0], terms[i, r, 1], terms[i, r, 2], terms[i, r, 3], terms[i, r, 4],
-            terms[i, r, 5], t,
-        )  # fmt: skip
+            terms[r, 0], terms[r, 1], terms[r, 2], terms[r, 3], terms[r, 4], terms[r, 5], t
+        )
         d1 += v1
         d2 += v2
     return d1, d2
@@ -294,4 +292,4 @@ def disturbance_elements(terms, i, t):
 def disturbance_torque(terms: np.ndarray, t: float) -> np.ndarray:
     """Disturbance torque (N·m) of a term table at time ``t``, shape ``(2,)``."""
     terms = np.asarray(terms, dtype=float).reshape(-1, 6)
-    return np.array(disturbance_elements(terms[None], 0, float(_finite("t", t))))
+    return np.array(disturbance_elements(terms, float(_finite("t", t))))

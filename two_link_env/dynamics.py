@@ -166,6 +166,17 @@ ELEMENT_FUNCTIONS = (
 )
 """The scalar formulas, callees first: what :func:`two_link_env._jit.jit_family` compiles."""
 
+STEP_ELEMENTS = (
+    sincos,
+    trig_elements,
+    mass_matrix_elements,
+    coriolis_elements,
+    gravity_elements,
+    acceleration_elements,
+    rk4_step_elements,
+)
+"""The formulas of one RK4 step, callees first: what the step kernel compiles (inlined)."""
+
 
 # ---------------------------------------------------------------------------------------------
 # Public batch API.

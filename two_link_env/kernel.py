@@ -20,8 +20,12 @@ Speed: arms are stepped :data:`BLOCK` at a time. Their states, torques and plant
 into the columns of a small scratch array, and the RK4 loop runs over those columns with the arm
 index innermost, so the compiler turns it into SIMD code (AVX2 here: four arms per instruction).
 That needs the physics inlined and free of library calls, hence the polynomial
-:func:`~two_link_env.trig.sincos_poly` compiled in place of libm's ``sin``/``cos`` for this
-family, and no per-arm array views (each would cost a reference count).
+:func:`~two_link_env.trig.sincos_poly` compiled in place of libm's ``sin``/``cos`` wherever the
+kernel calls ``sincos`` (the model, the disturbance terms, the observation's cos/sin features),
+and no per-arm array views (each would cost a reference count). The NumPy functions keep libm,
+so :func:`~two_link_env.dynamics.rk4_step` and
+:func:`~two_link_env.disturbances.disturbance_torque` differ from the kernel in the last bits;
+a sinusoidal reference (:func:`~two_link_env.tasks.reference_elements`) uses libm in both.
 """
 
 from __future__ import annotations
@@ -153,7 +157,7 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         w[14, j] = action_to_torque_elements(action[i, 1], plant[i, 8])
         w[15, j], w[16, j] = 0.0, 0.0
         w[17, j] = k[i] * dt
-    for r in range(terms.shape[1]):  # term by term, in the order disturbance_elements adds them
+    for r in range(terms.shape[1]):  # row by row, in the order disturbance_elements adds them
         for j in range(n):
             for c in range(6):
                 w[18 + c, j] = terms[lo + j, r, c]
@@ -244,15 +248,15 @@ def step_arms_parallel(x, k, action, plant, terms, ref, noise, dt, substeps, wei
 
 
 _elements = jit_family(
-    *dynamics.ELEMENT_FUNCTIONS,
+    *dynamics.STEP_ELEMENTS,
     action_to_torque_elements,
     disturbance_term_elements,
-    reference_elements,
-    observation_elements,
     replace={"sincos": sincos_poly},
     inline=True,
 )
-"""The scalar formulas, inlined into their callers; ``sincos`` is the vectorizable polynomial."""
+"""What the SIMD loops call, inlined into them; ``sincos`` is the vectorizable polynomial."""
+_scalar = jit_family(reference_elements, observation_elements, over=vars(_elements))
+"""The per-arm formulas of the scalar pass (not inlined: inlining costs compile time only)."""
 _compiled = jit_family(
     rk4_block,
     add_term_block,
@@ -262,10 +266,10 @@ _compiled = jit_family(
     step_block,
     step_range,
     step_arms,
-    over=vars(_elements),
+    over={**vars(_elements), **vars(_scalar)},
 )
 observe_arms_compiled = _compiled.observe_arms
 step_arms_compiled = _compiled.step_arms
 step_arms_parallel_compiled = compile_with(
-    step_arms_parallel, {**vars(_elements), **vars(_compiled)}, parallel=True
+    step_arms_parallel, {**vars(_elements), **vars(_scalar), **vars(_compiled)}, parallel=True
 )

@@ -19,10 +19,13 @@ one SIMD instruction stream, and libm computes sine and cosine with two range re
    ``cos x = (c, -s, -c, s)[k mod 4]``.
 
 Accuracy (``tests/test_trig.py``, against NumPy's libm): absolute error at most ``2.3e-16``
-(one unit in the last place of values near 1) for ``|x| < 1.05e8`` rad; beyond that the
-reduction loses ``k·P1``'s exactness, and the error stays below the spacing of the doubles near
-``x`` (an angle of 1e9 rad is itself only known to 1.2e-7 rad).
-NaN and ±inf give NaN, so a diverging arm is still caught by the kernel's finiteness check.
+(2 units in the last place for results in [0.5, 1)) for ``|x| <``
+:data:`EXACT_REDUCTION_LIMIT` (1.05e8 rad). Beyond that the reduction loses ``k·P1``'s
+exactness, and the error stays below the spacing of the doubles near ``x`` (an angle of 1e9 rad
+is itself only known to 1.2e-7 rad); past about 1e16 rad the reduction fails altogether and the
+values are only kept in [-1, 1]. Near the zeros of sin and cos the *relative* error can reach
+tens of ulps (the absolute error stays as above). ``sin(-0.0) = -0.0``; NaN and ±inf give NaN,
+so a diverging arm is still caught by the kernel's finiteness check.
 Every operation is IEEE-rounded and nothing is contracted into FMAs, so a SIMD lane and a
 scalar call give bit-identical results: the single and the vector env still agree exactly.
 """
@@ -68,9 +71,14 @@ def sincos_poly(x):
     """
     k = np.floor(x * TWO_OVER_PI + 0.5)
     r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_3
+    # Past |x| ~ 1e16 the reduction fails and r is no longer small; clamping it keeps both
+    # results finite and in [-1, 1] (the spacing of such x exceeds 1 anyway). A reduced r has
+    # |r| <= π/4 + tiny, so the clamp changes nothing else.
+    r = np.minimum(np.maximum(r, -1.0), 1.0)
     z = r * r
     s = r + r * z * (_S1 + z * (_S2 + z * (_S3 + z * (_S4 + z * (_S5 + z * (_S6 + z * (_S7 + z * _S8)))))))  # fmt: skip  # noqa: E501
     c = 1.0 + z * (_C1 + z * (_C2 + z * (_C3 + z * (_C4 + z * (_C5 + z * (_C6 + z * (_C7 + z * _C8)))))))  # fmt: skip  # noqa: E501
+    s = np.copysign(s, r)  # sin(-0.0) = -0.0; no other value changes (|r·z·P| < |r|)
     quadrant = k - 4.0 * np.floor(k * 0.25)
     odd = (quadrant == 1.0) | (quadrant == 3.0)
     sin_abs = c if odd else s
