@@ -16,6 +16,7 @@ from two_link_env import (
     BandLimitedNoise,
     Impulse,
     ParamRandomization,
+    SetpointTask,
     Sinusoid,
     Step,
     TrackingTask,
@@ -321,6 +322,12 @@ def test_bad_constructor_arguments_raise(kwargs: dict, exc: type, match: str) ->
         (lambda: BandLimitedNoise(n_components=0), "n_components must be >= 1"),
         (lambda: Sinusoid(amplitude=(1.0, 2.0, 3.0)), "amplitude must be a number"),
         (lambda: ParamRandomization(m1="x"), "m1 must be a real number"),
+        (lambda: SetpointTask(qd=(0.0, -2e6)), r"qd\[1\] must be within ±1e\+06 rad"),
+        (
+            lambda: SetpointTask(q0=UniformAbsolute(-1e7, 0.0)),
+            r"q0\[0\] must be within ±1e\+06 rad, got -1e\+07",
+        ),
+        (lambda: TrackingTask(center=(3e6, 0.0)), r"center\[0\] must be within ±1e\+06 rad"),
     ],
 )
 def test_bad_specs_raise(make, match: str) -> None:
@@ -333,6 +340,7 @@ def test_bad_specs_raise(make, match: str) -> None:
     [
         ({"q0": (0.0, 0.0, 0.0)}, "reset option 'q0' must be a pair"),
         ({"qd": (np.nan, 0.0)}, r"options\['qd'\]\[0\] must be finite"),
+        ({"q0": (1e200, 0.0)}, r"options\['q0'\]\[0\] must be within ±1e\+06 rad, got 1e\+200"),
         ({"dq0": 1.0}, "reset option 'dq0' must be a pair"),
         ({"target": (0.0, 0.0)}, r"unknown reset option\(s\) \['target'\]"),
         ({"params": {"m3": 1.0}}, "unknown ArmParams key"),

@@ -141,7 +141,8 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     Given by the task: ``"thesis"`` (default) starts at rest at ``(-π/2, π/2)``; ``"random"``
     draws start and target uniformly in ``[-π, π]`` per joint; ``"tracking"`` starts at rest on a
     sinusoidal reference. ``reset(options=...)`` overrides any of it exactly:
-    ``{"q0": (q1, q2), "dq0": (dq1, dq2), "qd": (q1d, q2d), "params": ArmParams or dict}``.
+    ``{"q0": (q1, q2), "dq0": (dq1, dq2), "qd": (q1d, q2d), "params": ArmParams or dict}``
+    (angles within ±1e6 rad, :data:`~two_link_env.tasks.MAX_ANGLE`).
 
     ## Episode End
 

@@ -26,7 +26,7 @@ from two_link_env.params import (
     _positive,
     pair,
 )
-from two_link_env.tasks import SetpointTask, Task, TrackingTask, as_task
+from two_link_env.tasks import SetpointTask, Task, TrackingTask, as_task, check_angle
 
 NOISE_BLOCK: Final = 128
 """Measurement noise is drawn in blocks of this many control steps per arm."""
@@ -145,7 +145,7 @@ def _option_pair(options: dict, key: str) -> tuple[float, float]:
         raise ValueError(
             f"reset option {key!r} must be a pair (joint 1, joint 2), got {options[key]!r}"
         )
-    return pair(f"options[{key!r}]", tuple(value), _finite)
+    return pair(f"options[{key!r}]", tuple(value), _finite if key == "dq0" else check_angle)
 
 
 def parse_options(options: dict[str, Any] | None) -> dict[str, Any]:

@@ -26,6 +26,7 @@ import numpy as np
 from two_link_env.params import (
     PerJointDist,
     UniformAbsolute,
+    _finite,
     _non_negative,
     sample_pair,
     sampled_pair,
@@ -37,6 +38,33 @@ THESIS_QD: Final = (0.5 * math.pi, -0.5 * math.pi)
 """Thesis target pose (rad): exactly π away on each joint."""
 
 REFERENCE_COLUMNS: Final = ("q_start", "q_goal", "move_time", "amplitude", "frequency", "phase")
+
+MAX_ANGLE: Final = 1e6
+"""Largest ``|angle|`` (rad) accepted for starts, targets and references (about 160 000 turns).
+
+Angles are unwrapped; the step kernel's sin/cos are exact to 2.3e-16 up to 1e8 rad, and no
+motion of an episode gets near either bound."""
+
+
+def check_angle(name: str, value: float) -> float:
+    """``value`` as a float, if finite and within ``±MAX_ANGLE``.
+
+    Raises:
+        ValueError: Otherwise, naming ``name`` and the allowed range.
+    """
+    value = _finite(name, value)
+    if abs(value) > MAX_ANGLE:
+        raise ValueError(f"{name} must be within ±{MAX_ANGLE:g} rad, got {value:g}")
+    return value
+
+
+def _angle_pair(name: str, value: PerJointDist) -> tuple:
+    """:func:`sampled_pair` of angles: numbers and distribution bounds within ``±MAX_ANGLE``."""
+    value = sampled_pair(name, value)
+    for j, v in enumerate(value):
+        for bound in (v.low, v.high) if hasattr(v, "low") else (v,):
+            check_angle(f"{name}[{j}]", bound)
+    return value
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,8 +85,9 @@ class SetpointTask:
     move_time: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("q0", "qd", "dq0"):
-            object.__setattr__(self, name, sampled_pair(name, getattr(self, name)))
+        for name in ("q0", "qd"):
+            object.__setattr__(self, name, _angle_pair(name, getattr(self, name)))
+        object.__setattr__(self, "dq0", sampled_pair("dq0", self.dq0))
         object.__setattr__(self, "move_time", _non_negative("move_time", self.move_time))
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +128,9 @@ class TrackingTask:
     start_offset: PerJointDist = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("center", "amplitude", "frequency", "phase", "start_offset"):
+        for name in ("center", "amplitude", "start_offset"):
+            object.__setattr__(self, name, _angle_pair(name, getattr(self, name)))
+        for name in ("frequency", "phase"):
             object.__setattr__(self, name, sampled_pair(name, getattr(self, name)))
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
