@@ -40,8 +40,12 @@ from two_link_env.actions import action_to_torque_elements
 from two_link_env.disturbances import disturbance_term_elements
 from two_link_env.dynamics import rk4_step_elements
 from two_link_env.observation import observation_elements
-from two_link_env.tasks import reference_elements
-from two_link_env.trig import sincos_poly
+from two_link_env.tasks import (
+    reference_elements,
+    reference_setpoint_elements,
+    reference_sinusoid_elements,
+)
+from two_link_env.trig import sincos, sincos_poly
 
 PLANT_COLUMNS: Final = ("m1", "m2", "l1", "l2", "g", "b1", "b2", "max_torque1", "max_torque2")
 
@@ -66,9 +70,20 @@ ERR_NONFINITE_ACTION: Final = -1
 BLOCK: Final = 128
 """Arms integrated together in one SIMD pass (their scratch columns stay in the L1 cache)."""
 
-SCRATCH_ROWS: Final = 24
-"""Rows of a block's scratch: state (4), total torque (2), plant (7), applied and disturbance
-torques (4), time (1), one disturbance-table row (6)."""
+W_X_OLD: Final = 24
+W_NOISE: Final = 28
+W_T1: Final = 32
+W_REF: Final = 33
+W_QD: Final = 39
+W_TRIG: Final = 45
+W_BAD: Final = 49
+SCRATCH_ROWS: Final = 50
+"""Rows of a block's scratch: the state (0-3: before, then after the step), total torque (4-5),
+plant (6-12), applied and disturbance torques (13-16), time (17), one disturbance-table row
+(18-23), then from ``W_X_OLD``: the state before the step (4), the measurement noise (4), the
+time after the step (1), each joint's set-point row ``q_start, q_goal, move_time`` (6), the
+reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2`` (6), ``sin, cos`` of both measured angles (4)
+and the divergence flag (1)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
@@ -112,7 +127,10 @@ def add_term_block(w, n):
 
 
 def observe_arm(i, x, k, ref, noise, dt, obs, out):
-    """Write arm ``i``'s reference, state and time (``out``) and its observation (``obs``)."""
+    """Write arm ``i``'s reference, state and time (``out``) and its observation (``obs``).
+
+    The reset path; a step computes the same values a block at a time (:func:`step_block`).
+    """
     t = k[i] * dt
     qd1, dqd1, ddqd1 = reference_elements(
         ref[i, 0, 0], ref[i, 0, 1], ref[i, 0, 2], ref[i, 0, 3], ref[i, 0, 4], ref[i, 0, 5], t
@@ -125,9 +143,11 @@ def observe_arm(i, x, k, ref, noise, dt, obs, out):
     )  # fmt: skip
     out[i, 15], out[i, 16], out[i, 17], out[i, 18] = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
     out[i, 19] = t
+    q1, q2 = x[i, 0] + noise[i, 0], x[i, 1] + noise[i, 1]
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
     observation_elements(
-        obs, i, x[i, 0] + noise[i, 0], x[i, 1] + noise[i, 1],
-        x[i, 2] + noise[i, 2], x[i, 3] + noise[i, 3],
+        obs, i, s1, c1, s2, c2, q1, q2, x[i, 2] + noise[i, 2], x[i, 3] + noise[i, 3],
         qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
     )  # fmt: skip
 
@@ -138,25 +158,61 @@ def observe_arms(x, k, ref, noise, dt, rows, obs, out):
         observe_arm(rows[n], x, k, ref, noise, dt, obs, out)
 
 
+def finish_block(w, n, max_speed):
+    """The branch-free part of a step's end for ``n`` arms of the scratch (vectorizes).
+
+    Keeps the old state where the new one is non-finite or faster than ``max_speed`` (and flags
+    it in row ``W_BAD``), then computes each arm's set-point reference at the new time and the
+    sin/cos of its measured angles. Sinusoidal references are added per arm afterwards.
+    """
+    for j in range(n):
+        q1, q2, dq1, dq2 = w[0, j], w[1, j], w[2, j], w[3, j]
+        ok = (
+            np.isfinite(q1) & np.isfinite(q2) & np.isfinite(dq1) & np.isfinite(dq2)
+            & (abs(dq1) <= max_speed) & (abs(dq2) <= max_speed)
+        )  # fmt: skip
+        w[0, j] = q1 if ok else w[W_X_OLD, j]
+        w[1, j] = q2 if ok else w[W_X_OLD + 1, j]
+        w[2, j] = dq1 if ok else w[W_X_OLD + 2, j]
+        w[3, j] = dq2 if ok else w[W_X_OLD + 3, j]
+        w[W_BAD, j] = 0.0 if ok else 1.0
+    for c in range(2):  # the loops are kept small: few rows per loop, so that each vectorizes
+        r = W_REF + 3 * c
+        for j in range(n):
+            w[W_QD + c, j], w[W_QD + 2 + c, j], w[W_QD + 4 + c, j] = reference_setpoint_elements(
+                w[r, j], w[r + 1, j], w[r + 2, j], w[W_T1, j]
+            )
+        for j in range(n):
+            w[W_TRIG + 2 * c, j], w[W_TRIG + 2 * c + 1, j] = sincos(w[c, j] + w[W_NOISE + c, j])
+
+
 def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
                max_speed, obs, out, diverged, w):  # fmt: skip
     """Advance arms ``lo <= i < hi`` (at most :data:`BLOCK`) with ``active[i]``; ``w``: scratch.
 
-    Three passes: gather each arm's state, torques and plant into the columns of ``w`` (the
-    disturbance term by term for all arms, so that it vectorizes too); integrate them all in
-    :func:`rk4_block`; then, per active arm, check, store, observe and reward. Inactive arms
-    are integrated too (branch-free) but nothing of theirs is written.
+    Gather each arm's state, torques, plant, reference row and noise into the columns of ``w``
+    (the disturbance term by term for all arms, so that it vectorizes too); integrate them all
+    in :func:`rk4_block`; check and observe them all in :func:`finish_block`; then, per active
+    arm, add a sinusoidal reference, compute the reward and store. Inactive arms go through the
+    branch-free passes too, but nothing of theirs is written.
     """
     n = hi - lo
     for j in range(n):
         i = lo + j
-        w[0, j], w[1, j], w[2, j], w[3, j] = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
+        for c in range(4):
+            w[c, j] = x[i, c]
+            w[W_X_OLD + c, j] = x[i, c]
+            w[W_NOISE + c, j] = noise[i, c]
         for c in range(7):
             w[6 + c, j] = plant[i, c]
         w[13, j] = action_to_torque_elements(action[i, 0], plant[i, 7])
         w[14, j] = action_to_torque_elements(action[i, 1], plant[i, 8])
         w[15, j], w[16, j] = 0.0, 0.0
         w[17, j] = k[i] * dt
+        w[W_T1, j] = (k[i] + 1) * dt
+        for c in range(3):
+            w[W_REF + c, j] = ref[i, 0, c]
+            w[W_REF + 3 + c, j] = ref[i, 1, c]
     for r in range(terms.shape[1]):  # row by row, in the order disturbance_elements adds them
         for j in range(n):
             for c in range(6):
@@ -165,22 +221,30 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
     for j in range(n):
         w[4, j], w[5, j] = w[13, j] + w[15, j], w[14, j] + w[16, j]
     rk4_block(w, n, dt / substeps, substeps)
+    finish_block(w, n, max_speed)
     for j in range(n):
         i = lo + j
         if not active[i]:
             continue
         q1, q2, dq1, dq2 = w[0, j], w[1, j], w[2, j], w[3, j]
-        bad = not (
-            np.isfinite(q1) and np.isfinite(q2) and np.isfinite(dq1) and np.isfinite(dq2)
-            and abs(dq1) <= max_speed and abs(dq2) <= max_speed
-        )  # fmt: skip
+        bad = w[W_BAD, j] != 0.0
         diverged[i] = bad
-        if not bad:
-            x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q1, q2, dq1, dq2
+        x[i, 0], x[i, 1], x[i, 2], x[i, 3] = q1, q2, dq1, dq2
         k[i] += 1
-        observe_arm(i, x, k, ref, noise, dt, obs, out)
-        e1, e2 = x[i, 0] - out[i, 9], x[i, 1] - out[i, 10]
-        de1, de2 = x[i, 2] - out[i, 11], x[i, 3] - out[i, 12]
+        t = w[W_T1, j]
+        qd1, qd2 = w[W_QD, j], w[W_QD + 1, j]
+        dqd1, dqd2 = w[W_QD + 2, j], w[W_QD + 3, j]
+        ddqd1, ddqd2 = w[W_QD + 4, j], w[W_QD + 5, j]
+        if ref[i, 0, 3] != 0.0:
+            qd1, dqd1, ddqd1 = reference_sinusoid_elements(
+                qd1, dqd1, ddqd1, ref[i, 0, 3], ref[i, 0, 4], ref[i, 0, 5], t
+            )
+        if ref[i, 1, 3] != 0.0:
+            qd2, dqd2, ddqd2 = reference_sinusoid_elements(
+                qd2, dqd2, ddqd2, ref[i, 1, 3], ref[i, 1, 4], ref[i, 1, 5], t
+            )
+        e1, e2 = q1 - qd1, q2 - qd2
+        de1, de2 = dq1 - dqd1, dq2 - dqd2
         tau1, tau2 = w[13, j], w[14, j]
         a1, a2 = tau1 / plant[i, 7], tau2 / plant[i, 8]
         r_track = -weights[0] * np.sqrt(e1 * e1 + e2 * e2)
@@ -190,6 +254,16 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         out[i, 0] = r_track + r_vel + r_ctrl + r_div
         out[i, 1], out[i, 2], out[i, 3], out[i, 4] = r_track, r_vel, r_ctrl, r_div
         out[i, 5], out[i, 6], out[i, 7], out[i, 8] = tau1, tau2, w[15, j], w[16, j]
+        out[i, 9], out[i, 10], out[i, 11], out[i, 12], out[i, 13], out[i, 14] = (
+            qd1, qd2, dqd1, dqd2, ddqd1, ddqd2
+        )  # fmt: skip
+        out[i, 15], out[i, 16], out[i, 17], out[i, 18] = q1, q2, dq1, dq2
+        out[i, 19] = t
+        observation_elements(
+            obs, i, w[W_TRIG, j], w[W_TRIG + 1, j], w[W_TRIG + 2, j], w[W_TRIG + 3, j],
+            q1 + w[W_NOISE, j], q2 + w[W_NOISE + 1, j], dq1 + w[W_NOISE + 2, j],
+            dq2 + w[W_NOISE + 3, j], qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+        )  # fmt: skip
 
 
 def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
@@ -251,15 +325,19 @@ _elements = jit_family(
     *dynamics.STEP_ELEMENTS,
     action_to_torque_elements,
     disturbance_term_elements,
+    reference_setpoint_elements,
     replace={"sincos": sincos_poly},
     inline=True,
 )
 """What the SIMD loops call, inlined into them; ``sincos`` is the vectorizable polynomial."""
-_scalar = jit_family(reference_elements, observation_elements, over=vars(_elements))
+_scalar = jit_family(
+    reference_sinusoid_elements, reference_elements, observation_elements, over=vars(_elements)
+)
 """The per-arm formulas of the scalar pass (not inlined: inlining costs compile time only)."""
 _compiled = jit_family(
     rk4_block,
     add_term_block,
+    finish_block,
     observe_arm,
     observe_arms,
     actions_finite,

@@ -14,8 +14,6 @@ from typing import Final
 import numpy as np
 from numpy.typing import NDArray
 
-from two_link_env.trig import sincos
-
 OBS_NAMES: Final = (
     "cos_q1", "cos_q2", "sin_q1", "sin_q2",
     "q1", "q2", "dq1", "dq2",
@@ -44,14 +42,16 @@ DDQD: Final = slice(12, 14)
 ERROR: Final = slice(14, 16)
 
 
-def observation_elements(obs, i, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2):
-    """Write row ``i`` of ``obs`` from the measured state and the reference (kernel formula)."""
-    s1, c1 = sincos(q1)
-    s2, c2 = sincos(q2)
-    obs[i, 0] = c1
-    obs[i, 1] = c2
-    obs[i, 2] = s1
-    obs[i, 3] = s2
+def observation_elements(obs, i, sin1, cos1, sin2, cos2, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2,
+                         ddqd1, ddqd2):  # fmt: skip
+    """Write row ``i`` of ``obs`` (kernel formula) from the measured state and the reference.
+
+    ``sin1 .. cos2`` are those of the measured angles ``q1, q2``; the error is ``q - qd``.
+    """
+    obs[i, 0] = cos1
+    obs[i, 1] = cos2
+    obs[i, 2] = sin1
+    obs[i, 3] = sin2
     obs[i, 4] = q1
     obs[i, 5] = q2
     obs[i, 6] = dq1

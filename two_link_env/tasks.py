@@ -172,30 +172,43 @@ def as_task(task: str | Task) -> Task:
     )
 
 
+def reference_setpoint_elements(q_start, q_goal, move_time, t):
+    """``(qd, dqd, ddqd)`` of one joint's set-point part (step or minimum-jerk) at time ``t``.
+
+    The scalar kernel formula, branch-free (selects only), so that the kernel evaluates it for
+    a block of arms at once.
+    """
+    delta = q_goal - q_start
+    moving = (move_time > 0.0) & (t < move_time)
+    m = move_time if moving else 1.0  # no division by 0 on the discarded side
+    u = max(t, 0.0) / m
+    u2 = u * u
+    s = u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
+    ds = 30.0 * u2 * (1.0 - 2.0 * u + u2) / m
+    dds = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (m * m)
+    s = s if moving else 1.0
+    ds = ds if moving else 0.0
+    dds = dds if moving else 0.0
+    return q_start + delta * s, delta * ds, delta * dds
+
+
+def reference_sinusoid_elements(qd, dqd, ddqd, amplitude, frequency, phase, t):
+    """Add a sinusoid ``amplitude sin(2π frequency t + phase)`` to ``(qd, dqd, ddqd)``."""
+    w = 2.0 * np.pi * frequency
+    arg = w * t + phase
+    sn = np.sin(arg)
+    return qd + amplitude * sn, dqd + amplitude * w * np.cos(arg), ddqd - amplitude * w * w * sn
+
+
 def reference_elements(q_start, q_goal, move_time, amplitude, frequency, phase, t):
     """``(qd, dqd, ddqd)`` of one joint at time ``t`` from its reference-table row.
 
-    The scalar kernel formula (the arguments are the :data:`REFERENCE_COLUMNS`).
+    The scalar kernel formula (the arguments are the :data:`REFERENCE_COLUMNS`); a set point
+    needs no trigonometry.
     """
-    delta = q_goal - q_start
-    if move_time > 0.0 and t < move_time:
-        u = max(t, 0.0) / move_time
-        u2 = u * u
-        s = u2 * u * (10.0 - 15.0 * u + 6.0 * u2)
-        ds = 30.0 * u2 * (1.0 - 2.0 * u + u2) / move_time
-        dds = 60.0 * u * (1.0 - 3.0 * u + 2.0 * u2) / (move_time * move_time)
-    else:
-        s, ds, dds = 1.0, 0.0, 0.0
-    qd = q_start + delta * s
-    dqd = delta * ds
-    ddqd = delta * dds
-    if amplitude != 0.0:  # a sinusoidal reference (no trigonometry for set points)
-        w = 2.0 * np.pi * frequency
-        arg = w * t + phase
-        sn = np.sin(arg)
-        qd += amplitude * sn
-        dqd += amplitude * w * np.cos(arg)
-        ddqd -= amplitude * w * w * sn
+    qd, dqd, ddqd = reference_setpoint_elements(q_start, q_goal, move_time, t)
+    if amplitude != 0.0:
+        qd, dqd, ddqd = reference_sinusoid_elements(qd, dqd, ddqd, amplitude, frequency, phase, t)
     return qd, dqd, ddqd
 
 
