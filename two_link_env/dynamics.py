@@ -152,20 +152,6 @@ def rk4_substeps_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b
     return q1, q2, dq1, dq2
 
 
-ELEMENT_FUNCTIONS = (
-    sincos,
-    trig_elements,
-    mass_matrix_elements,
-    coriolis_elements,
-    gravity_elements,
-    acceleration_elements,
-    inverse_dynamics_elements,
-    energy_elements,
-    rk4_step_elements,
-    rk4_substeps_elements,
-)
-"""The scalar formulas, callees first: what :func:`two_link_env._jit.jit_family` compiles."""
-
 STEP_ELEMENTS = (
     sincos,
     trig_elements,
@@ -176,6 +162,14 @@ STEP_ELEMENTS = (
     rk4_step_elements,
 )
 """The formulas of one RK4 step, callees first: what the step kernel compiles (inlined)."""
+
+ELEMENT_FUNCTIONS = (
+    *STEP_ELEMENTS,
+    inverse_dynamics_elements,
+    energy_elements,
+    rk4_substeps_elements,
+)
+"""All the scalar formulas, callees first: what :func:`two_link_env._jit.jit_family` compiles."""
 
 
 # ---------------------------------------------------------------------------------------------
