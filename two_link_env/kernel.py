@@ -17,8 +17,9 @@ post-step true state and the time, and
 ``diverged`` (N,) bool.
 
 Speed: arms are stepped :data:`BLOCK` at a time. Their states, torques and plants are gathered
-into the columns of a small scratch array, and the RK4 loop runs over those columns with the arm
-index innermost, so the compiler turns it into SIMD code (AVX2 here: four arms per instruction).
+into the columns of a small scratch array, and the disturbance terms, the RK4 loop and the end of
+the step run over those columns with the arm index innermost, so the compiler turns them into
+SIMD code (AVX2 here: four arms per instruction); a short scalar pass stores the results.
 That needs the physics inlined and free of library calls, hence the polynomial
 :func:`~two_link_env.trig.sincos_poly` compiled in place of libm's ``sin``/``cos`` wherever the
 kernel calls ``sincos`` (the model, the disturbance terms, the observation's cos/sin features),
@@ -68,7 +69,7 @@ OUT_TIME: Final = 19
 ERR_NONFINITE_ACTION: Final = -1
 
 BLOCK: Final = 128
-"""Arms integrated together in one SIMD pass (their scratch columns stay in the L1 cache)."""
+"""Arms stepped together in the SIMD passes (their scratch, 50 KB, stays in the L1/L2 cache)."""
 
 W_X_OLD: Final = 24
 W_NOISE: Final = 28
