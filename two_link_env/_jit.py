@@ -79,6 +79,7 @@ def jit_family(
     over: Mapping[str, Any] | None = None,
     replace: Mapping[str, Callable[..., Any]] | None = None,
     inline: bool = False,
+    **options: Any,
 ) -> types.SimpleNamespace:
     """Compile ``funcs`` (callees before callers) so that they call each other compiled.
 
@@ -94,6 +95,7 @@ def jit_family(
             ``name`` (same signature), e.g. a vectorizable ``sincos`` for libm's.
         inline: Compile with Numba's ``inline="always"``, so that callers get the bodies inlined
             (what lets a compiled loop over arms run as SIMD).
+        options: Further ``numba.njit`` options for every member (``parallel=True``).
 
     Returns:
         A namespace with one attribute per function name.
@@ -107,7 +109,8 @@ def jit_family(
     compiled: dict[str, Any] = dict(over or {})
     callees = [d.py_func for d in compiled.values() if hasattr(d, "py_func")]
     digest = family_digest([*(f for _, f in members), *callees])
-    options = {"inline": "always"} if inline else {}
+    if inline:
+        options["inline"] = "always"
     for name, f in members:
         compiled[name] = compile_over(f, compiled, digest, **options)
         setattr(out, name, compiled[name])

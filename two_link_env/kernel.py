@@ -31,7 +31,7 @@ a sinusoidal reference (:func:`~two_link_env.tasks.reference_elements`) uses lib
 
 from __future__ import annotations
 
-from typing import Any, Final
+from typing import Final
 
 import numpy as np
 
@@ -87,15 +87,6 @@ reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2`` (6), ``sin, cos`` of both measu
 and the divergence flag (1)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
-
-
-def compile_with(func: Any, compiled: dict[str, Any], **options: Any) -> Any:
-    """Compile ``func`` with Numba ``options`` (``parallel=True``) over the ``compiled`` family.
-
-    Without Numba, the rebuilt ``func`` uncompiled (``prange`` is then ``range``).
-    """
-    callees = [d.py_func for d in compiled.values() if hasattr(d, "py_func")]
-    return _jit.compile_over(func, compiled, _jit.family_digest([func, *callees]), **options)
 
 
 def rk4_block(w, n, h, substeps):
@@ -349,6 +340,7 @@ _compiled = jit_family(
 )
 observe_arms_compiled = _compiled.observe_arms
 step_arms_compiled = _compiled.step_arms
-step_arms_parallel_compiled = compile_with(
-    step_arms_parallel, {**vars(_elements), **vars(_scalar), **vars(_compiled)}, parallel=True
-)
+step_arms_parallel_compiled = jit_family(
+    step_arms_parallel, over={**vars(_elements), **vars(_scalar), **vars(_compiled)}, parallel=True
+).step_arms_parallel
+"""Without Numba, the rebuilt function interpreted (``prange`` is then ``range``)."""
