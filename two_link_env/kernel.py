@@ -118,6 +118,23 @@ def add_term_block(w, n):
         w[16, j] += v2
 
 
+def store_arm(i, obs, out, t, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2, sin1, cos1,
+              sin2, cos2, n1, n2, n3, n4):  # fmt: skip
+    """Write arm ``i``'s reference, true state and time into ``out`` and its observation.
+
+    ``sin1 .. cos2`` are those of the measured angles ``q + n``; ``n1 .. n4`` is the noise.
+    """
+    out[i, 9], out[i, 10], out[i, 11], out[i, 12], out[i, 13], out[i, 14] = (
+        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2
+    )  # fmt: skip
+    out[i, 15], out[i, 16], out[i, 17], out[i, 18] = q1, q2, dq1, dq2
+    out[i, 19] = t
+    observation_elements(
+        obs, i, sin1, cos1, sin2, cos2, q1 + n1, q2 + n2, dq1 + n3, dq2 + n4,
+        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+    )  # fmt: skip
+
+
 def observe_arm(i, x, k, ref, noise, dt, obs, out):
     """Write arm ``i``'s reference, state and time (``out``) and its observation (``obs``).
 
@@ -130,17 +147,11 @@ def observe_arm(i, x, k, ref, noise, dt, obs, out):
     qd2, dqd2, ddqd2 = reference_elements(
         ref[i, 1, 0], ref[i, 1, 1], ref[i, 1, 2], ref[i, 1, 3], ref[i, 1, 4], ref[i, 1, 5], t
     )
-    out[i, 9], out[i, 10], out[i, 11], out[i, 12], out[i, 13], out[i, 14] = (
-        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2
-    )  # fmt: skip
-    out[i, 15], out[i, 16], out[i, 17], out[i, 18] = x[i, 0], x[i, 1], x[i, 2], x[i, 3]
-    out[i, 19] = t
-    q1, q2 = x[i, 0] + noise[i, 0], x[i, 1] + noise[i, 1]
-    s1, c1 = sincos(q1)
-    s2, c2 = sincos(q2)
-    observation_elements(
-        obs, i, s1, c1, s2, c2, q1, q2, x[i, 2] + noise[i, 2], x[i, 3] + noise[i, 3],
-        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+    s1, c1 = sincos(x[i, 0] + noise[i, 0])
+    s2, c2 = sincos(x[i, 1] + noise[i, 1])
+    store_arm(
+        i, obs, out, t, x[i, 0], x[i, 1], x[i, 2], x[i, 3], qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+        s1, c1, s2, c2, noise[i, 0], noise[i, 1], noise[i, 2], noise[i, 3],
     )  # fmt: skip
 
 
@@ -246,15 +257,10 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         out[i, 0] = r_track + r_vel + r_ctrl + r_div
         out[i, 1], out[i, 2], out[i, 3], out[i, 4] = r_track, r_vel, r_ctrl, r_div
         out[i, 5], out[i, 6], out[i, 7], out[i, 8] = tau1, tau2, w[15, j], w[16, j]
-        out[i, 9], out[i, 10], out[i, 11], out[i, 12], out[i, 13], out[i, 14] = (
-            qd1, qd2, dqd1, dqd2, ddqd1, ddqd2
-        )  # fmt: skip
-        out[i, 15], out[i, 16], out[i, 17], out[i, 18] = q1, q2, dq1, dq2
-        out[i, 19] = t
-        observation_elements(
-            obs, i, w[W_TRIG, j], w[W_TRIG + 1, j], w[W_TRIG + 2, j], w[W_TRIG + 3, j],
-            q1 + w[W_NOISE, j], q2 + w[W_NOISE + 1, j], dq1 + w[W_NOISE + 2, j],
-            dq2 + w[W_NOISE + 3, j], qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+        store_arm(
+            i, obs, out, t, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
+            w[W_TRIG, j], w[W_TRIG + 1, j], w[W_TRIG + 2, j], w[W_TRIG + 3, j],
+            w[W_NOISE, j], w[W_NOISE + 1, j], w[W_NOISE + 2, j], w[W_NOISE + 3, j],
         )  # fmt: skip
 
 
@@ -330,6 +336,7 @@ _compiled = jit_family(
     rk4_block,
     add_term_block,
     finish_block,
+    store_arm,
     observe_arm,
     observe_arms,
     actions_finite,
