@@ -14,13 +14,13 @@ __all__ = ["load", "shipped_agent_path", "train"]
 
 
 def __getattr__(name: str) -> Any:
-    """Lazy access to :func:`agents.ppo.load`, :func:`agents.ppo.shipped_agent_path`, ``train``."""
+    """Lazy ``load``, ``shipped_agent_path`` (:mod:`agents.rl.agent`), ``train``."""
     if name in ("load", "shipped_agent_path"):
-        from agents import ppo
+        from agents.rl import agent as ppo
 
         return getattr(ppo, name)
     if name == "train":
-        from agents.train import train
+        from agents.rl.training import train
 
         return train
     raise AttributeError(f"module 'agents' has no attribute {name!r}")

@@ -1,4 +1,4 @@
-r"""Sliding-mode control (SPEC §5), its discrete-time boundary layer and a gain-design helper.
+r"""Sliding mode control of the two-link arm, its sampled boundary layer and gain design.
 
 The law
 -------
@@ -16,7 +16,7 @@ Switching functions ``φ``: ``"sign"`` (the ideal law; chatters), ``"sat"`` (``s
 (``tanh(s/Φ)``, smooth). Defaults are the thesis's Table 4.1: ``λ = (4, 4)``, ``K = (10, 4)``,
 ``Φ = (0.01, 0.01)`` (:data:`THESIS_SMC_GAINS`).
 
-Thesis errors not copied (SPEC §2, items 2 and 3):
+Thesis errors not copied (the saturation inside the layer, the mixed error signs):
 
 * eq. 4.35 prints the saturation as 0 inside the boundary layer; it is ``s/Φ`` there (a 0 would
   switch the control off near the surface, not smooth it);

@@ -50,7 +50,7 @@ import gymnasium as gym
 import numpy as np
 
 import two_link_env  # noqa: F401
-from agents.argtypes import positive_int
+from agents.cli.argtypes import positive_int
 from two_link_env import BandLimitedNoise, ParamRandomization, Sinusoid, UniformScale
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -236,7 +236,7 @@ def ppo_rates(settings: Settings) -> dict[str, list[float]]:
     from stable_baselines3 import PPO
     from stable_baselines3.common.env_util import make_vec_env
 
-    from agents.sb3_vec import TwoLinkArmVecEnv
+    from agents.rl.sb3_vec import TwoLinkArmVecEnv
 
     torch.set_num_threads(1)
     n = settings.ppo_n_envs
@@ -467,7 +467,7 @@ def markdown(result: dict[str, Any]) -> str:
         "|---|---|---|",
     ]
     for key, label in (
-        ("ppo_adapter", "TwoLinkArm, native adapter (agents.sb3_vec)"),
+        ("ppo_adapter", "TwoLinkArm, native adapter (agents.rl.sb3_vec)"),
         ("ppo_dummy_ours", "TwoLinkArm, DummyVecEnv(gym.make)"),
         ("ppo_dummy_pendulum", "Pendulum-v1, DummyVecEnv"),
     ):

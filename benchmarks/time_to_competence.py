@@ -1,7 +1,7 @@
 """Time-to-competence of PPO on ``random-targets``: wall time until the evaluation success rate
 first reaches 90 %.
 
-Trains with the project's own trainer (``agents.train.train``, the tuned default config unless
+Trains with the project's own trainer (``agents.rl.training.train``, the tuned default config unless
 ``--config``) and stops at the first periodic evaluation whose success rate reaches the
 config's ``eval.success_threshold`` (0.9): 20 deterministic ``random-targets`` episodes on fixed
 seeds, success = both joints within 0.02 rad over the last second. Reports the wall time from
@@ -109,7 +109,7 @@ def main(argv: list[str] | None = None) -> int:
         card = json.loads((run_dir / "run_card.json").read_text())
         report = _report(card, str(run_dir), None)
     else:
-        from agents.train import train
+        from agents.rl.training import train
 
         with tempfile.TemporaryDirectory(prefix="ttc-") as tmp:
             t0 = time.perf_counter()

@@ -13,14 +13,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import config as cfg
 from agents.io import OutputExistsError
+from agents.rl import config as cfg
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
 
-from agents import ppo, train_cli
-from agents import train as tr
+from agents.cli import train as train_cli
+from agents.rl import agent as ppo
+from agents.rl import envs, saving
+from agents.rl import training as tr
 
 # ----------------------------------------------------------------------------- config
 
@@ -148,7 +150,7 @@ def test_short_run_writes_everything(tiny_run):
     for name in ("model.zip", "vecnormalize.pkl", "agent.json", "config.yml", "run_card.json"):
         assert (tiny_run / name).is_file(), name
     assert (tiny_run / "best" / "model.zip").is_file()
-    assert [s for s, _ in tr.checkpoints(tiny_run)] == [512, 1024]
+    assert [s for s, _ in saving.checkpoints(tiny_run)] == [512, 1024]
     assert any((tiny_run / "tb").iterdir())
     card = json.loads((tiny_run / "run_card.json").read_text())
     assert card["status"] == "finished"
@@ -189,19 +191,20 @@ def test_loaded_agent_acts_like_the_in_memory_agent(tiny_run):
         agent.predict(np.zeros(15, dtype=np.float32))
 
 
-def test_loaded_agent_evaluates_with_the_project_evaluator(tiny_run):
-    from agents.evaluation import evaluate
+def test_training_evaluation_is_the_engines_evaluation(tiny_run):
+    """The run card's last evaluation is exactly `evaluate` of the saved final agent."""
+    from agents.eval.engine import evaluate
     from two_link_env.scenarios import get_scenario
 
+    card = json.loads((tiny_run / "run_card.json").read_text())
+    last = card["evaluations"][-1]
+    assert last["num_timesteps"] == card["num_timesteps"]
     scenario = get_scenario("random-targets")
     result = evaluate(f"ppo:{tiny_run / 'model.zip'}", scenario, episodes=2, seed=123)
     assert len(result.trajectories) == 2
-    quick = tr.evaluate_success(ppo.load(tiny_run), scenario, 123, 2)
-    project = [all(m["success"] for m in ep) for ep in result.metrics]
-    assert list(quick.successes) == project
-    # Batched and one-row float32 network passes differ in the last bits only.
-    returns = [t.episode_return for t in result.trajectories]
-    assert quick.mean_return == pytest.approx(np.mean(returns), rel=1e-3)
+    assert last["success_rate"] == result.success_rate()
+    assert last["mean_return"] == float(np.mean(result.returns))
+    assert last["mean_tail_error"] == float(np.mean(np.max(result.metrics["tail_error"], axis=1)))
 
 
 def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path):
@@ -328,7 +331,7 @@ def test_mismatched_agent_raises_value_error(tiny_run, tmp_path):
 def test_importing_agents_does_not_import_torch():
     code = textwrap.dedent(
         """
-        import sys, agents, agents.ppo, agents.config
+        import sys, agents, agents.rl.agent, agents.rl.config
         assert "torch" not in sys.modules and "stable_baselines3" not in sys.modules
         assert callable(agents.load)
         """
@@ -340,7 +343,7 @@ def test_importing_agents_does_not_import_torch():
 
 
 def test_shipped_agent_reaches_random_targets():
-    from agents.evaluation import evaluate
+    from agents.eval.engine import evaluate
     from two_link_env.scenarios import get_scenario
 
     path = ppo.shipped_agent_path()
@@ -349,9 +352,8 @@ def test_shipped_agent_reaches_random_targets():
     meta = json.loads((path.parent / "agent.json").read_text())
     card = json.loads((path.parent / "run_card.json").read_text())
     assert meta["seed"] == card["seed"]
-    result = evaluate(agent, get_scenario("random-targets"), episodes=20, seed=0)
-    success = [all(m["success"] for m in ep) for ep in result.metrics]
-    assert np.mean(success) >= 0.9, success
+    result = evaluate(agent, get_scenario("random-targets"), episodes=200, seed=0)
+    assert result.success_rate() >= 0.9, result.success()
 
 
 def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
@@ -366,7 +368,7 @@ def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
     out = tmp_path / "run"
     argv = ["--config", str(conf), "--seed", "1", "--out", str(out), "--no-progress"]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "agents.train_cli", *argv],
+        [sys.executable, "-m", "agents.cli.train", *argv],
         cwd=Path(__file__).parents[1],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -383,7 +385,7 @@ def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
     assert proc.returncode == 130, err
     assert "--resume" in err
     assert json.loads(card.read_text())["status"] == "interrupted"
-    assert tr.checkpoints(out), "no checkpoint after Ctrl-C"
+    assert saving.checkpoints(out), "no checkpoint after Ctrl-C"
 
 
 @pytest.mark.parametrize("backend", ["native", "dummy"])
@@ -395,9 +397,9 @@ def test_training_wrapper_shapes_reward_features_and_actions(backend):
     shaping = cfg.ShapingConfig(
         precision_weight=0.7, precision_scale=0.05, action_scale=0.5, action_rate_weight=2.0
     )
-    raw = tr.make_base_venv(env_config, 3, seed=11, backend=backend)
-    wrapped = tr._training_wrapper_class()(
-        VecMonitor(tr.make_base_venv(env_config, 3, seed=11, backend=backend)), features, shaping
+    raw = envs.make_base_venv(env_config, 3, seed=11, backend=backend)
+    wrapped = envs._training_wrapper_class()(
+        VecMonitor(envs.make_base_venv(env_config, 3, seed=11, backend=backend)), features, shaping
     )
     obs_raw, obs = raw.reset(), wrapped.reset()
     assert obs.shape == (3, 18)
@@ -417,7 +419,7 @@ def test_training_wrapper_shapes_reward_features_and_actions(backend):
 
 
 def test_force_keeps_the_old_run_when_the_new_one_fails_to_start(tmp_path, monkeypatch) -> None:
-    from agents import train as train_module
+    from agents.rl import training as train_module
 
     run = tmp_path / "run"
     run.mkdir()
@@ -446,7 +448,7 @@ def test_a_parseable_but_wrong_agent_file_errors_cleanly(tmp_path, key, value, m
     import json
     import shutil
 
-    from agents.ppo import load, shipped_agent_path
+    from agents.rl.agent import load, shipped_agent_path
 
     folder = tmp_path / "agent"
     shutil.copytree(shipped_agent_path().parent, folder)

@@ -1,4 +1,4 @@
-"""The thesis's claims about its controllers, checked on our env (issue 4, SPEC §7).
+"""The thesis's claims about its controllers, checked on our env.
 
 Every tolerance is stated with its reason. Where a claim does not hold on our env, the test pins
 what does happen (and the closing note of issue 4 reports it); gains are never tuned to pass.

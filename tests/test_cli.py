@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents import cli
-from agents.compare import run_compare
-from agents.evaluation import TRAJECTORY_COLUMNS
+from agents.cli import app as cli
+from agents.eval.compare import run_compare
+from agents.eval.engine import TRAJECTORY_COLUMNS
 from two_link_env.scenarios import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -52,34 +52,38 @@ def test_evaluate_writes_everything(tmp_path, tiny, capsys):
     assert len(rows) == 1 + 3 * 2
     assert rows[0][:3] == ["episode", "seed", "joint"]
     assert [r[1] for r in rows[1:]] == ["5", "5", "6", "6", "7", "7"]
-    traj = read_csv(out / "trajectories" / "episode_0002.csv")
-    assert traj[0] == list(TRAJECTORY_COLUMNS)
-    assert traj[0] == [
-        "t",
-        "q1",
-        "q2",
-        "dq1",
-        "dq2",
-        "qd1",
-        "qd2",
-        "tau1",
-        "tau2",
-        "tau_dist1",
-        "tau_dist2",
-    ]
-    assert len(traj) == 1 + 30
-    values = np.array(traj[1:], dtype=float)  # every cell is a plain number
-    np.testing.assert_allclose(values[:, 0], np.arange(30) * 0.01)
+    files = list((out / "trajectories").iterdir())
+    assert [f.stem for f in files] == [f"pid__{Path(tiny).stem}"]
+    card = json.loads((out / "run_card.json").read_text())
+    assert card["settings"]["trajectory_format"] == files[0].suffix[1:]
+    if files[0].suffix == ".csv":
+        traj = read_csv(files[0])
+        header, values = traj[0], np.array(traj[1:], dtype=float)
+    else:
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(files[0])
+        header, values = table.column_names, np.column_stack([c.to_numpy() for c in table.columns])
+    assert header == list(TRAJECTORY_COLUMNS)
+    assert header == ["episode", "t", "q1", "q2", "dq1", "dq2", "qd1", "qd2", "tau1", "tau2",
+                      "tau_dist1", "tau_dist2"]  # fmt: skip
+    assert values.shape == (3 * 30, 12)  # every episode (the first 10 are written by default)
+    np.testing.assert_array_equal(values[:, 0], np.repeat([0, 1, 2], 30))
+    np.testing.assert_allclose(values[:30, 1], np.arange(30) * 0.01)
     metrics = np.array([r[3:] for r in rows[1:]], dtype=object)
     assert set(metrics[:, 0]) <= {"True", "False"}  # diverged
     float(rows[1][6])  # the metric cells parse as numbers
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["seeds"] == [5, 6, 7]
-    assert len(summary["joints"]) == 2
-    card = json.loads((out / "run_card.json").read_text())
+    assert summary["episodes"] == 3
+    assert summary["first_seed"] == 5
+    assert len(summary["per_joint"]) == 2
+    low, high = summary["success"]["low"], summary["success"]["high"]
+    assert 0 <= low <= summary["success"]["value"] <= high <= 1
     for key in ("package_version", "git", "libraries", "settings", "python", "argv"):
         assert key in card
-    assert card["settings"]["seeds"] == [5, 6, 7]
+    assert card["settings"]["first_seed"] == 5
+    assert card["settings"]["episodes_resolved"] == 3
+    assert card["settings"]["intervals"]["bootstrap_seed"] == 0
     assert card["settings"]["scenario_resolved"]["env"]["observation_noise"] == [0.001, 0.01]
     assert "numpy" in card["libraries"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no staging left
@@ -98,10 +102,10 @@ def test_compare_gives_every_policy_the_same_episodes(tiny):
             np.testing.assert_array_equal(tr.dq[0], ref.dq[0])
             np.testing.assert_array_equal(tr.qd, ref.qd)
             np.testing.assert_array_equal(tr.tau_dist, ref.tau_dist)
-            assert tr.params["m2"] == ref.params["m2"]
+            assert tr.params.m2 == ref.params.m2
         assert not np.array_equal(trs[0][0].tau, trs[1][0].tau)  # the policies do differ
     # and episodes differ from each other (the seeds really are used)
-    assert trs[0][0].params["m2"] != trs[0][1].params["m2"]
+    assert trs[0][0].params.m2 != trs[0][1].params.m2
     assert not np.array_equal(trs[0][0].qd, trs[0][1].qd)
 
 
@@ -118,10 +122,12 @@ def test_compare_cli(tmp_path, tiny, capsys):
     assert rows[0][:2] == ["policy", "scenario"]
     assert len(rows) == 1 + 2 * 2 * 2
     summary = (out / "summary.md").read_text()
+    assert "| scenario | policy | episodes | success (95% CI) |" in summary
     assert "| scenario | policy | joint |" in summary
-    table = [ln for ln in summary.splitlines() if ln.startswith("|")]
-    widths = {len(ln.replace("\\|", "").split("|")) for ln in table}
-    assert len(widths) == 1  # every row has the header's number of cells ("|τ|" is escaped)
+    for block in summary.split("\n\n"):  # each table: every row has the header's cell count
+        table = [ln for ln in block.splitlines() if ln.startswith("|")]
+        widths = {len(ln.replace("\\|", "").split("|")) for ln in table}
+        assert len(widths) <= 1  # ("|τ|" is escaped)
     assert {p.name for p in (out / "figures").iterdir()} == {"tiny.png", "thesis-nominal.png"}
     # a second run into the same folder is refused, nothing touched
     before = (out / "metrics.csv").read_bytes()
@@ -213,18 +219,16 @@ def test_bad_yaml_and_foreign_folder(tmp_path, capsys):
 
 
 def test_interrupted_run_leaves_nothing(tmp_path, tiny, monkeypatch, capsys):
-    import agents.evaluation as evaluation
+    import agents.eval.engine as evaluation
 
     calls = []
 
     def interrupt(*args, **kwargs):
-        calls.append(1)
-        if len(calls) > 1:
-            raise KeyboardInterrupt
-        return real(*args, **kwargs)
+        calls.append(real(*args, **kwargs))
+        raise KeyboardInterrupt  # after a block has run (its trajectories were being written)
 
-    real = evaluation.rollout
-    monkeypatch.setattr(evaluation, "rollout", interrupt)
+    real = evaluation._block_metrics
+    monkeypatch.setattr(evaluation, "_block_metrics", interrupt)
     out = tmp_path / "int"
     code = cli.main(["evaluate", "--policy", "pid", "--scenario", tiny, "--out", str(out)])
     assert code == 130
@@ -250,7 +254,7 @@ def test_subprocess_help_and_evaluate(tmp_path, tiny):
         "evaluate", "--policy", "smc", "--scenario", tiny, "--out", str(tmp_path / "e")
     )
     assert done.returncode == 0, done.stderr
-    assert (tmp_path / "e" / "trajectories" / "episode_0001.csv").is_file()
+    assert len(list((tmp_path / "e" / "trajectories").iterdir())) == 1
     done = run_module(
         "evaluate", "--policy", "nope", "--scenario", tiny, "--out", str(tmp_path / "f")
     )
@@ -275,29 +279,30 @@ class FixedTorque:
         self.resets = 0
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return np.array([0.75, -2.0], dtype=np.float32), state
+        rows = np.asarray(observation).shape[:-1]
+        return np.broadcast_to(np.array([0.75, -2.0], dtype=np.float32), (*rows, 2)), state
 
     def reset(self):
         self.resets += 1
 
 
 def test_library_evaluate_with_a_local_policy_rescales_to_the_env_limit():
-    from agents.evaluation import evaluate
+    from agents.eval.engine import evaluate
 
     policy = FixedTorque()
     scenario = get_scenario("thesis-nominal").with_overrides(dt=0.05)  # limit 1e4 N·m
     result = evaluate(policy, scenario, episodes=2)
-    assert policy.resets == 2
+    assert policy.resets == 1  # once per block of arms: both episodes ran as one batch
     tau = result.trajectories[0].tau
     # actions are read in the policy's own units (200 N·m), not the env's 1e4 N·m
     np.testing.assert_allclose(tau[0], [150.0, -200.0], rtol=1e-5)
     assert result.max_torque == (200.0, 200.0)
-    assert result.metrics[0][1]["saturation_fraction"] == 1.0
-    assert result.metrics[0][0]["saturation_fraction"] == 0.0
+    assert result.metrics["saturation_fraction"][0, 1] == 1.0
+    assert result.metrics["saturation_fraction"][0, 0] == 0.0
 
 
 def test_policy_without_a_limit_acts_in_env_units():
-    from agents.evaluation import evaluate
+    from agents.eval.engine import evaluate
 
     class Raw(FixedTorque):
         max_torque = None
@@ -311,7 +316,7 @@ def test_train_subcommand_is_registered_when_present():
 
     parser = cli.build_parser()
     choices = parser._subparsers._group_actions[0].choices
-    assert ("train" in choices) == (importlib.util.find_spec("agents.train_cli") is not None)
+    assert ("train" in choices) == (importlib.util.find_spec("agents.cli.train") is not None)
 
 
 @pytest.mark.slow
@@ -332,8 +337,8 @@ def test_ppo_path_policy_end_to_end(tmp_path, tiny):
     card = json.loads((out / "run_card.json").read_text())
     # the agent's own 200 N·m limit, not the thesis scenario's 1e4 N·m
     assert card["settings"]["policy_max_torque"] == [200.0, 200.0]
-    traj = np.loadtxt(out / "trajectories" / "episode_0000.csv", delimiter=",", skiprows=1)
-    assert np.abs(traj[:, 7:9]).max() <= 200.0 + 1e-9
+    summary = json.loads((out / "summary.json").read_text())
+    assert 0 < summary["peak_torque"] <= 200.0 + 1e-9
 
 
 def test_outputs_get_the_umask_mode_not_tempfiles_private_one(tmp_path: Path) -> None:

@@ -1,4 +1,4 @@
-"""Physics checks that need no trust in anyone's algebra (SPEC §2, §3)."""
+"""Physics checks that need no trust in anyone's algebra."""
 
 from __future__ import annotations
 

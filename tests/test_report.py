@@ -2,10 +2,11 @@ import dataclasses
 import importlib.util
 import json
 
+import numpy as np
 import pytest
 
-import agents.report as report
-from agents import cli
+import agents.eval.report as report
+from agents.cli import app as cli
 from two_link_env.scenarios import BUILTIN_SCENARIOS
 
 
@@ -54,7 +55,7 @@ def test_claims_are_computed_from_the_numbers(short_thesis):
     claims = report.evaluate_claims(ex)
     # make PID perfect on the nominal arm: SMC can no longer beat it there
     pid = ex.results[("pid", "thesis-nominal")]
-    perfect = [[{**m, "iae": 0.0} for m in ep] for ep in pid.metrics]
+    perfect = {**pid.metrics, "iae": np.zeros_like(pid.metrics["iae"])}
     ex.results[("pid", "thesis-nominal")] = dataclasses.replace(pid, metrics=perfect)
     changed = report.evaluate_claims(ex)
     assert changed[3].claim == "SMC beats PID in tracking"

@@ -13,7 +13,7 @@ from stable_baselines3.common.evaluation import evaluate_policy  # noqa: E402
 from stable_baselines3.common.monitor import Monitor  # noqa: E402
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize  # noqa: E402
 
-from agents.sb3_vec import TwoLinkArmVecEnv  # noqa: E402
+from agents.rl.sb3_vec import TwoLinkArmVecEnv  # noqa: E402
 from two_link_env import ArmParams, ParamRandomization, Sinusoid, UniformScale  # noqa: E402
 from two_link_env.vector import TwoLinkArmVectorEnv  # noqa: E402
 

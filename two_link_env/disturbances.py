@@ -1,4 +1,4 @@
-"""External joint-torque disturbances (SPEC §4): sinusoid, step, impulse, band-limited noise.
+"""External joint-torque disturbances: sinusoid, step, impulse, band-limited noise.
 
 Every disturbance is a frozen dataclass whose per-joint fields are numbers or distributions
 (:class:`~two_link_env.params.UniformAbsolute`, :class:`~two_link_env.params.UniformScale`, the

@@ -1,6 +1,6 @@
 r"""Lagrangian dynamics of the planar two-link arm: pure, batch-ready functions.
 
-Model (SPEC §2): point masses ``m1``, ``m2`` at the ends of massless links ``l1``, ``l2``; angles
+Model: point masses ``m1``, ``m2`` at the ends of massless links ``l1``, ``l2``; angles
 from the **upward vertical**, ``q2`` relative to link 1. With ``x1 = l1 sin q1``,
 ``y1 = l1 cos q1``, ``x2 = x1 + l2 sin(q1+q2)``, ``y2 = y1 + l2 cos(q1+q2)``,
 ``PE = g (m1 y1 + m2 y2)`` and ``KE = ½ q̇ᵀ M(q) q̇``, Euler–Lagrange gives

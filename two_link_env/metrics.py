@@ -1,4 +1,4 @@
-"""Control-performance metrics of one joint over one episode (SPEC §6), as pure NumPy functions.
+"""Control-performance metrics of a joint over an episode (or a batch), as pure NumPy functions.
 
 Every function takes plain arrays sampled on a time grid ``t`` (s): the tracking error
 ``e = q - qd`` (rad) at each sample and, for the torque metrics, the applied torque ``tau`` (N·m)
@@ -56,6 +56,7 @@ METRIC_NAMES: Final = (
     "rms",
     "overshoot",
     "steady_state_error",
+    "tail_error",
     "peak_torque",
     "control_energy",
     "torque_variation",
@@ -76,6 +77,7 @@ METRIC_UNITS: Final = {
     "rms": "rad",
     "overshoot": "%",
     "steady_state_error": "rad",
+    "tail_error": "rad",
     "peak_torque": "N·m",
     "control_energy": "N²·m²·s",
     "torque_variation": "N·m/s",
@@ -110,10 +112,17 @@ def _step(t: NDArray[np.float64]) -> float:
     return float(np.median(np.diff(t))) if t.size > 1 else 0.0
 
 
-def _trapezoid(y: NDArray[np.float64], t: NDArray[np.float64]) -> float:
+def _trapezoid_weights(t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Weights ``w`` with ``Σ w_k y_k`` the trapezoidal integral of samples ``y`` over ``t``."""
     if t.size < 2:
-        return 0.0
-    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+        return np.zeros(t.size)
+    dt = np.diff(t)
+    return 0.5 * (np.append(dt, 0.0) + np.append(0.0, dt))
+
+
+def _trapezoid_rows(y: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Trapezoidal integral of every row of ``y`` (shape ``(n_rows, len(t))``) over ``t``."""
+    return np.sum(y * _trapezoid_weights(t), axis=1)
 
 
 def _hold_weights(t: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -139,31 +148,25 @@ def settling_time(t: ArrayLike, e: ArrayLike, band: float) -> float:
     t, e = _time_and(t, "e", e)
     if not (band > 0 and math.isfinite(band)):
         raise ValueError(f"band must be a finite number > 0, got {band}")
-    outside = np.flatnonzero(~(np.abs(e) < band))  # NaN counts as outside
-    if outside.size == 0:
-        return 0.0
-    first_inside = int(outside[-1]) + 1
-    if first_inside >= t.size:
-        return math.inf
-    return float(t[first_inside] - t[0])
+    return float(_batch_settling(t, e[None], np.array([float(band)]))[0])
 
 
 def iae(t: ArrayLike, e: ArrayLike) -> float:
     """Integral of the absolute error ``∫|e| dt`` (trapezoidal)."""
     t, e = _time_and(t, "e", e)
-    return _trapezoid(np.abs(e), t)
+    return float(_trapezoid_rows(np.abs(e)[None], t)[0])
 
 
 def ise(t: ArrayLike, e: ArrayLike) -> float:
     """Integral of the squared error ``∫e² dt`` (trapezoidal)."""
     t, e = _time_and(t, "e", e)
-    return _trapezoid(e * e, t)
+    return float(_trapezoid_rows((e * e)[None], t)[0])
 
 
 def itae(t: ArrayLike, e: ArrayLike) -> float:
     """Integral of time-weighted absolute error ``∫(t - t0)|e| dt`` (trapezoidal)."""
     t, e = _time_and(t, "e", e)
-    return _trapezoid((t - t[0]) * np.abs(e), t)
+    return float(_trapezoid_rows(((t - t[0]) * np.abs(e))[None], t)[0])
 
 
 def rms(e: ArrayLike) -> float:
@@ -178,12 +181,15 @@ def overshoot(e: ArrayLike) -> float:
     The target is crossed when ``e`` changes sign relative to ``e[0]``; the overshoot is
     ``100 * max(0, max(-sign(e0) * e)) / |e0|``. It is ``0.0`` when ``e[0] == 0`` (no step).
     """
-    e = _signal("e", e)
-    e0 = float(e[0])
-    if e0 == 0.0 or not math.isfinite(e0):
-        return 0.0
-    past = np.nanmax(-math.copysign(1.0, e0) * e)
-    return float(100.0 * max(0.0, float(past)) / abs(e0))
+    return float(_overshoot_rows(_signal("e", e)[None])[0])
+
+
+def _overshoot_rows(e: NDArray[np.float64]) -> NDArray[np.float64]:
+    e0 = e[:, 0]
+    step = (e0 != 0.0) & np.isfinite(e0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        past = np.nanmax(-np.copysign(1.0, e0)[:, None] * e, axis=1)
+        return np.where(step, 100.0 * np.maximum(0.0, past) / np.abs(e0), 0.0)
 
 
 def _tail(t: NDArray[np.float64], tail: float) -> NDArray[np.bool_]:
@@ -199,6 +205,15 @@ def steady_state_error(t: ArrayLike, e: ArrayLike, tail: float = DEFAULT_TAIL) -
     """Mean ``|e|`` over the last ``tail`` fraction of the episode (rad)."""
     t, e = _time_and(t, "e", e)
     return float(np.mean(np.abs(e[_tail(t, tail)])))
+
+
+def tail_error(t: ArrayLike, e: ArrayLike, tail: float = DEFAULT_TAIL) -> float:
+    """Largest ``|e|`` over the last ``tail`` fraction of the episode (rad).
+
+    :func:`success` is ``tail_error <= tol``: the episode reached the target and stayed there.
+    """
+    t, e = _time_and(t, "e", e)
+    return float(np.max(np.abs(e[_tail(t, tail)])))
 
 
 def success(
@@ -226,10 +241,14 @@ def control_energy(t: ArrayLike, tau: ArrayLike) -> float:
 def torque_variation(t: ArrayLike, tau: ArrayLike) -> float:
     """Total variation of the torque per second, ``Σ|Δtau| / duration`` (N·m/s)."""
     t, tau = _time_and(t, "tau", tau)
+    return float(_variation_rows(t, tau[None])[0])
+
+
+def _variation_rows(t: NDArray[np.float64], tau: NDArray[np.float64]) -> NDArray[np.float64]:
     duration = float(np.sum(_hold_weights(t)))
-    if tau.size < 2 or duration <= 0:
-        return 0.0
-    return float(np.sum(np.abs(np.diff(tau))) / duration)
+    if tau.shape[1] < 2 or duration <= 0:
+        return np.zeros(tau.shape[0])
+    return np.sum(np.abs(np.diff(tau, axis=1)), axis=1) / duration
 
 
 def hf_power_share(t: ArrayLike, tau: ArrayLike, cutoff: float = DEFAULT_CUTOFF_HZ) -> float:
@@ -241,15 +260,21 @@ def hf_power_share(t: ArrayLike, tau: ArrayLike, cutoff: float = DEFAULT_CUTOFF_
     t, tau = _time_and(t, "tau", tau)
     if not cutoff > 0:
         raise ValueError(f"cutoff must be > 0 Hz, got {cutoff}")
-    if tau.size < 2:
-        return 0.0
-    x = tau - np.mean(tau)
-    power = np.abs(np.fft.rfft(x)) ** 2
-    freqs = np.fft.rfftfreq(x.size, d=_step(t))
-    total = float(np.sum(power))
-    if total <= 0.0:
-        return 0.0
-    return float(np.sum(power[freqs > cutoff]) / total)
+    return float(_hf_rows(t, tau[None], cutoff)[0])
+
+
+def _hf_rows(t: NDArray[np.float64], tau: NDArray[np.float64], cutoff: float) -> NDArray:
+    n_rows, n = tau.shape
+    if n < 2:
+        return np.zeros(n_rows)
+    x = tau - np.mean(tau, axis=1, keepdims=True)
+    power = np.abs(np.fft.rfft(x, axis=1)) ** 2
+    freqs = np.fft.rfftfreq(n, d=_step(t))
+    total = np.sum(power, axis=1)
+    # (boolean column indexing returns Fortran order, whose sums round differently: copy to C)
+    high = np.sum(np.ascontiguousarray(power[:, freqs > cutoff]), axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(total > 0.0, high / total, 0.0)
 
 
 def saturation_fraction(tau: ArrayLike, max_torque: float) -> float:
@@ -258,6 +283,124 @@ def saturation_fraction(tau: ArrayLike, max_torque: float) -> float:
     if not max_torque > 0:
         raise ValueError(f"max_torque must be > 0, got {max_torque}")
     return float(np.mean(np.abs(tau) >= (1.0 - SATURATION_RTOL) * max_torque))
+
+
+def _check_options(
+    rel_band: float, abs_band: float, tail: float, success_tol: float, cutoff: float
+) -> None:
+    for name, value in (("rel_band", rel_band), ("abs_band", abs_band)):
+        if not (value > 0 and math.isfinite(value)):
+            raise ValueError(f"{name} must be a finite number > 0, got {value}")
+    if not 0.0 < tail <= 1.0:
+        raise ValueError(f"tail must be in (0, 1], got {tail}")
+    if not success_tol > 0:
+        raise ValueError(f"success_tol must be > 0, got {success_tol}")
+    if not cutoff > 0:
+        raise ValueError(f"cutoff must be > 0 Hz, got {cutoff}")
+
+
+def _batch_signals(t: ArrayLike, e: ArrayLike, tau: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+    t = _signal("t", t)
+    if t.size > 1 and not np.all(np.diff(t) > 0):
+        raise ValueError("t must be strictly increasing")
+    e = np.ascontiguousarray(e, dtype=np.float64)
+    tau = np.ascontiguousarray(tau, dtype=np.float64)
+    if e.ndim != 2 or e.shape[1] != t.size or tau.shape != e.shape:
+        raise ValueError(
+            f"e and tau must both have shape (n_episodes, len(t)={t.size}), got {e.shape} and "
+            f"{tau.shape}"
+        )
+    if e.shape[0] == 0:
+        raise ValueError("e must hold at least one episode")
+    return t, e, tau
+
+
+def _batch_settling(t: NDArray, e: NDArray, band: NDArray) -> NDArray[np.float64]:
+    """:func:`settling_time` of every row of ``e`` with a per-row ``band`` (``nan`` band: nan)."""
+    outside = ~(np.abs(e) < band[:, None])  # NaN counts as outside
+    n = t.size
+    last_outside = n - 1 - np.argmax(outside[:, ::-1], axis=1)
+    first_inside = np.where(outside.any(axis=1), last_outside + 1, 0)
+    out = np.where(first_inside >= n, math.inf, t[np.minimum(first_inside, n - 1)] - t[0])
+    return np.where(np.isnan(band), math.nan, out)
+
+
+def batch_joint_metrics(
+    t: ArrayLike,
+    e: ArrayLike,
+    tau: ArrayLike,
+    *,
+    max_torque: float = math.inf,
+    rel_band: float = DEFAULT_REL_BAND,
+    abs_band: float = DEFAULT_ABS_BAND,
+    tail: float = DEFAULT_TAIL,
+    success_tol: float = DEFAULT_SUCCESS_TOL,
+    cutoff: float = DEFAULT_CUTOFF_HZ,
+) -> dict[str, NDArray]:
+    """All metrics of one joint for a batch of episodes on the same time grid.
+
+    The formulas are those of the single-signal functions above, applied along the last axis, so
+    row ``i`` gives exactly :func:`joint_metrics` of ``(t, e[i], tau[i])`` (that function is this
+    one with one row).
+
+    Args:
+        t: Sample times (s), shape ``(n,)``, strictly increasing.
+        e: Tracking errors ``q - qd`` (rad), shape ``(n_episodes, n)``.
+        tau: Applied torques (N·m), shape ``(n_episodes, n)``, each held until the next sample.
+        max_torque: The joint's torque limit (N·m); ``inf`` gives a saturation fraction of 0.
+        rel_band: Settling band as a fraction of ``|e[:, 0]|``, > 0.
+        abs_band: Absolute settling band (rad), > 0.
+        tail: Fraction of the episode at its end used for steady state and success, in (0, 1].
+        success_tol: Success tolerance on ``|e|`` over the tail (rad), > 0.
+        cutoff: Chattering cut-off frequency (Hz), > 0.
+
+    Returns:
+        ``{name: array (n_episodes,)}`` for every name of :data:`METRIC_NAMES` (float64, or bool
+        for ``settled_*`` and ``success``).
+
+    Raises:
+        ValueError: For mismatched shapes, a non-increasing ``t`` or an option out of range.
+    """
+    t, e, tau = _batch_signals(t, e, tau)
+    _check_options(rel_band, abs_band, tail, success_tol, cutoff)
+    n_ep = e.shape[0]
+    abs_e = np.abs(e)
+    e0 = abs_e[:, 0]
+    # no initial error (a tracking task started on its reference): no relative band
+    rel = np.where((e0 > 0) & np.isfinite(e0), rel_band * e0, math.nan)
+    ts_rel = _batch_settling(t, e, rel)
+    ts_abs = _batch_settling(t, e, np.full(n_ep, float(abs_band)))
+    iae_ = _trapezoid_rows(abs_e, t)
+    ise_ = _trapezoid_rows(e * e, t)
+    itae_ = _trapezoid_rows((t - t[0]) * abs_e, t)
+    mask = _tail(t, tail)
+    tail_abs = np.ascontiguousarray(abs_e[:, mask])  # C order: row sums as for one row
+    weights = _hold_weights(t)
+    if math.isinf(max_torque):
+        saturation = np.zeros(n_ep)
+    else:
+        if not max_torque > 0:
+            raise ValueError(f"max_torque must be > 0, got {max_torque}")
+        saturation = np.mean(np.abs(tau) >= (1.0 - SATURATION_RTOL) * max_torque, axis=1)
+    return {
+        "settling_time_rel": ts_rel,
+        "settled_rel": np.isfinite(ts_rel),
+        "settling_time_abs": ts_abs,
+        "settled_abs": np.isfinite(ts_abs),
+        "iae": iae_,
+        "ise": ise_,
+        "itae": itae_,
+        "rms": np.sqrt(np.mean(e * e, axis=1)),
+        "overshoot": _overshoot_rows(e),
+        "steady_state_error": np.mean(tail_abs, axis=1),
+        "tail_error": np.max(tail_abs, axis=1),
+        "peak_torque": np.max(np.abs(tau), axis=1),
+        "control_energy": np.sum(tau * tau * weights, axis=1),
+        "torque_variation": _variation_rows(t, tau),
+        "hf_power_share": _hf_rows(t, tau, cutoff),
+        "saturation_fraction": saturation,
+        "success": np.all(tail_abs <= success_tol, axis=1),
+    }
 
 
 def joint_metrics(
@@ -293,31 +436,11 @@ def joint_metrics(
     """
     t, e = _time_and(t, "e", e)
     _, tau = _time_and(t, "tau", tau)
-    if not (rel_band > 0 and math.isfinite(rel_band)):
-        raise ValueError(f"rel_band must be a finite number > 0, got {rel_band}")
-    e0 = abs(float(e[0]))
-    # no initial error (a tracking task started on its reference): no relative band
-    ts_rel = settling_time(t, e, rel_band * e0) if e0 > 0 and math.isfinite(e0) else math.nan
-    ts_abs = settling_time(t, e, abs_band)
-    sat = 0.0 if math.isinf(max_torque) else saturation_fraction(tau, max_torque)
-    return {
-        "settling_time_rel": ts_rel,
-        "settled_rel": bool(math.isfinite(ts_rel)),
-        "settling_time_abs": ts_abs,
-        "settled_abs": bool(math.isfinite(ts_abs)),
-        "iae": iae(t, e),
-        "ise": ise(t, e),
-        "itae": itae(t, e),
-        "rms": rms(e),
-        "overshoot": overshoot(e),
-        "steady_state_error": steady_state_error(t, e, tail),
-        "peak_torque": peak_torque(tau),
-        "control_energy": control_energy(t, tau),
-        "torque_variation": torque_variation(t, tau),
-        "hf_power_share": hf_power_share(t, tau, cutoff),
-        "saturation_fraction": sat,
-        "success": success(t, e, success_tol, tail),
-    }
+    batch = batch_joint_metrics(
+        t, e[None], tau[None], max_torque=max_torque, rel_band=rel_band, abs_band=abs_band,
+        tail=tail, success_tol=success_tol, cutoff=cutoff,
+    )  # fmt: skip
+    return {name: batch[name][0].item() for name in METRIC_NAMES}
 
 
 def episode_metrics(

@@ -1,4 +1,4 @@
-"""Named evaluation scenarios (SPEC §7): the env settings, the controller's model and the seeds.
+"""Named evaluation scenarios: the env settings, the controller's model and the seeds.
 
 A :class:`Scenario` is plain, frozen data. It fixes
 
@@ -445,7 +445,7 @@ BUILTIN_SCENARIOS: Final[dict[str, Scenario]] = {
             "Start and target drawn uniformly in [-π, π] per joint, 1 kg arm, default 200 N·m "
             "limits (they may bind).",
             EnvConfig(task=random_targets()),
-            episodes=10,
+            episodes=200,
         ),
         Scenario(
             "random-masses",
@@ -456,14 +456,14 @@ BUILTIN_SCENARIOS: Final[dict[str, Scenario]] = {
                     m1=UniformScale(0.5, 2.0), m2=UniformScale(0.5, 2.0)
                 )
             ),
-            episodes=10,
+            episodes=200,
         ),
         Scenario(
             "tracking",
             "Track qd = (π/4) sin(2π f t + φ) with f = (0.2, 0.3) Hz and φ ~ U(0, 2π) per joint, "
             "starting on the reference; 1 kg arm, default 200 N·m limits.",
             EnvConfig(task=TrackingTask(phase=UniformAbsolute(0.0, 2.0 * math.pi))),
-            episodes=5,
+            episodes=200,
         ),
     )
 }

@@ -1,4 +1,4 @@
-"""The thesis reproduction: every experiment of SPEC §7, its figures, tables and a claims table.
+"""The thesis reproduction: every experiment of the thesis, its figures, tables and claims.
 
 :func:`run_experiments` runs the thesis scenarios with the thesis's controllers (and the
 project's references), plus the boundary-layer experiment at a second control period where the
@@ -25,21 +25,21 @@ from typing import Any, Final
 
 import numpy as np
 
-from agents.compare import (
+from agents.eval.compare import (
     KEY_METRICS,
     Results,
     format_stat,
-    markdown_table,
     metric_legend,
     peak_torques,
-    plot_overlay,
+    per_joint_table,
     run_compare,
-    summary_table,
     tidy_header,
     tidy_rows,
 )
-from agents.evaluation import EvalResult
-from agents.policies import NamedPolicy
+from agents.eval.engine import EvalResult
+from agents.eval.figures import plot_overlay
+from agents.eval.policies import NamedPolicy
+from agents.eval.tables import markdown_table
 from two_link_env.scenarios import BUILTIN_SCENARIOS, NON_BINDING_TORQUE, THESIS_SCENARIOS
 
 THESIS_PHI: Final = (0.01, 0.01)
@@ -132,16 +132,16 @@ class Experiments:
     ratio_fine: tuple[float, float]
 
 
-def run_experiments(on_episode: Callable[[], None] | None = None) -> Experiments:
+def run_experiments(on_progress: Callable[[int], None] | None = None) -> Experiments:
     """Run the thesis scenarios and the boundary-layer experiment at the fine ``dt``."""
     scenarios = [BUILTIN_SCENARIOS[name] for name in THESIS_SCENARIOS]
     dt = scenarios[0].config.dt
-    results = run_compare(thesis_policies(), scenarios, on_episode=on_episode)
+    results = run_compare(thesis_policies(), scenarios, on_progress=on_progress)
     heavy = BUILTIN_SCENARIOS["thesis-heavy"]
-    results.update(run_compare([designed_smc()], [heavy], on_episode=on_episode))
+    results.update(run_compare([designed_smc()], [heavy], on_progress=on_progress))
     dt_fine, ratio, ratio_fine = fine_dt(dt)
     fine_policies = ["smc", NamedPolicy(SMC_THESIS_BL, _thesis_bl)]
-    fine = run_compare(fine_policies, scenarios[:1], dt=dt_fine, on_episode=on_episode)
+    fine = run_compare(fine_policies, scenarios[:1], dt=dt_fine, on_progress=on_progress)
     return Experiments(results, fine, dt, dt_fine, ratio, ratio_fine)
 
 
@@ -250,7 +250,7 @@ def _settle(r: EvalResult) -> str:
 
 
 def evaluate_claims(ex: Experiments) -> list[Claim]:
-    """The claims of SPEC §7 with their numbers and verdicts, computed from ``ex``."""
+    """The thesis claims with their numbers and verdicts, computed from ``ex``."""
     res, fine = ex.results, ex.fine
     nominal = "thesis-nominal"
     claims = []
@@ -457,9 +457,10 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
     md += [f"- {k}: {v}" for k, v in header.items()]
     md += [
         "",
-        "Model, scenarios and controllers: SPEC §2-§7. Thesis errors not copied: Coriolis "
-        "sign of joint 2, the saturation printed as 0 inside the layer, the SMC law's "
-        "mixed error signs (see `two_link_env.dynamics`, `baselines.smc`).",
+        "The model is the Lagrangian point-mass arm of the thesis (angles from the upward "
+        "vertical, q2 relative to link 1). Thesis errors not copied: the Coriolis sign of joint "
+        "2, the saturation printed as 0 inside the layer, the SMC law's mixed error signs (see "
+        "`two_link_env.dynamics`, `baselines.smc`).",
         "",
         "## Claims",
         "",
@@ -490,7 +491,7 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
             ]
         plot_overlay(rs, figs / fname, title=title, t_max=None)
         table = {(r.policy, scenario): r for r in rs}
-        h, rows = summary_table(table)
+        h, rows = per_joint_table(table)
         md += [f"### {title}", "", f"![{title}](figures/{fname})", "", markdown_table(h, rows)]
     zoom = "fig_4_4-4_11_torque_zoom.png"
     rs = _scenario_results(ex.results, "thesis-nominal", ["smc", SMC_THESIS_BL, "smc-bl"])
@@ -513,7 +514,7 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
         f"![torque zoom](figures/{zoom})",
         "",
     ]
-    h, rows = summary_table(ex.fine)
+    h, rows = per_joint_table(ex.fine)
     md += [f"At dt = {ex.dt_fine:g} s:", "", markdown_table(h, rows)]
     md += ["## Metrics", "", metric_legend(KEY_METRICS), ""]
     md += [
@@ -544,7 +545,7 @@ def _scaling_note(results: Results) -> str:
         if scenario == "thesis-heavy-known" and other is not None:
             diffs[policy] = max(
                 float(np.max(np.abs(a.q - b.q)))
-                for a, b in zip(r.trajectories, other.trajectories, strict=True)
+                for a, b in zip(r.trajectories.values(), other.trajectories.values(), strict=True)
             )
     if not diffs:
         return ""
@@ -563,9 +564,7 @@ def _scaling_note(results: Results) -> str:
 
 
 def _relabel(r: EvalResult, name: str) -> EvalResult:
-    from dataclasses import replace
-
-    return replace(r, policy=name)
+    return r.relabel(name)
 
 
 def _html(markdown_text: str) -> str | None:

@@ -1,10 +1,10 @@
 """The ``two-link-arm`` command line: evaluate, compare, sweep, reproduce (and train).
 
-Every subcommand is a thin layer over the library (:mod:`agents.evaluation`,
-:mod:`agents.compare`, :mod:`agents.sweep`, :mod:`agents.report`). Results go under ``--out``:
-the folder is built beside it and renamed into place at the end, so an interrupted run leaves no
-half-written output. User errors (unknown names, bad numbers, bad files, an occupied ``--out``)
-print one line and exit with status 2, without a traceback.
+Every subcommand is a thin layer over the library (:mod:`agents.eval.engine`,
+:mod:`agents.eval.compare`, :mod:`agents.eval.sweep`, :mod:`agents.eval.report`). Results go
+under ``--out``: the folder is built beside it and renamed into place at the end, so an
+interrupted run leaves no half-written output. User errors (unknown names, bad numbers, bad
+files, an occupied ``--out``) print one line and exit with status 2, without a traceback.
 """
 
 from __future__ import annotations
@@ -18,13 +18,12 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, NoReturn
 
-from agents import policies as policy_names
-from agents.argtypes import non_negative_float, positive_float, positive_int, seed_int
+from agents.cli.argtypes import non_negative_float, positive_float, positive_int, seed_int
+from agents.eval import policies as policy_names
+from agents.eval.sweep import DEFAULT_AMPLITUDES, DEFAULT_MASS_SCALES, DEFAULT_METRICS
 from agents.io import OutputDir, OutputExistsError
-from agents.sweep import DEFAULT_AMPLITUDES, DEFAULT_MASS_SCALES, DEFAULT_METRICS
 from two_link_env.scenarios import (
     BUILTIN_SCENARIOS,
-    THESIS_SCENARIOS,
     Scenario,
     ScenarioError,
     get_scenario,
@@ -121,10 +120,66 @@ def _say(args: argparse.Namespace, text: str) -> None:
 # --------------------------------------------------------------------------- evaluate
 
 
+def _trajectory_sink(out: OutputDir, policy: str, scenario: str, mode: str) -> Any:
+    """A writer for ``trajectories/<policy>__<scenario>.<fmt>``; ``None`` when none is written."""
+    from agents.eval.outputs import TrajectoryWriter, file_stem
+
+    if mode == "none":
+        return None
+    return TrajectoryWriter(out.staging / "trajectories", file_stem(policy, scenario))
+
+
+def _run_logged(
+    out: OutputDir,
+    policy: Any,
+    scenario: Scenario,
+    mode: str,
+    *,
+    keep_first: bool = False,
+    **kwargs: Any,
+) -> Any:
+    """Evaluate one policy on one scenario, streaming its trajectories into ``out``.
+
+    ``keep_first`` keeps episode 0 in the result (for the figures) whatever ``mode`` writes.
+    """
+    from dataclasses import replace
+
+    from agents.eval.engine import evaluate
+
+    name = policy if isinstance(policy, str) else getattr(policy, "name", type(policy).__name__)
+    writer = _trajectory_sink(out, name, scenario.name, mode)
+    kept: dict[int, Any] = {}
+
+    def sink(episode: int, trajectory: Any) -> None:
+        if writer is not None:
+            writer.write(episode, trajectory)
+        if keep_first and episode == 0:
+            kept[0] = trajectory
+
+    engine_mode = mode if mode != "none" else ("first" if keep_first else "none")
+    if writer is None:
+        result = evaluate(policy, scenario, trajectories=engine_mode, sink=sink, **kwargs)
+    else:
+        with writer:
+            result = evaluate(policy, scenario, trajectories=engine_mode, sink=sink, **kwargs)
+    return replace(result, trajectories=kept)
+
+
+def _output_facts(mode: str) -> dict[str, Any]:
+    from agents.eval.outputs import trajectory_format
+    from agents.eval.summary import interval_settings
+
+    return {
+        "trajectories": mode,
+        "trajectory_format": None if mode == "none" else trajectory_format(),
+        "intervals": interval_settings(),
+    }
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """Run ``evaluate``."""
-    from agents.compare import summary_table, text_table
-    from agents.evaluation import TRAJECTORY_COLUMNS, evaluate
+    from agents.eval.compare import comparison_table
+    from agents.eval.tables import text_table
     from agents.io import atomic_write_csv, atomic_write_json
 
     started = time.perf_counter()
@@ -135,21 +190,23 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     out = OutputDir(args.out, args.force)
     with out:
         with _progress(scenario.episodes, not args.no_progress, args.policy) as bar:
-            result = evaluate(args.policy, scenario, on_episode=bar.update)
+            result = _run_logged(
+                out, args.policy, scenario, args.trajectories, on_progress=bar.update
+            )
         atomic_write_csv(out / "metrics.csv", result.header(), result.rows())
         atomic_write_json(out / "summary.json", result.summary())
-        for i, tr in enumerate(result.trajectories):
-            atomic_write_csv(
-                out / "trajectories" / f"episode_{i:04d}.csv", TRAJECTORY_COLUMNS, tr.table()
-            )
         settings = _settings(
-            args, scenario_resolved=scenario.to_dict(), seeds=result.seeds,
-            policy_max_torque=list(result.max_torque),
+            args, scenario_resolved=scenario.to_dict(), first_seed=scenario.seed,
+            episodes_resolved=scenario.episodes, policy_max_torque=list(result.max_torque),
+            **_output_facts(args.trajectories),
         )  # fmt: skip
         _write_card(out, "evaluate", settings, started)
-    header, rows = summary_table({(result.policy, scenario.name): result})
+    header, rows = comparison_table({(result.policy, scenario.name): result})
     _say(args, text_table(header, rows))
-    _say(args, f"wrote {out.path}/ (metrics.csv, summary.json, run_card.json, trajectories/)")
+    wrote = "metrics.csv, summary.json, run_card.json"
+    if args.trajectories != "none":
+        wrote += ", trajectories/"
+    _say(args, f"wrote {out.path}/ ({wrote})")
     return 0
 
 
@@ -158,17 +215,18 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run ``compare``."""
-    from agents.compare import (
-        markdown_table,
+    from agents.eval.compare import (
+        COMPARISON_HEADER,
+        comparison_legend,
+        comparison_row,
         metric_legend,
-        plot_scenarios,
-        run_compare,
-        summary_table,
-        text_table,
+        per_joint_table,
         tidy_header,
         tidy_rows,
         total_episodes,
     )
+    from agents.eval.figures import plot_scenarios
+    from agents.eval.tables import markdown_table, text_table
     from agents.io import atomic_write_csv, atomic_write_json, atomic_write_text
 
     started = time.perf_counter()
@@ -176,39 +234,53 @@ def cmd_compare(args: argparse.Namespace) -> int:
     if not names:
         raise UsageError("no policies available (is the baselines package installed?)")
     _check_policies(names)
-    scenarios = _scenarios(args.scenarios)
+    scenarios = [
+        s.with_overrides(episodes=args.episodes, seed=args.seed, dt=args.dt)
+        for s in _scenarios(args.scenarios)
+    ]
     out = OutputDir(args.out, args.force)
     with out:
-        total = total_episodes(len(names), scenarios, args.episodes)
+        total = total_episodes(len(names), scenarios, None)
+        results = {}
         with _progress(total, not args.no_progress, "compare") as bar:
-            results = run_compare(
-                names, scenarios, episodes=args.episodes, seed=args.seed, dt=args.dt,
-                on_episode=bar.update,
-            )  # fmt: skip
+            for scenario in scenarios:
+                for name in names:
+                    results[(name, scenario.name)] = _run_logged(
+                        out, name, scenario, args.trajectories, keep_first=not args.no_figures,
+                        on_progress=bar.update,
+                    )  # fmt: skip
         atomic_write_csv(out / "metrics.csv", tidy_header(), tidy_rows(results))
-        header, rows = summary_table(results)
+        rows = [comparison_row(r.summary()) for r in results.values()]
+        header = list(COMPARISON_HEADER)
+        jh, jrows = per_joint_table(results)
         atomic_write_text(
             out / "summary.md",
-            "# Comparison\n\nMean ± std over the episodes (same seeds for every policy).\n\n"
+            "# Comparison\n\nEvery policy meets the same seeds, plants, starts and disturbances "
+            "on each scenario.\n\n"
             + markdown_table(header, rows)
+            + "\n"
+            + comparison_legend()
+            + "\n## Per joint (mean ± std over the episodes)\n\n"
+            + markdown_table(jh, jrows)
             + "\n"
             + metric_legend(),
         )
         atomic_write_json(out / "summary.json", [r.summary() for r in results.values()])
         if not args.no_figures:
             plot_scenarios(results, out.staging / "figures")
-        seeds = {
-            s.name: s.with_overrides(episodes=args.episodes, seed=args.seed).seeds()
-            for s in scenarios
-        }
+        seeds = {s.name: {"first_seed": s.seed, "episodes": s.episodes} for s in scenarios}
         settings = _settings(
-            args, policies=names, scenarios_resolved=[s.to_dict() for s in scenarios], seeds=seeds
-        )
+            args, policies=names, scenarios_resolved=[s.to_dict() for s in scenarios],
+            seeds=seeds, **_output_facts(args.trajectories),
+        )  # fmt: skip
         _write_card(out, "compare", settings, started)
     _say(args, text_table(header, rows))
-    _say(
-        args, f"wrote {out.path}/ (metrics.csv, summary.md, summary.json, figures/, run_card.json)"
-    )
+    wrote = "metrics.csv, summary.md, summary.json, run_card.json"
+    if not args.no_figures:
+        wrote += ", figures/"
+    if args.trajectories != "none":
+        wrote += ", trajectories/"
+    _say(args, f"wrote {out.path}/ ({wrote})")
     return 0
 
 
@@ -217,9 +289,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     """Run ``sweep``."""
-    from agents.compare import text_table
+    from agents.eval.sweep import grid, plot_heatmaps, run_sweep, tidy_header, tidy_rows
+    from agents.eval.tables import text_table
     from agents.io import atomic_write_csv
-    from agents.sweep import grid, plot_heatmap, run_sweep, tidy_header, tidy_rows
     from two_link_env.metrics import METRIC_NAMES
 
     started = time.perf_counter()
@@ -238,25 +310,19 @@ def cmd_sweep(args: argparse.Namespace) -> int:
             results = run_sweep(
                 args.policies, base, args.mass_scales, args.amplitudes,
                 frequency=args.frequency, episodes=args.episodes, seed=args.seed, dt=args.dt,
-                on_episode=bar.update,
+                on_progress=bar.update,
             )  # fmt: skip
         atomic_write_csv(out / "sweep.csv", tidy_header(), tidy_rows(results))
         if not args.no_figures:
-            for policy in args.policies:
-                for metric in args.metrics:
-                    plot_heatmap(
-                        results,
-                        policy,
-                        metric,
-                        out.staging / "heatmaps" / f"{metric}__{policy}.png",
-                    )
-        _write_card(out, "sweep", _settings(args, base_resolved=base.to_dict()), started)
+            plot_heatmaps(results, args.policies, args.metrics, out.staging / "heatmaps")
+        settings = _settings(args, base_resolved=base.to_dict(), **_output_facts("none"))
+        _write_card(out, "sweep", settings, started)
     metric = args.metrics[0]
     rows = []
     for policy in args.policies:
-        scales, _amps, values = grid(results, policy, metric, 1)
+        scales, _amps, values = grid(results, policy, metric)
         for i, m in enumerate(scales):
-            rows.append([policy, f"{m:g}", *(f"{v:.3g}" for v in values[i])])
+            rows.append([policy, f"{m:g}", *(f"{v:.3g}" for v in values[0, i])])
     header = ["policy", "mass x", *(f"{a:g} N·m" for a in args.amplitudes)]
     _say(args, f"{metric}, joint 1 (episode mean), rows: mass scale, columns: amplitude")
     _say(args, text_table(header, rows))
@@ -269,15 +335,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run ``reproduce``."""
-    from agents.compare import text_table
+    from agents.eval.report import CLAIM_HEADER, experiment_episodes, run_experiments, write_report
+    from agents.eval.tables import text_table
     from agents.io import git_commit, package_version
-    from agents.report import CLAIM_HEADER, experiment_episodes, run_experiments, write_report
 
     started = time.perf_counter()
     out = OutputDir(args.out, args.force)
     with out:
         with _progress(experiment_episodes(), not args.no_progress, "reproduce") as bar:
-            ex = run_experiments(on_episode=bar.update)
+            ex = run_experiments(on_progress=bar.update)
         git = git_commit()
         header = {
             "package version": package_version(),
@@ -285,15 +351,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             if git is None
             else git["commit"] + (" (dirty)" if git["dirty"] else ""),
             "control period": f"{ex.dt:g} s (boundary-layer experiment also at {ex.dt_fine:g} s)",
-            "simulation time": f"{time.perf_counter() - started:.1f} s",
+            "wall time of the experiments": f"{time.perf_counter() - started:.1f} s",
             "command": f"{PROG} reproduce --out {args.out}",
         }
         claims = write_report(ex, out.staging, header)
         _write_card(out, "reproduce", _settings(args, dt_fine=ex.dt_fine), started)
-    wall = time.perf_counter() - started
     rows = [[c.row()[0], c.claim, c.reading, c.verdict] for c in claims]
     _say(args, text_table([CLAIM_HEADER[0], "claim", "reading", "verdict"], rows))
-    _say(args, f"wrote {out.path}/report.md (+ report.html, figures/, claims.csv) in {wall:.1f} s")
+    _say(args, f"wrote {out.path}/report.md (+ report.html, figures/, claims.csv)")
     return 0
 
 
@@ -363,6 +428,19 @@ def _common(p: argparse.ArgumentParser, out_default: str | None) -> None:
     _out(p, out_default)  # fmt: skip
 
 
+def _trajectories(p: argparse.ArgumentParser) -> None:
+    from agents.eval.engine import FIRST_EPISODES, TRAJECTORY_CHOICES
+
+    p.add_argument(
+        "--trajectories",
+        choices=TRAJECTORY_CHOICES,
+        default="first",
+        help=f"which episodes' trajectories to write: none, the first {FIRST_EPISODES} per "
+        "policy and scenario, or all; one file per policy and scenario in trajectories/ "
+        "(Parquet if pyarrow is installed, else CSV) (default: first)",
+    )
+
+
 def _out(p: argparse.ArgumentParser, out_default: str | None) -> None:
     p.add_argument(
         "--out",
@@ -381,9 +459,9 @@ def _out(p: argparse.ArgumentParser, out_default: str | None) -> None:
 def _train_cli() -> ModuleType | None:
     """The ``train`` subcommand's module (the PPO helper's), or ``None`` if not installed."""
     try:
-        return importlib.import_module("agents.train_cli")
+        return importlib.import_module("agents.cli.train")
     except ModuleNotFoundError as exc:
-        if exc.name != "agents.train_cli":
+        if exc.name != "agents.cli.train":
             raise
         return None
 
@@ -405,21 +483,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "evaluate", help="evaluate one policy on one scenario", formatter_class=_Formatter,
-        description="Roll out one policy on one scenario; write metrics.csv (one row per episode "
-        "and joint), summary.json, run_card.json and trajectories/episode_XXXX.csv (t, q1, q2, "
-        "dq1, dq2, qd1, qd2, tau1, tau2, tau_dist1, tau_dist2).",
-        epilog=f"example:\n  {PROG} evaluate --policy pid --scenario thesis-heavy --out runs/pid",
+        description="Roll out one policy on one scenario, every episode as an arm of one batched "
+        "env; write metrics.csv (one row per episode and joint), summary.json (success rate "
+        "with its Wilson interval, means and medians with bootstrap intervals), run_card.json "
+        "and trajectories/<policy>__<scenario>.{parquet,csv} (columns episode, t, q1, q2, dq1, "
+        "dq2, qd1, qd2, tau1, tau2, tau_dist1, tau_dist2).",
+        epilog=f"example:\n  {PROG} evaluate --policy pid --scenario thesis-heavy --out runs/pid"
+        f"\n  {PROG} evaluate --policy ppo --scenario random-targets --episodes 10000 "
+        "--trajectories none --out runs/ppo",
     )  # fmt: skip
     p.add_argument("--policy", required=True, help="baseline name, ppo or ppo:PATH")
     p.add_argument("--scenario", required=True, help="scenario name or YAML file")
+    _trajectories(p)
     _common(p, None)
     p.set_defaults(handler=cmd_evaluate)
 
     p = sub.add_parser(
         "compare", help="every policy on every scenario, same seeds", formatter_class=_Formatter,
-        description="Run every policy on every scenario with common random numbers; write a tidy "
-        "metrics.csv, summary.md (Markdown table), summary.json and one figure per scenario "
-        "(angle, error and torque per joint, all policies overlaid).",
+        description="Run every policy on every scenario with common random numbers; print and "
+        "write the comparison table (episodes, success rate with its 95 % Wilson interval, IAE, "
+        "settling time and torque variation with 95 % bootstrap intervals, peak torque, torque "
+        "limit), a tidy metrics.csv, summary.md, summary.json and one figure per scenario "
+        "(angle, error and torque per joint of the first episode, all policies overlaid).",
         epilog=f"example:\n  {PROG} compare --policies pid smc smc-bl --scenarios thesis-nominal",
     )  # fmt: skip
     p.add_argument(
@@ -432,11 +517,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--scenarios",
         nargs="+",
-        default=list(THESIS_SCENARIOS),
+        default=list(BUILTIN_SCENARIOS),
         metavar="SCENARIO",
         help="scenario names or YAML files",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")  # fmt: skip
+    _trajectories(p)
     _common(p, "runs/compare")
     p.set_defaults(handler=cmd_compare)
 
@@ -488,7 +574,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser(
         "reproduce", help="the thesis report: figures, tables, claims", formatter_class=_Formatter,
-        description="Run the thesis's experiments (SPEC §7) and write report.md (+ report.html), "
+        description="Run the thesis's experiments and write report.md (+ report.html), "
         "figures/, claims.csv/json and metrics.csv: each claim with its numbers and a verdict "
         "(holds / does not hold / holds only if ...), under both readings of the 10 kg test.",
         epilog=f"example:\n  {PROG} reproduce --out report/",
@@ -504,6 +590,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``two-link-arm`` console script; returns the exit status."""
+    import os
+
+    # torch (a loaded agent, training) runs one thread unless told otherwise: on a shared
+    # machine two threads collapse when another process holds a core
+    os.environ.setdefault("TWO_LINK_ARM_TORCH_THREADS", "1")
     parser = build_parser()
     args = parser.parse_args(argv)
     handler = getattr(args, "handler", None)

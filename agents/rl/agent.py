@@ -1,6 +1,6 @@
 """Trained PPO agents as policies: :func:`load` and the :class:`PPOAgent` it returns.
 
-An *agent folder* (written by ``two-link-arm train``; see :mod:`agents.train`) holds
+An *agent folder* (written by ``two-link-arm train``; see :mod:`agents.rl.training`) holds
 
 * ``model.zip``: the stable-baselines3 PPO model (weights and optimizer state);
 * ``vecnormalize.pkl``: the ``VecNormalize`` statistics the policy was trained with;
@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import pickle
 from pathlib import Path
 from typing import Any, Final
@@ -36,6 +37,11 @@ AGENT_FILE: Final = "agent.json"
 CONFIG_FILE: Final = "config.yml"
 AGENT_FORMAT: Final = 1
 """Version of the ``agent.json`` layout."""
+FORWARD_BLOCK: Final = 256
+"""Rows per network call. Every call has exactly this many rows (the last block zero-padded),
+so a row's action does not depend on how many observations came with it: a matrix product's
+rounding depends on its shape, and a fixed shape makes one observation and a batch of thousands
+give bit-identical actions (``tests/test_engine.py`` checks it)."""
 
 
 class PPOAgent:
@@ -59,7 +65,7 @@ class PPOAgent:
         path: Path | None = None,
     ) -> None:
         """Wrap ``model``; see the class docstring."""
-        from agents.config import FeatureConfig
+        from agents.rl.config import FeatureConfig
 
         self.model = model
         self.meta = meta
@@ -72,6 +78,7 @@ class PPOAgent:
         self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
         self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var) + meta["epsilon"])
         self._clip = float(meta["clip_obs"])
+        self.input_dim = OBS_DIM + self.features.n_extra
 
     @property
     def max_torque(self) -> tuple[float, float]:
@@ -118,14 +125,17 @@ class PPOAgent:
             raise ValueError(
                 f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}"
             )
-        import torch
-
-        x = self.normalize(obs)
-        with torch.no_grad():
-            out = self.model.policy._predict(
-                torch.as_tensor(x.reshape(-1, x.shape[-1])), deterministic=deterministic
-            )
-        action = np.clip(out.numpy().reshape(*obs.shape[:-1], 2), -1.0, 1.0) * self.action_scale
+        x = self.normalize(obs).reshape(-1, self.input_dim)
+        n = x.shape[0]
+        size = FORWARD_BLOCK * -(-n // FORWARD_BLOCK)
+        padded = np.zeros((size, x.shape[1]), dtype=np.float32)
+        padded[:n] = x
+        out = np.empty((size, 2), dtype=np.float32)
+        policy = self.model.policy
+        for lo in range(0, size, FORWARD_BLOCK):
+            block, _ = policy.predict(padded[lo : lo + FORWARD_BLOCK], deterministic=deterministic)
+            out[lo : lo + FORWARD_BLOCK] = block
+        action = np.clip(out[:n].reshape(*obs.shape[:-1], 2), -1.0, 1.0) * self.action_scale
         return action.astype(np.float32), state
 
     def reset(self) -> None:
@@ -276,6 +286,8 @@ def load(path: str | Path) -> PPOAgent:
 
     from stable_baselines3 import PPO
 
+    _apply_thread_setting()
+
     # Schedules are not needed to act; replacing them avoids unpickling training-only objects.
     custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     try:
@@ -284,7 +296,7 @@ def load(path: str | Path) -> PPOAgent:
         raise ValueError(
             f"cannot load PPO model {str(model_path)!r}: {type(exc).__name__}: {exc}"
         ) from None
-    from agents.config import FeatureConfig
+    from agents.rl.config import FeatureConfig
 
     features = FeatureConfig(
         tuple(meta["features"]["error_scales"]), tuple(meta["features"]["velocity_scales"])
@@ -301,6 +313,18 @@ def load(path: str | Path) -> PPOAgent:
     if meta.get("norm_obs", True):
         mean, var = _read_obs_stats(vecnorm_path, dim)
     return PPOAgent(model, meta, mean, var, path=path)
+
+
+THREADS_VARIABLE: Final = "TWO_LINK_ARM_TORCH_THREADS"
+"""Environment variable: torch threads used by loaded agents and training (the CLI sets 1)."""
+
+
+def _apply_thread_setting() -> None:
+    value = os.environ.get(THREADS_VARIABLE)
+    if value:
+        import torch
+
+        torch.set_num_threads(int(value))
 
 
 def shipped_agent_path() -> Path | None:

@@ -5,7 +5,7 @@ SB3 cannot take a Gymnasium ``VectorEnv``; :class:`TwoLinkArmVecEnv` drives one
 SB3's ``VecEnv`` protocol, so ``PPO``, ``VecNormalize``, ``VecMonitor`` and ``evaluate_policy``
 work on it directly, thousands of arms per compiled call::
 
-    from agents.sb3_vec import TwoLinkArmVecEnv
+    from agents.rl.sb3_vec import TwoLinkArmVecEnv
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
@@ -61,7 +61,7 @@ class TwoLinkArmVecEnv(VecEnv):
         **env_kwargs: Keywords of ``TwoLinkArmEnv`` (``task``, ``randomization``, ...).
 
     Example:
-        >>> from agents.sb3_vec import TwoLinkArmVecEnv
+        >>> from agents.rl.sb3_vec import TwoLinkArmVecEnv
         >>> venv = TwoLinkArmVecEnv(4, seed=0)
         >>> venv.reset().shape
         (4, 16)

@@ -5,9 +5,9 @@ Names:
 * a baseline factory name (``baselines.available()``: ``pid``, ``smc``, ``smc-bl``, ...), built
   for the env by ``baselines.make(name, env, nominal=...)`` with the scenario's nominal model;
 * ``ppo:PATH``: a trained agent (run folder or ``model.zip``) saved by ``two-link-arm train``,
-  loaded by :func:`agents.ppo.load` (stable-baselines3 and torch are imported only then);
+  loaded by :func:`agents.rl.agent.load` (stable-baselines3 and torch are imported only then);
 * ``ppo``: the agent shipped with the package, if this install has one
-  (:func:`agents.ppo.shipped_agent_path`).
+  (:func:`agents.rl.agent.shipped_agent_path`).
 
 A policy returns actions normalized to the torque limit *it* was built for (its ``max_torque``
 attribute, which every baseline and loaded agent has). When that differs from the env's limit —
@@ -39,10 +39,10 @@ class UnknownPolicyError(ValueError):
 
 def shipped_agent_path() -> Path | None:
     """Path of the PPO agent shipped with the package, or ``None`` if this install has none."""
-    try:  # agents.ppo is light: stable-baselines3 is imported only by ppo.load
-        ppo = importlib.import_module("agents.ppo")
+    try:  # agents.rl.agent is light: stable-baselines3 is imported only by ppo.load
+        ppo = importlib.import_module("agents.rl.agent")
     except ModuleNotFoundError as exc:
-        if exc.name != "agents.ppo":
+        if exc.name != "agents.rl.agent":
             raise
         return None  # an install without the PPO agent module ships no agent
     return ppo.shipped_agent_path()
@@ -136,12 +136,12 @@ class NamedPolicy:
     factory: Any
 
 
-RL_MODULES: Final = ("agents.ppo", "stable_baselines3", "torch")
+RL_MODULES: Final = ("agents.rl.agent", "stable_baselines3", "torch")
 
 
 def _load_ppo(name: str, path: Path) -> Any:
     try:  # stable-baselines3 and torch are imported by ppo.load only
-        return importlib.import_module("agents.ppo").load(path)
+        return importlib.import_module("agents.rl.agent").load(path)
     except ModuleNotFoundError as exc:
         if exc.name not in RL_MODULES:
             raise

@@ -1,4 +1,4 @@
-"""The ``two-link-arm train`` subcommand (also runnable as ``python -m agents.train_cli``).
+"""The ``two-link-arm train`` subcommand (also runnable as ``python -m agents.cli.train``).
 
 Examples::
 
@@ -18,7 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from agents.argtypes import positive_int
+from agents.cli.argtypes import positive_int
 
 PROG = "two-link-arm train"
 EXIT_USAGE = 2
@@ -109,8 +109,8 @@ def _fail(message: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``train`` with parsed ``args``; returns the exit status (0, 2 or 130)."""
-    from agents.config import ConfigError
     from agents.io import OutputExistsError
+    from agents.rl.config import ConfigError
 
     quiet = bool(getattr(args, "quiet", False))
 
@@ -131,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     elif args.out is None:
         return _fail("--out DIR is required (or --resume DIR)")
     try:
-        from agents import train as train_mod
+        from agents.rl import training as train_mod
     except ImportError as exc:  # pragma: no cover - missing optional dependencies
         return _fail(f"training needs the 'rl' extra (stable-baselines3, torch): {exc}")
     try:
@@ -182,7 +182,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Standalone entry point (``python -m agents.train_cli``)."""
+    """Standalone entry point (``python -m agents.cli.train``)."""
     parser = _Parser(prog=PROG, description=DESCRIPTION, formatter_class=_Formatter)
     configure(parser)
     return run(parser.parse_args(argv))

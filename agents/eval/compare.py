@@ -1,0 +1,213 @@
+"""Compare policies side by side: common random numbers, interval estimates, tidy tables.
+
+Every policy runs every scenario on the scenario's seeds, so within a scenario all policies meet
+identical plants, start states and disturbances. Results are keyed ``(policy, scenario)``. The
+comparison table gives, per scenario and policy, the episodes, the success rate with its Wilson
+interval, the mean (and median) IAE, settling time and torque variation with bootstrap
+intervals, the peak torque and the torque limit the policy acted under
+(:mod:`agents.eval.summary`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any, Final
+
+from agents.eval import tables
+from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode, evaluate
+from agents.eval.summary import SCORE_TITLES, SCORE_UNITS
+from two_link_env.metrics import METRIC_NAMES, METRIC_UNITS
+from two_link_env.scenarios import Scenario
+
+Results = dict[tuple[str, str], EvalResult]
+
+KEY_METRICS: Final = (
+    "settling_time_rel",
+    "iae",
+    "rms",
+    "overshoot",
+    "steady_state_error",
+    "peak_torque",
+    "torque_variation",
+    "hf_power_share",
+    "success",
+)
+"""Metrics shown in the per-joint tables (all are in the CSV)."""
+
+SHORT_NAMES: Final = {
+    "settling_time_rel": "settle 2% (s)",
+    "settling_time_abs": "settle abs (s)",
+    "iae": "IAE",
+    "ise": "ISE",
+    "itae": "ITAE",
+    "rms": "RMS (rad)",
+    "overshoot": "overshoot (%)",
+    "steady_state_error": "ss err (rad)",
+    "tail_error": "tail max |e| (rad)",
+    "peak_torque": "peak |τ| (N·m)",
+    "control_energy": "∫τ² dt",
+    "torque_variation": "TV(τ)/s",
+    "hf_power_share": "HF power",
+    "saturation_fraction": "saturated",
+    "success": "success",
+}
+"""Column titles of the per-joint tables."""
+
+BOOLEAN_METRICS: Final = ("settled_rel", "settled_abs", "success")
+
+COMPARISON_HEADER: Final = (
+    "scenario",
+    "policy",
+    "episodes",
+    "success (95% CI)",
+    "IAE mean [95% CI]",
+    "IAE median",
+    "settle median (s)",
+    "TV(τ)/s mean [95% CI]",
+    "peak |τ| (N·m)",
+    "limit (N·m)",
+)
+"""Columns of :func:`comparison_table`."""
+
+
+def tidy_header() -> list[str]:
+    """Columns of :func:`tidy_rows`: policy, scenario, the per-episode columns and every metric."""
+    return ["policy", "scenario", *EPISODE_COLUMNS, *METRIC_NAMES]
+
+
+def tidy_rows(results: Results) -> list[list[Any]]:
+    """One row per policy, scenario, episode and joint (long format)."""
+    rows = []
+    for (policy, scenario), result in results.items():
+        rows.extend([policy, scenario, *row] for row in result.rows())
+    return rows
+
+
+def run_compare(
+    policies: Sequence[PolicySpec],
+    scenarios: Sequence[Scenario],
+    *,
+    episodes: int | None = None,
+    seed: int | None = None,
+    dt: float | None = None,
+    on_progress: Callable[[int], None] | None = None,
+    metric_options: dict[str, float] | None = None,
+    trajectories: TrajectoryMode = "first",
+    max_block: int | None = None,
+) -> Results:
+    """Evaluate every policy on every scenario with the same seeds (scenario-major order)."""
+    results: Results = {}
+    for scenario in scenarios:
+        for policy in policies:
+            r = evaluate(
+                policy, scenario, episodes, seed, dt=dt, on_progress=on_progress,
+                metric_options=metric_options, trajectories=trajectories, max_block=max_block,
+            )  # fmt: skip
+            results[(r.policy, scenario.name)] = r
+    return results
+
+
+def total_episodes(n_policies: int, scenarios: Sequence[Scenario], episodes: int | None) -> int:
+    """How many episodes :func:`run_compare` will run (for a progress bar)."""
+    return n_policies * sum(s.episodes if episodes is None else episodes for s in scenarios)
+
+
+def _limit(max_torque: Sequence[float]) -> str:
+    a, b = max_torque
+    return tables.number(a) if a == b else f"{tables.number(a)}, {tables.number(b)}"
+
+
+def comparison_row(summary: dict[str, Any]) -> list[str]:
+    """One row of :data:`COMPARISON_HEADER` from :meth:`EvalResult.summary`."""
+    scores = summary["scores"]
+    return [
+        summary["scenario"],
+        summary["policy"],
+        str(summary["episodes"]),
+        tables.success(summary),
+        tables.estimate(scores["iae"]["mean"]),
+        tables.number(scores["iae"]["median"]["value"]),
+        tables.estimate(scores["settling_time"]["median"], never=True),
+        tables.estimate(scores["torque_variation"]["mean"]),
+        tables.number(summary["peak_torque"]),
+        _limit(summary["max_torque"]),
+    ]
+
+
+def comparison_table(results: Results) -> tuple[list[str], list[list[str]]]:
+    """The comparison table: one row per scenario and policy, with intervals."""
+    return list(COMPARISON_HEADER), [comparison_row(r.summary()) for r in results.values()]
+
+
+def comparison_legend() -> str:
+    """What the comparison table's columns mean (Markdown)."""
+    return (
+        "- episodes: episodes per policy; every policy meets the same seeds, plants, starts and "
+        "disturbances.\n"
+        "- success: episodes that end within 0.02 rad on **both** joints and stay there over the "
+        "last 10 % of the episode (and do not diverge), with the 95 % Wilson interval.\n"
+        f"- IAE: {SCORE_TITLES['iae']}, mean with a 95 % bootstrap interval over episodes, and "
+        "the median.\n"
+        f"- settle: {SCORE_TITLES['settling_time']}, median with its 95 % bootstrap interval "
+        "(never: the median episode does not settle).\n"
+        f"- TV(τ)/s: {SCORE_TITLES['torque_variation']}, the chattering measure.\n"
+        "- peak |τ|: largest applied torque over episodes and joints; limit: the torque limit "
+        "the policy acted under.\n"
+        "- A scenario of one episode (the thesis's fixed moves) has no interval.\n"
+    )
+
+
+def format_stat(metric: str, stats: dict[str, float], episodes: int) -> str:
+    """``mean ± std`` of a per-joint metric; a fraction for a boolean; ``never`` if unsettled."""
+    mean = stats["mean"]
+    if metric in BOOLEAN_METRICS:
+        return f"{round(mean * episodes)}/{episodes}"
+    text = tables.number(mean)
+    if text == "inf" and metric.startswith("settling"):
+        return "never"
+    std = stats["std"]
+    if episodes > 1 and text not in ("inf", "n/a") and stats["std"] == stats["std"]:
+        text += f" ± {tables.number(std)}"
+    return text
+
+
+def per_joint_table(
+    results: Results, metrics: Sequence[str] = KEY_METRICS
+) -> tuple[list[str], list[list[str]]]:
+    """Per-joint rows ``scenario, policy, joint, metric...`` with ``mean ± std``."""
+    header = ["scenario", "policy", "joint", *(SHORT_NAMES.get(m, m) for m in metrics)]
+    rows = []
+    for (policy, scenario), result in results.items():
+        summary = result.summary()
+        for j, stats in enumerate(summary["per_joint"]):
+            cells = [format_stat(m, stats[m], summary["episodes"]) for m in metrics]
+            rows.append([scenario, policy, str(j + 1), *cells])
+    return header, rows
+
+
+def metric_legend(metrics: Sequence[str] = KEY_METRICS) -> str:
+    """One Markdown line per metric: column title and unit."""
+    return "".join(f"- {SHORT_NAMES.get(m, m)}: `{m}` [{METRIC_UNITS[m]}]\n" for m in metrics)
+
+
+def peak_torques(results: Results) -> dict[str, dict[str, float]]:
+    """Largest ``|τ|`` over all episodes and joints, per scenario and policy (N·m)."""
+    out: dict[str, dict[str, float]] = {}
+    for (policy, scenario), r in results.items():
+        out.setdefault(scenario, {})[policy] = float(r.metrics["peak_torque"].max())
+    return out
+
+
+__all__ = [
+    "COMPARISON_HEADER",
+    "KEY_METRICS",
+    "SCORE_UNITS",
+    "Results",
+    "comparison_legend",
+    "comparison_table",
+    "metric_legend",
+    "per_joint_table",
+    "run_compare",
+    "tidy_header",
+    "tidy_rows",
+]

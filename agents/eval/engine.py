@@ -1,0 +1,568 @@
+"""The batched evaluation engine: every rollout of a policy on a scenario goes through here.
+
+Library first: the CLI's ``evaluate``, ``compare``, ``sweep`` and ``reproduce``, training's
+periodic evaluation and the notebooks all call :func:`evaluate` (or :func:`evaluate_many`)::
+
+    from agents.eval import evaluate
+    from two_link_env.scenarios import get_scenario
+
+    result = evaluate("smc-bl", get_scenario("random-masses"), episodes=1000)
+    result.success_rate()                  # both joints, per episode
+    result.metric("iae", joint=1).mean()
+
+**How.** The episodes of a scenario run as the arms of one native vector env
+(:class:`~two_link_env.vector.TwoLinkArmVectorEnv`), in blocks of at most a few thousand arms;
+the policy is called once per control step on the whole block (the baselines keep one memory row
+per arm; a trained agent is a feed-forward network). Arm ``i`` of a block is reset with the seed
+``seed + i`` of its episode, exactly as ``gym.make("TwoLinkArm-v0", ...).reset(seed=seed + i)``,
+so every episode's plant, start, target and disturbance is the one a sequential loop would meet,
+and every policy evaluated on the same scenario and seeds meets the same episodes (common random
+numbers). An episode that diverges is masked from the step it ends on (its arm gets zero torque
+and nothing more is recorded).
+
+**Memory.** Only the errors and torques of the running block are kept; the metrics of a block
+are computed on it at once (:func:`two_link_env.metrics.batch_joint_metrics`) and the block is
+dropped. Full trajectories are kept only for the episodes asked for (``trajectories=``), or
+handed to a ``sink`` block by block, so an evaluation of any size runs in bounded memory.
+
+**Trajectory convention.** Row ``k`` holds the true state and the reference at ``t_k = k dt``
+and the torque applied (and the disturbance acting) over ``[t_k, t_k + dt)``; an episode of
+``n`` steps has ``n`` rows, the last at ``t = (n - 1) dt``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any, Final, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.eval.policies import NamedPolicy, adapt_to_env, make_policy, policy_max_torque
+from two_link_env.metrics import METRIC_NAMES, batch_joint_metrics
+from two_link_env.params import ArmParams
+from two_link_env.scenarios import Scenario
+from two_link_env.vector import TwoLinkArmVectorEnv
+
+TRAJECTORY_COLUMNS: Final = (
+    "episode", "t", "q1", "q2", "dq1", "dq2", "qd1", "qd2", "tau1", "tau2", "tau_dist1",
+    "tau_dist2",
+)  # fmt: skip
+"""Columns of a trajectory file, in order (-, s, rad, rad/s, rad, N·m, N·m)."""
+
+EPISODE_COLUMNS: Final = ("episode", "seed", "joint", "diverged", "steps", "return")
+"""Per-episode columns that precede the metrics in a metrics table."""
+
+TRAJECTORY_CHOICES: Final = ("none", "first", "all")
+"""What :func:`evaluate` keeps of the trajectories (``--trajectories``)."""
+
+FIRST_EPISODES: Final = 10
+"""How many episodes ``trajectories="first"`` keeps per policy and scenario."""
+
+BLOCK_BYTES: Final = 64 * 2**20
+"""Memory budget of one recorded signal of a block (errors and torques: two of them)."""
+
+MAX_BLOCK: Final = 4096
+"""Largest number of arms stepped together."""
+
+RECORD_CHUNK: Final = 64
+"""Steps buffered time-major before they are transposed into the per-arm rows."""
+
+PolicySpec = str | NamedPolicy | Any | Callable[[Any, Any], Any]
+"""A policy name, a :class:`~agents.eval.policies.NamedPolicy`, a policy object
+(``predict``/``reset``, taking a batch of observations), or ``factory(env, nominal)``."""
+
+TrajectoryMode = Literal["none", "first", "all"]
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One episode, sampled once per control period (see the module docstring).
+
+    Attributes:
+        t: Times (s), shape ``(n,)``.
+        q: Joint angles (rad), ``(n, 2)``.
+        dq: Joint velocities (rad/s), ``(n, 2)``.
+        qd: Reference angles (rad), ``(n, 2)``.
+        tau: Applied torques (N·m), ``(n, 2)``.
+        tau_dist: Disturbance torques (N·m), ``(n, 2)``.
+        seed: The reset seed.
+        params: The episode's true plant (for analysis; no controller reads it).
+        episode_return: Sum of the env's rewards.
+        diverged: Whether the env reported divergence (the episode then ended early).
+    """
+
+    t: NDArray[np.float64]
+    q: NDArray[np.float64]
+    dq: NDArray[np.float64]
+    qd: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    tau_dist: NDArray[np.float64]
+    seed: int
+    params: ArmParams
+    episode_return: float
+    diverged: bool
+
+    @property
+    def error(self) -> NDArray[np.float64]:
+        """Tracking error ``q - qd`` (rad), ``(n, 2)``."""
+        return self.q - self.qd
+
+    def table(self, episode: int) -> NDArray[np.float64]:
+        """The trajectory as an ``(n, 12)`` array in :data:`TRAJECTORY_COLUMNS` order."""
+        index = np.full(self.t.size, float(episode))
+        return np.column_stack([index, self.t, self.q, self.dq, self.qd, self.tau, self.tau_dist])
+
+
+@dataclass(frozen=True)
+class EvalResult:
+    """Episodes of one policy on one scenario: per-episode metrics and the kept trajectories.
+
+    Attributes:
+        policy: The policy's name (or its type name for an object).
+        scenario: The scenario as run (after any ``episodes``/``seed``/``dt`` override).
+        seeds: Reset seed of each episode, ``(n_episodes,)``.
+        steps: Control steps each episode ran (fewer than the scenario's if it diverged).
+        returns: Undiscounted env return of each episode.
+        diverged: Whether each episode ended by divergence.
+        metrics: ``{name: (n_episodes, 2)}`` for every name of
+            :data:`~two_link_env.metrics.METRIC_NAMES` (joint 1 in column 0). A diverged
+            episode never counts as a success.
+        max_torque: The torque limit the policy acted under (N·m).
+        metric_options: The options the metrics were computed with (bands, tail, ...).
+        trajectories: The kept episodes, by episode index (see ``trajectories=`` of
+            :func:`evaluate`).
+    """
+
+    policy: str
+    scenario: Scenario
+    seeds: NDArray[np.int64]
+    steps: NDArray[np.int64]
+    returns: NDArray[np.float64]
+    diverged: NDArray[np.bool_]
+    metrics: dict[str, NDArray[Any]]
+    max_torque: tuple[float, float]
+    metric_options: dict[str, float] = field(default_factory=dict)
+    trajectories: dict[int, Trajectory] = field(default_factory=dict)
+
+    @property
+    def episodes(self) -> int:
+        """Number of episodes."""
+        return int(self.seeds.size)
+
+    def metric(self, name: str, joint: int | None = None) -> NDArray[Any]:
+        """Per-episode values of ``name``: ``(n_episodes, 2)``, or one joint's (1 or 2)."""
+        if name not in self.metrics:
+            raise KeyError(f"unknown metric {name!r}; known: {list(self.metrics)}")
+        values = self.metrics[name]
+        if joint is None:
+            return values
+        if joint not in (1, 2):
+            raise ValueError(f"joint must be 1 or 2, got {joint!r}")
+        return values[:, joint - 1]
+
+    def success(self) -> NDArray[np.bool_]:
+        """Per episode: both joints reached the target and stayed there (and no divergence)."""
+        return np.all(self.metrics["success"], axis=1)
+
+    def success_rate(self) -> float:
+        """Fraction of successful episodes (both joints)."""
+        return float(np.mean(self.success()))
+
+    def mean(self, metric: str, joint: int) -> float:
+        """Mean of ``metric`` over the episodes for ``joint`` (1 or 2)."""
+        return float(np.mean(self.metric(metric, joint).astype(np.float64)))
+
+    def trajectory(self, episode: int = 0) -> Trajectory:
+        """The kept trajectory of ``episode`` (raises ``KeyError`` naming the kept ones)."""
+        if episode not in self.trajectories:
+            raise KeyError(
+                f"episode {episode} of {self.policy!r} on {self.scenario.name!r} was not kept; "
+                f"kept: {sorted(self.trajectories)} (evaluate with trajectories='all')"
+            )
+        return self.trajectories[episode]
+
+    def header(self) -> list[str]:
+        """Column names of :meth:`rows`."""
+        return [*EPISODE_COLUMNS, *METRIC_NAMES]
+
+    def rows(self) -> list[list[Any]]:
+        """One row per episode and joint (joints numbered 1 and 2), in :meth:`header` order."""
+        columns = [self.metrics[name] for name in METRIC_NAMES]
+        out = []
+        for i in range(self.episodes):
+            head = [i, int(self.seeds[i])]
+            tail = [bool(self.diverged[i]), int(self.steps[i]), float(self.returns[i])]
+            for j in range(2):
+                out.append([*head, j + 1, *tail, *(c[i, j].item() for c in columns)])
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """The aggregate view with intervals (:func:`agents.eval.summary.summarize`; cached)."""
+        cached = self.__dict__.get("_summary")
+        if cached is None or cached["policy"] != self.policy:
+            from agents.eval.summary import summarize
+
+            cached = summarize(self)
+            self.__dict__["_summary"] = cached
+        return cached
+
+    def relabel(self, name: str) -> EvalResult:
+        """The same result under another policy name (reports, tables)."""
+        return replace(self, policy=name)
+
+
+# --------------------------------------------------------------------------- policies
+
+
+def _build_policy(policy: PolicySpec, env: Any, scenario: Scenario) -> tuple[Any, str]:
+    if isinstance(policy, str):
+        return make_policy(policy, env, scenario.nominal), policy
+    if isinstance(policy, NamedPolicy):
+        return adapt_to_env(policy.factory(env, scenario.nominal), env), policy.name
+    if hasattr(policy, "predict"):
+        return adapt_to_env(policy, env), type(policy).__name__
+    if callable(policy):
+        built = policy(env, scenario.nominal)
+        return adapt_to_env(built, env), type(built).__name__
+    raise TypeError(
+        "policy must be a name, an object with predict()/reset(), or a factory(env, nominal); "
+        f"got {type(policy).__name__}"
+    )
+
+
+def _check_mode(trajectories: str) -> None:
+    if trajectories not in TRAJECTORY_CHOICES:
+        raise ValueError(
+            f"trajectories must be one of {list(TRAJECTORY_CHOICES)}, got {trajectories!r}"
+        )
+
+
+def _kept(mode: str, episodes: int) -> range:
+    if mode == "all":
+        return range(episodes)
+    if mode == "first":
+        return range(min(FIRST_EPISODES, episodes))
+    return range(0)
+
+
+def block_size(steps: int, episodes: int, max_block: int | None = None) -> int:
+    """Arms stepped together for ``episodes`` episodes of ``steps`` steps (memory-bounded)."""
+    by_memory = max(1, BLOCK_BYTES // (16 * max(steps, 1)))
+    return max(1, min(episodes, by_memory, MAX_BLOCK if max_block is None else max_block))
+
+
+# --------------------------------------------------------------------------- one block
+
+
+@dataclass
+class _Block:
+    """What one block of arms recorded (errors and torques as ``(2, B, n)`` for the metrics)."""
+
+    e: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    steps: NDArray[np.int64]
+    returns: NDArray[np.float64]
+    diverged: NDArray[np.bool_]
+    trajectories: dict[int, Trajectory]
+
+
+def _run_block(
+    policy: Any,
+    venv: TwoLinkArmVectorEnv,
+    seeds: Sequence[int],
+    steps: int,
+    keep: Sequence[int],
+    params: Sequence[ArmParams] | None = None,
+) -> _Block:
+    """Roll out one episode per arm of ``venv`` (seeds ``seeds``), ``keep``: local arm indices."""
+    n_arms = venv.num_envs
+    options = None if params is None else {"params": [p.to_dict() for p in params]}
+    obs, info = venv.reset(seed=[int(s) for s in seeds], options=options)
+    plants = venv.plant_params
+    if hasattr(policy, "reset"):
+        policy.reset()
+    # Errors and torques go to (joint, arm, time) rows for the metrics, through a short
+    # time-major buffer (a cache-friendly transpose every RECORD_CHUNK steps).
+    e_rows = np.empty((2, n_arms, steps))
+    tau_rows = np.empty((2, n_arms, steps))
+    chunk = min(RECORD_CHUNK, steps)
+    e_buf = np.empty((chunk, n_arms, 2))
+    tau_buf = np.empty((chunk, n_arms, 2))
+    keep = list(keep)
+    full = {name: np.empty((steps, len(keep), 2)) for name in ("q", "dq", "qd", "tau", "tau_dist")}
+    returns = np.zeros(n_arms)
+    alive = np.ones(n_arms, dtype=bool)
+    length = np.full(n_arms, steps, dtype=np.int64)
+    state = None
+    start = np.ones(n_arms, dtype=bool)
+    not_start = np.zeros(n_arms, dtype=bool)
+    zero = np.zeros((n_arms, 2), dtype=np.float32)
+    any_dead = False
+    for k in range(steps):
+        c = k % chunk
+        q, qd = info["q"], info["qd"]
+        np.subtract(q, qd, out=e_buf[c])
+        if keep:
+            full["q"][k], full["dq"][k], full["qd"][k] = q[keep], info["dq"][keep], qd[keep]
+        action, state = policy.predict(
+            obs, state=state, episode_start=start if k == 0 else not_start, deterministic=True
+        )
+        if any_dead:
+            action = np.where(alive[:, None], action, zero)
+        obs, reward, terminated, _, info = venv.step(action)
+        tau_buf[c] = info["tau"]
+        if keep:
+            full["tau"][k], full["tau_dist"][k] = info["tau"][keep], info["tau_dist"][keep]
+        if any_dead:
+            returns += np.where(alive, reward, 0.0)
+        else:
+            returns += reward
+        if terminated.any():
+            ended = terminated & alive
+            length[ended] = k + 1
+            alive &= ~terminated
+            any_dead = True
+        if c == chunk - 1 or k == steps - 1:
+            k0 = k - c
+            e_rows[:, :, k0 : k + 1] = e_buf[: c + 1].transpose(2, 1, 0)
+            tau_rows[:, :, k0 : k + 1] = tau_buf[: c + 1].transpose(2, 1, 0)
+    diverged = ~alive  # also an arm that diverged on its very last step
+    t = np.arange(steps) * venv.config.dt
+    kept = {}
+    for j, i in enumerate(keep):
+        n = int(length[i])
+        kept[i] = Trajectory(
+            t[:n].copy(), full["q"][:n, j].copy(), full["dq"][:n, j].copy(),
+            full["qd"][:n, j].copy(), full["tau"][:n, j].copy(), full["tau_dist"][:n, j].copy(),
+            int(seeds[i]), plants[i], float(returns[i]), bool(diverged[i]),
+        )  # fmt: skip
+    return _Block(e_rows, tau_rows, length, returns, diverged, kept)
+
+
+def _block_metrics(
+    block: _Block, dt: float, limit: tuple[float, float], options: dict[str, float]
+) -> dict[str, NDArray[Any]]:
+    """``{name: (B, 2)}``; full-length episodes in one batch, diverged ones each on its prefix."""
+    n_arms, steps = block.e.shape[1], block.e.shape[2]
+    t = np.arange(steps) * dt
+    out = {
+        name: np.zeros((n_arms, 2), dtype=bool if name in _BOOLEAN else np.float64)
+        for name in METRIC_NAMES
+    }
+    full = np.flatnonzero(block.steps == steps)
+    short = np.flatnonzero(block.steps < steps)
+    for j in range(2):
+        groups = [(full, steps)] + [(np.array([i]), int(block.steps[i])) for i in short]
+        for rows, n in groups:
+            if rows.size == 0:
+                continue
+            m = batch_joint_metrics(
+                t[:n], block.e[j, rows, :n], block.tau[j, rows, :n], max_torque=limit[j], **options
+            )
+            for name in METRIC_NAMES:
+                out[name][rows, j] = m[name]
+    out["success"][block.diverged] = False
+    return out
+
+
+_BOOLEAN: Final = ("settled_rel", "settled_abs", "success")
+
+
+# --------------------------------------------------------------------------- the engine
+
+
+def evaluate(
+    policy: PolicySpec,
+    scenario: Scenario,
+    episodes: int | None = None,
+    seed: int | None = None,
+    *,
+    dt: float | None = None,
+    metric_options: dict[str, float] | None = None,
+    trajectories: TrajectoryMode = "first",
+    sink: Callable[[int, Trajectory], None] | None = None,
+    max_block: int | None = None,
+    on_progress: Callable[[int], None] | None = None,
+) -> EvalResult:
+    """Roll out ``policy`` on ``scenario`` in batches and compute every episode's metrics.
+
+    Args:
+        policy: A policy name (``pid``, ``smc-bl``, ``ppo``, ``ppo:PATH``, ...), a policy object
+            whose ``predict`` takes a batch of observations, or a factory
+            ``f(env, nominal) -> policy``. A name is built for the scenario's env with the
+            scenario's nominal model (:func:`agents.eval.policies.make_policy`). Actions are
+            read in units of the policy's own ``max_torque`` if it has one (else the env's).
+        scenario: What to run.
+        episodes: Override the scenario's episode count.
+        seed: Override the scenario's base seed (episode ``i`` uses ``seed + i``).
+        dt: Override the control period (the episode keeps its duration in seconds).
+        metric_options: Keywords for :func:`two_link_env.metrics.batch_joint_metrics`
+            (``rel_band``, ``abs_band``, ``tail``, ``success_tol``, ``cutoff``).
+        trajectories: Which full trajectories to keep in the result: ``"none"``, ``"first"``
+            (the first :data:`FIRST_EPISODES` episodes) or ``"all"``.
+        sink: If given, every kept trajectory is handed to ``sink(episode, trajectory)`` as its
+            block finishes (in episode order) instead of being kept in the result; a writer can
+            then stream any number of episodes to disk.
+        max_block: Largest number of arms stepped together (default: memory-bounded, at most
+            :data:`MAX_BLOCK`); results do not depend on it.
+        on_progress: Called with the number of episodes each finished block held.
+
+    Returns:
+        The per-episode metrics (and the kept trajectories), in seed order.
+
+    Raises:
+        ValueError: For an unknown ``trajectories`` value or bad metric options.
+    """
+    return evaluate_many(
+        policy, [scenario.with_overrides(episodes=episodes, seed=seed, dt=dt)],
+        metric_options=metric_options, trajectories=trajectories, sink=sink,
+        max_block=max_block, on_progress=on_progress,
+    )[0]  # fmt: skip
+
+
+def _group_key(scenario: Scenario) -> tuple[Any, ...] | None:
+    """Scenarios with the same key can share one vector env (they differ only in the plant)."""
+    config = scenario.config
+    if config.randomization is not None:
+        return None  # the randomization is relative to each scenario's own params
+    return (replace(config, params=ArmParams()), scenario.nominal, scenario.steps())
+
+
+def evaluate_many(
+    policy: PolicySpec,
+    scenarios: Sequence[Scenario],
+    *,
+    metric_options: dict[str, float] | None = None,
+    trajectories: TrajectoryMode = "first",
+    sink: Callable[[int, Trajectory], None] | None = None,
+    max_block: int | None = None,
+    on_progress: Callable[[int], None] | None = None,
+) -> list[EvalResult]:
+    """:func:`evaluate` of one policy on several scenarios, batching them where it can.
+
+    Scenarios that differ only in their fixed plant (the cells of a mass sweep at one
+    disturbance) run as arms of one vector env, each arm reset with its own episode's seed and its
+    scenario's plant; others run one after another. Every result equals that of
+    :func:`evaluate` on its scenario alone.
+
+    Returns:
+        One result per scenario, in order.
+    """
+    _check_mode(trajectories)
+    options = dict(metric_options or {})
+    groups: dict[Any, list[int]] = {}
+    for index, scenario in enumerate(scenarios):
+        key = _group_key(scenario)
+        groups.setdefault(("alone", index) if key is None else key, []).append(index)
+    results: list[EvalResult | None] = [None] * len(scenarios)
+    for members in groups.values():
+        for index, result in zip(
+            members,
+            _evaluate_group(
+                policy, [scenarios[i] for i in members], options, trajectories, sink, max_block,
+                on_progress,
+            ),
+            strict=True,
+        ):  # fmt: skip
+            results[index] = result
+    return [r for r in results if r is not None]
+
+
+def _evaluate_group(
+    policy: PolicySpec,
+    scenarios: Sequence[Scenario],
+    options: dict[str, float],
+    mode: str,
+    sink: Callable[[int, Trajectory], None] | None,
+    max_block: int | None,
+    on_progress: Callable[[int], None] | None,
+) -> list[EvalResult]:
+    """Scenarios of one group: same config but the plant, same nominal model, same length."""
+    first = scenarios[0]
+    steps = first.steps()
+    # (scenario index, episode index) of every arm, scenario-major
+    jobs = [(s, i) for s, sc in enumerate(scenarios) for i in range(sc.episodes)]
+    size = block_size(steps, len(jobs), max_block)
+    fixed_plants = len(scenarios) > 1
+    venv = TwoLinkArmVectorEnv(
+        size, max_episode_steps=None, autoreset_mode="Disabled", **first.env_kwargs()
+    )
+    try:
+        built, name = _build_policy(policy, venv, first)
+        limit = policy_max_torque(built, venv)
+        per = [_Collector(sc) for sc in scenarios]
+        for lo in range(0, len(jobs), size):
+            chunk = jobs[lo : lo + size]
+            if len(chunk) < venv.num_envs:
+                venv.close()
+                venv = TwoLinkArmVectorEnv(
+                    len(chunk), max_episode_steps=None, autoreset_mode="Disabled",
+                    **first.env_kwargs(),
+                )  # fmt: skip
+                built, _ = _build_policy(policy, venv, first)
+            seeds = [scenarios[s].seed + i for s, i in chunk]
+            keep = [k for k, (s, i) in enumerate(chunk) if i in _kept(mode, scenarios[s].episodes)]
+            plants = [scenarios[s].config.params for s, _ in chunk] if fixed_plants else None
+            block = _run_block(built, venv, seeds, steps, keep, plants)
+            metrics = _block_metrics(block, first.config.dt, limit, options)
+            for k, (s, i) in enumerate(chunk):
+                per[s].add(i, k, block, metrics)
+            for k in keep:
+                s, i = chunk[k]
+                if sink is not None:
+                    sink(i, block.trajectories[k])
+                else:
+                    per[s].trajectories[i] = block.trajectories[k]
+            if on_progress is not None:
+                on_progress(len(chunk))
+    finally:
+        venv.close()
+    return [c.result(name, limit, options) for c in per]
+
+
+class _Collector:
+    """Per-episode arrays of one scenario, filled block by block."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        n = scenario.episodes
+        self.scenario = scenario
+        self.seeds = np.asarray(scenario.seeds(), dtype=np.int64)
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.returns = np.zeros(n)
+        self.diverged = np.zeros(n, dtype=bool)
+        self.metrics = {
+            name: np.zeros((n, 2), dtype=bool if name in _BOOLEAN else np.float64)
+            for name in METRIC_NAMES
+        }
+        self.trajectories: dict[int, Trajectory] = {}
+
+    def add(self, i: int, k: int, block: _Block, metrics: dict[str, NDArray[Any]]) -> None:
+        self.steps[i] = block.steps[k]
+        self.returns[i] = block.returns[k]
+        self.diverged[i] = block.diverged[k]
+        for name in METRIC_NAMES:
+            self.metrics[name][i] = metrics[name][k]
+
+    def result(self, name: str, limit: tuple[float, float], options: dict) -> EvalResult:
+        return EvalResult(
+            name, self.scenario, self.seeds, self.steps, self.returns, self.diverged,
+            self.metrics, limit, dict(options), dict(sorted(self.trajectories.items())),
+        )  # fmt: skip
+
+
+def total_episodes(scenarios: Sequence[Scenario]) -> int:
+    """Episodes of one policy over ``scenarios`` (for progress bars)."""
+    return int(sum(s.episodes for s in scenarios))
+
+
+__all__ = [
+    "EPISODE_COLUMNS",
+    "TRAJECTORY_CHOICES",
+    "TRAJECTORY_COLUMNS",
+    "EvalResult",
+    "Trajectory",
+    "evaluate",
+    "evaluate_many",
+]
