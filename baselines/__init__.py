@@ -1,4 +1,4 @@
-"""Classical controllers of the two-link arm as fixed policies (PID, sliding mode, computed torque).
+"""Controllers of the two-link arm as fixed policies (PID, sliding mode, computed torque, ...).
 
 Every controller has stable-baselines3's policy call, so it drops in wherever a trained agent
 does (``evaluate_policy``, the project's evaluator)::
@@ -15,7 +15,9 @@ does (``evaluate_policy``, the project's evaluator)::
 
 Names (:func:`available`): ``pid`` (thesis, inertia-scaled), ``pid-torque`` (per-joint torque
 PID, gravity compensation), ``smc`` (sign), ``smc-bl`` (boundary layer ``sat(s/Φ)`` with the
-discrete-time default ``Φ = 2 K dt``), ``smc-tanh`` and ``ctc`` (computed-torque PD). Overrides
+discrete-time default ``Φ = 2 K dt``), ``smc-tanh``, ``ctc`` (computed-torque PD) and
+``adaptive`` (Slotine–Li adaptive control of the five inertial and gravity parameters; the
+estimates are the policy's state, :meth:`AdaptiveController.estimates` reads them). Overrides
 by keyword: ``nominal=ArmParams(m1=10, m2=10)``, ``gains=...``, single gain fields (``k=``,
 ``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``, ``gravity_compensation=``. Controllers read
 only the observation, their nominal model and ``dt``; they import no ML framework.
@@ -80,6 +82,14 @@ How to add a controller
 
 from __future__ import annotations
 
+from baselines.adaptive import (
+    ADAPTIVE_GAINS,
+    PARAMETER_NAMES,
+    AdaptiveController,
+    AdaptiveGains,
+    parameters,
+    regressor,
+)
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.factory import available, describe, env_config, make, register
@@ -98,13 +108,17 @@ from baselines.smc import (
 )
 
 __all__ = [
+    "ADAPTIVE_GAINS",
     "BOUNDARY_LAYER_RATIO",
     "CTC_GAINS",
+    "PARAMETER_NAMES",
     "PID",
     "SWITCHING_FUNCTIONS",
     "THESIS_PID_GAINS",
     "THESIS_SMC_GAINS",
     "TORQUE_PID_GAINS",
+    "AdaptiveController",
+    "AdaptiveGains",
     "CTCGains",
     "ComputedTorque",
     "Controller",
@@ -120,5 +134,7 @@ __all__ = [
     "env_config",
     "layer_ratio",
     "make",
+    "parameters",
     "register",
+    "regressor",
 ]

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any, Final
 
+from baselines.adaptive import ADAPTIVE_GAINS, AdaptiveController, AdaptiveGains
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
@@ -52,6 +53,12 @@ def _ctc(config: EnvConfig, nominal: ArmParams, gains: CTCGains) -> ComputedTorq
     return ComputedTorque(dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains)
 
 
+def _adaptive(config: EnvConfig, nominal: ArmParams, gains: AdaptiveGains) -> AdaptiveController:
+    return AdaptiveController(
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains
+    )
+
+
 _SMC_DEFAULT = SMCGains()  # thesis λ, K; Φ = 2 K dt at the env's dt (see baselines.smc)
 
 REGISTRY: Final[dict[str, _Entry]] = {
@@ -80,6 +87,10 @@ REGISTRY: Final[dict[str, _Entry]] = {
     "ctc": _Entry(
         "computed-torque PD, critically damped at 4 rad/s",
         CTCGains, CTC_GAINS, {}, _ctc,
+    ),
+    "adaptive": _Entry(
+        "Slotine-Li adaptive control, tau = Y a_hat - K_D s, a_hat' = -Gamma Y^T s, projected",
+        AdaptiveGains, ADAPTIVE_GAINS, {}, _adaptive,
     ),
 }  # fmt: skip
 """Factory names and how each is built."""
