@@ -17,7 +17,9 @@ Names (:func:`available`): ``pid`` (thesis, inertia-scaled), ``pid-torque`` (per
 PID, gravity compensation), ``smc`` (sign), ``smc-bl`` (boundary layer ``sat(s/Φ)`` with the
 discrete-time default ``Φ = 2 K dt``), ``smc-tanh``, ``ctc`` (computed-torque PD) and
 ``adaptive`` (Slotine–Li adaptive control of the five inertial and gravity parameters; the
-estimates are the policy's state, :meth:`AdaptiveController.estimates` reads them). Overrides
+estimates are the policy's state, :meth:`AdaptiveController.estimates` reads them) and
+``smc-st`` (super-twisting sliding mode: continuous torque, gains from a bound on the
+perturbation's rate). Overrides
 by keyword: ``nominal=ArmParams(m1=10, m2=10)``, ``gains=...``, single gain fields (``k=``,
 ``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``, ``gravity_compensation=``. Controllers read
 only the observation, their nominal model and ``dt``; they import no ML framework.
@@ -106,6 +108,11 @@ from baselines.smc import (
     discrete_boundary_layer,
     layer_ratio,
 )
+from baselines.supertwisting import (
+    SUPER_TWISTING_GAINS,
+    SuperTwistingController,
+    SuperTwistingGains,
+)
 
 __all__ = [
     "ADAPTIVE_GAINS",
@@ -113,6 +120,7 @@ __all__ = [
     "CTC_GAINS",
     "PARAMETER_NAMES",
     "PID",
+    "SUPER_TWISTING_GAINS",
     "SWITCHING_FUNCTIONS",
     "THESIS_PID_GAINS",
     "THESIS_SMC_GAINS",
@@ -127,6 +135,8 @@ __all__ = [
     "SMCGains",
     "SlidingDesign",
     "SlidingModeController",
+    "SuperTwistingController",
+    "SuperTwistingGains",
     "available",
     "describe",
     "design_switching_gains",

@@ -11,6 +11,11 @@ from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import SlidingModeController, SMCGains
+from baselines.supertwisting import (
+    SUPER_TWISTING_GAINS,
+    SuperTwistingController,
+    SuperTwistingGains,
+)
 from two_link_env.params import ArmParams
 from two_link_env.simulation import EnvConfig
 
@@ -59,6 +64,14 @@ def _adaptive(config: EnvConfig, nominal: ArmParams, gains: AdaptiveGains) -> Ad
     )
 
 
+def _super_twisting(
+    config: EnvConfig, nominal: ArmParams, gains: SuperTwistingGains
+) -> SuperTwistingController:
+    return SuperTwistingController(
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains
+    )
+
+
 _SMC_DEFAULT = SMCGains()  # thesis λ, K; Φ = 2 K dt at the env's dt (see baselines.smc)
 
 REGISTRY: Final[dict[str, _Entry]] = {
@@ -83,6 +96,10 @@ REGISTRY: Final[dict[str, _Entry]] = {
     "smc-tanh": _Entry(
         "sliding mode, phi = tanh(s/Phi), Phi = 2 K dt by default",
         SMCGains, _SMC_DEFAULT, {}, _smc("tanh"),
+    ),
+    "smc-st": _Entry(
+        "super-twisting sliding mode, u = -k1 |s|^0.5 sign(s) + v, v' = -k2 sign(s)",
+        SuperTwistingGains, SUPER_TWISTING_GAINS, {}, _super_twisting,
     ),
     "ctc": _Entry(
         "computed-torque PD, critically damped at 4 rad/s",
