@@ -19,7 +19,9 @@ discrete-time default ``Φ = 2 K dt``), ``smc-tanh``, ``ctc`` (computed-torque P
 ``adaptive`` (Slotine–Li adaptive control of the five inertial and gravity parameters; the
 estimates are the policy's state, :meth:`AdaptiveController.estimates` reads them) and
 ``smc-st`` (super-twisting sliding mode: continuous torque, gains from a bound on the
-perturbation's rate). Overrides
+perturbation's rate) and ``mpc`` (nonlinear MPC on the nominal model with hard torque limits;
+needs CasADi, ``pip install "two-link-arm[mpc]"``, imported only when ``mpc`` is built; a few
+ms per arm and step). Overrides
 by keyword: ``nominal=ArmParams(m1=10, m2=10)``, ``gains=...``, single gain fields (``k=``,
 ``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``, ``gravity_compensation=``. Controllers read
 only the observation, their nominal model and ``dt``; they import no ML framework.
@@ -95,6 +97,7 @@ from baselines.adaptive import (
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.factory import available, describe, env_config, make, register
+from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import (
     BOUNDARY_LAYER_RATIO,
@@ -118,6 +121,7 @@ __all__ = [
     "ADAPTIVE_GAINS",
     "BOUNDARY_LAYER_RATIO",
     "CTC_GAINS",
+    "MPC_GAINS",
     "PARAMETER_NAMES",
     "PID",
     "SUPER_TWISTING_GAINS",
@@ -131,6 +135,8 @@ __all__ = [
     "ComputedTorque",
     "Controller",
     "DiscreteTimeWarning",
+    "MPCGains",
+    "ModelPredictiveController",
     "PIDGains",
     "SMCGains",
     "SlidingDesign",

@@ -9,6 +9,7 @@ from typing import Any, Final
 from baselines.adaptive import ADAPTIVE_GAINS, AdaptiveController, AdaptiveGains
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
+from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import SlidingModeController, SMCGains
 from baselines.supertwisting import (
@@ -72,6 +73,12 @@ def _super_twisting(
     )
 
 
+def _mpc(config: EnvConfig, nominal: ArmParams, gains: MPCGains) -> ModelPredictiveController:
+    return ModelPredictiveController(
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains
+    )
+
+
 _SMC_DEFAULT = SMCGains()  # thesis λ, K; Φ = 2 K dt at the env's dt (see baselines.smc)
 
 REGISTRY: Final[dict[str, _Entry]] = {
@@ -104,6 +111,10 @@ REGISTRY: Final[dict[str, _Entry]] = {
     "ctc": _Entry(
         "computed-torque PD, critically damped at 4 rad/s",
         CTCGains, CTC_GAINS, {}, _ctc,
+    ),
+    "mpc": _Entry(
+        "nonlinear MPC on the nominal model (CasADi/IPOPT, multiple shooting, hard torque limits)",
+        MPCGains, MPC_GAINS, {}, _mpc,
     ),
     "adaptive": _Entry(
         "Slotine-Li adaptive control, tau = Y a_hat - K_D s, a_hat' = -Gamma Y^T s, projected",
