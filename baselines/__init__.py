@@ -1,4 +1,4 @@
-"""Classical controllers of the two-link arm as fixed policies (PID, sliding mode, computed torque).
+"""Controllers of the two-link arm as fixed policies (PID, sliding mode, computed torque, ...).
 
 Every controller has stable-baselines3's policy call, so it drops in wherever a trained agent
 does (``evaluate_policy``, the project's evaluator)::
@@ -15,7 +15,13 @@ does (``evaluate_policy``, the project's evaluator)::
 
 Names (:func:`available`): ``pid`` (thesis, inertia-scaled), ``pid-torque`` (per-joint torque
 PID, gravity compensation), ``smc`` (sign), ``smc-bl`` (boundary layer ``sat(s/Φ)`` with the
-discrete-time default ``Φ = 2 K dt``), ``smc-tanh`` and ``ctc`` (computed-torque PD). Overrides
+discrete-time default ``Φ = 2 K dt``), ``smc-tanh``, ``ctc`` (computed-torque PD) and
+``adaptive`` (Slotine–Li adaptive control of the five inertial and gravity parameters; the
+estimates are the policy's state, :meth:`AdaptiveController.estimates` reads them) and
+``smc-st`` (super-twisting sliding mode: continuous torque, gains from a bound on the
+perturbation's rate) and ``mpc`` (nonlinear MPC on the nominal model with hard torque limits;
+needs CasADi, ``pip install "two-link-arm[mpc]"``, imported only when ``mpc`` is built; a few
+ms per arm and step). Overrides
 by keyword: ``nominal=ArmParams(m1=10, m2=10)``, ``gains=...``, single gain fields (``k=``,
 ``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``, ``gravity_compensation=``. Controllers read
 only the observation, their nominal model and ``dt``; they import no ML framework.
@@ -80,9 +86,18 @@ How to add a controller
 
 from __future__ import annotations
 
+from baselines.adaptive import (
+    ADAPTIVE_GAINS,
+    PARAMETER_NAMES,
+    AdaptiveController,
+    AdaptiveGains,
+    parameters,
+    regressor,
+)
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.factory import available, describe, env_config, make, register
+from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import (
     BOUNDARY_LAYER_RATIO,
@@ -96,23 +111,38 @@ from baselines.smc import (
     discrete_boundary_layer,
     layer_ratio,
 )
+from baselines.supertwisting import (
+    SUPER_TWISTING_GAINS,
+    SuperTwistingController,
+    SuperTwistingGains,
+)
 
 __all__ = [
+    "ADAPTIVE_GAINS",
     "BOUNDARY_LAYER_RATIO",
     "CTC_GAINS",
+    "MPC_GAINS",
+    "PARAMETER_NAMES",
     "PID",
+    "SUPER_TWISTING_GAINS",
     "SWITCHING_FUNCTIONS",
     "THESIS_PID_GAINS",
     "THESIS_SMC_GAINS",
     "TORQUE_PID_GAINS",
+    "AdaptiveController",
+    "AdaptiveGains",
     "CTCGains",
     "ComputedTorque",
     "Controller",
     "DiscreteTimeWarning",
+    "MPCGains",
+    "ModelPredictiveController",
     "PIDGains",
     "SMCGains",
     "SlidingDesign",
     "SlidingModeController",
+    "SuperTwistingController",
+    "SuperTwistingGains",
     "available",
     "describe",
     "design_switching_gains",
@@ -120,5 +150,7 @@ __all__ = [
     "env_config",
     "layer_ratio",
     "make",
+    "parameters",
     "register",
+    "regressor",
 ]

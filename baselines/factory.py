@@ -6,10 +6,17 @@ from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import Any, Final
 
+from baselines.adaptive import ADAPTIVE_GAINS, AdaptiveController, AdaptiveGains
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
+from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import SlidingModeController, SMCGains
+from baselines.supertwisting import (
+    SUPER_TWISTING_GAINS,
+    SuperTwistingController,
+    SuperTwistingGains,
+)
 from two_link_env.params import ArmParams
 from two_link_env.simulation import EnvConfig
 
@@ -52,6 +59,26 @@ def _ctc(config: EnvConfig, nominal: ArmParams, gains: CTCGains) -> ComputedTorq
     return ComputedTorque(dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains)
 
 
+def _adaptive(config: EnvConfig, nominal: ArmParams, gains: AdaptiveGains) -> AdaptiveController:
+    return AdaptiveController(
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains
+    )
+
+
+def _super_twisting(
+    config: EnvConfig, nominal: ArmParams, gains: SuperTwistingGains
+) -> SuperTwistingController:
+    return SuperTwistingController(
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains
+    )
+
+
+def _mpc(config: EnvConfig, nominal: ArmParams, gains: MPCGains) -> ModelPredictiveController:
+    return ModelPredictiveController(
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains
+    )
+
+
 _SMC_DEFAULT = SMCGains()  # thesis λ, K; Φ = 2 K dt at the env's dt (see baselines.smc)
 
 REGISTRY: Final[dict[str, _Entry]] = {
@@ -77,9 +104,21 @@ REGISTRY: Final[dict[str, _Entry]] = {
         "sliding mode, phi = tanh(s/Phi), Phi = 2 K dt by default",
         SMCGains, _SMC_DEFAULT, {}, _smc("tanh"),
     ),
+    "smc-st": _Entry(
+        "super-twisting sliding mode, u = -k1 |s|^0.5 sign(s) + v, v' = -k2 sign(s)",
+        SuperTwistingGains, SUPER_TWISTING_GAINS, {}, _super_twisting,
+    ),
     "ctc": _Entry(
         "computed-torque PD, critically damped at 4 rad/s",
         CTCGains, CTC_GAINS, {}, _ctc,
+    ),
+    "mpc": _Entry(
+        "nonlinear MPC on the nominal model (CasADi/IPOPT, multiple shooting, hard torque limits)",
+        MPCGains, MPC_GAINS, {}, _mpc,
+    ),
+    "adaptive": _Entry(
+        "Slotine-Li adaptive control, tau = Y a_hat - K_D s, a_hat' = -Gamma Y^T s, projected",
+        AdaptiveGains, ADAPTIVE_GAINS, {}, _adaptive,
     ),
 }  # fmt: skip
 """Factory names and how each is built."""
