@@ -230,7 +230,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from agents.io import atomic_write_csv, atomic_write_json, atomic_write_text
 
     started = time.perf_counter()
-    names = args.policies if args.policies else policy_names.available()
+    names = args.policies if args.policies else policy_names.default_policies()
     if not names:
         raise UsageError("no policies available (is the baselines package installed?)")
     _check_policies(names)
@@ -512,7 +512,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="POLICY",
-        help="policies (default: every baseline, plus the shipped PPO agent if any)",
+        help="policies (default: every baseline except mpc, which is slow, plus the shipped PPO "
+        "agent)",
     )
     p.add_argument(
         "--scenarios",

@@ -59,12 +59,22 @@ def baseline_names() -> list[str]:
     return list(baselines.available())
 
 
+NOT_BY_DEFAULT: Final = ("mpc",)
+"""Policies ``compare`` leaves out unless named: ``mpc`` solves a nonlinear program per arm and
+step (about 6-14 ms each here), minutes for the default comparison's thousands of episodes."""
+
+
 def available() -> list[str]:
-    """Every name :func:`make_policy` accepts except ``ppo:PATH``: ``compare``'s default list."""
+    """Every name :func:`make_policy` accepts except ``ppo:PATH``."""
     names = baseline_names()
     if shipped_agent_path() is not None:
         names.append(SHIPPED_NAME)
     return names
+
+
+def default_policies() -> list[str]:
+    """``compare``'s default list: :func:`available` without :data:`NOT_BY_DEFAULT`."""
+    return [n for n in available() if n not in NOT_BY_DEFAULT]
 
 
 def describe_valid() -> str:
@@ -177,7 +187,10 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
         import baselines
 
         kwargs = {} if nominal is None else {"nominal": nominal}
-        policy = baselines.make(name, env, **kwargs)
+        try:
+            policy = baselines.make(name, env, **kwargs)
+        except ImportError as exc:  # an optional extra (casadi for mpc) is missing
+            raise UnknownPolicyError(f"policy {name!r}: {exc}") from None
     return adapt_to_env(policy, env)
 
 
