@@ -1,4 +1,4 @@
-"""External joint-torque disturbances (SPEC §4): sinusoid, step, impulse, band-limited noise.
+"""External joint-torque disturbances: sinusoid, step, impulse, band-limited noise.
 
 Every disturbance is a frozen dataclass whose per-joint fields are numbers or distributions
 (:class:`~two_link_env.params.UniformAbsolute`, :class:`~two_link_env.params.UniformScale`, the
@@ -193,59 +193,10 @@ class BandLimitedNoise:
 
 
 Disturbance = Sinusoid | Step | Impulse | BandLimitedNoise
-"""Any single disturbance; the env takes one or a sequence of them (their sum)."""
+"""Any single disturbance; the env takes one or a sequence of them (their sum).
 
-DISTURBANCE_KINDS: Final = {
-    "sinusoid": Sinusoid,
-    "step": Step,
-    "impulse": Impulse,
-    "noise": BandLimitedNoise,
-}
-"""Names accepted where disturbances are given as data (``{"kind": "sinusoid", ...}``)."""
-
-
-def disturbance_from_dict(data: dict) -> Disturbance:
-    """Build a disturbance from ``{"kind": name, **fields}``, rejecting unknown kinds and keys."""
-    if not isinstance(data, dict) or "kind" not in data:
-        raise ValueError(f"a disturbance must be a mapping with a 'kind' key, got {data!r}")
-    data = dict(data)
-    kind = data.pop("kind")
-    if kind not in DISTURBANCE_KINDS:
-        raise ValueError(f"unknown disturbance kind {kind!r}; allowed: {sorted(DISTURBANCE_KINDS)}")
-    cls = DISTURBANCE_KINDS[kind]
-    allowed = set(cls.__dataclass_fields__)
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise ValueError(
-            f"unknown key(s) {unknown} for disturbance {kind!r}; allowed: {sorted(allowed)}"
-        )
-    return cls(**data)
-
-
-def as_disturbances(value) -> tuple[Disturbance, ...]:
-    """Normalize ``None``, one disturbance, or a sequence of them to a tuple (validated)."""
-    if value is None:
-        return ()
-    if isinstance(value, (Sinusoid, Step, Impulse, BandLimitedNoise)):
-        return (value,)
-    if isinstance(value, dict):
-        return (disturbance_from_dict(value),)
-    if isinstance(value, str):
-        raise ValueError(
-            f"disturbance must be None, a disturbance object or a sequence of them; got the "
-            f"string {value!r} (kinds: {sorted(DISTURBANCE_KINDS)})"
-        )
-    try:
-        items = tuple(value)
-    except TypeError:
-        raise TypeError(
-            f"disturbance must be None, a disturbance object or a sequence of them, got "
-            f"{type(value).__name__}"
-        ) from None
-    out = []
-    for item in items:
-        out.extend(as_disturbances(item))
-    return tuple(out)
+Their plain-data form (``{"kind": "sinusoid", ...}``) is read and written by
+:mod:`two_link_env.config_data`."""
 
 
 def sample_terms(disturbances: tuple[Disturbance, ...], rng: np.random.Generator) -> np.ndarray:

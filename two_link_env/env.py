@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -9,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from two_link_env.disturbances import Disturbance
+from two_link_env.config_data import DisturbanceData
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import ArmParams, ParamRandomization
 from two_link_env.simulation import (
@@ -211,12 +212,12 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         *,
         dt: float = 0.01,
         substeps: int = 2,
-        params: ArmParams | dict[str, Any] | None = None,
-        max_torque: float | tuple[float, float] = (200.0, 200.0),
-        task: str | Task = "thesis",
-        randomization: ParamRandomization | None = None,
-        disturbance: Disturbance | tuple[Disturbance, ...] | None = None,
-        observation_noise: float | tuple[float, float] = (0.0, 0.0),
+        params: ArmParams | Mapping[str, Any] | None = None,
+        max_torque: float | Sequence[float] = (200.0, 200.0),
+        task: str | Task | Mapping[str, Any] = "thesis",
+        randomization: ParamRandomization | Mapping[str, Any] | None = None,
+        disturbance: DisturbanceData | Sequence[DisturbanceData] | None = None,
+        observation_noise: float | Sequence[float] = (0.0, 0.0),
         reward_tracking_weight: float = 1.0,
         reward_velocity_weight: float = 0.01,
         reward_control_weight: float = 0.01,

@@ -7,6 +7,7 @@ Everything here is plain data. Randomness never lives in these objects: sampling
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import Any, Final
 
@@ -39,25 +40,45 @@ def _non_negative(name: str, value: Any) -> float:
     return value
 
 
+def is_number(value: Any) -> bool:
+    """Whether ``value`` is a real number (Python or NumPy, not ``bool``)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def as_items(value: Any) -> tuple[Any, ...] | None:
+    """The elements of a list-like ``value``, or ``None`` if it is not one.
+
+    List-like means any :class:`collections.abc.Sequence` except strings and bytes (so tuples,
+    lists and OmegaConf ``ListConfig``), or a one-dimensional NumPy array.
+    """
+    if isinstance(value, np.ndarray):
+        return tuple(value.tolist()) if value.ndim == 1 else None
+    if isinstance(value, Sequence) and not isinstance(value, (str, bytes, bytearray)):
+        return tuple(value)
+    return None
+
+
 def pair(name: str, value: Any, check=_finite) -> tuple[float, float]:
     """Return ``value`` as a validated per-joint pair; a scalar is used for both joints.
 
     Args:
         name: Parameter name used in error messages.
-        value: A number or a sequence of two numbers.
+        value: A number or a sequence of two numbers (any list-like, see :func:`as_items`).
         check: Validator applied to each element (``name[i]`` is reported on failure).
 
     Raises:
-        TypeError: If ``value`` is neither a number nor a length-2 sequence of numbers.
-        ValueError: If an element fails ``check``.
+        TypeError: If ``value`` is neither a number nor a sequence.
+        ValueError: If ``value`` is a sequence whose length is not 2, or an element fails
+            ``check``.
     """
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+    if is_number(value):
         value = (value, value)
-    try:
-        items = tuple(np.asarray(value, dtype=object).reshape(-1))
-    except Exception as exc:  # pragma: no cover - defensive
-        raise TypeError(f"{name} must be a number or a pair of numbers") from exc
-    if len(items) != 2 or np.ndim(np.asarray(value, dtype=object)) != 1:
+    items = as_items(value)
+    if items is None:
+        raise TypeError(
+            f"{name} must be a number or a pair (joint 1, joint 2), got {type(value).__name__}"
+        )
+    if len(items) != 2:
         raise ValueError(f"{name} must be a number or a pair (joint 1, joint 2), got {value!r}")
     return (check(f"{name}[0]", items[0]), check(f"{name}[1]", items[1]))
 
@@ -92,17 +113,23 @@ class ArmParams:
         object.__setattr__(self, "friction", pair("friction", self.friction, _non_negative))
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ArmParams:
-        """Build from a mapping, rejecting unknown keys (the inverse of :meth:`to_dict`)."""
+    def from_dict(cls, data: Mapping[str, Any] | ArmParams) -> ArmParams:
+        """Build from a mapping, rejecting unknown keys (the inverse of :meth:`to_dict`).
+
+        Raises:
+            TypeError: If ``data`` is neither an ``ArmParams`` nor a mapping, or a value has the
+                wrong type.
+            ValueError: For unknown keys (the allowed ones are listed) or invalid values.
+        """
         if isinstance(data, ArmParams):
             return data
-        if not isinstance(data, dict):
-            raise TypeError(f"params must be an ArmParams or a dict, got {type(data).__name__}")
-        allowed = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - allowed)
+        if not isinstance(data, Mapping):
+            raise TypeError(f"params must be an ArmParams or a mapping, got {type(data).__name__}")
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted((k for k in data if k not in allowed), key=str)
         if unknown:
-            raise ValueError(f"unknown ArmParams key(s) {unknown}; allowed: {sorted(allowed)}")
-        return cls(**data)
+            raise ValueError(f"unknown ArmParams key(s) {unknown}; allowed: {allowed}")
+        return cls(**{str(k): v for k, v in data.items()})
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dictionary (JSON/YAML friendly)."""
@@ -174,11 +201,21 @@ def sample_value(
 
 
 def check_distribution(name: str, value: Any, allow_number: bool = True) -> Any:
-    """Validate that ``value`` is ``None``, a number (if allowed) or a distribution."""
+    """Validate that ``value`` is ``None``, a number (if allowed) or a distribution.
+
+    Raises:
+        TypeError: For any other type (the message names ``name`` and the allowed types).
+        ValueError: For a non-finite number.
+    """
     if value is None or isinstance(value, (UniformAbsolute, UniformScale)):
         return value
-    if allow_number:
+    if allow_number and is_number(value):
         return _finite(name, value)
+    if allow_number:
+        raise TypeError(
+            f"{name} must be a real number or a distribution (UniformScale, UniformAbsolute), "
+            f"got {type(value).__name__}"
+        )
     raise TypeError(
         f"{name} must be None, UniformScale or UniformAbsolute, got {type(value).__name__}"
     )
@@ -238,16 +275,15 @@ def sampled_pair(name: str, value: Any) -> tuple[float | Distribution, float | D
 
     A single number or distribution applies to both joints (independent draws for a distribution).
     """
-    if isinstance(value, (UniformAbsolute, UniformScale)) or (
-        isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    ):
+    if isinstance(value, (UniformAbsolute, UniformScale)) or is_number(value):
         value = (value, value)
-    if not isinstance(value, (tuple, list)) or len(value) != 2:
+    items = as_items(value)
+    if items is None or len(items) != 2:
         raise ValueError(
             f"{name} must be a number, a distribution, or a pair of them (joint 1, joint 2); "
             f"got {value!r}"
         )
-    return tuple(check_distribution(f"{name}[{j}]", v) for j, v in enumerate(value))  # type: ignore[return-value]
+    return tuple(check_distribution(f"{name}[{j}]", v) for j, v in enumerate(items))  # type: ignore[return-value]
 
 
 def sample_pair(value: tuple, rng: np.random.Generator, nominal: tuple = (1.0, 1.0)) -> tuple:

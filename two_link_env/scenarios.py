@@ -1,4 +1,4 @@
-"""Named evaluation scenarios (SPEC §7): the env settings, the controller's model and the seeds.
+"""Named evaluation scenarios: the env settings, the controller's model and the seeds.
 
 A :class:`Scenario` is plain, frozen data. It fixes
 
@@ -26,10 +26,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
-from two_link_env.disturbances import DISTURBANCE_KINDS, Sinusoid, disturbance_from_dict
+from two_link_env.config_data import params_from_data
+from two_link_env.disturbances import Sinusoid
 from two_link_env.params import ArmParams, ParamRandomization, UniformAbsolute, UniformScale
-from two_link_env.simulation import EnvConfig
-from two_link_env.tasks import SetpointTask, TrackingTask, random_targets
+from two_link_env.simulation import ENV_KEYS, EnvConfig
+from two_link_env.tasks import TrackingTask, random_targets
 
 NON_BINDING_TORQUE: Final = 1.0e4
 """Torque limit (N·m) of the thesis scenarios: the thesis has none, and this one never binds."""
@@ -39,27 +40,6 @@ THESIS_DURATION: Final = 10.0
 
 SCENARIO_KEYS: Final = ("name", "description", "env", "nominal", "duration", "episodes", "seed")
 """Top-level keys of a scenario YAML file."""
-
-ENV_KEYS: Final = {
-    "dt": "dt",
-    "substeps": "substeps",
-    "params": "params",
-    "max_torque": "max_torque",
-    "task": "task",
-    "randomization": "randomization",
-    "disturbance": "disturbances",
-    "observation_noise": "observation_noise",
-    "reward_tracking_weight": "reward_tracking_weight",
-    "reward_velocity_weight": "reward_velocity_weight",
-    "reward_control_weight": "reward_control_weight",
-    "divergence_penalty": "divergence_penalty",
-    "max_speed": "max_speed",
-}
-"""Keys of a scenario's ``env`` section (the env's keywords) -> :class:`EnvConfig` fields."""
-
-TASK_KINDS: Final = ("setpoint", "tracking", "random")
-DISTRIBUTION_KINDS: Final = {"uniform_scale": UniformScale, "uniform_absolute": UniformAbsolute}
-
 
 MAX_STEPS: Final = 10_000_000
 """Longest episode a scenario may ask for (control steps), e.g. 1000 s at dt = 0.1 ms."""
@@ -155,7 +135,7 @@ class Scenario:
         return {
             "name": self.name,
             "description": self.description,
-            "env": config_to_dict(self.config),
+            "env": self.config.to_dict(),
             "nominal": self.nominal.to_dict(),
             "duration": self.duration,
             "episodes": self.episodes,
@@ -170,163 +150,31 @@ def _check_int(name: str, value: Any, minimum: int) -> None:
         raise ScenarioError(f"{name} must be an int >= {minimum}, got {value}")
 
 
-# --------------------------------------------------------------------------- encoding to data
+# --------------------------------------------------------------------------- env settings
 
-
-def _encode(value: Any) -> Any:
-    if isinstance(value, UniformScale):
-        return {"uniform_scale": [value.low, value.high]}
-    if isinstance(value, UniformAbsolute):
-        return {"uniform_absolute": [value.low, value.high]}
-    if isinstance(value, tuple | list):
-        return [_encode(v) for v in value]
-    if isinstance(value, float) and math.isinf(value):
-        return "inf" if value > 0 else "-inf"
-    return value
-
-
-def _encode_fields(obj: Any) -> dict[str, Any]:
-    return {f.name: _encode(getattr(obj, f.name)) for f in dataclasses.fields(obj)}
-
-
-_DISTURBANCE_NAMES: Final = {cls: name for name, cls in DISTURBANCE_KINDS.items()}
-
-
-def config_to_dict(config: EnvConfig) -> dict[str, Any]:
-    """The env settings as plain data, with the env's keyword names (``disturbance``, ...)."""
-    out: dict[str, Any] = {}
-    for key, attr in ENV_KEYS.items():
-        value = getattr(config, attr)
-        if attr == "params":
-            out[key] = value.to_dict()
-        elif attr == "task":
-            kind = "setpoint" if isinstance(value, SetpointTask) else "tracking"
-            out[key] = {"kind": kind, **_encode_fields(value)}
-        elif attr == "randomization":
-            out[key] = None if value is None else _encode_fields(value)
-        elif attr == "disturbances":
-            out[key] = [{"kind": _DISTURBANCE_NAMES[type(d)], **_encode_fields(d)} for d in value]
-        else:
-            out[key] = _encode(value)
-    return out
-
-
-# --------------------------------------------------------------------------- decoding from data
-
-
-def _where(source: str, key: str) -> str:
-    return f"{source}: key {key!r}"
-
-
-def _decode_value(value: Any, where: str) -> Any:
-    """Numbers stay numbers; ``{uniform_scale: [lo, hi]}`` becomes a distribution; lists recurse."""
-    if isinstance(value, dict):
-        if len(value) != 1 or next(iter(value)) not in DISTRIBUTION_KINDS:
-            raise ScenarioError(
-                f"{where}: a distribution must be one of "
-                f"{[{k: '[low, high]'} for k in DISTRIBUTION_KINDS]}, got {value!r}"
-            )
-        kind, bounds = next(iter(value.items()))
-        if not isinstance(bounds, list) or len(bounds) != 2:
-            raise ScenarioError(f"{where}: {kind} needs [low, high], got {bounds!r}")
-        return DISTRIBUTION_KINDS[kind](*bounds)
-    if isinstance(value, list):
-        return tuple(_decode_value(v, f"{where}[{i}]") for i, v in enumerate(value))
-    if isinstance(value, str) and value in ("inf", "-inf"):
-        return float(value)
-    return value
-
-
-def _decode_fields(data: Any, cls: Any, where: str, skip: tuple[str, ...] = ()) -> Any:
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{where}: expected a mapping, got {data!r}")
-    allowed = {f.name for f in dataclasses.fields(cls)} - set(skip)
-    unknown = sorted(set(data) - allowed - set(skip))
-    if unknown:
-        raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-    kwargs = {k: _decode_value(v, f"{where}.{k}") for k, v in data.items() if k not in skip}
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
-
-
-def _decode_task(data: Any, where: str) -> Any:
-    if isinstance(data, str):
-        return data
-    if not isinstance(data, dict) or data.get("kind") not in TASK_KINDS:
-        raise ScenarioError(
-            f"{where}: a task is 'thesis', 'random', 'tracking' or a mapping with kind in "
-            f"{list(TASK_KINDS)}, got {data!r}"
-        )
-    kind = data["kind"]
-    if kind == "random":
-        allowed = {"kind", "low", "high", "move_time"}
-        unknown = sorted(set(data) - allowed)
-        if unknown:
-            raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-        try:
-            return random_targets(**{k: v for k, v in data.items() if k != "kind"})
-        except (TypeError, ValueError) as exc:
-            raise ScenarioError(f"{where}: {exc}") from None
-    cls = SetpointTask if kind == "setpoint" else TrackingTask
-    return _decode_fields(data, cls, where, skip=("kind",))
-
-
-def _decode_disturbances(data: Any, where: str) -> tuple:
-    if data is None:
-        return ()
-    items = data if isinstance(data, list) else [data]
-    out = []
-    for i, item in enumerate(items):
-        w = f"{where}[{i}]"
-        if not isinstance(item, dict) or item.get("kind") not in DISTURBANCE_KINDS:
-            raise ScenarioError(
-                f"{w}: a disturbance is a mapping with kind in {sorted(DISTURBANCE_KINDS)}, "
-                f"got {item!r}"
-            )
-        cls = DISTURBANCE_KINDS[item["kind"]]
-        decoded = {k: (v if k == "kind" else _decode_value(v, f"{w}.{k}")) for k, v in item.items()}
-        try:
-            out.append(disturbance_from_dict(decoded))
-        except (TypeError, ValueError) as exc:
-            raise ScenarioError(f"{w} ({cls.__name__}): {exc}") from None
-    return tuple(out)
+config_to_dict = EnvConfig.to_dict
+"""Alias of :meth:`EnvConfig.to_dict <two_link_env.simulation.EnvConfig.to_dict>`."""
 
 
 def config_from_dict(data: Any, source: str = "<scenario>") -> EnvConfig:
-    """Build an :class:`EnvConfig` from a scenario's ``env`` section (see :func:`load_scenario`).
+    """A scenario's ``env`` section as an :class:`EnvConfig` (``None``: the defaults).
+
+    :meth:`EnvConfig.from_dict <two_link_env.simulation.EnvConfig.from_dict>`, with its errors
+    raised as :class:`ScenarioError`.
 
     Raises:
         ScenarioError: For unknown keys or invalid values; the message names ``source`` and key.
     """
-    where = _where(source, "env")
     if data is None:
         return EnvConfig()
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{where}: expected a mapping, got {data!r}")
-    unknown = sorted(set(data) - set(ENV_KEYS))
-    if unknown:
-        raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(ENV_KEYS)}")
-    kwargs: dict[str, Any] = {}
-    for key, value in data.items():
-        w = f"{where}.{key}"
-        if key == "params":
-            kwargs["params"] = _decode_fields(value, ArmParams, w)
-        elif key == "task":
-            kwargs["task"] = _decode_task(value, w)
-        elif key == "randomization":
-            kwargs["randomization"] = (
-                None if value is None else _decode_fields(value, ParamRandomization, w)
-            )
-        elif key == "disturbance":
-            kwargs["disturbances"] = _decode_disturbances(value, w)
-        else:
-            kwargs[ENV_KEYS[key]] = _decode_value(value, w)
     try:
-        return EnvConfig(**kwargs)
+        return EnvConfig.from_dict(data)
     except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
+        raise ScenarioError(f"{_where(source, 'env')}: {exc}") from None
+
+
+def _where(source: str, key: str) -> str:
+    return f"{source}: key {key!r}"
 
 
 def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
@@ -345,7 +193,10 @@ def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     config = config_from_dict(data.get("env"), source)
     nominal = data.get("nominal")
     if nominal is not None:
-        nominal = _decode_fields(nominal, ArmParams, _where(source, "nominal"))
+        try:
+            nominal = params_from_data(nominal, "nominal")
+        except (TypeError, ValueError) as exc:
+            raise ScenarioError(f"{source}: {exc}") from None
     kwargs = {k: data[k] for k in ("duration", "episodes", "seed") if k in data}
     for key, value in kwargs.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)):
@@ -366,8 +217,9 @@ def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario from a YAML file.
 
     The file holds one mapping with the keys of :data:`SCENARIO_KEYS`; ``env`` takes the env's
-    keywords (:data:`ENV_KEYS`), tasks and disturbances are mappings with a ``kind``, and a
-    sampled value is ``{uniform_scale: [low, high]}`` or ``{uniform_absolute: [low, high]}``::
+    keywords (:data:`~two_link_env.simulation.ENV_KEYS`) in their plain-data form
+    (:mod:`two_link_env.config_data`): tasks and disturbances are mappings with a ``kind``, and
+    a sampled value is ``{uniform_scale: [low, high]}`` or ``{uniform_absolute: [low, high]}``::
 
         name: heavy-noisy
         description: 5 kg payload, noisy joint encoders
@@ -501,6 +353,7 @@ def get_scenario(name: str) -> Scenario:
 
 __all__ = [
     "BUILTIN_SCENARIOS",
+    "ENV_KEYS",
     "NON_BINDING_TORQUE",
     "THESIS_SCENARIOS",
     "Scenario",

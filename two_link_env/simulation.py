@@ -8,6 +8,7 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -15,7 +16,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from two_link_env import _jit, kernel
-from two_link_env.disturbances import Disturbance, as_disturbances, sample_terms
+from two_link_env.config_data import (
+    disturbances_from_data,
+    params_from_data,
+    randomization_from_data,
+    task_from_data,
+    to_data,
+)
+from two_link_env.disturbances import Disturbance, sample_terms
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import (
     ArmParams,
@@ -26,12 +34,29 @@ from two_link_env.params import (
     _positive,
     pair,
 )
-from two_link_env.tasks import SetpointTask, Task, TrackingTask, as_task, check_angle
+from two_link_env.tasks import SetpointTask, Task, TrackingTask, check_angle
 
 NOISE_BLOCK: Final = 128
 """Measurement noise is drawn in blocks of this many control steps per arm."""
 
 RESET_OPTION_KEYS: Final = ("q0", "dq0", "qd", "params")
+
+ENV_KEYS: Final = {
+    "dt": "dt",
+    "substeps": "substeps",
+    "params": "params",
+    "max_torque": "max_torque",
+    "task": "task",
+    "randomization": "randomization",
+    "disturbance": "disturbances",
+    "observation_noise": "observation_noise",
+    "reward_tracking_weight": "reward_tracking_weight",
+    "reward_velocity_weight": "reward_velocity_weight",
+    "reward_control_weight": "reward_control_weight",
+    "divergence_penalty": "divergence_penalty",
+    "max_speed": "max_speed",
+}
+"""The env's configuration keywords (the keys of :meth:`EnvConfig.to_dict`) -> field names."""
 
 PARALLEL_BLOCKS: Final = 64
 """With ``num_threads > 1`` the arms are split into this many blocks, taken by idle threads."""
@@ -44,7 +69,14 @@ the faster kernel runs until the next probe (a loaded machine makes threads slow
 
 @dataclass(frozen=True, slots=True)
 class EnvConfig:
-    """Every setting of a TwoLinkArm env, validated (documented on ``TwoLinkArmEnv``)."""
+    """Every setting of a TwoLinkArm env, validated (documented on ``TwoLinkArmEnv``).
+
+    Each field takes a config object or its plain data (:mod:`two_link_env.config_data`):
+    ``task={"kind": "setpoint", "qd": [1.0, -1.0]}``,
+    ``randomization={"m1": {"uniform_scale": [0.5, 2.0]}}``, a disturbance mapping or a list of
+    them, ``params={"m2": 5.0}``, pairs as any sequence. :meth:`to_dict` writes the plain data
+    with the env's keyword names, :meth:`from_dict` reads it back.
+    """
 
     dt: float = 0.01
     substeps: int = 2
@@ -68,22 +100,10 @@ class EnvConfig:
         if self.substeps < 1:
             raise ValueError(f"substeps must be an int >= 1, got {self.substeps}")
         object.__setattr__(self, "substeps", int(self.substeps))
-        if isinstance(self.params, dict):
-            object.__setattr__(self, "params", ArmParams.from_dict(self.params))
-        if not isinstance(self.params, ArmParams):
-            raise TypeError(f"params must be ArmParams or a dict, got {type(self.params).__name__}")
+        object.__setattr__(self, "params", params_from_data(self.params))
         object.__setattr__(self, "max_torque", pair("max_torque", self.max_torque, _positive))
-        object.__setattr__(self, "task", as_task(self.task))
-        if self.randomization is not None and not isinstance(
-            self.randomization, ParamRandomization
-        ):
-            if isinstance(self.randomization, dict):
-                object.__setattr__(self, "randomization", ParamRandomization(**self.randomization))
-            else:
-                raise TypeError(
-                    "randomization must be None or a ParamRandomization, got "
-                    f"{type(self.randomization).__name__}"
-                )
+        object.__setattr__(self, "task", task_from_data(self.task))
+        object.__setattr__(self, "randomization", randomization_from_data(self.randomization))
         if isinstance(getattr(self.randomization, "friction", None), UniformScale) and (
             0.0 in self.params.friction
         ):
@@ -91,7 +111,7 @@ class EnvConfig:
                 "randomization.friction is a UniformScale of a zero nominal friction, which is "
                 "always 0; use UniformAbsolute(low, high) (N·m·s/rad)"
             )
-        object.__setattr__(self, "disturbances", as_disturbances(self.disturbances))
+        object.__setattr__(self, "disturbances", disturbances_from_data(self.disturbances))
         object.__setattr__(
             self,
             "observation_noise",
@@ -105,6 +125,31 @@ class EnvConfig:
         ):
             object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
         object.__setattr__(self, "max_speed", _positive("max_speed", self.max_speed))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (YAML/JSON) keyed by the env's keywords: ``gym.make(id, **config.to_dict())``.
+
+        Every key of :data:`ENV_KEYS` is written; :meth:`from_dict` reads it back exactly.
+        """
+        return {key: to_data(getattr(self, attr)) for key, attr in ENV_KEYS.items()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> EnvConfig:
+        """Build from a mapping of env keywords (:data:`ENV_KEYS`; missing ones take defaults).
+
+        Values are config objects or their plain data, as for the constructor.
+
+        Raises:
+            TypeError: If ``data`` is not a mapping, or a value has the wrong type.
+            ValueError: For an unknown key (the allowed ones are listed) or an invalid value;
+                the message names the key.
+        """
+        if not isinstance(data, Mapping):
+            raise TypeError(f"env settings must be a mapping, got {type(data).__name__}")
+        unknown = sorted((k for k in data if k not in ENV_KEYS), key=str)
+        if unknown:
+            raise ValueError(f"unknown env key(s) {unknown}; allowed: {list(ENV_KEYS)}")
+        return cls(**{ENV_KEYS[key]: value for key, value in data.items()})
 
     @property
     def n_terms(self) -> int:

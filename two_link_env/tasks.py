@@ -155,21 +155,7 @@ TASKS: Final = {
     "random": random_targets,
     "tracking": TrackingTask,
 }
-"""Task names accepted by the env's ``task`` keyword."""
-
-
-def as_task(task: str | Task) -> Task:
-    """Resolve a task name or validate a task object."""
-    if isinstance(task, (SetpointTask, TrackingTask)):
-        return task
-    if isinstance(task, str):
-        if task not in TASKS:
-            raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)} or a task object")
-        return TASKS[task]()
-    raise TypeError(
-        f"task must be one of {sorted(TASKS)} or a SetpointTask/TrackingTask, got "
-        f"{type(task).__name__}"
-    )
+"""Task names accepted by the env's ``task`` keyword (see :mod:`two_link_env.config_data`)."""
 
 
 def reference_setpoint_elements(q_start, q_goal, move_time, t):

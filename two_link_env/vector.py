@@ -11,6 +11,7 @@ actions, across autoresets (``tests/test_vector_env.py`` checks it bit for bit).
 from __future__ import annotations
 
 import secrets
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, Final
 
 import numpy as np
@@ -20,7 +21,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from two_link_env import MAX_EPISODE_STEPS
-from two_link_env.disturbances import Disturbance
+from two_link_env.config_data import DisturbanceData
 from two_link_env.env import ConfigAccessors, action_space, observation_space
 from two_link_env.params import ArmParams, ParamRandomization
 from two_link_env.simulation import (
@@ -176,12 +177,12 @@ class TwoLinkArmVectorEnv(
         num_threads: int | str = 1,
         dt: float = 0.01,
         substeps: int = 2,
-        params: ArmParams | dict[str, Any] | None = None,
-        max_torque: float | tuple[float, float] = (200.0, 200.0),
-        task: str | Task = "thesis",
-        randomization: ParamRandomization | None = None,
-        disturbance: Disturbance | tuple[Disturbance, ...] | None = None,
-        observation_noise: float | tuple[float, float] = (0.0, 0.0),
+        params: ArmParams | Mapping[str, Any] | None = None,
+        max_torque: float | Sequence[float] = (200.0, 200.0),
+        task: str | Task | Mapping[str, Any] = "thesis",
+        randomization: ParamRandomization | Mapping[str, Any] | None = None,
+        disturbance: DisturbanceData | Sequence[DisturbanceData] | None = None,
+        observation_noise: float | Sequence[float] = (0.0, 0.0),
         reward_tracking_weight: float = 1.0,
         reward_velocity_weight: float = 0.01,
         reward_control_weight: float = 0.01,
