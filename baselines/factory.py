@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, replace
 from typing import Any, Final
 
@@ -131,24 +131,50 @@ def describe() -> dict[str, str]:
 
 
 def env_config(env: Any) -> EnvConfig:
-    """The :class:`~two_link_env.simulation.EnvConfig` of ``env`` (or ``env`` itself).
+    """The :class:`~two_link_env.simulation.EnvConfig` that ``env`` runs (or ``env`` itself).
 
-    Accepts an ``EnvConfig``, a ``TwoLinkArmEnv`` or anything whose ``unwrapped`` (or itself)
-    has a ``config`` attribute holding one (wrappers, vector envs).
+    Accepts, wrapped or not:
+
+    * an ``EnvConfig``, or its plain data (a mapping of env keywords, as in a config file);
+    * a Gymnasium ``TwoLinkArmEnv`` or vector env (``.unwrapped.config``; a vector env of
+      sub-envs, such as ``SyncVectorEnv``, through its public ``get_attr("config")``);
+    * a stable-baselines3 ``VecEnv`` (``DummyVecEnv``, ``SubprocVecEnv``, ``VecNormalize``, the
+      native adapter, ...) through its public ``get_attr("config", [0])``.
+
+    Every arm of a vector env shares one configuration; the first one's is returned.
 
     Raises:
-        TypeError: If no configuration is found.
+        TypeError: If no TwoLinkArm configuration is found.
+        ValueError: For plain data with unknown keys or invalid values (the key is named).
     """
     if isinstance(env, EnvConfig):
         return env
-    for candidate in (getattr(env, "unwrapped", None), env):
-        config = getattr(candidate, "config", None)
-        if isinstance(config, EnvConfig):
-            return config
+    if isinstance(env, Mapping):
+        return EnvConfig.from_dict(env)
+    for candidate in (env, getattr(env, "unwrapped", None)):
+        for config in (getattr(candidate, "config", None), _first_config(candidate)):
+            if isinstance(config, EnvConfig):
+                return config
     raise TypeError(
-        "env must be a TwoLinkArm env (with .unwrapped.config) or an EnvConfig, got "
-        f"{type(env).__name__}"
+        "env must be a TwoLinkArm env or vector env (Gymnasium or stable-baselines3, wrapped or "
+        f"not), an EnvConfig or a mapping of env keywords, got {type(env).__name__}"
     )
+
+
+def _first_config(venv: Any) -> Any:
+    """``config`` of the first sub-env of a vector env, by its public ``get_attr``; else ``None``.
+
+    SB3's ``VecEnv.get_attr(name, indices)`` is told from Gymnasium's ``VectorEnv.get_attr(name)``
+    by SB3's ``env_method``.
+    """
+    get_attr = getattr(venv, "get_attr", None)
+    if not callable(get_attr):
+        return None
+    try:
+        values = get_attr("config", [0]) if hasattr(venv, "env_method") else get_attr("config")
+    except AttributeError:  # sub-envs that are not TwoLinkArm envs
+        return None
+    return values[0] if isinstance(values, (list, tuple)) and values else None
 
 
 def make(name: str, env: Any, **overrides: Any) -> Controller:
@@ -160,7 +186,8 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
 
     Args:
         name: One of :func:`available`.
-        env: The env (or its ``EnvConfig``) the controller will drive.
+        env: The env the controller will drive: a Gymnasium env or vector env, an SB3 VecEnv,
+            an ``EnvConfig`` or its plain data (see :func:`env_config`).
         **overrides: ``nominal=ArmParams(...)`` (the controller's own model), ``gains=`` a gains
             object of the controller's type, single gain fields (``kp=``, ``k=``, ``phi=``, ...,
             applied on top of ``gains``), and per-controller options (``anti_windup=``,
