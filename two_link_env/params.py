@@ -48,14 +48,21 @@ def is_number(value: Any) -> bool:
 def as_items(value: Any) -> tuple[Any, ...] | None:
     """The elements of a list-like ``value``, or ``None`` if it is not one.
 
-    List-like means any :class:`collections.abc.Sequence` except strings and bytes (so tuples,
-    lists and OmegaConf ``ListConfig``), or a one-dimensional NumPy array.
+    List-like means any :class:`collections.abc.Sequence` except strings and bytes (tuples,
+    lists, OmegaConf's ``ListConfig``), or a one-dimensional NumPy array. A ``ListConfig`` is read
+    through ``OmegaConf.to_object``: OmegaConf stores the dataclass objects in a list (what Hydra's
+    ``instantiate`` builds from ``[{_target_: ...}, ...]``) as structured configs, and that gives
+    the objects back.
     """
     if isinstance(value, np.ndarray):
         return tuple(value.tolist()) if value.ndim == 1 else None
-    if isinstance(value, Sequence) and not isinstance(value, (str, bytes, bytearray)):
-        return tuple(value)
-    return None
+    if not isinstance(value, Sequence) or isinstance(value, (str, bytes, bytearray)):
+        return None
+    if type(value).__module__.startswith("omegaconf."):
+        from omegaconf import OmegaConf  # only reached with an OmegaConf value
+
+        return tuple(OmegaConf.to_object(value))
+    return tuple(value)
 
 
 def pair(name: str, value: Any, check=_finite) -> tuple[float, float]:
