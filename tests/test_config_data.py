@@ -1,0 +1,335 @@
+"""The config codec: object -> plain data -> YAML -> object is the identity; bad data names its key.
+
+Property tests (hypothesis, derandomized and bounded) over random valid configurations: tasks,
+parameter randomization, disturbances, plant parameters, limits and reward weights.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from omegaconf import OmegaConf
+
+from two_link_env import (
+    ArmParams,
+    BandLimitedNoise,
+    EnvConfig,
+    Impulse,
+    ParamRandomization,
+    SetpointTask,
+    Sinusoid,
+    Step,
+    TrackingTask,
+    UniformAbsolute,
+    UniformScale,
+)
+from two_link_env import config_data as cd
+from two_link_env.simulation import ENV_KEYS
+from two_link_env.tasks import MAX_ANGLE
+
+BOUNDED = settings(
+    max_examples=150,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+
+# --------------------------------------------------------------------------- strategies
+
+
+def reals(low: float | None = None, high: float | None = None) -> st.SearchStrategy[float]:
+    """Finite floats in [low, high] (whole float range by default; subnormals included)."""
+    return st.floats(low, high, allow_nan=False, allow_infinity=False)
+
+
+def ranges(cls: type, low: float | None, high: float | None) -> st.SearchStrategy[Any]:
+    return st.tuples(reals(low, high), reals(low, high)).map(lambda b: cls(min(b), max(b)))
+
+
+def distributions(low: float | None = None, high: float | None = None) -> st.SearchStrategy:
+    scale_low = 0.0 if low is None else max(low, 0.0)
+    return st.one_of(ranges(UniformAbsolute, low, high), ranges(UniformScale, scale_low, high))
+
+
+def per_joint(low: float | None = None, high: float | None = None) -> st.SearchStrategy:
+    one = st.one_of(reals(low, high), distributions(low, high))
+    return st.one_of(one, st.tuples(one, one))
+
+
+angles = per_joint(-MAX_ANGLE, MAX_ANGLE)
+positive = reals(1e-6, 1e6)
+non_negative = reals(0.0, 1e6)
+
+setpoint_tasks = st.builds(
+    SetpointTask, q0=angles, qd=angles, dq0=per_joint(), move_time=non_negative
+)
+tracking_tasks = st.builds(
+    TrackingTask,
+    center=angles,
+    amplitude=angles,
+    frequency=per_joint(),
+    phase=per_joint(),
+    start_offset=angles,
+)
+tasks = st.one_of(setpoint_tasks, tracking_tasks)
+
+disturbances = st.one_of(
+    st.builds(Sinusoid, amplitude=per_joint(), frequency=per_joint(), phase=per_joint()),
+    st.builds(Step, amplitude=per_joint(), time=per_joint(0.0, 1e3)),
+    st.builds(Impulse, amplitude=per_joint(), time=per_joint(0.0, 1e3), duration=positive),
+    st.builds(
+        BandLimitedNoise,
+        std=per_joint(0.0, 1e3),
+        cutoff=positive,
+        n_components=st.integers(1, 64),
+    ),
+)
+
+arm_params = st.builds(
+    ArmParams,
+    m1=positive,
+    m2=positive,
+    l1=positive,
+    l2=positive,
+    g=non_negative,
+    friction=st.tuples(non_negative, non_negative),
+)
+
+plant_values = st.one_of(st.none(), positive, distributions(1e-6, 1e6))
+
+
+@st.composite
+def env_configs(draw: st.DrawFn) -> EnvConfig:
+    params = draw(arm_params)
+    friction = [st.none(), non_negative, ranges(UniformAbsolute, 0.0, 1e3)]
+    if 0.0 not in params.friction:  # a scale of a zero friction is refused
+        friction.append(ranges(UniformScale, 0.0, 10.0))
+    randomization = draw(
+        st.none()
+        | st.builds(
+            ParamRandomization,
+            m1=plant_values,
+            m2=plant_values,
+            l1=plant_values,
+            l2=plant_values,
+            friction=st.one_of(*friction),
+        )
+    )
+    return EnvConfig(
+        dt=draw(reals(1e-5, 1.0)),
+        substeps=draw(st.integers(1, 16)),
+        params=params,
+        max_torque=draw(st.tuples(positive, positive)),
+        task=draw(tasks),
+        randomization=randomization,
+        disturbances=tuple(draw(st.lists(disturbances, max_size=3))),
+        observation_noise=draw(st.tuples(non_negative, non_negative)),
+        reward_tracking_weight=draw(non_negative),
+        reward_velocity_weight=draw(non_negative),
+        reward_control_weight=draw(non_negative),
+        divergence_penalty=draw(non_negative),
+        max_speed=draw(positive),
+    )
+
+
+# --------------------------------------------------------------------------- valid data
+
+
+@BOUNDED
+@given(env_configs())
+def test_config_to_yaml_and_back_is_the_identity(config: EnvConfig) -> None:
+    data = config.to_dict()
+    assert list(data) == list(ENV_KEYS)
+    text = yaml.safe_dump(data, sort_keys=False)  # plain data only: safe_dump refuses objects
+    again = EnvConfig.from_dict(yaml.safe_load(text))
+    assert again == config
+    assert again.to_dict() == data
+
+
+@settings(BOUNDED, max_examples=60)
+@given(env_configs())
+def test_config_from_omegaconf_data_is_the_same_config(config: EnvConfig) -> None:
+    node = OmegaConf.create(config.to_dict())
+    assert EnvConfig.from_dict(node) == config
+    assert EnvConfig(**{ENV_KEYS[k]: node[k] for k in node}) == config  # field by field
+
+
+@BOUNDED
+@given(st.one_of(tasks, disturbances, arm_params, distributions()))
+def test_every_config_value_round_trips_on_its_own(value: Any) -> None:
+    data = yaml.safe_load(yaml.safe_dump(cd.to_data(value)))
+    if isinstance(value, (SetpointTask, TrackingTask)):
+        assert cd.task_from_data(data) == value
+    elif isinstance(value, ArmParams):
+        assert cd.params_from_data(data) == value
+    elif isinstance(value, (UniformScale, UniformAbsolute)):
+        assert cd.distribution_from_data(data, "x") == value
+    else:
+        assert cd.disturbances_from_data(data) == (value,)
+
+
+def test_shapes_of_the_plain_data() -> None:
+    config = EnvConfig(
+        task=SetpointTask(q0=UniformAbsolute(-1.0, 1.0), qd=(0.5, -0.5)),
+        randomization=ParamRandomization(m1=UniformScale(0.5, 2.0), friction=0.1),
+        disturbances=(Sinusoid(amplitude=UniformAbsolute(0.0, 3.0)), Step(time=2.0)),
+    )
+    data = config.to_dict()
+    assert data["task"] == {
+        "kind": "setpoint",
+        "q0": [{"uniform_absolute": [-1.0, 1.0]}, {"uniform_absolute": [-1.0, 1.0]}],
+        "qd": [0.5, -0.5],
+        "dq0": [0.0, 0.0],
+        "move_time": 0.0,
+    }
+    assert data["randomization"] == {
+        "m1": {"uniform_scale": [0.5, 2.0]},
+        "m2": None,
+        "l1": None,
+        "l2": None,
+        "friction": 0.1,
+    }
+    assert data["disturbance"][0]["kind"] == "sinusoid"
+    assert data["disturbance"][1] == {"kind": "step", "amplitude": [1.0, 1.0], "time": [2.0, 2.0]}
+    assert data["params"] == ArmParams().to_dict()
+
+
+@pytest.mark.parametrize(
+    ("data", "expected"),
+    [
+        ({"task": "random"}, EnvConfig(task="random")),
+        ({"task": {"kind": "random", "low": -1.0, "high": 1.0}}, None),
+        (
+            {"disturbance": {"kind": "noise", "std": 0.5}},
+            EnvConfig(disturbances=BandLimitedNoise(0.5)),
+        ),
+        ({"disturbance": None}, EnvConfig()),
+        ({"max_torque": 50}, EnvConfig(max_torque=(50.0, 50.0))),
+        ({"params": {"m2": 5}}, EnvConfig(params=ArmParams(m2=5.0))),
+    ],
+)
+def test_shorthands_read_as_their_objects(data: dict, expected: EnvConfig | None) -> None:
+    config = EnvConfig.from_dict(data)
+    if expected is None:
+        u = UniformAbsolute(-1.0, 1.0)
+        expected = EnvConfig(task=SetpointTask(q0=(u, u), qd=(u, u)))
+    assert config == expected
+
+
+# --------------------------------------------------------------------------- invalid data
+
+BAD_VALUES = ("twelve", True, [1.0, 2.0, 3.0], {"uniform_gauss": [0.0, 1.0]})
+"""Replacements that no field accepts."""
+UNKNOWN_KEYS = ("colour", "mass", "m3", "freq", "Kp")
+"""Keys that no mapping of the format has."""
+
+
+def _paths(data: Any, path: tuple = ()) -> tuple[list[tuple], list[tuple]]:
+    """(paths of leaves, paths of mappings) of a plain-data tree."""
+    leaves: list[tuple] = []
+    mappings: list[tuple] = []
+    if isinstance(data, Mapping):
+        mappings.append(path)
+        children = data.items()
+    elif isinstance(data, list) and data:
+        children = enumerate(data)
+    else:
+        return [path], []
+    for key, child in children:
+        sub_leaves, sub_mappings = _paths(child, (*path, key))
+        leaves += sub_leaves
+        mappings += sub_mappings
+    return leaves, mappings
+
+
+def _at(data: Any, path: tuple) -> Any:
+    for key in path:
+        data = data[key]
+    return data
+
+
+def _named_keys(path: tuple) -> list[str]:
+    """The outermost and the innermost mapping key on ``path``."""
+    keys = [k for k in path if isinstance(k, str)]
+    return [keys[0], keys[-1]] if keys else []
+
+
+@settings(BOUNDED, max_examples=300)
+@given(env_configs(), st.data())
+def test_invalid_data_raises_naming_the_key(config: EnvConfig, data: st.DataObject) -> None:
+    tree = copy.deepcopy(config.to_dict())
+    leaves, mappings = _paths(tree)
+    if data.draw(st.booleans(), label="unknown key"):
+        path = data.draw(st.sampled_from(mappings), label="mapping")
+        node = _at(tree, path)
+        key = data.draw(st.sampled_from([k for k in UNKNOWN_KEYS if k not in node]), label="key")
+        node[key] = 1.0
+        expected = [*_named_keys(path), key]
+    else:
+        path = data.draw(st.sampled_from(leaves), label="leaf")
+        bad = data.draw(st.sampled_from(BAD_VALUES), label="value")
+        _at(tree, path[:-1])[path[-1]] = copy.deepcopy(bad)
+        expected = _named_keys(path)
+    with pytest.raises((ValueError, TypeError)) as err:
+        EnvConfig.from_dict(tree)
+    for key in expected:
+        assert key in str(err.value), (key, str(err.value))
+
+
+@pytest.mark.parametrize(
+    ("data", "exc", "match"),
+    [
+        ({"dt": -1.0}, ValueError, "dt must be > 0"),
+        ({"params": {"m1": 0.0}}, ValueError, "params: m1 must be > 0"),
+        ({"max_torque": [1.0, -1.0]}, ValueError, r"max_torque\[1\] must be > 0"),
+        ({"max_torque": [1.0]}, ValueError, "max_torque must be a number or a pair"),
+        ({"task": {"q0": [0.0, 0.0]}}, ValueError, r"task\.kind must be one of"),
+        ({"task": {"kind": "random", "width": 2}}, ValueError, r"\['width'\] for kind 'random'"),
+        (
+            {"task": {"kind": "tracking", "center": [0.0, 2e6]}},
+            ValueError,
+            r"task: center\[1\] must be within",
+        ),
+        (
+            {"randomization": {"m2": {"uniform_scale": [2.0, 1.0]}}},
+            ValueError,
+            r"randomization\.m2\.uniform_scale: UniformScale needs low <= high",
+        ),
+        (
+            {"randomization": {"m2": {"uniform_scale": [1.0]}}},
+            ValueError,
+            r"randomization\.m2\.uniform_scale: needs \[low, high\]",
+        ),
+        ({"randomization": [1.0]}, TypeError, "randomization must be None or a ParamRandom"),
+        ({"disturbance": [{"kind": "step", "time": -1.0}]}, ValueError, r"disturbance\[0\]: time"),
+        ({"disturbance": [{"amplitude": 1.0}]}, ValueError, "unknown disturbance kind None"),
+        ({"disturbance": [3.0]}, TypeError, r"disturbance\[0\] must be a disturbance object"),
+        ({"disturbance": {"kind": "impulse", "duration": 0}}, ValueError, "duration must be > 0"),
+        ({"disturbance": 3.0}, TypeError, "disturbance must be None"),
+        ({"substeps": 2.5}, TypeError, "substeps must be an int"),
+        ({"colour": "red"}, ValueError, r"unknown env key\(s\) \['colour'\]; allowed: \['dt'"),
+        ({3: 1.0, "dt": 0.1}, ValueError, r"unknown env key\(s\) \[3\]"),
+    ],
+)
+def test_invalid_data_messages(data: dict, exc: type, match: str) -> None:
+    with pytest.raises(exc, match=match):
+        EnvConfig.from_dict(data)
+
+
+def test_from_dict_refuses_what_is_not_a_mapping() -> None:
+    with pytest.raises(TypeError, match="env settings must be a mapping"):
+        EnvConfig.from_dict([("dt", 0.1)])  # type: ignore[arg-type]
+
+
+def test_to_data_refuses_objects_without_a_plain_form() -> None:
+    with pytest.raises(TypeError, match="no plain-data form for object"):
+        cd.to_data(object())
+    assert cd.to_data(math.pi) == math.pi
