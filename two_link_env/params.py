@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Final
+from typing import Any, Final, cast
 
 import numpy as np
 
@@ -61,7 +61,7 @@ def as_items(value: Any) -> tuple[Any, ...] | None:
     if type(value).__module__.startswith("omegaconf."):
         from omegaconf import OmegaConf  # only reached with an OmegaConf value
 
-        return tuple(OmegaConf.to_object(value))
+        return tuple(cast(Sequence, OmegaConf.to_object(value)))  # a ListConfig gives a list
     return tuple(value)
 
 

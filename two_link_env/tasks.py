@@ -18,6 +18,7 @@ task with sampled fields.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
 
@@ -150,7 +151,7 @@ class TrackingTask:
 
 Task = SetpointTask | TrackingTask
 
-TASKS: Final = {
+TASKS: Final[dict[str, Callable[[], SetpointTask | TrackingTask]]] = {
     "thesis": SetpointTask,
     "random": random_targets,
     "tracking": TrackingTask,
