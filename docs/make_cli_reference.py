@@ -21,7 +21,7 @@ def subcommand_help() -> dict[str, str]:
     """``--help`` text of the program and of every subcommand, at 100 columns."""
     os.environ["COLUMNS"] = "100"
     sys.path.insert(0, str(ROOT))
-    from agents.cli import build_parser
+    from agents.cli.app import build_parser
 
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices  # argparse has no public accessor

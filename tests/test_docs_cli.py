@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.cli import build_parser
+from agents.cli.app import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]
 BLOCK = re.compile(r"<!-- cli-help: (?P<name>[a-z-]+) -->\n```text\n(?P<text>.*?)\n```", re.S)
