@@ -165,18 +165,38 @@ class OutputDir:
                     f"--out {str(self.path)!r} is not empty and has no {RUN_CARD}; refusing to "
                     "replace a folder that two-link-arm did not write, even with --force"
                 )
+        self.force = force
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.staging = Path(
-            tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
-        )
-        make_public(self.staging)
+        self._lock = _acquire_lock(self.path)
+        try:
+            self.staging = Path(
+                tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
+            )
+            make_public(self.staging)
+        except BaseException:
+            _release_lock(self._lock)
+            raise
 
     def __truediv__(self, name: str) -> Path:
         """A path inside the staging folder."""
         return self.staging / name
 
     def commit(self) -> Path:
-        """Move the staging folder into place (replacing a previous output) and return it."""
+        """Move the staging folder into place (replacing a previous output) and return it.
+
+        Raises:
+            OutputExistsError: If ``--out`` was filled by someone else while this run worked
+                (and ``force`` was not given).
+        """
+        if (
+            self.path.is_dir()
+            and any(self.path.iterdir())
+            and not (self.force and _is_ours(self.path))
+        ):
+            raise OutputExistsError(
+                f"--out {str(self.path)!r} was written by another process while this run worked; "
+                "nothing was replaced (pass --force to replace it)"
+            )
         old = None
         if self.path.exists():
             old = Path(tempfile.mkdtemp(prefix=f".{self.path.name}.old-", dir=self.path.parent))
@@ -200,14 +220,65 @@ class OutputDir:
         return self
 
     def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
-        if exc_type is None:
-            try:
-                self.commit()
-            except BaseException:
+        try:
+            if exc_type is None:
+                try:
+                    self.commit()
+                except BaseException:
+                    self.discard()
+                    raise
+            else:
                 self.discard()
-                raise
-        else:
-            self.discard()
+        finally:
+            _release_lock(self._lock)
+
+
+def _lock_path(path: Path) -> Path:
+    return path.parent / f".{path.name}.lock"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def _acquire_lock(path: Path) -> Path:
+    """Create ``.<name>.lock`` beside ``path`` (holding our PID), or refuse if a live run holds it.
+
+    A lock left by a process that no longer runs (killed) is taken over.
+
+    Raises:
+        OutputExistsError: If another live two-link-arm process is writing to ``path``.
+    """
+    lock = _lock_path(path)
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+        except FileExistsError:
+            try:
+                pid = int(lock.read_text(encoding="utf-8").strip() or "0")
+            except (OSError, ValueError):
+                pid = 0
+            if pid > 0 and _pid_alive(pid):
+                raise OutputExistsError(
+                    f"--out {str(path)!r} is being written by another two-link-arm run (pid "
+                    f"{pid}); wait for it to finish or choose another folder"
+                ) from None
+            lock.unlink(missing_ok=True)  # stale: its writer is gone
+            continue
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(f"{os.getpid()}\n")
+        return lock
+    raise OutputExistsError(f"--out {str(path)!r}: cannot take its lock {str(lock)!r}")
+
+
+def _release_lock(lock: Path) -> None:
+    lock.unlink(missing_ok=True)
 
 
 def git_commit(path: str | Path | None = None) -> dict[str, Any] | None:

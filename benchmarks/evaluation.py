@@ -155,9 +155,13 @@ def main(argv: list[str] | None = None) -> int:
         "engine": rows,
         "cli_evaluate_ppo_500": {"wall_s": wall_eval, "episodes": int(episodes)},
         "cli_sweep": {
-            "wall_s": wall_sweep, "episodes": sweep_episodes, "policies": policies,
-            "mass_scales": scales, "amplitudes": amps, "seeds": int(seeds),
-        },  # fmt: skip
+            "wall_s": wall_sweep,
+            "episodes": sweep_episodes,
+            "policies": policies,
+            "mass_scales": scales,
+            "amplitudes": amps,
+            "seeds": int(seeds),
+        },
         "peak_rss_mb_10000_episodes": memory,
     }
     args.out.mkdir(parents=True, exist_ok=True)

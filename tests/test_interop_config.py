@@ -19,7 +19,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
 import baselines
-from agents.sb3_vec import TwoLinkArmVecEnv
+from agents.rl.sb3_vec import TwoLinkArmVecEnv
 from baselines.factory import env_config
 from two_link_env import (
     ENV_ID,

@@ -589,32 +589,55 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+DEBUG_VARIABLE = "TWO_LINK_ARM_DEBUG"
+"""Set to 1 to get the traceback of an error that the CLI would print as one line."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``two-link-arm`` console script; returns the exit status."""
+    """Entry point of the ``two-link-arm`` console script; returns the exit status.
+
+    Exit status 0 on success; 2 for every error in the user's input, whatever stage finds it
+    (arguments, files, settings refused by the env, the controllers or the trainer), printed
+    as one line; 130 when interrupted (Ctrl-C or SIGTERM), with no output left behind.
+    """
     import os
 
     # torch (a loaded agent, training) runs one thread unless told otherwise: on a shared
     # machine two threads collapse when another process holds a core
     os.environ.setdefault("TWO_LINK_ARM_TORCH_THREADS", "1")
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    handler = getattr(args, "handler", None)
-    if handler is None:  # the train subcommand registers its own run(args)
-        train = _train_cli()
-        handler = train.run
-    prog = f"{PROG} {args.command}"
+    prog = PROG
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        handler = getattr(args, "handler", None)
+        if handler is None:  # the train subcommand registers its own run(args)
+            train = _train_cli()
+            handler = train.run
+        prog = f"{PROG} {args.command}"
         return int(handler(args))
-    except (UsageError, ScenarioError, OutputExistsError, policy_names.UnknownPolicyError) as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return EXIT_USAGE
-    except OSError as exc:  # e.g. --out inside a file, or not writable
-        where = f" {exc.filename!r}" if exc.filename else ""
-        print(f"{prog}: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
-        return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except (UsageError, ScenarioError, OutputExistsError, policy_names.UnknownPolicyError) as exc:
+        return _usage_error(prog, exc)
+    except (ValueError, TypeError) as exc:
+        # Every check of the user's input in this project raises ValueError or TypeError with
+        # a message that names the setting; it reaches the user as one line.
+        if os.environ.get(DEBUG_VARIABLE):
+            raise
+        return _usage_error(prog, exc)
+    except OSError as exc:  # e.g. --out inside a file, or not writable
+        if os.environ.get(DEBUG_VARIABLE):
+            raise
+        where = f" {exc.filename!r}" if exc.filename else ""
+        print(f"{prog}: error: cannot write{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _usage_error(prog: str, exc: BaseException) -> int:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    print(f"{prog}: error: {text}", file=sys.stderr)
+    return EXIT_USAGE
 
 
 if __name__ == "__main__":

@@ -237,6 +237,8 @@ def _check_meta_values(meta: dict[str, Any], meta_path: Path) -> None:
     for key in ("action_scale", "dt", "clip_obs", "epsilon"):
         if not _positive_numbers([meta[key]], 1):
             raise ValueError(f"{where}: {key!r} must be a finite number > 0")
+    if not meta["action_scale"] <= 1:
+        raise ValueError(f"{where}: 'action_scale' must be in (0, 1], got {meta['action_scale']}")
 
 
 def _read_obs_stats(path: Path, dim: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -165,6 +165,7 @@ def train(
     if changes:
         config = config.replace(**changes)
     config = resolved(config)
+    check_trainable(config)  # everything that can be checked, before anything is written
     log = log or _stderr
     out_dir = Path(out_dir)
     _check_run_dir(out_dir, force)
@@ -187,6 +188,34 @@ def train(
     finally:
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
+
+
+def check_trainable(config: ExperimentConfig) -> None:
+    """Refuse a config that would fail after its run folder is written.
+
+    Checks that the training env and the evaluation scenario build, and the rollout-buffer sizes
+    stable-baselines3 asserts on (``n_steps * n_envs > 1``, ``batch_size > 1``).
+
+    Raises:
+        agents.rl.config.ConfigError: Naming the setting.
+    """
+    from agents.rl.config import ConfigError
+    from two_link_env.scenarios import ScenarioError, get_scenario
+
+    resolve_env_config(config)
+    try:
+        get_scenario(config.eval.scenario)
+    except ScenarioError as exc:
+        raise ConfigError(f"eval.scenario: {exc}") from None
+    kw = sb3_kwargs(config)
+    n_steps = int(kw.get("n_steps", 2048))
+    if n_steps * config.n_envs < 2:
+        raise ConfigError(
+            f"n_steps * n_envs must be > 1 (PPO's rollout buffer), got {n_steps} * {config.n_envs}"
+        )
+    batch = int(kw.get("batch_size", 64))
+    if batch < 2:
+        raise ConfigError(f"batch_size must be > 1, got {batch}")
 
 
 def _start(
