@@ -286,14 +286,9 @@ def load(path: str | Path) -> PPOAgent:
             raise FileNotFoundError(f"PPO agent file not found: {str(p)!r}")
     meta = _read_meta(meta_path)
 
-    from stable_baselines3 import PPO
-
     _apply_thread_setting()
-
-    # Schedules are not needed to act; replacing them avoids unpickling training-only objects.
-    custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     try:
-        model = PPO.load(model_path, device="cpu", custom_objects=custom)
+        model = _load_policy(model_path)
     except Exception as exc:
         raise ValueError(
             f"cannot load PPO model {str(model_path)!r}: {type(exc).__name__}: {exc}"
@@ -315,6 +310,43 @@ def load(path: str | Path) -> PPOAgent:
     if meta.get("norm_obs", True):
         mean, var = _read_obs_stats(vecnorm_path, dim)
     return PPOAgent(model, meta, mean, var, path=path)
+
+
+class _NoOptimizer:
+    """Stands in for the policy's optimizer: acting needs none.
+
+    torch's optimizers import its compiler stack on first use: seconds of start-up.
+    """
+
+    def __init__(self, params: Any, lr: float = 0.0, **kwargs: Any) -> None:
+        del params, lr, kwargs
+
+
+class _PolicyOnly:
+    """What acting needs of a saved SB3 model: its policy network and spaces."""
+
+    def __init__(self, policy: Any) -> None:
+        self.policy = policy
+        self.observation_space = policy.observation_space
+        self.action_space = policy.action_space
+
+
+def _load_policy(model_path: Path) -> _PolicyOnly:
+    """The policy network of a saved PPO ``model.zip``, without its optimizer or schedules."""
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    # Schedules are not needed to act; replacing them avoids unpickling training-only objects.
+    custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
+    data, params, _ = load_from_zip_file(model_path, device="cpu", custom_objects=custom)
+    if data is None or params is None or "policy" not in params:
+        raise ValueError("not a stable-baselines3 model (no data or policy parameters)")
+    kwargs = {**data.get("policy_kwargs", {}), "optimizer_class": _NoOptimizer}
+    policy = data["policy_class"](
+        data["observation_space"], data["action_space"], lambda _: 0.0, **kwargs
+    )
+    policy.load_state_dict(params["policy"])
+    policy.set_training_mode(False)
+    return _PolicyOnly(policy)
 
 
 THREADS_VARIABLE: Final = "TWO_LINK_ARM_TORCH_THREADS"
