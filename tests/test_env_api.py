@@ -288,9 +288,9 @@ def test_observation_noise_perturbs_measurements_only() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "exc", "match"),
     [
-        ({"dt": 0.0}, ValueError, "dt must be > 0"),
-        ({"dt": -0.01}, ValueError, "dt must be > 0"),
-        ({"substeps": 0}, ValueError, "substeps must be an int >= 1"),
+        ({"dt": 0.0}, ValueError, r"dt must be within \[1e-06, 1\] s, got 0"),
+        ({"dt": -0.01}, ValueError, r"dt must be within \[1e-06, 1\] s"),
+        ({"substeps": 0}, ValueError, r"substeps must be an int in \[1, 1000\]"),
         ({"substeps": 1.5}, TypeError, "substeps must be an int"),
         ({"max_torque": (10.0, 0.0)}, ValueError, r"max_torque\[1\] must be > 0"),
         (
@@ -302,10 +302,14 @@ def test_observation_noise_perturbs_measurements_only() -> None:
         ({"task": 3}, TypeError, "task must be one of"),
         ({"disturbance": "wind"}, ValueError, "disturbance must be None"),
         ({"disturbance": {"kind": "gust"}}, ValueError, "unknown disturbance kind 'gust'"),
-        ({"observation_noise": -0.1}, ValueError, r"observation_noise\[0\] must be >= 0"),
+        ({"observation_noise": -0.1}, ValueError, r"observation_noise\[0\] must be within \[0, "),
         ({"render_mode": "ascii"}, ValueError, "render_mode must be None or one of"),
         ({"randomization": 5}, TypeError, "randomization must be None or a ParamRandomization"),
-        ({"reward_tracking_weight": -1.0}, ValueError, "reward_tracking_weight must be >= 0"),
+        (
+            {"reward_tracking_weight": -1.0},
+            ValueError,
+            r"reward_tracking_weight must be within \[0, 1e\+06\]",
+        ),
     ],
 )
 def test_bad_constructor_arguments_raise(kwargs: dict, exc: type, match: str) -> None:

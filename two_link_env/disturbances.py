@@ -26,6 +26,7 @@ from two_link_env.params import (
     PerJointDist,
     _finite,
     _positive,
+    ranged_pair,
     sample_pair,
     sampled_pair,
 )
@@ -40,17 +41,9 @@ _HALF_PI: Final = 0.5 * math.pi
 PerJoint = PerJointDist
 
 
-def _onset(kind: str, times: tuple[float, float]) -> tuple[float, float]:
-    if min(times) < 0:
-        raise ValueError(f"{kind} time must be >= 0 s, sampled {times}")
-    return times
-
-
-def _fixed_non_negative(name: str, value: tuple) -> None:
-    """Reject fixed (non-sampled) per-joint values below 0 at construction."""
-    for j, v in enumerate(value):
-        if isinstance(v, float) and v < 0:
-            raise ValueError(f"{name}[{j}] must be >= 0, got {v}")
+def _non_negative_pair(name: str, value: PerJoint, unit: str) -> tuple:
+    """A per-joint value that is ``>= 0`` whatever is drawn (distribution bounds included)."""
+    return ranged_pair(name, value, 0.0, math.inf, unit)
 
 
 def _rows(joint_values: list[tuple[float, float, float, float, float]]) -> np.ndarray:
@@ -65,7 +58,7 @@ class Sinusoid:
 
     Attributes:
         amplitude: Per-joint amplitude (N·m).
-        frequency: Per-joint frequency (Hz), >= 0.
+        frequency: Per-joint frequency (Hz), >= 0 (a distribution's lower bound too).
         phase: Per-joint phase (rad); e.g. ``UniformAbsolute(0, 2*np.pi)`` for a random phase.
     """
 
@@ -74,16 +67,15 @@ class Sinusoid:
     phase: PerJoint = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("amplitude", "frequency", "phase"):
+        for name in ("amplitude", "phase"):
             object.__setattr__(self, name, sampled_pair(name, getattr(self, name)))
+        object.__setattr__(self, "frequency", _non_negative_pair("frequency", self.frequency, "Hz"))
 
     def terms(self, rng: np.random.Generator) -> np.ndarray:
         """Sample the per-joint values and return the term table (2 rows)."""
         a = sample_pair(self.amplitude, rng)
         f = sample_pair(self.frequency, rng)
         p = sample_pair(self.phase, rng)
-        if min(f) < 0:
-            raise ValueError(f"Sinusoid frequency must be >= 0 Hz, sampled {f}")
         return _rows([(a[j], f[j], p[j], 0.0, _INF) for j in range(2)])
 
 
@@ -93,7 +85,7 @@ class Step:
 
     Attributes:
         amplitude: Per-joint torque (N·m).
-        time: Onset (s), >= 0; per joint, number or distribution.
+        time: Onset (s), >= 0; per joint, number or distribution (lower bound >= 0).
     """
 
     amplitude: PerJoint = 1.0
@@ -101,13 +93,12 @@ class Step:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", sampled_pair("amplitude", self.amplitude))
-        object.__setattr__(self, "time", sampled_pair("time", self.time))
-        _fixed_non_negative("time", self.time)
+        object.__setattr__(self, "time", _non_negative_pair("time", self.time, "s"))
 
     def terms(self, rng: np.random.Generator) -> np.ndarray:
         """Sample and return the term table (2 rows)."""
         a = sample_pair(self.amplitude, rng)
-        t0 = _onset("Step", sample_pair(self.time, rng))
+        t0 = sample_pair(self.time, rng)
         return _rows([(a[j], 0.0, _HALF_PI, t0[j], _INF) for j in range(2)])
 
 
@@ -120,7 +111,7 @@ class Impulse:
 
     Attributes:
         amplitude: Per-joint torque (N·m).
-        time: Start (s), per joint.
+        time: Start (s), >= 0, per joint (a distribution's lower bound too).
         duration: Width (s), > 0.
     """
 
@@ -130,14 +121,13 @@ class Impulse:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", sampled_pair("amplitude", self.amplitude))
-        object.__setattr__(self, "time", sampled_pair("time", self.time))
-        _fixed_non_negative("time", self.time)
+        object.__setattr__(self, "time", _non_negative_pair("time", self.time, "s"))
         object.__setattr__(self, "duration", _positive("duration", self.duration))
 
     def terms(self, rng: np.random.Generator) -> np.ndarray:
         """Sample and return the term table (2 rows)."""
         a = sample_pair(self.amplitude, rng)
-        t0 = _onset("Impulse", sample_pair(self.time, rng))
+        t0 = sample_pair(self.time, rng)
         return _rows([(a[j], 0.0, _HALF_PI, t0[j], t0[j] + self.duration) for j in range(2)])
 
 
@@ -151,7 +141,8 @@ class BandLimitedNoise:
     many components. All draws happen at reset, so the realization is fixed by the seed.
 
     Attributes:
-        std: Per-joint standard deviation (N·m), >= 0; number or distribution.
+        std: Per-joint standard deviation (N·m), >= 0; number or distribution (lower bound
+            >= 0).
         cutoff: Highest frequency (Hz), > 0.
         n_components: Sinusoids per joint, >= 1.
     """
@@ -161,8 +152,7 @@ class BandLimitedNoise:
     n_components: int = 16
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "std", sampled_pair("std", self.std))
-        _fixed_non_negative("std", self.std)
+        object.__setattr__(self, "std", _non_negative_pair("std", self.std, "N·m"))
         object.__setattr__(self, "cutoff", _positive("cutoff", self.cutoff))
         if isinstance(self.n_components, bool) or not isinstance(
             self.n_components, (int, np.integer)
@@ -175,8 +165,6 @@ class BandLimitedNoise:
     def terms(self, rng: np.random.Generator) -> np.ndarray:
         """Sample and return the term table (``2 * n_components`` rows)."""
         std = sample_pair(self.std, rng)
-        if min(std) < 0:
-            raise ValueError(f"BandLimitedNoise std must be >= 0 N·m, sampled {std}")
         n = self.n_components
         freqs = self.cutoff * (1.0 - rng.random((2, n)))  # in (0, cutoff]
         phases = 2.0 * math.pi * rng.random((2, n))

@@ -9,12 +9,14 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from two_link_env.actions import as_actions
 from two_link_env.disturbances import Disturbance
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import ArmParams, ParamRandomization
 from two_link_env.simulation import (
     ArmBatch,
     EnvConfig,
+    check_seed,
     params_info,
     parse_options,
     sample_episode,
@@ -100,7 +102,8 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
 
     ``Box(-1, 1, (2,), float32)``: normalized joint torques. The applied torque is
     ``clip(a, -1, 1) * max_torque`` (see :func:`two_link_env.actions.action_to_torque`);
-    out-of-range finite actions are clipped, NaN or infinite actions raise ``ValueError``.
+    out-of-range finite actions are clipped, NaN or infinite actions raise ``ValueError``, and
+    arrays that are not of a float or int dtype (strings, complex, bool, object) ``TypeError``.
 
     | Num | Action              | Min | Max | Unit                    |
     |-----|---------------------|-----|-----|-------------------------|
@@ -142,12 +145,14 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     draws start and target uniformly in ``[-π, π]`` per joint; ``"tracking"`` starts at rest on a
     sinusoidal reference. ``reset(options=...)`` overrides any of it exactly:
     ``{"q0": (q1, q2), "dq0": (dq1, dq2), "qd": (q1d, q2d), "params": ArmParams or dict}``
-    (angles within ±1e6 rad, :data:`~two_link_env.tasks.MAX_ANGLE`).
+    (angles within ±1e6 rad, :data:`~two_link_env.tasks.MAX_ANGLE`; velocities within ±1e6 rad/s,
+    :data:`~two_link_env.tasks.MAX_SPEED`). ``seed`` is ``None`` or an int >= 0.
 
     ## Episode End
 
-    * Termination: numerical divergence (non-finite state or ``|dq| > max_speed``); the previous
-      state is kept (observations stay finite) and ``info["diverged"]`` is ``True``.
+    * Termination: numerical divergence (non-finite state, ``|dq| > max_speed`` or
+      ``|q| > 1e8`` rad); the previous state is kept (observations stay finite) and
+      ``info["diverged"]`` is ``True``.
     * Truncation: after ``max_episode_steps = 1000`` steps (10 s at the default ``dt``), added by
       ``gym.make``'s ``TimeLimit``; the env itself always returns ``truncated=False``.
 
@@ -156,22 +161,28 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     ``gym.make("TwoLinkArm-v0", **kwargs)`` accepts these keywords (validated; bad values raise
     ``ValueError``/``TypeError`` naming the parameter):
 
-    | Argument               | Default        | Unit       | Meaning                              |
-    |------------------------|----------------|------------|--------------------------------------|
-    | dt                     | 0.01           | s          | control period, > 0                  |
-    | substeps               | 2              | -          | RK4 steps per period, >= 1           |
-    | params                 | ArmParams()    | -          | nominal plant (1 kg, 1 m, g = 9.8)   |
-    | max_torque             | (200.0, 200.0) | N·m        | torque limit per joint, > 0          |
-    | task                   | "thesis"       | -          | "thesis", "random", "tracking", obj  |
-    | randomization          | None           | -          | ParamRandomization, per episode      |
-    | disturbance            | None           | N·m        | disturbance(s), summed               |
-    | observation_noise      | (0.0, 0.0)     | rad, rad/s | std of noise on measured q, dq       |
-    | reward_tracking_weight | 1.0            | 1/rad      | weight of ‖e‖                        |
-    | reward_velocity_weight | 0.01           | s²/rad²    | weight of ‖ė‖²                       |
-    | reward_control_weight  | 0.01           | -          | weight of ‖a‖²                       |
-    | divergence_penalty     | 100.0          | -          | reward lost on a diverged step       |
-    | max_speed              | 100.0          | rad/s      | joint speed counted as divergence    |
-    | render_mode            | None           | -          | None, "human" or "rgb_array"         |
+    | Argument               | Default        | Unit       | Meaning (range)                       |
+    |------------------------|----------------|------------|---------------------------------------|
+    | dt                     | 0.01           | s          | control period, in [1e-6, 1]          |
+    | substeps               | 2              | -          | RK4 steps per period, 1 to 1000       |
+    | params                 | ArmParams()    | -          | nominal plant (1 kg, 1 m, g = 9.8)    |
+    | max_torque             | (200.0, 200.0) | N·m        | torque limit per joint, > 0           |
+    | task                   | "thesis"       | -          | "thesis", "random", "tracking", obj   |
+    | randomization          | None           | -          | ParamRandomization, per episode       |
+    | disturbance            | None           | N·m        | disturbance(s), summed                |
+    | observation_noise      | (0.0, 0.0)     | rad, rad/s | noise std on measured q, dq, [0, 1e6] |
+    | reward_tracking_weight | 1.0            | 1/rad      | weight of ‖e‖, in [0, 1e6]            |
+    | reward_velocity_weight | 0.01           | s²/rad²    | weight of ‖ė‖², in [0, 1e6]           |
+    | reward_control_weight  | 0.01           | -          | weight of ‖a‖², in [0, 1e6]           |
+    | divergence_penalty     | 100.0          | -          | lost on a diverged step, [0, 1e6]     |
+    | max_speed              | 100.0          | rad/s      | speed counted as divergence, (0, 1e6] |
+    | render_mode            | None           | -          | None, "human" or "rgb_array"          |
+
+    The ranges keep every observation finite in float32 and every reward finite: together with
+    the task's bounds (angles within ±1e6 rad, start speeds within ±1e6 rad/s, tracking
+    frequencies up to 1 kHz, minimum-jerk moves 0 or at least 1 ms) no observation entry can
+    exceed about 1e14, far below float32's 3.4e38. Values outside them are refused here, with the
+    range in the message.
 
     Integration error at the defaults (``dt=0.01``, ``substeps=2``): see the README (energy
     drift of the passive arm over 10 s, measured by ``tests/test_dynamics.py``).
@@ -260,8 +271,14 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
-        """Start an episode; see the class docstring for ``options``."""
-        parse_options(options)  # validate before the generator is reseeded
+        """Start an episode; see the class docstring for ``options``.
+
+        Raises:
+            TypeError, ValueError: For a seed that is not ``None`` or an int >= 0, or invalid
+                options; the env is then left exactly as it was.
+        """
+        seed = check_seed(seed)  # validate everything before the generator is reseeded
+        parse_options(options)
         super().reset(seed=seed)
         episode = sample_episode(self.config, self.np_random, options)
         self._batch.load(0, episode)
@@ -275,20 +292,20 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     def step(
         self, action: NDArray[np.float32]
     ) -> tuple[NDArray[np.float32], float, bool, bool, dict[str, Any]]:
-        """Apply ``action`` for one control period ``dt``."""
+        """Apply ``action`` for one control period ``dt``.
+
+        Raises:
+            RuntimeError: Before the first :meth:`reset`.
+            TypeError: If ``action`` is not a numeric (float or int) array; e.g. strings,
+                complex, bool or object arrays.
+            ValueError: For a shape other than ``(2,)`` or a NaN/infinite entry. A rejected
+                step changes nothing.
+        """
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
         batch = self._batch
-        try:
-            a = action if isinstance(action, np.ndarray) else np.asarray(action, dtype=np.float64)
-            if a.shape == (2,):
-                batch.action[0] = a  # cast to float64
-        except (TypeError, ValueError):
-            raise TypeError(
-                f"action must be a numeric array of shape (2,) in [-1, 1], got {action!r}"
-            ) from None
-        if a.shape != (2,):
-            raise ValueError(f"action must have shape (2,), got {a.shape}")
+        # NaN/inf are refused by batch.step before any state changes (the kernel checks them)
+        batch.action[0] = as_actions(action, (2,), check_finite=False)
         batch.step()
         if self.render_mode == "human":
             self.render()

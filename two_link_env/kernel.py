@@ -68,6 +68,11 @@ OUT_TIME: Final = 19
 
 ERR_NONFINITE_ACTION: Final = -1
 
+MAX_STATE_ANGLE: Final = 1e8
+"""An arm whose angle leaves ``±MAX_STATE_ANGLE`` rad counts as diverged, like a non-finite state
+or ``|dq| > max_speed``: together these bound every state the kernel keeps (starts lie within
+1e6 rad; the compiled sin/cos is exact to about 1e8 rad), so the observation stays finite."""
+
 BLOCK: Final = 128
 """Arms stepped together in the SIMD passes (their scratch, 50 KB, stays in the L1/L2 cache)."""
 
@@ -164,15 +169,17 @@ def observe_arms(x, k, ref, noise, dt, rows, obs, out):
 def finish_block(w, n, max_speed):
     """The branch-free part of a step's end for ``n`` arms of the scratch (vectorizes).
 
-    Keeps the old state where the new one is non-finite or faster than ``max_speed`` (and flags
-    it in row ``W_BAD``), then computes each arm's set-point reference at the new time and the
-    sin/cos of its measured angles. Sinusoidal references are added per arm afterwards.
+    Keeps the old state where the new one is non-finite, faster than ``max_speed`` or beyond
+    ``±MAX_STATE_ANGLE`` (and flags it in row ``W_BAD``), then computes each arm's set-point
+    reference at the new time and the sin/cos of its measured angles. Sinusoidal references are
+    added per arm afterwards.
     """
     for j in range(n):
         q1, q2, dq1, dq2 = w[0, j], w[1, j], w[2, j], w[3, j]
         ok = (
             np.isfinite(q1) & np.isfinite(q2) & np.isfinite(dq1) & np.isfinite(dq2)
             & (abs(dq1) <= max_speed) & (abs(dq2) <= max_speed)
+            & (abs(q1) <= MAX_STATE_ANGLE) & (abs(q2) <= MAX_STATE_ANGLE)
         )  # fmt: skip
         w[0, j] = q1 if ok else w[W_X_OLD, j]
         w[1, j] = q2 if ok else w[W_X_OLD + 1, j]
@@ -270,7 +277,8 @@ def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
 
     Per arm: clip the action and scale it to N·m; evaluate the disturbance at the start of the
     period; integrate ``substeps`` RK4 steps with both torques held; on a non-finite or absurd
-    result (``|dq| > max_speed``) keep the previous state and flag ``diverged``; then compute the
+    result (``|dq| > max_speed`` or ``|q| > MAX_STATE_ANGLE``) keep the previous state and flag
+    ``diverged``; then compute the
     observation, and the reward on the post-step state. Inactive arms are left untouched. The
     arms go through :func:`step_block` :data:`BLOCK` at a time; no arm's result depends on the
     block it is in.

@@ -39,6 +39,29 @@ def _non_negative(name: str, value: Any) -> float:
     return value
 
 
+def range_text(low: float, high: float, unit: str = "") -> str:
+    """The allowed range ``[low, high]`` as error messages state it (``>= 0 s``, ``±1e+06 rad``)."""
+    u = f" {unit}" if unit else ""
+    if high == math.inf:
+        return f">= {low:g}{u}"
+    if low == -high:
+        return f"within ±{high:g}{u}"
+    return f"within [{low:g}, {high:g}]{u}"
+
+
+def check_range(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
+    """``value`` as a float, if it is a finite real number with ``low <= value <= high``.
+
+    Raises:
+        TypeError: If ``value`` is not a real number.
+        ValueError: If it is not finite or outside the range (named, with the range and unit).
+    """
+    value = _finite(name, value)
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be {range_text(low, high, unit)}, got {value:g}")
+    return value
+
+
 def pair(name: str, value: Any, check=_finite) -> tuple[float, float]:
     """Return ``value`` as a validated per-joint pair; a scalar is used for both joints.
 
@@ -128,6 +151,10 @@ class UniformAbsolute:
         high = _finite("high", self.high)
         if low > high:
             raise ValueError(f"UniformAbsolute needs low <= high, got low={low}, high={high}")
+        if not math.isfinite(high - low):
+            raise ValueError(
+                f"UniformAbsolute needs a finite width high - low, got low={low}, high={high}"
+            )
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
 
@@ -248,6 +275,24 @@ def sampled_pair(name: str, value: Any) -> tuple[float | Distribution, float | D
             f"got {value!r}"
         )
     return tuple(check_distribution(f"{name}[{j}]", v) for j, v in enumerate(value))  # type: ignore[return-value]
+
+
+def ranged_pair(
+    name: str, value: Any, low: float, high: float, unit: str = ""
+) -> tuple[float | Distribution, float | Distribution]:
+    """:func:`sampled_pair` whose every possible value lies in ``[low, high]``.
+
+    Numbers are checked as they are, distributions by their bounds (a :class:`UniformScale` is
+    relative to 1 wherever a per-joint value is sampled), so that a draw can never leave the range.
+
+    Raises:
+        TypeError, ValueError: As :func:`check_range`, naming ``name[joint]``.
+    """
+    pair_ = sampled_pair(name, value)
+    for j, v in enumerate(pair_):
+        for bound in (v.low, v.high) if isinstance(v, (UniformAbsolute, UniformScale)) else (v,):
+            check_range(f"{name}[{j}]", bound, low, high, unit)
+    return pair_
 
 
 def sample_pair(value: tuple, rng: np.random.Generator, nominal: tuple = (1.0, 1.0)) -> tuple:

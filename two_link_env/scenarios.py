@@ -140,7 +140,10 @@ class Scenario:
         if seed is not None:
             changes["seed"] = seed
         if dt is not None:
-            changes["config"] = dataclasses.replace(self.config, dt=dt)
+            try:
+                changes["config"] = dataclasses.replace(self.config, dt=dt)
+            except ValueError as exc:  # an out-of-range dt: a scenario error like the others
+                raise ScenarioError(str(exc)) from None
         return dataclasses.replace(self, **changes) if changes else self
 
     def env_kwargs(self) -> dict[str, Any]:

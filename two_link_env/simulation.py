@@ -21,12 +21,19 @@ from two_link_env.params import (
     ArmParams,
     ParamRandomization,
     UniformScale,
-    _finite,
-    _non_negative,
     _positive,
+    check_range,
     pair,
 )
-from two_link_env.tasks import SetpointTask, Task, TrackingTask, as_task, check_angle
+from two_link_env.tasks import (
+    MAX_ANGLE,
+    MAX_SPEED,
+    SetpointTask,
+    Task,
+    TrackingTask,
+    as_task,
+    check_angle,
+)
 
 NOISE_BLOCK: Final = 128
 """Measurement noise is drawn in blocks of this many control steps per arm."""
@@ -40,6 +47,35 @@ PARALLEL_MIN_ARMS: Final = 1024
 AUTO_PERIOD: Final = 256
 """With ``num_threads="auto"`` one serial and one threaded step are timed every this many steps;
 the faster kernel runs until the next probe (a loaded machine makes threads slower)."""
+
+DT_RANGE: Final = (1e-6, 1.0)
+"""Allowed control period ``dt`` (s): from a microsecond (``k * dt`` and the render rate stay
+representable) to a second (slower than any control loop of an arm)."""
+MAX_SUBSTEPS: Final = 1000
+"""Most RK4 steps per control period (``dt / substeps`` is then at least 1 ns)."""
+MAX_REWARD_WEIGHT: Final = 1e6
+"""Largest reward weight and divergence penalty: with the speed and reference bounds every reward
+term stays finite in float64 (larger weights only rescale the reward)."""
+NOISE_RANGE: Final = (MAX_ANGLE, MAX_SPEED)
+"""Largest measurement-noise standard deviation on ``(q, dq)`` (rad, rad/s)."""
+
+
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """Validate a reset seed: ``None`` or an int ``>= 0`` (Python or NumPy; not a bool).
+
+    The one seed check of the single and the vector env (whose lists check every entry).
+
+    Raises:
+        TypeError: If ``seed`` is neither ``None`` nor an integer (``"7"``, ``1.5``, ``True``).
+        ValueError: If it is negative.
+    """
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"{name} must be None or an int >= 0, got {type(seed).__name__} {seed!r}")
+    if seed < 0:
+        raise ValueError(f"{name} must be None or an int >= 0, got {seed}")
+    return int(seed)
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,12 +97,13 @@ class EnvConfig:
     max_speed: float = 100.0
 
     def __post_init__(self) -> None:
-        dt = _positive("dt", self.dt)
-        object.__setattr__(self, "dt", dt)
+        object.__setattr__(self, "dt", check_range("dt", self.dt, *DT_RANGE, "s"))
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)):
-            raise TypeError(f"substeps must be an int >= 1, got {self.substeps!r}")
-        if self.substeps < 1:
-            raise ValueError(f"substeps must be an int >= 1, got {self.substeps}")
+            raise TypeError(
+                f"substeps must be an int in [1, {MAX_SUBSTEPS}], got {self.substeps!r}"
+            )
+        if not 1 <= self.substeps <= MAX_SUBSTEPS:
+            raise ValueError(f"substeps must be an int in [1, {MAX_SUBSTEPS}], got {self.substeps}")
         object.__setattr__(self, "substeps", int(self.substeps))
         if isinstance(self.params, dict):
             object.__setattr__(self, "params", ArmParams.from_dict(self.params))
@@ -91,20 +128,24 @@ class EnvConfig:
                 "randomization.friction is a UniformScale of a zero nominal friction, which is "
                 "always 0; use UniformAbsolute(low, high) (N·m·s/rad)"
             )
+        _check_scaled_ranges(self.randomization, self.params)
         object.__setattr__(self, "disturbances", as_disturbances(self.disturbances))
-        object.__setattr__(
-            self,
-            "observation_noise",
-            pair("observation_noise", self.observation_noise, _non_negative),
-        )
+        noise = pair("observation_noise", self.observation_noise)
+        for j, (std, unit) in enumerate(zip(noise, ("rad", "rad/s"), strict=True)):
+            check_range(f"observation_noise[{j}]", std, 0.0, NOISE_RANGE[j], unit)
+        object.__setattr__(self, "observation_noise", noise)
         for name in (
             "reward_tracking_weight",
             "reward_velocity_weight",
             "reward_control_weight",
             "divergence_penalty",
         ):
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
-        object.__setattr__(self, "max_speed", _positive("max_speed", self.max_speed))
+            value = check_range(name, getattr(self, name), 0.0, MAX_REWARD_WEIGHT)
+            object.__setattr__(self, name, value)
+        max_speed = _positive("max_speed", self.max_speed)
+        if max_speed > MAX_SPEED:
+            raise ValueError(f"max_speed must be > 0 and <= {MAX_SPEED:g} rad/s, got {max_speed:g}")
+        object.__setattr__(self, "max_speed", max_speed)
 
     @property
     def n_terms(self) -> int:
@@ -128,6 +169,30 @@ class EnvConfig:
         )
 
 
+def _check_scaled_ranges(randomization: ParamRandomization | None, params: ArmParams) -> None:
+    """Refuse a :class:`UniformScale` whose draws times the nominal value leave the floats.
+
+    ``m1 = UniformScale(0.5, 1e300)`` of a 10 kg nominal would draw ``inf`` (or, at the other
+    end, 0) at some reset; the product must be a positive (friction: non-negative) finite number
+    at both bounds.
+    """
+    if randomization is None:
+        return
+    for name in ("m1", "m2", "l1", "l2", "friction"):
+        spec = getattr(randomization, name)
+        if not isinstance(spec, UniformScale):
+            continue
+        nominals = params.friction if name == "friction" else (getattr(params, name),)
+        for nominal in nominals:
+            low, high = spec.low * nominal, spec.high * nominal
+            if not np.isfinite(high) or (name != "friction" and low <= 0.0):
+                raise ValueError(
+                    f"randomization.{name} = UniformScale({spec.low:g}, {spec.high:g}) of the "
+                    f"nominal {nominal:g} draws values in [{low:g}, {high:g}]; both bounds must be "
+                    "finite and (masses, lengths) > 0"
+                )
+
+
 @dataclass(frozen=True, slots=True)
 class Episode:
     """Everything drawn at a reset: the plant, the start state, the reference and disturbances."""
@@ -145,15 +210,23 @@ def _option_pair(options: dict, key: str) -> tuple[float, float]:
         raise ValueError(
             f"reset option {key!r} must be a pair (joint 1, joint 2), got {options[key]!r}"
         )
-    return pair(f"options[{key!r}]", tuple(value), _finite if key == "dq0" else check_angle)
+    return pair(f"options[{key!r}]", tuple(value), _check_speed if key == "dq0" else check_angle)
+
+
+def _check_speed(name: str, value: Any) -> float:
+    return check_range(name, value, -MAX_SPEED, MAX_SPEED, "rad/s")
 
 
 def parse_options(options: dict[str, Any] | None) -> dict[str, Any]:
     """Validate ``reset`` options; return them with pairs and params converted.
 
+    Angles (``q0``, ``qd``) must lie within ``±MAX_ANGLE`` (1e6 rad), the start velocity
+    ``dq0`` within ``±MAX_SPEED`` (1e6 rad/s).
+
     Raises:
-        TypeError: If ``options`` is not a dict or ``params`` has the wrong type.
-        ValueError: For unknown keys, wrong shapes or non-finite values.
+        TypeError: If ``options`` is not a dict, a value is not a real number or ``params`` has
+            the wrong type.
+        ValueError: For unknown keys, wrong shapes, non-finite or out-of-range values.
     """
     if options is None:
         return {}

@@ -27,9 +27,9 @@ from two_link_env.params import (
     PerJointDist,
     UniformAbsolute,
     _finite,
-    _non_negative,
+    check_range,
+    ranged_pair,
     sample_pair,
-    sampled_pair,
 )
 
 THESIS_Q0: Final = (-0.5 * math.pi, 0.5 * math.pi)
@@ -46,24 +46,50 @@ Angles are unwrapped; the step kernel's sin/cos are exact to 2.3e-16 up to 1e8 r
 motion of an episode gets near either bound."""
 
 
+MAX_SPEED: Final = 1e6
+"""Largest ``|joint speed|`` (rad/s) accepted anywhere: start velocities, the divergence
+threshold ``max_speed`` and the velocity noise (about 160 000 turns per second; the thesis's
+moves stay below 10 rad/s). Every speed, reference and error the observation can hold then stays
+many orders of magnitude inside float32."""
+
+MAX_REFERENCE_FREQUENCY: Final = 1e3
+"""Highest frequency (Hz) of a tracking reference: far above any bandwidth the arm can follow,
+and low enough that ``ddqd = amplitude (2π f)²`` (at most 4e13 rad/s² at ``MAX_ANGLE``) fits a
+float32 observation with room to spare."""
+
+MIN_MOVE_TIME: Final = 1e-3
+"""Shortest minimum-jerk move (s) other than 0 (a step): its peak reference acceleration grows as
+``1 / move_time²`` (5.8 Δq / move_time²), so shorter moves would overflow the observation; a
+move shorter than a millisecond is a step for any control period."""
+
+
 def check_angle(name: str, value: float) -> float:
     """``value`` as a float, if finite and within ``±MAX_ANGLE``.
 
     Raises:
         ValueError: Otherwise, naming ``name`` and the allowed range.
     """
-    value = _finite(name, value)
-    if abs(value) > MAX_ANGLE:
-        raise ValueError(f"{name} must be within ±{MAX_ANGLE:g} rad, got {value:g}")
-    return value
+    return check_range(name, value, -MAX_ANGLE, MAX_ANGLE, "rad")
 
 
 def _angle_pair(name: str, value: PerJointDist) -> tuple:
     """:func:`sampled_pair` of angles: numbers and distribution bounds within ``±MAX_ANGLE``."""
-    value = sampled_pair(name, value)
-    for j, v in enumerate(value):
-        for bound in (v.low, v.high) if hasattr(v, "low") else (v,):
-            check_angle(f"{name}[{j}]", bound)
+    return ranged_pair(name, value, -MAX_ANGLE, MAX_ANGLE, "rad")
+
+
+def check_move_time(value: float) -> float:
+    """``move_time`` as a float: 0 (a step) or a finite duration ``>= MIN_MOVE_TIME`` seconds.
+
+    Raises:
+        TypeError: If it is not a real number.
+        ValueError: Otherwise, with the allowed range.
+    """
+    value = _finite("move_time", value)
+    if value != 0.0 and value < MIN_MOVE_TIME:
+        raise ValueError(
+            f"move_time must be 0 (a step) or >= {MIN_MOVE_TIME:g} s (shorter moves overflow the "
+            f"reference acceleration), got {value:g}"
+        )
     return value
 
 
@@ -72,11 +98,13 @@ class SetpointTask:
     """Move from ``q0`` to the fixed target ``qd`` (the thesis's task by default).
 
     Attributes:
-        q0: Initial joint angles (rad), per joint a number or a distribution.
-        qd: Target joint angles (rad), per joint a number or a distribution.
-        dq0: Initial joint velocities (rad/s).
+        q0: Initial joint angles (rad), per joint a number or a distribution, within
+            ``±MAX_ANGLE`` (1e6 rad).
+        qd: Target joint angles (rad), per joint a number or a distribution, within ``±MAX_ANGLE``.
+        dq0: Initial joint velocities (rad/s), within ``±MAX_SPEED`` (1e6 rad/s).
         move_time: Duration (s) of a minimum-jerk reference from ``q0`` to ``qd``; 0 (the
-            thesis) makes the reference a step to ``qd`` at ``t = 0``.
+            thesis) makes the reference a step to ``qd`` at ``t = 0``; otherwise at least
+            ``MIN_MOVE_TIME`` (1 ms).
     """
 
     q0: PerJointDist = THESIS_Q0
@@ -87,8 +115,10 @@ class SetpointTask:
     def __post_init__(self) -> None:
         for name in ("q0", "qd"):
             object.__setattr__(self, name, _angle_pair(name, getattr(self, name)))
-        object.__setattr__(self, "dq0", sampled_pair("dq0", self.dq0))
-        object.__setattr__(self, "move_time", _non_negative("move_time", self.move_time))
+        object.__setattr__(
+            self, "dq0", ranged_pair("dq0", self.dq0, -MAX_SPEED, MAX_SPEED, "rad/s")
+        )
+        object.__setattr__(self, "move_time", check_move_time(self.move_time))
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Draw ``(x0, reference table)``; draws in the order q0, qd, dq0 (joint 1 first)."""
@@ -113,12 +143,14 @@ class TrackingTask:
 
     The arm starts at rest at ``qd(0) + start_offset``.
 
+    Every field is per joint, a number or a distribution (checked by its bounds).
+
     Attributes:
-        center: Per-joint mean angle (rad).
-        amplitude: Per-joint amplitude (rad).
-        frequency: Per-joint frequency (Hz), >= 0.
-        phase: Per-joint phase (rad).
-        start_offset: Per-joint initial error ``q(0) - qd(0)`` (rad).
+        center: Per-joint mean angle (rad), within ``±MAX_ANGLE`` (1e6 rad).
+        amplitude: Per-joint amplitude (rad), within ``±MAX_ANGLE``.
+        frequency: Per-joint frequency (Hz), in ``[0, MAX_REFERENCE_FREQUENCY]`` (1 kHz).
+        phase: Per-joint phase (rad), within ``±MAX_ANGLE``.
+        start_offset: Per-joint initial error ``q(0) - qd(0)`` (rad), within ``±MAX_ANGLE``.
     """
 
     center: PerJointDist = (0.0, 0.0)
@@ -128,10 +160,10 @@ class TrackingTask:
     start_offset: PerJointDist = (0.0, 0.0)
 
     def __post_init__(self) -> None:
-        for name in ("center", "amplitude", "start_offset"):
+        for name in ("center", "amplitude", "phase", "start_offset"):
             object.__setattr__(self, name, _angle_pair(name, getattr(self, name)))
-        for name in ("frequency", "phase"):
-            object.__setattr__(self, name, sampled_pair(name, getattr(self, name)))
+        frequency = ranged_pair("frequency", self.frequency, 0.0, MAX_REFERENCE_FREQUENCY, "Hz")
+        object.__setattr__(self, "frequency", frequency)
 
     def sample(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Draw ``(x0, reference table)``; draws in field order, joint 1 first."""
@@ -140,8 +172,6 @@ class TrackingTask:
         f = sample_pair(self.frequency, rng)
         p = sample_pair(self.phase, rng)
         off = sample_pair(self.start_offset, rng)
-        if min(f) < 0:
-            raise ValueError(f"TrackingTask frequency must be >= 0 Hz, sampled {f}")
         ref = np.array([[c[j], c[j], 0.0, a[j], f[j], p[j]] for j in range(2)])
         q0 = [c[j] + a[j] * math.sin(p[j]) + off[j] for j in range(2)]
         dq0 = [0.0, 0.0]

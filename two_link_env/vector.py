@@ -20,6 +20,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from two_link_env import MAX_EPISODE_STEPS
+from two_link_env.actions import as_actions
 from two_link_env.disturbances import Disturbance
 from two_link_env.env import ConfigAccessors, action_space, observation_space
 from two_link_env.params import ArmParams, ParamRandomization
@@ -27,6 +28,7 @@ from two_link_env.simulation import (
     RESET_OPTION_KEYS,
     ArmBatch,
     EnvConfig,
+    check_seed,
     parse_options,
     sample_episode,
 )
@@ -261,35 +263,30 @@ class TwoLinkArmVectorEnv(
 
     # -- reset -----------------------------------------------------------------------------------
 
-    def _arm_seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
+    def _arm_seeds(
+        self, seed: int | list[int | None] | None
+    ) -> tuple[list[int | None], int | None]:
+        """Each arm's new seed (``None``: keep its generator) and the base seed to record.
+
+        Pure: nothing is stored, so that a reset refused later leaves the env as it was.
+        """
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            if seed < 0:
-                raise ValueError(f"seed must be a non-negative int, got {seed}")
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, (list, tuple)):
+        if isinstance(seed, (list, tuple)):
             if len(seed) != n:
                 raise ValueError(f"a seed list must have num_envs={n} entries, got {len(seed)}")
-            seeds = list(seed)
-            for s in seeds:
-                if s is not None and (
-                    isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0
-                ):
-                    raise ValueError(f"seed list entries must be None or ints >= 0, got {s!r}")
+            seeds = [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
         else:
-            raise TypeError(
-                f"seed must be None, an int or a list of num_envs ints, got {type(seed).__name__}"
-            )
+            base = check_seed(seed)
+            seeds = [None if base is None else base + i for i in range(n)]
+        base_seed = self.base_seed
         if any(s is None and self._rngs[i] is None for i, s in enumerate(seeds)):
-            if self.base_seed is None:
-                self.base_seed = secrets.randbits(63)
+            if base_seed is None:
+                base_seed = secrets.randbits(63)
             seeds = [
-                self.base_seed + i if s is None and self._rngs[i] is None else s
+                base_seed + i if s is None and self._rngs[i] is None else s
                 for i, s in enumerate(seeds)
             ]
-        return seeds
+        return seeds, base_seed
 
     def _arm_options(self, options: dict[str, Any], rows: NDArray[np.int64]) -> list[dict]:
         """Split batched reset options into one dict per reset arm."""
@@ -301,7 +298,7 @@ class TwoLinkArmVectorEnv(
                     f"unknown reset option {key!r}; allowed: {[*RESET_OPTION_KEYS, 'reset_mask']}"
                 )
             if key in _PAIR_OPTIONS:
-                arr = np.asarray(value, dtype=float)
+                arr = np.asarray(value, dtype=object)  # values are checked by parse_options
                 if arr.shape == (n, 2) and not (n == 2 and arr.ndim == 1):
                     values = [arr[i] for i in rows]
                 elif arr.shape == (2,):
@@ -337,7 +334,8 @@ class TwoLinkArmVectorEnv(
             that were reset.
 
         Raises:
-            ValueError, TypeError: For malformed seeds, options or masks.
+            ValueError, TypeError: For malformed seeds (each must be ``None`` or an int >= 0),
+                options or masks; the env is then left exactly as it was.
         """
         n = self.num_envs
         if options is not None and not isinstance(options, dict):
@@ -357,10 +355,11 @@ class TwoLinkArmVectorEnv(
             rows = np.flatnonzero(mask).astype(np.int64)
         if not self._has_reset and mask is not None and rows.size != n:
             raise RuntimeError("the first reset() must reset every arm (no reset_mask)")
-        seeds = self._arm_seeds(seed)
+        seeds, base_seed = self._arm_seeds(seed)
         arm_options = self._arm_options(options, rows) if options else None
         for arm_option in arm_options or ():
             parse_options(arm_option)  # validate every arm's options before any state changes
+        self.base_seed = base_seed
         for i in rows.tolist():
             if seeds[i] is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(int(seeds[i]))
@@ -414,18 +413,9 @@ class TwoLinkArmVectorEnv(
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
         b = self._batch
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise TypeError(
-                f"actions must be a numeric array of shape ({self.num_envs}, 2), got {actions!r}"
-            ) from None
-        if a.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        if not np.isfinite(a).all():  # the arms being reset (NextStep) may send anything
-            stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else ...
-            if not np.isfinite(a[stepped]).all():
-                raise ValueError(f"actions must be finite (no NaN or inf); got {a.tolist()}")
+        # the arms being reset (NextStep) may send anything real, even NaN
+        stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
+        a = as_actions(actions, (self.num_envs, 2), name="actions", stepped=stepped)
         b.fresh_outputs()
         b.action[:] = a
         final_obs = None
@@ -464,7 +454,10 @@ class TwoLinkArmVectorEnv(
         """Apply one action per arm, shape ``(N, 2)``, for one control period.
 
         Raises:
-            ValueError: On a wrong shape or a NaN/infinite action of a stepped arm.
+            TypeError: If ``actions`` is not a numeric (float or int) array (strings, complex,
+                bool, object).
+            ValueError: On a wrong shape or a NaN/infinite action of a stepped arm. A rejected
+                step changes nothing.
         """
         rewards, terminated, truncated, rows, final_obs, final = self._advance(
             actions, final_info=True
