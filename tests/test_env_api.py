@@ -441,3 +441,54 @@ def test_bad_reset_options_leave_the_generator_untouched() -> None:
 def test_disturbance_and_randomization_ranges_are_checked(make, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         make()
+
+
+def _assert_numpy_values(info: dict, path: str = "info") -> None:
+    for key, value in info.items():
+        if isinstance(value, dict):
+            _assert_numpy_values(value, f"{path}/{key}")
+        else:
+            assert isinstance(value, (np.generic, np.ndarray)), (f"{path}/{key}", type(value))
+            assert hasattr(value, "dtype"), f"{path}/{key}"
+
+
+def test_info_values_are_numpy_values_with_a_dtype() -> None:
+    """torchrl's default info reader (and other array clients) need a dtype on every value."""
+    env = TwoLinkArmEnv(max_speed=1.0)  # diverges within a few steps
+    _, info = env.reset(seed=0)
+    _assert_numpy_values(info)
+    assert {k: type(v) for k, v in info["params"].items() if k != "friction"} == dict.fromkeys(
+        ("m1", "m2", "l1", "l2", "g"), np.float64
+    )
+    diverged_seen = False
+    for _ in range(10):
+        _, reward, terminated, _, info = env.step(np.ones(2, np.float32))
+        assert type(reward) is float  # SB3's checker wants Python types here
+        assert type(terminated) is bool
+        _assert_numpy_values(info)
+        for key in ("t", "reward_tracking", "reward_velocity", "reward_control"):
+            assert type(info[key]) is np.float64, key
+        assert type(info["reward_divergence"]) is np.float64
+        assert info["diverged"].dtype == np.bool_
+        assert info["diverged"].shape == ()
+        assert bool(info["diverged"]) is terminated
+        assert info["reward_divergence"] == (-100.0 if terminated else 0.0)
+        for key in ("q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist"):
+            assert info[key].dtype == np.float64, key
+            assert info[key].shape == (2,), key
+        diverged_seen |= terminated
+    assert diverged_seen
+
+
+def test_torchrl_default_info_reader_reads_every_info_key() -> None:
+    """Runs where torchrl is installed (it is not a dev dependency); skipped otherwise."""
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.gym_like import default_info_dict_reader
+
+    keys = [k for k in TwoLinkArmEnv().reset(seed=0)[1] if k != "params"]
+    env = GymEnv("TwoLinkArm-v0", max_speed=1.0)
+    env.set_info_dict_reader(default_info_dict_reader(keys))
+    rollout = env.rollout(12)
+    assert rollout["next", "diverged"][-1].item()  # stopped at the divergence
+    assert rollout["next", "t"].dtype.is_floating_point

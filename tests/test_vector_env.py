@@ -393,3 +393,25 @@ def test_bad_actions_and_options_leave_the_vector_env_untouched() -> None:
     want, _ = ref.reset(options={"reset_mask": mask})
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(got[1:], obs0[1:])
+
+
+def test_info_values_are_numpy_arrays_with_a_dtype() -> None:
+    envs = TwoLinkArmVectorEnv(3, autoreset_mode="SameStep", max_episode_steps=2)
+    _, info = envs.reset(seed=0)
+    for _ in range(2):
+        _, _, _, _, info = envs.step(np.zeros((3, 2)))
+
+    def check(d: dict, path: str) -> None:
+        for key, value in d.items():
+            if isinstance(value, dict):
+                check(value, f"{path}/{key}")
+            else:
+                assert isinstance(value, np.ndarray), (f"{path}/{key}", type(value))
+                assert value.shape[0] == 3, f"{path}/{key}"
+                if key.startswith("_"):
+                    assert value.dtype == np.bool_, f"{path}/{key}"
+
+    check(info, "info")
+    assert info["diverged"].dtype == np.bool_
+    assert info["t"].dtype == np.float64
+    assert info["final_obs"].dtype == object  # Gymnasium's convention: one array per arm

@@ -39,15 +39,18 @@ def action_space() -> spaces.Box:
 
 
 def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
-    """The ``info`` of arm ``i`` after a step or a reset (same keys every time).
+    """The ``info`` of arm ``i`` after a step or a reset (same keys, types and shapes every time).
 
-    The arrays are views of one private copy of the arm's output row, so they stay valid after
-    later steps.
+    Every value is a NumPy value with a ``dtype`` (what torchrl's default info reader and other
+    array-minded clients expect): ``t`` and the ``reward_*`` terms are ``np.float64`` scalars,
+    the pairs float64 arrays of shape ``(2,)``, and ``diverged`` a 0-d bool array (Gymnasium's
+    ``SyncVectorEnv`` batches NumPy numbers and arrays by dtype, but a ``np.bool_`` scalar into
+    an object array). The arrays are views of one private copy of the arm's output row, so they
+    stay valid after later steps.
     """
     out = batch.out[i].copy()
-    _, r_track, r_vel, r_ctrl, r_div = out[:5].tolist()
     return {
-        "t": out[19].item(),
+        "t": out[19],
         "q": out[15:17],
         "dq": out[17:19],
         "qd": out[9:11],
@@ -55,11 +58,11 @@ def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
         "ddqd": out[13:15],
         "tau": out[5:7],
         "tau_dist": out[7:9],
-        "reward_tracking": r_track,
-        "reward_velocity": r_vel,
-        "reward_control": r_ctrl,
-        "reward_divergence": r_div,
-        "diverged": bool(batch.diverged[i]),
+        "reward_tracking": out[1],
+        "reward_velocity": out[2],
+        "reward_control": out[3],
+        "reward_divergence": out[4],
+        "diverged": np.array(batch.diverged[i]),
     }
 
 
@@ -138,6 +141,9 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     | reward_velocity     | -reward_velocity_weight * ‖dq - dqd‖²          | (rad/s)²         |
     | reward_control      | -reward_control_weight * ‖clip(a, -1, 1)‖²     | -                |
     | reward_divergence   | -divergence_penalty on a diverged step, else 0 | -                |
+
+    ``info`` values are NumPy values with a ``dtype``: ``t`` and the reward terms ``np.float64``
+    scalars, the pairs (``q``, ``tau``, ...) float64 arrays, ``diverged`` a 0-d bool array.
 
     ## Starting State
 

@@ -279,13 +279,16 @@ def sample_episode(
 
 
 def params_info(params: ArmParams) -> dict[str, Any]:
-    """The plant's parameters as reported in ``info["params"]`` (accepted back by ``reset``)."""
+    """The plant's parameters as reported in ``info["params"]`` (accepted back by ``reset``).
+
+    NumPy values like the rest of ``info``: ``np.float64`` scalars and a ``(2,)`` friction array.
+    """
     return {
-        "m1": params.m1,
-        "m2": params.m2,
-        "l1": params.l1,
-        "l2": params.l2,
-        "g": params.g,
+        "m1": np.float64(params.m1),
+        "m2": np.float64(params.m2),
+        "l1": np.float64(params.l1),
+        "l2": np.float64(params.l2),
+        "g": np.float64(params.g),
         "friction": np.array(params.friction),
     }
 
