@@ -492,3 +492,15 @@ def test_torchrl_default_info_reader_reads_every_info_key() -> None:
     rollout = env.rollout(12)
     assert rollout["next", "diverged"][-1].item()  # stopped at the divergence
     assert rollout["next", "t"].dtype.is_floating_point
+
+
+def test_out_columns_are_named_once_and_the_slices_match_the_names() -> None:
+    from two_link_env import kernel
+
+    assert kernel.OUT._fields == kernel.OUT_COLUMNS
+    assert tuple(kernel.OUT) == tuple(range(len(kernel.OUT_COLUMNS)))
+    for key in ("q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist"):
+        columns = kernel.OUT_COLUMNS[getattr(kernel, f"OUT_{key.upper()}")]
+        assert columns == (f"{key}1", f"{key}2"), key
+    assert kernel.OUT_COLUMNS[kernel.OUT_STATE] == ("q1", "q2", "dq1", "dq2")
+    assert kernel.OUT_COLUMNS[kernel.OUT_REWARD][0] == "reward"

@@ -33,9 +33,11 @@ def _hash_code(h: Any, code: types.CodeType, globals_: dict[str, Any]) -> None:
             _hash_code(h, const, globals_)
         else:
             h.update(repr(const).encode())
-    for name in code.co_names:  # numeric globals are frozen into the compiled code
+    for name in code.co_names:  # numeric globals (and tuples of them) are frozen into the code
         value = globals_.get(name)
-        if isinstance(value, (bool, int, float)):
+        if isinstance(value, (bool, int, float)) or (
+            isinstance(value, tuple) and all(isinstance(v, (bool, int, float)) for v in value)
+        ):
             h.update(f"{name}={value!r}".encode())
 
 

@@ -11,6 +11,16 @@ from numpy.typing import NDArray
 
 from two_link_env.actions import as_actions
 from two_link_env.disturbances import Disturbance
+from two_link_env.kernel import (
+    OUT,
+    OUT_DDQD,
+    OUT_DQ,
+    OUT_DQD,
+    OUT_Q,
+    OUT_QD,
+    OUT_TAU,
+    OUT_TAU_DIST,
+)
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import ArmParams, ParamRandomization
 from two_link_env.simulation import (
@@ -50,18 +60,18 @@ def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
     """
     out = batch.out[i].copy()
     return {
-        "t": out[19],
-        "q": out[15:17],
-        "dq": out[17:19],
-        "qd": out[9:11],
-        "dqd": out[11:13],
-        "ddqd": out[13:15],
-        "tau": out[5:7],
-        "tau_dist": out[7:9],
-        "reward_tracking": out[1],
-        "reward_velocity": out[2],
-        "reward_control": out[3],
-        "reward_divergence": out[4],
+        "t": out[OUT.t],
+        "q": out[OUT_Q],
+        "dq": out[OUT_DQ],
+        "qd": out[OUT_QD],
+        "dqd": out[OUT_DQD],
+        "ddqd": out[OUT_DDQD],
+        "tau": out[OUT_TAU],
+        "tau_dist": out[OUT_TAU_DIST],
+        "reward_tracking": out[OUT.reward_tracking],
+        "reward_velocity": out[OUT.reward_velocity],
+        "reward_control": out[OUT.reward_control],
+        "reward_divergence": out[OUT.reward_divergence],
         "diverged": np.array(batch.diverged[i]),
     }
 
@@ -316,7 +326,8 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         if self.render_mode == "human":
             self.render()
         diverged = bool(batch.diverged[0])
-        return batch.obs[0].copy(), float(batch.out[0, 0]), diverged, False, step_info(batch, 0)
+        reward = float(batch.out[0, OUT.reward])
+        return batch.obs[0].copy(), reward, diverged, False, step_info(batch, 0)
 
     def render(self) -> NDArray[np.uint8] | None:
         """Draw the arm, the target pose and the applied torques (``rgb_array`` or ``human``)."""
@@ -329,7 +340,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
             self._renderer = ArmRenderer(self.render_mode, fps=self.metadata["render_fps"])
         b = self._batch
         return self._renderer.draw(
-            q=b.x[0, :2], qd=b.out[0, 9:11], tau=b.out[0, 5:7],
+            q=b.x[0, :2], qd=b.out[0, OUT_QD], tau=b.out[0, OUT_TAU],
             max_torque=self.config.max_torque, params=b.params[0], t=float(b.k[0] * self.dt),
         )  # fmt: skip
 

@@ -13,7 +13,8 @@ Packed per-arm arrays (rows = arms):
 
 Outputs (written in place): ``obs`` (N, OBS_DIM) float32, ``out`` (N, :data:`OUT_COLUMNS`)
 float64 with the reward, its terms, the applied and disturbance torques, the reference, the
-post-step true state and the time, and
+post-step true state and the time (columns by name: :data:`OUT`, and slices such as
+:data:`OUT_Q`), and
 ``diverged`` (N,) bool.
 
 Speed: arms are stepped :data:`BLOCK` at a time. Their states, torques and plants are gathered
@@ -31,6 +32,7 @@ a sinusoidal reference (:func:`~two_link_env.tasks.reference_elements`) uses lib
 
 from __future__ import annotations
 
+from collections import namedtuple
 from typing import Final
 
 import numpy as np
@@ -59,12 +61,30 @@ OUT_COLUMNS: Final = (
 )  # fmt: skip
 """Columns of the ``out`` array."""
 
-OUT_REWARD: Final = slice(0, 5)
-OUT_TAU: Final = slice(5, 7)
-OUT_TAU_DIST: Final = slice(7, 9)
-OUT_REF: Final = slice(9, 15)
-OUT_STATE: Final = slice(15, 19)
-OUT_TIME: Final = 19
+OutColumns = namedtuple("OutColumns", OUT_COLUMNS)
+OUT: Final = OutColumns(*range(len(OUT_COLUMNS)))
+"""Index of every ``out`` column by name (``out[i, OUT.q1]``): the only place the layout is
+written down; the compiled code reads it as constants, the envs through the slices below."""
+
+
+def _pair(first: int) -> slice:
+    return slice(first, first + 2)
+
+
+OUT_REWARD: Final = slice(OUT.reward, OUT.reward_divergence + 1)
+"""The reward and its four terms."""
+OUT_TAU: Final = _pair(OUT.tau1)
+OUT_TAU_DIST: Final = _pair(OUT.tau_dist1)
+OUT_QD: Final = _pair(OUT.qd1)
+OUT_DQD: Final = _pair(OUT.dqd1)
+OUT_DDQD: Final = _pair(OUT.ddqd1)
+OUT_REF: Final = slice(OUT.qd1, OUT.ddqd2 + 1)
+"""The reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2``."""
+OUT_Q: Final = _pair(OUT.q1)
+OUT_DQ: Final = _pair(OUT.dq1)
+OUT_STATE: Final = slice(OUT.q1, OUT.dq2 + 1)
+"""The post-step true state ``q1, q2, dq1, dq2``."""
+OUT_TIME: Final = OUT.t
 
 ERR_NONFINITE_ACTION: Final = -1
 
@@ -129,11 +149,11 @@ def store_arm(i, obs, out, t, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddq
 
     ``sin1 .. cos2`` are those of the measured angles ``q + n``; ``n1 .. n4`` is the noise.
     """
-    out[i, 9], out[i, 10], out[i, 11], out[i, 12], out[i, 13], out[i, 14] = (
-        qd1, qd2, dqd1, dqd2, ddqd1, ddqd2
-    )  # fmt: skip
-    out[i, 15], out[i, 16], out[i, 17], out[i, 18] = q1, q2, dq1, dq2
-    out[i, 19] = t
+    out[i, OUT.qd1], out[i, OUT.qd2] = qd1, qd2
+    out[i, OUT.dqd1], out[i, OUT.dqd2] = dqd1, dqd2
+    out[i, OUT.ddqd1], out[i, OUT.ddqd2] = ddqd1, ddqd2
+    out[i, OUT.q1], out[i, OUT.q2], out[i, OUT.dq1], out[i, OUT.dq2] = q1, q2, dq1, dq2
+    out[i, OUT.t] = t
     observation_elements(
         obs, i, sin1, cos1, sin2, cos2, q1 + n1, q2 + n2, dq1 + n3, dq2 + n4,
         qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
@@ -261,9 +281,11 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
         r_vel = -weights[1] * (de1 * de1 + de2 * de2)
         r_ctrl = -weights[2] * (a1 * a1 + a2 * a2)
         r_div = -weights[3] if bad else 0.0
-        out[i, 0] = r_track + r_vel + r_ctrl + r_div
-        out[i, 1], out[i, 2], out[i, 3], out[i, 4] = r_track, r_vel, r_ctrl, r_div
-        out[i, 5], out[i, 6], out[i, 7], out[i, 8] = tau1, tau2, w[15, j], w[16, j]
+        out[i, OUT.reward] = r_track + r_vel + r_ctrl + r_div
+        out[i, OUT.reward_tracking], out[i, OUT.reward_velocity] = r_track, r_vel
+        out[i, OUT.reward_control], out[i, OUT.reward_divergence] = r_ctrl, r_div
+        out[i, OUT.tau1], out[i, OUT.tau2] = tau1, tau2
+        out[i, OUT.tau_dist1], out[i, OUT.tau_dist2] = w[15, j], w[16, j]
         store_arm(
             i, obs, out, t, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
             w[W_TRIG, j], w[W_TRIG + 1, j], w[W_TRIG + 2, j], w[W_TRIG + 3, j],

@@ -23,6 +23,16 @@ from two_link_env import MAX_EPISODE_STEPS
 from two_link_env.actions import as_actions
 from two_link_env.disturbances import Disturbance
 from two_link_env.env import ConfigAccessors, action_space, observation_space
+from two_link_env.kernel import (
+    OUT,
+    OUT_DDQD,
+    OUT_DQ,
+    OUT_DQD,
+    OUT_Q,
+    OUT_QD,
+    OUT_TAU,
+    OUT_TAU_DIST,
+)
 from two_link_env.params import ArmParams, ParamRandomization
 from two_link_env.simulation import (
     RESET_OPTION_KEYS,
@@ -427,7 +437,7 @@ class TwoLinkArmVectorEnv(
         else:
             b.step()
             reset_rows = np.zeros(0, dtype=np.int64)
-        rewards = b.out[:, 0].copy()
+        rewards = b.out[:, OUT.reward].copy()
         terminated = b.diverged.copy()
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
@@ -480,18 +490,18 @@ class TwoLinkArmVectorEnv(
         n = self.num_envs
         out = b.out  # fresh every step, and holds the state and time of every arm
         values = (
-            out[:, 19],
-            out[:, 15:17],
-            out[:, 17:19],
-            out[:, 9:11],
-            out[:, 11:13],
-            out[:, 13:15],
-            out[:, 5:7],
-            out[:, 7:9],
-            out[:, 1],
-            out[:, 2],
-            out[:, 3],
-            out[:, 4],
+            out[:, OUT.t],
+            out[:, OUT_Q],
+            out[:, OUT_DQ],
+            out[:, OUT_QD],
+            out[:, OUT_DQD],
+            out[:, OUT_DDQD],
+            out[:, OUT_TAU],
+            out[:, OUT_TAU_DIST],
+            out[:, OUT.reward_tracking],
+            out[:, OUT.reward_velocity],
+            out[:, OUT.reward_control],
+            out[:, OUT.reward_divergence],
             b.diverged.copy(),
         )  # in INFO_KEYS order
         masks = np.ones((len(INFO_KEYS), n), dtype=bool)
@@ -529,7 +539,7 @@ class TwoLinkArmVectorEnv(
     def _draw(self, i: int) -> NDArray[np.uint8]:
         b = self._batch
         return self._renderer.draw(
-            q=b.x[i, :2], qd=b.out[i, 9:11], tau=b.out[i, 5:7],
+            q=b.x[i, :2], qd=b.out[i, OUT_QD], tau=b.out[i, OUT_TAU],
             max_torque=self.config.max_torque, params=b.params[i], t=float(b.k[i] * self.dt),
         )  # fmt: skip
 
