@@ -59,7 +59,7 @@ def distributions(low: float | None = None, high: float | None = None) -> st.Sea
     return st.one_of(ranges(UniformAbsolute, low, high), ranges(UniformScale, scale_low, high))
 
 
-def per_joint(low: float | None = None, high: float | None = None) -> st.SearchStrategy:
+def per_joint(low: float = -1e6, high: float = 1e6) -> st.SearchStrategy:
     one = st.one_of(reals(low, high), distributions(low, high))
     return st.one_of(one, st.tuples(one, one))
 
@@ -68,21 +68,24 @@ angles = per_joint(-MAX_ANGLE, MAX_ANGLE)
 positive = reals(1e-6, 1e6)
 non_negative = reals(0.0, 1e6)
 
+# within the env's ranges: moves of 0 (a step) or >= 1 ms, references up to 1 kHz
+move_times = st.one_of(st.just(0.0), reals(1e-3, 1e6))
+frequencies = per_joint(0.0, 1e3)
 setpoint_tasks = st.builds(
-    SetpointTask, q0=angles, qd=angles, dq0=per_joint(), move_time=non_negative
+    SetpointTask, q0=angles, qd=angles, dq0=per_joint(), move_time=move_times
 )
 tracking_tasks = st.builds(
     TrackingTask,
     center=angles,
     amplitude=angles,
-    frequency=per_joint(),
+    frequency=frequencies,
     phase=per_joint(),
     start_offset=angles,
 )
 tasks = st.one_of(setpoint_tasks, tracking_tasks)
 
 disturbances = st.one_of(
-    st.builds(Sinusoid, amplitude=per_joint(), frequency=per_joint(), phase=per_joint()),
+    st.builds(Sinusoid, amplitude=per_joint(), frequency=frequencies, phase=per_joint()),
     st.builds(Step, amplitude=per_joint(), time=per_joint(0.0, 1e3)),
     st.builds(Impulse, amplitude=per_joint(), time=per_joint(0.0, 1e3), duration=positive),
     st.builds(
@@ -287,7 +290,7 @@ def test_invalid_data_raises_naming_the_key(config: EnvConfig, data: st.DataObje
 @pytest.mark.parametrize(
     ("data", "exc", "match"),
     [
-        ({"dt": -1.0}, ValueError, "dt must be > 0"),
+        ({"dt": -1.0}, ValueError, r"dt must be within \[1e-06, 1\] s"),
         ({"params": {"m1": 0.0}}, ValueError, "params: m1 must be > 0"),
         ({"max_torque": [1.0, -1.0]}, ValueError, r"max_torque\[1\] must be > 0"),
         ({"max_torque": [1.0]}, ValueError, "max_torque must be a number or a pair"),
