@@ -215,12 +215,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """Run ``compare``."""
+    from agents.eval.aggregate import improvement_table, plot_performance_profiles
     from agents.eval.compare import (
         COMPARISON_HEADER,
         comparison_legend,
         comparison_row,
+        equal_actuators,
         metric_legend,
         per_joint_table,
+        policy_notes,
         tidy_header,
         tidy_rows,
         total_episodes,
@@ -238,6 +241,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         s.with_overrides(episodes=args.episodes, seed=args.seed, dt=args.dt)
         for s in _scenarios(args.scenarios)
     ]
+    if not args.no_equal_actuators:
+        scenarios += equal_actuators(scenarios)
     out = OutputDir(args.out, args.force)
     with out:
         total = total_episodes(len(names), scenarios, None)
@@ -253,6 +258,25 @@ def cmd_compare(args: argparse.Namespace) -> int:
         rows = [comparison_row(r.summary()) for r in results.values()]
         header = list(COMPARISON_HEADER)
         jh, jrows = per_joint_table(results)
+        agents = [n for n in names if not policy_names.is_classical(n)]
+        classical = [n for n in names if policy_names.is_classical(n)]
+        ih, irows, improvement = improvement_table(results, agents, classical)
+        aggregates = ""
+        if irows:
+            aggregates = (
+                "\n## Probability of improvement\n\nThe probability that an agent's IAE on a "
+                "random episode is lower than the best classical controller's (highest success "
+                "rate, then lowest mean IAE) on a random episode of the same scenario; 0.5 is no "
+                "difference. 95 % bootstrap intervals.\n\n" + markdown_table(ih, irows)
+            )
+        profile = "ctc" in names and not args.no_figures
+        if profile:
+            aggregates += (
+                "\n## Performance profile\n\n![performance profile](figures/"
+                "performance_profile.png)\n\nEach policy's per-episode IAE divided by `ctc`'s "
+                "IAE on the same episode, pooled over every scenario: the fraction of episodes at "
+                "or below each ratio.\n"
+            )
         atomic_write_text(
             out / "summary.md",
             "# Comparison\n\nEvery policy meets the same seeds, plants, starts and disturbances "
@@ -260,14 +284,27 @@ def cmd_compare(args: argparse.Namespace) -> int:
             + markdown_table(header, rows)
             + "\n"
             + comparison_legend()
+            + "\n## Policies\n\n"
+            + policy_notes(results)
+            + aggregates
             + "\n## Per joint (mean ± std over the episodes)\n\n"
             + markdown_table(jh, jrows)
             + "\n"
             + metric_legend(),
         )
-        atomic_write_json(out / "summary.json", [r.summary() for r in results.values()])
+        atomic_write_json(
+            out / "summary.json",
+            {
+                "results": [r.summary() for r in results.values()],
+                "probability_of_improvement": improvement,
+            },
+        )
         if not args.no_figures:
             plot_scenarios(results, out.staging / "figures")
+            if profile:
+                plot_performance_profiles(
+                    results, names, "ctc", out.staging / "figures" / "performance_profile.png"
+                )
         seeds = {s.name: {"first_seed": s.seed, "episodes": s.episodes} for s in scenarios}
         settings = _settings(
             args, policies=names, scenarios_resolved=[s.to_dict() for s in scenarios],
@@ -275,6 +312,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
         )  # fmt: skip
         _write_card(out, "compare", settings, started)
     _say(args, text_table(header, rows))
+    if irows:
+        _say(args, "probability of improvement over the best classical controller (IAE):")
+        _say(args, text_table(ih, irows))
     wrote = "metrics.csv, summary.md, summary.json, run_card.json"
     if not args.no_figures:
         wrote += ", figures/"
@@ -523,6 +563,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="scenario names or YAML files",
     )
     p.add_argument("--no-figures", action="store_true", help="skip the figures")  # fmt: skip
+    p.add_argument(
+        "--no-equal-actuators",
+        action="store_true",
+        help="skip the equal-actuators reading: by default every scenario whose torque limit is "
+        "not 200 N·m (the thesis scenarios: 1e4 N·m) is also run as <scenario>@200Nm, under the "
+        "agents' 200 N·m for every policy",
+    )
     _trajectories(p)
     _common(p, "runs/compare")
     p.set_defaults(handler=cmd_compare)

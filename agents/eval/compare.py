@@ -107,6 +107,27 @@ def run_compare(
     return results
 
 
+EQUAL_LIMIT: Final = 200.0
+"""The torque limit (N·m per joint) of the equal-actuators reading: the agents' own."""
+
+
+def equal_actuators(scenarios: Sequence[Scenario], limit: float = EQUAL_LIMIT) -> list[Scenario]:
+    """Copies, under ``limit`` N·m per joint, of the scenarios whose limit is another one.
+
+    The thesis scenarios give the controllers 1e4 N·m (the thesis has no limit), while the
+    agents act under their own 200 N·m; these copies make every policy act under the same
+    actuators. Named ``<scenario>@<limit>Nm``.
+    """
+    import dataclasses
+
+    out = []
+    for s in scenarios:
+        if tuple(s.config.max_torque) != (limit, limit):
+            config = dataclasses.replace(s.config, max_torque=(limit, limit))
+            out.append(dataclasses.replace(s, name=f"{s.name}@{limit:g}Nm", config=config))
+    return out
+
+
 def total_episodes(n_policies: int, scenarios: Sequence[Scenario], episodes: int | None) -> int:
     """How many episodes :func:`run_compare` will run (for a progress bar)."""
     return n_policies * sum(s.episodes if episodes is None else episodes for s in scenarios)
@@ -137,6 +158,53 @@ def comparison_row(summary: dict[str, Any]) -> list[str]:
 def comparison_table(results: Results) -> tuple[list[str], list[list[str]]]:
     """The comparison table: one row per scenario and policy, with intervals."""
     return list(COMPARISON_HEADER), [comparison_row(r.summary()) for r in results.values()]
+
+
+def policy_notes(results: Results) -> str:
+    """What each policy observes, its torque limit and (for agents) its training budget."""
+    from agents.eval.policies import is_classical
+
+    lines = []
+    for name in dict.fromkeys(p for p, _ in results):
+        limits = sorted({tuple(r.max_torque) for (p, _), r in results.items() if p == name})
+        limit = ", ".join(_limit(m) for m in limits)
+        if is_classical(name):
+            lines.append(
+                f"- `{name}`: classical controller; observes the observation vector (angles, "
+                "velocities, reference and its derivatives) and uses its own nominal model and dt; "
+                f"acts under the scenario's torque limit ({limit} N·m)."
+            )
+        else:
+            meta = _agent_meta(name)
+            budget = "" if meta is None else f", trained for {meta.get('num_timesteps'):,} steps"
+            seed = "" if meta is None else f" (training seed {meta.get('seed')})"
+            lines.append(
+                f"- `{name}`: learned agent{seed}; observes the observation vector only{budget}; "
+                f"acts under its own torque limit ({limit} N·m) in every scenario."
+            )
+    return "\n".join(lines) + "\n"
+
+
+def _agent_meta(name: str) -> dict[str, Any] | None:
+    """The ``agent.json`` of a learned agent's name, if it can be found (else ``None``)."""
+    import json
+    from pathlib import Path
+
+    from agents.eval.policies import PPO_PREFIX, SHIPPED_NAME, shipped_agent_path
+
+    if name.startswith(PPO_PREFIX):
+        path = Path(name[len(PPO_PREFIX) :])
+    elif name == SHIPPED_NAME:
+        path = shipped_agent_path()
+    else:
+        return None
+    if path is None:
+        return None
+    folder = path if path.is_dir() else path.parent
+    try:
+        return json.loads((folder / "agent.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
 
 
 def comparison_legend() -> str:

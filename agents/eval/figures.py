@@ -47,8 +47,11 @@ def plot_overlay(
     from matplotlib.figure import Figure
 
     units = {"angle": "q (rad)", "error": "e = q - qd (rad)", "torque": "τ (N·m)"}
-    fig = Figure(figsize=(12, 2.6 * len(panels) + 0.6), layout="constrained")
+    # fixed margins (no constrained layout: it measures every tick label, seconds per figure)
+    fig = Figure(figsize=(12.5, 2.6 * len(panels) + 0.8))
     axes = fig.subplots(len(panels), 2, sharex=True, squeeze=False)
+    fig.subplots_adjust(left=0.07, right=0.83, bottom=0.9 / fig.get_figheight(),
+                        top=1 - 0.75 / fig.get_figheight(), wspace=0.22, hspace=0.12)  # fmt: skip
     trajs = [r.trajectory(episode) for r in results]
     # smoother torques on top: a chattering law would otherwise hide every other line
     variation = [float(np.sum(np.abs(np.diff(tr.tau, axis=0)))) for tr in trajs]
@@ -82,7 +85,17 @@ def plot_overlay(
         for row, panel in enumerate(panels):
             axes[row, j].set_ylabel(units[panel])
             axes[row, j].grid(True, lw=0.3)
-    fig.legend(loc="outside right upper", fontsize="small")
+    handles, labels = [], []
+    for ax in axes[:, 0]:  # the policies' lines (first row) and the reference (angle row)
+        for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
+            if lab not in labels:
+                handles.append(h)
+                labels.append(lab)
+    order = {r.policy: i for i, r in enumerate(results)}
+    legend = sorted(zip(labels, handles, strict=True), key=lambda x: order.get(x[0], len(order)))
+    fig.legend([h for _, h in legend], [lab for lab, _ in legend], loc="upper left",
+               bbox_to_anchor=(0.84, 1 - 0.75 / fig.get_figheight()), fontsize="small",
+               frameon=False)  # fmt: skip
     fig.suptitle(title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -72,6 +72,11 @@ def available() -> list[str]:
     return names
 
 
+def is_classical(name: str) -> bool:
+    """Whether ``name`` is a classical controller (a baseline), not a learned agent."""
+    return name in baseline_names()
+
+
 def default_policies() -> list[str]:
     """``compare``'s default list: :func:`available` without :data:`NOT_BY_DEFAULT`."""
     return [n for n in available() if n not in NOT_BY_DEFAULT]
