@@ -91,6 +91,9 @@ class Trajectory:
         params: The episode's true plant (for analysis; no controller reads it).
         episode_return: Sum of the env's rewards.
         diverged: Whether the env reported divergence (the episode then ended early).
+        policy_state: With ``record_state=True``: the policy's memory after each step's
+            ``predict`` (``(n, memory_size)``, e.g. an adaptive controller's estimates; see the
+            policy's docs), else ``None``.
     """
 
     t: NDArray[np.float64]
@@ -103,6 +106,7 @@ class Trajectory:
     params: ArmParams
     episode_return: float
     diverged: bool
+    policy_state: NDArray[np.float64] | None = None
 
     @property
     def error(self) -> NDArray[np.float64]:
@@ -275,6 +279,7 @@ def _run_block(
     steps: int,
     keep: Sequence[int],
     params: Sequence[ArmParams] | None = None,
+    record_state: bool = False,
 ) -> _Block:
     """Roll out one episode per arm of ``venv`` (seeds ``seeds``), ``keep``: local arm indices."""
     n_arms = venv.num_envs
@@ -300,6 +305,7 @@ def _run_block(
     not_start = np.zeros(n_arms, dtype=bool)
     zero = np.zeros((n_arms, 2), dtype=np.float32)
     any_dead = False
+    states = None
     for k in range(steps):
         c = k % chunk
         q, qd = info["q"], info["qd"]
@@ -309,6 +315,10 @@ def _run_block(
         action, state = policy.predict(
             obs, state=state, episode_start=start if k == 0 else not_start, deterministic=True
         )
+        if record_state and keep and state is not None:
+            if states is None:
+                states = np.zeros((steps, len(keep), np.shape(state)[-1]))
+            states[k] = np.asarray(state)[keep]
         if any_dead:
             action = np.where(alive[:, None], action, zero)
         obs, reward, terminated, _, info = venv.step(action)
@@ -337,6 +347,7 @@ def _run_block(
             t[:n].copy(), full["q"][:n, j].copy(), full["dq"][:n, j].copy(),
             full["qd"][:n, j].copy(), full["tau"][:n, j].copy(), full["tau_dist"][:n, j].copy(),
             int(seeds[i]), plants[i], float(returns[i]), bool(diverged[i]),
+            None if states is None else states[:n, j].copy(),
         )  # fmt: skip
     return _Block(e_rows, tau_rows, length, returns, diverged, kept)
 
@@ -385,6 +396,7 @@ def evaluate(
     sink: Callable[[int, Trajectory], None] | None = None,
     max_block: int | None = None,
     on_progress: Callable[[int], None] | None = None,
+    record_state: bool = False,
 ) -> EvalResult:
     """Roll out ``policy`` on ``scenario`` in batches and compute every episode's metrics.
 
@@ -408,6 +420,8 @@ def evaluate(
         max_block: Largest number of arms stepped together (default: memory-bounded, at most
             :data:`MAX_BLOCK`); results do not depend on it.
         on_progress: Called with the number of episodes each finished block held.
+        record_state: Keep the policy's memory at every step in the kept trajectories
+            (:attr:`Trajectory.policy_state`).
 
     Returns:
         The per-episode metrics (and the kept trajectories), in seed order.
@@ -418,7 +432,7 @@ def evaluate(
     return evaluate_many(
         policy, [scenario.with_overrides(episodes=episodes, seed=seed, dt=dt)],
         metric_options=metric_options, trajectories=trajectories, sink=sink,
-        max_block=max_block, on_progress=on_progress,
+        max_block=max_block, on_progress=on_progress, record_state=record_state,
     )[0]  # fmt: skip
 
 
@@ -439,6 +453,7 @@ def evaluate_many(
     sink: Callable[[int, Trajectory], None] | None = None,
     max_block: int | None = None,
     on_progress: Callable[[int], None] | None = None,
+    record_state: bool = False,
 ) -> list[EvalResult]:
     """:func:`evaluate` of one policy on several scenarios, batching them where it can.
 
@@ -462,7 +477,7 @@ def evaluate_many(
             members,
             _evaluate_group(
                 policy, [scenarios[i] for i in members], options, trajectories, sink, max_block,
-                on_progress,
+                on_progress, record_state,
             ),
             strict=True,
         ):  # fmt: skip
@@ -478,6 +493,7 @@ def _evaluate_group(
     sink: Callable[[int, Trajectory], None] | None,
     max_block: int | None,
     on_progress: Callable[[int], None] | None,
+    record_state: bool = False,
 ) -> list[EvalResult]:
     """Scenarios of one group: same config but the plant, same nominal model, same length."""
     first = scenarios[0]
@@ -505,7 +521,7 @@ def _evaluate_group(
             seeds = [scenarios[s].seed + i for s, i in chunk]
             keep = [k for k, (s, i) in enumerate(chunk) if i in _kept(mode, scenarios[s].episodes)]
             plants = [scenarios[s].config.params for s, _ in chunk] if fixed_plants else None
-            block = _run_block(built, venv, seeds, steps, keep, plants)
+            block = _run_block(built, venv, seeds, steps, keep, plants, record_state)
             metrics = _block_metrics(block, first.config.dt, limit, options)
             for k, (s, i) in enumerate(chunk):
                 per[s].add(i, k, block, metrics)

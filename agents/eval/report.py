@@ -130,6 +130,7 @@ class Experiments:
     dt_fine: float
     ratio: tuple[float, float]
     ratio_fine: tuple[float, float]
+    beyond: Any = None
 
 
 def run_experiments(on_progress: Callable[[int], None] | None = None) -> Experiments:
@@ -142,14 +143,19 @@ def run_experiments(on_progress: Callable[[int], None] | None = None) -> Experim
     dt_fine, ratio, ratio_fine = fine_dt(dt)
     fine_policies = ["smc", NamedPolicy(SMC_THESIS_BL, _thesis_bl)]
     fine = run_compare(fine_policies, scenarios[:1], dt=dt_fine, on_progress=on_progress)
-    return Experiments(results, fine, dt, dt_fine, ratio, ratio_fine)
+    from agents.eval import beyond
+
+    extra = beyond.run(on_progress=on_progress)
+    return Experiments(results, fine, dt, dt_fine, ratio, ratio_fine, extra)
 
 
 def experiment_episodes() -> int:
     """Episodes :func:`run_experiments` runs (for a progress bar)."""
     n = len(thesis_policies()) * sum(BUILTIN_SCENARIOS[s].episodes for s in THESIS_SCENARIOS)
+    from agents.eval import beyond
+
     n += BUILTIN_SCENARIOS["thesis-heavy"].episodes
-    return n + 2 * BUILTIN_SCENARIOS["thesis-nominal"].episodes
+    return n + 2 * BUILTIN_SCENARIOS["thesis-nominal"].episodes + beyond.episodes()
 
 
 # --------------------------------------------------------------------------- claims
@@ -516,6 +522,12 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
     ]
     h, rows = per_joint_table(ex.fine)
     md += [f"At dt = {ex.dt_fine:g} s:", "", markdown_table(h, rows)]
+    beyond_rows: list[list[str]] = []
+    if ex.beyond is not None:
+        from agents.eval import beyond
+
+        section, beyond_rows = beyond.write_section(ex.beyond, figs)
+        md += [section, ""]
     md += ["## Metrics", "", metric_legend(KEY_METRICS), ""]
     md += [
         "All metrics of every run are in `metrics.csv` (one row per policy, scenario, episode "
@@ -529,6 +541,10 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
         atomic_write_text(folder / "report.html", html)
     atomic_write_csv(folder / "claims.csv", CLAIM_HEADER, [c.row() for c in claims])
     atomic_write_json(folder / "claims.json", [c.__dict__ for c in claims])
+    if beyond_rows:
+        from agents.eval.beyond import CLAIM_HEADER as BEYOND_HEADER
+
+        atomic_write_csv(folder / "beyond_claims.csv", BEYOND_HEADER, beyond_rows)
     all_results = {
         **ex.results,
         **{(f"{p} @ dt={ex.dt_fine:g}", s): r for (p, s), r in ex.fine.items()},
