@@ -116,3 +116,20 @@ def test_malformed_unreadable_and_unknown(tmp_path):
     path.write_text("- just a list\n")
     with pytest.raises(ScenarioError, match="mapping"):
         load_scenario(path)
+
+
+def test_example_scenario_files_load_and_run():
+    """The example files shipped in agents/configs/scenarios/ are valid and run."""
+    from pathlib import Path
+
+    from agents.eval import evaluate
+    from two_link_env.scenarios import load_scenario
+
+    folder = Path(__file__).resolve().parents[1] / "agents" / "configs" / "scenarios"
+    files = sorted(folder.glob("*.yaml"))
+    assert len(files) >= 3
+    for path in files:
+        scenario = load_scenario(path)
+        assert scenario.description
+        result = evaluate("ctc", scenario, episodes=2, trajectories="none")
+        assert result.episodes == 2

@@ -352,8 +352,12 @@ def get_scenario(name: str) -> Scenario:
         return BUILTIN_SCENARIOS[name]
     if name.endswith((".yaml", ".yml")) or Path(name).is_file():
         return load_scenario(name)
+    import difflib
+
+    close = difflib.get_close_matches(name, list(BUILTIN_SCENARIOS), n=1, cutoff=0.6)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
     raise ScenarioError(
-        f"unknown scenario {name!r}; valid: {', '.join(BUILTIN_SCENARIOS)} "
+        f"unknown scenario {name!r}{hint}; valid: {', '.join(BUILTIN_SCENARIOS)} "
         "or a path to a .yaml file"
     )
 

@@ -87,6 +87,14 @@ def describe_valid() -> str:
     return ", ".join([*available(), "ppo:PATH"])
 
 
+def did_you_mean(name: str, choices: list[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``choices``, or ``""`` if none is close."""
+    import difflib
+
+    close = difflib.get_close_matches(name, choices, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 def check_name(name: str) -> None:
     """Raise :class:`UnknownPolicyError` (listing the valid names) unless ``name`` resolves.
 
@@ -104,7 +112,9 @@ def check_name(name: str) -> None:
             )
         return
     if name not in baseline_names():
-        raise UnknownPolicyError(f"unknown policy {name!r}; valid: {describe_valid()}")
+        raise UnknownPolicyError(
+            f"unknown policy {name!r}{did_you_mean(name, available())}; valid: {describe_valid()}"
+        )
 
 
 @dataclass
