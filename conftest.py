@@ -57,3 +57,10 @@ def pytest_runtest_call(item: pytest.Item) -> Iterator[None]:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Mark the notebooks ``slow``: ``python -m pytest -m "not slow"`` is the fast local loop."""
+    for item in items:
+        if item.path.suffix == ".ipynb":
+            item.add_marker(pytest.mark.slow)

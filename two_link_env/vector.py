@@ -485,6 +485,32 @@ class TwoLinkArmVectorEnv(
             info["final_info"], info["_final_info"] = final, mask.copy()
         return self._batch.obs, rewards, terminated, truncated, info
 
+    def step_arrays(
+        self, actions: NDArray[np.floating]
+    ) -> tuple[
+        NDArray[np.float32],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        NDArray[np.int64],
+        NDArray[np.float32] | None,
+    ]:
+        """:meth:`step` without the info dict, for adapters that build their own (SB3's).
+
+        Returns:
+            ``(obs, rewards, terminated, truncated, reset_rows, final_obs)``: the arms reset in
+            this call and, in ``SameStep`` mode, their last observations (rows in
+            ``reset_rows`` order; ``None`` otherwise). Per-arm state is then read from
+            :attr:`plant_params` and the next :meth:`step`'s info.
+
+        Raises:
+            TypeError, ValueError: As :meth:`step`.
+        """
+        rewards, terminated, truncated, rows, final_obs, _ = self._advance(
+            actions, final_info=False
+        )
+        return self._batch.obs, rewards, terminated, truncated, rows, final_obs
+
     def _info(self, reset_rows: NDArray[np.int64] | None) -> dict[str, Any]:
         """Info of all arms from the batch; ``params`` for ``reset_rows`` (if any)."""
         b = self._batch

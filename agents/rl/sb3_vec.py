@@ -155,9 +155,7 @@ class TwoLinkArmVecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("call step_async() before step_wait()")
         actions, self._actions = self._actions, None
-        rewards, terminated, truncated, rows, final_obs, _ = self.venv._advance(
-            actions, final_info=False
-        )
+        obs, rewards, terminated, truncated, rows, final_obs = self.venv.step_arrays(actions)
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{"TimeLimit.truncated": False} for _ in range(self.num_envs)]
         if rows.size:
@@ -165,7 +163,7 @@ class TwoLinkArmVecEnv(VecEnv):
                 infos[i]["terminal_observation"] = final_obs[j]
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
                 self.reset_infos[i] = self._reset_info(i)
-        return self.venv._batch.obs, rewards.astype(np.float32), dones, infos
+        return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:
         """Close the vector env."""
