@@ -215,7 +215,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
       :mod:`two_link_env.dynamics`).
     * J.-J. E. Slotine and W. Li, *Applied Nonlinear Control*, Prentice Hall, 1991, ch. 7.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import two_link_env
         >>> from two_link_env import ParamRandomization, Sinusoid, UniformScale

@@ -158,7 +158,7 @@ class TwoLinkArmVectorEnv(
     (``"qd": (q1, q2)``, ``"params": ArmParams``) or per arm (``"qd"`` of shape ``(N, 2)``,
     ``"params"`` a list of ``N``), plus ``"reset_mask"`` to reset only some arms.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import two_link_env
         >>> from two_link_env import ParamRandomization, UniformScale

@@ -60,7 +60,7 @@ class TwoLinkArmVecEnv(VecEnv):
         num_threads: Threads of the compiled step, or ``"auto"`` (see ``TwoLinkArmVectorEnv``).
         **env_kwargs: Keywords of ``TwoLinkArmEnv`` (``task``, ``randomization``, ...).
 
-    Example:
+    Examples:
         >>> from agents.rl.sb3_vec import TwoLinkArmVecEnv
         >>> venv = TwoLinkArmVecEnv(4, seed=0)
         >>> venv.reset().shape
