@@ -342,6 +342,7 @@ def test_importing_agents_does_not_import_torch():
 # ----------------------------------------------------------------------------- shipped agent
 
 
+@pytest.mark.slow
 def test_shipped_agent_reaches_random_targets():
     from agents.eval.engine import evaluate
     from two_link_env.scenarios import get_scenario
@@ -356,6 +357,7 @@ def test_shipped_agent_reaches_random_targets():
     assert result.success_rate() >= 0.9, result.success()
 
 
+@pytest.mark.slow
 def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
     import signal
     import time

@@ -30,7 +30,9 @@ from two_link_env.actions import torque_to_action
 from two_link_env.dynamics import mass_matrix
 from two_link_env.observation import OBS_DIM
 
-NAMES = baselines.available()
+NAMES = [  # mpc solves a nonlinear program per step: its runs are in the slow set
+    pytest.param(n, marks=pytest.mark.slow) if n == "mpc" else n for n in baselines.available()
+]
 
 
 @pytest.fixture

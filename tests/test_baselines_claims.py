@@ -90,16 +90,30 @@ def make_env(dt: float = 0.01, seconds: float = 10.0, **kwargs):
     return gym.make("TwoLinkArm-v0", dt=dt, max_episode_steps=round(seconds / dt), **kwargs)
 
 
+class _Runs(dict):
+    """The nominal move of each controller, rolled out when first asked for."""
+
+    def __missing__(self, name):
+        env = make_env()
+        self[name] = rollout(baselines.make(name, env), env)
+        return self[name]
+
+
 @pytest.fixture(scope="module")
 def nominal_runs():
-    env = make_env()
-    return {name: rollout(baselines.make(name, env), env) for name in baselines.available()}
+    return _Runs()
+
+
+def _names():  # mpc solves a program per step: its 10 s move is in the slow set
+    return [
+        pytest.param(n, marks=pytest.mark.slow) if n == "mpc" else n for n in baselines.available()
+    ]
 
 
 # -- nominal move ----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", baselines.available())
+@pytest.mark.parametrize("name", _names())
 def test_nominal_move_every_controller_reaches_and_stays(nominal_runs, name):
     """Thesis move (π per joint), 10 s: within 0.02 rad of the target and staying there."""
     run = nominal_runs[name]

@@ -201,6 +201,7 @@ def test_reset_and_episode_start_clear_plan_and_counts():
 # -- the issue's claims ------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_thesis_nominal_under_200_nm_succeeds_with_less_iae_than_ctc():
     """thesis-nominal with 200 N·m limits, 3 s: MPC succeeds with no solver failure and its IAE
     is below ctc's on both joints (measured 0.58, 0.35 vs 1.55, 1.54 rad·s)."""
@@ -214,6 +215,7 @@ def test_thesis_nominal_under_200_nm_succeeds_with_less_iae_than_ctc():
     assert np.all(joint(mpc, "iae") <= joint(ctc, "iae")), (joint(mpc, "iae"), joint(ctc, "iae"))
 
 
+@pytest.mark.slow
 def test_random_targets_succeed_with_no_more_iae_than_ctc_per_episode():
     """random-targets (200 N·m), episodes 0 and 1, 3 s: every episode succeeds and each episode's
     IAE (both joints) is at most ctc's. Joint by joint it does not always hold: in episode 1

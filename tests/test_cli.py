@@ -120,7 +120,7 @@ def test_compare_cli(tmp_path, tiny, capsys):
     assert "smc" in printed
     rows = read_csv(out / "metrics.csv")
     assert rows[0][:2] == ["policy", "scenario"]
-    assert len(rows) == 1 + 2 * 2 * 2
+    assert len(rows) == 1 + 2 * 3 * 2  # tiny, thesis-nominal and thesis-nominal@200Nm
     summary = (out / "summary.md").read_text()
     assert "| scenario | policy | episodes | success (95% CI) |" in summary
     assert "| scenario | policy | joint |" in summary
@@ -128,7 +128,11 @@ def test_compare_cli(tmp_path, tiny, capsys):
         table = [ln for ln in block.splitlines() if ln.startswith("|")]
         widths = {len(ln.replace("\\|", "").split("|")) for ln in table}
         assert len(widths) <= 1  # ("|τ|" is escaped)
-    assert {p.name for p in (out / "figures").iterdir()} == {"tiny.png", "thesis-nominal.png"}
+    assert {p.name for p in (out / "figures").iterdir()} == {
+        "tiny.png",
+        "thesis-nominal.png",
+        "thesis-nominal@200Nm.png",
+    }
     # a second run into the same folder is refused, nothing touched
     before = (out / "metrics.csv").read_bytes()
     code = cli.main(["compare", "--policies", "pid", "--scenarios", tiny, "--out", str(out)])
@@ -245,6 +249,7 @@ def run_module(*args):
     )  # fmt: skip
 
 
+@pytest.mark.slow
 def test_subprocess_help_and_evaluate(tmp_path, tiny):
     done = run_module("--help")
     assert done.returncode == 0

@@ -56,7 +56,13 @@ def policies():
     return [*names, "ppo"]
 
 
-@pytest.mark.parametrize("scenario_name", list(BUILTIN_SCENARIOS))
+@pytest.mark.parametrize(
+    "scenario_name",
+    [  # one scenario in the fast loop, every scenario in CI
+        n if n == "random-targets" else pytest.param(n, marks=pytest.mark.slow)
+        for n in BUILTIN_SCENARIOS
+    ],
+)
 def test_batched_equals_sequential_for_every_policy(scenario_name):
     scenario = get_scenario(scenario_name).with_overrides(episodes=EPISODES)
     for name in policies():

@@ -26,6 +26,7 @@ def test_fine_dt_satisfies_the_discrete_condition():
     assert abs(0.01 / dt - round(0.01 / dt)) < 1e-9
 
 
+@pytest.mark.slow
 def test_reproduce_end_to_end(tmp_path, short_thesis, capsys):
     out = tmp_path / "rep"
     assert cli.main(["reproduce", "--out", str(out), "--no-progress"]) == 0
