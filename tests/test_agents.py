@@ -332,7 +332,13 @@ def test_importing_agents_does_not_import_torch():
     code = textwrap.dedent(
         """
         import sys, agents, agents.rl.agent, agents.rl.config
-        assert "torch" not in sys.modules and "stable_baselines3" not in sys.modules
+        import agents.eval, agents.eval.compare, agents.eval.sweep, agents.eval.report
+        import agents.eval.aggregate, agents.eval.outputs, agents.cli.app
+        from agents.eval import evaluate
+        from two_link_env.scenarios import get_scenario
+        evaluate("pid", get_scenario("thesis-nominal").with_overrides(dt=0.05)).summary()
+        ml = [m for m in sys.modules if m.split(".")[0] in ("torch", "stable_baselines3")]
+        assert not ml, ml
         assert callable(agents.load)
         """
     )

@@ -234,6 +234,12 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     names = args.policies if args.policies else policy_names.default_policies()
+    if not args.policies and not policy_names.rl_available():
+        print(
+            f"{PROG} compare: note: the shipped agents are left out (they need the RL extra: "
+            "pip install 'two-link-arm[rl]')",
+            file=sys.stderr,
+        )
     if not names:
         raise UsageError("no policies available (is the baselines package installed?)")
     _check_policies(names)

@@ -77,9 +77,20 @@ def is_classical(name: str) -> bool:
     return name in baseline_names()
 
 
+def rl_available() -> bool:
+    """Whether the RL extra (stable-baselines3 and torch) is installed, without importing it."""
+    import importlib.util
+
+    return all(importlib.util.find_spec(m) is not None for m in ("stable_baselines3", "torch"))
+
+
 def default_policies() -> list[str]:
-    """``compare``'s default list: :func:`available` without :data:`NOT_BY_DEFAULT`."""
-    return [n for n in available() if n not in NOT_BY_DEFAULT]
+    """``compare``'s default list: :func:`available` without :data:`NOT_BY_DEFAULT`.
+
+    The shipped agents are left out when the RL extra is not installed (they need torch).
+    """
+    rl = rl_available()
+    return [n for n in available() if n not in NOT_BY_DEFAULT and (rl or is_classical(n))]
 
 
 def describe_valid() -> str:
