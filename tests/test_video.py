@@ -16,11 +16,12 @@ from agents.eval import evaluate
 from agents.eval.video import INSTALL_HINT, render_frames, write_video
 from two_link_env.scenarios import Scenario
 from two_link_env.simulation import EnvConfig
+from two_link_env.tasks import SetpointTask
 
 SHORT = Scenario(
     "video-test",
     "A 0.3 s setpoint move, for a tiny clip.",
-    EnvConfig(task={"kind": "setpoint", "qd": [1.0, -1.0]}),
+    EnvConfig(task=SetpointTask(qd=(1.0, -1.0))),
     duration=0.3,
 )
 FPS = 25

@@ -163,14 +163,17 @@ def _clip_spec(
             raise ValueError(
                 f"torque_scale must be None, a number or a pair, got {len(torque_scale)} values"
             )
-        scale = tuple(_check_positive(f"torque_scale[{j}]", v) for j, v in enumerate(torque_scale))
+        scale = (
+            _check_positive("torque_scale[0]", torque_scale[0]),
+            _check_positive("torque_scale[1]", torque_scale[1]),
+        )
     else:
         value = _check_positive("torque_scale", torque_scale)
         scale = (value, value)
     return _ClipSpec(
         scenario=results[0].scenario.name,
         panels=tuple(panels),
-        torque_scale=scale,  # type: ignore[arg-type]
+        torque_scale=scale,
         fps=fps,
         n_frames=math.floor(end * fps + 1e-9) + 1,  # the last frame: the last row before `end`
         panel_width=panel_width,
@@ -440,8 +443,8 @@ def write_video(
             mp4.send(None)  # starts ffmpeg
         to_gif = _PaletteMap(clip.palette(), image_module) if "gif" in formats else None
         gif_frames = []
-        for f in range(spec.n_frames):
-            image = clip.frame(f)
+        for k in range(spec.n_frames):
+            image = clip.frame(k)
             if mp4 is not None:
                 mp4.send(image.tobytes())
             if to_gif is not None:
@@ -453,8 +456,8 @@ def write_video(
                 partial["gif"], format="GIF", save_all=True, append_images=gif_frames[1:],
                 duration=round(1000 / spec.fps), loop=0,
             )  # fmt: skip
-        for f in formats:
-            os.replace(partial[f], paths[f])
+        for fmt in formats:
+            os.replace(partial[fmt], paths[fmt])
     finally:
         if mp4 is not None:
             mp4.close()
