@@ -404,3 +404,16 @@ def test_out_may_not_be_the_current_folder(tmp_path: Path, monkeypatch, capsys) 
     assert main(argv) == 2
     assert "current folder" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_compare_video_writes_a_clip_per_scenario(tmp_path, tiny):
+    out = tmp_path / "v"
+    code = cli.main(["compare", "--policies", "pid", "smc", "--scenarios", tiny, "--video",
+                     "--video-seconds", "0.1", "--no-figures", "--out", str(out), "-q",
+                     "--no-progress"])  # fmt: skip
+    assert code == 0
+    assert sorted(p.name for p in (out / "video").iterdir()) == ["tiny.gif", "tiny.mp4"]
+    refused = cli.main(["compare", "--policies", "pid", "--scenarios", tiny, "--video", "smc",
+                        "--out", str(tmp_path / "w"), "-q", "--no-progress"])  # fmt: skip
+    assert refused == 2
+    assert not (tmp_path / "w").exists()

@@ -16,7 +16,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Any, NoReturn
+from typing import Any, Final, NoReturn
 
 from agents.cli.argtypes import non_negative_float, positive_float, positive_int, seed_int
 from agents.eval import policies as policy_names
@@ -257,7 +257,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
             for scenario in scenarios:
                 for name in names:
                     results[(name, scenario.name)] = _run_logged(
-                        out, name, scenario, args.trajectories, keep_first=not args.no_figures,
+                        out, name, scenario, args.trajectories,
+                        keep_first=not args.no_figures or args.video is not None,
                         on_progress=bar.update,
                     )  # fmt: skip
         atomic_write_csv(out / "metrics.csv", tidy_header(), tidy_rows(results))
@@ -305,6 +306,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 "probability_of_improvement": improvement,
             },
         )
+        if args.video is not None:
+            _write_videos(args, results, names, scenarios, out)
         if not args.no_figures:
             plot_scenarios(results, out.staging / "figures")
             if profile:
@@ -328,6 +331,69 @@ def cmd_compare(args: argparse.Namespace) -> int:
         wrote += ", trajectories/"
     _say(args, f"wrote {out.path}/ ({wrote})")
     return 0
+
+
+VIDEO_DEFAULT: Final = ("pid", "smc", "smc-bl", "ppo")
+"""The policies of ``--video`` without names (those that were compared)."""
+
+
+def _video_policies(args: argparse.Namespace, names: Sequence[str]) -> list[str]:
+    chosen = list(args.video) or [p for p in VIDEO_DEFAULT if p in names] or list(names[:4])
+    for p in chosen:
+        if p not in names:
+            raise UsageError(
+                f"--video {p!r} is not among the compared policies ({', '.join(names)})"
+                f"{policy_names.did_you_mean(p, list(names))}"
+            )
+    return chosen
+
+
+def _write_videos(
+    args: argparse.Namespace,
+    results: dict,
+    names: Sequence[str],
+    scenarios: Sequence[Any],
+    out: Any,
+) -> None:
+    """``video/<scenario>.{mp4,gif}``: the chosen policies side by side on each scenario."""
+    from agents.eval.outputs import file_stem
+    from agents.eval.video import write_video
+
+    chosen = _video_policies(args, names)
+    for s in scenarios:
+        if s.name not in (args.video_scenarios or [s.name]):
+            continue
+        write_video(
+            [results[(p, s.name)] for p in chosen], out.staging / "video" / file_stem("", s.name),
+            max_seconds=args.video_seconds,
+        )  # fmt: skip
+
+
+def _video_arguments(p: argparse.ArgumentParser, scenarios: bool) -> None:
+    p.add_argument(
+        "--video",
+        nargs="*",
+        default=None,
+        metavar="POLICY",
+        help="write video/<scenario>.mp4 and .gif: the named policies (default: pid, smc, "
+        "smc-bl and ppo, those compared) side by side on the first episode, drawn by the env's "
+        "renderer, with a time stamp; needs pip install 'two-link-arm[video]'",
+    )
+    p.add_argument(
+        "--video-seconds",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="only the first S seconds of each clip (default: the whole episode)",
+    )
+    if scenarios:
+        p.add_argument(
+            "--video-scenarios",
+            nargs="+",
+            default=None,
+            metavar="SCENARIO",
+            help="scenarios to film (default: every compared scenario)",
+        )
 
 
 # --------------------------------------------------------------------------- sweep
@@ -379,6 +445,25 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------- reproduce
 
 
+def _reproduce_video(args: argparse.Namespace, ex: Any, out: Any) -> None:
+    """``video/thesis-nominal.{mp4,gif}``: the chosen policies on the thesis move."""
+    from agents.eval.engine import evaluate
+    from agents.eval.video import write_video
+
+    scenario = BUILTIN_SCENARIOS["thesis-nominal"]
+    chosen = list(args.video) or [
+        p for p in VIDEO_DEFAULT if p != "ppo" or policy_names.rl_available()
+    ]
+    results = []
+    for name in chosen:
+        r = ex.results.get((name, scenario.name))
+        if r is None:  # not one of the report's policies (e.g. ppo): evaluate it for the clip
+            policy_names.check_name(name)
+            r = evaluate(name, scenario)
+        results.append(r)
+    write_video(results, out.staging / "video" / scenario.name, max_seconds=args.video_seconds)
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run ``reproduce``."""
     from agents.eval.report import CLAIM_HEADER, experiment_episodes, run_experiments, write_report
@@ -401,6 +486,8 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             "command": f"{PROG} reproduce --out {args.out}",
         }
         claims = write_report(ex, out.staging, header)
+        if args.video is not None:
+            _reproduce_video(args, ex, out)
         _write_card(out, "reproduce", _settings(args, dt_fine=ex.dt_fine), started)
     rows = [[c.row()[0], c.claim, c.reading, c.verdict] for c in claims]
     _say(args, text_table([CLAIM_HEADER[0], "claim", "reading", "verdict"], rows))
@@ -580,6 +667,7 @@ def build_parser() -> argparse.ArgumentParser:
         "agents' 200 N·m for every policy",
     )
     _trajectories(p)
+    _video_arguments(p, scenarios=True)
     _common(p, "runs/compare")
     p.set_defaults(handler=cmd_compare)
 
@@ -636,6 +724,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(holds / does not hold / holds only if ...), under both readings of the 10 kg test.",
         epilog=f"example:\n  {PROG} reproduce --out report/",
     )  # fmt: skip
+    _video_arguments(p, scenarios=False)
     _out(p, "report")
     p.set_defaults(handler=cmd_reproduce)
 
