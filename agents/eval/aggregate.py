@@ -25,7 +25,13 @@ from typing import TYPE_CHECKING, Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.eval.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, Estimate
+from agents.eval.stats import (
+    BOOTSTRAP_BATCH,
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    CONFIDENCE,
+    Estimate,
+)
 from agents.eval.summary import episode_score
 
 if TYPE_CHECKING:
@@ -56,7 +62,8 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> Estima
         return Estimate(value, math.nan, math.nan)
     res = bootstrap(
         (a, b), _u_fraction, n_resamples=BOOTSTRAP_RESAMPLES, confidence_level=CONFIDENCE,
-        method="percentile", vectorized=True, rng=np.random.default_rng(BOOTSTRAP_SEED),
+        method="percentile", vectorized=True, batch=BOOTSTRAP_BATCH,
+        rng=np.random.default_rng(BOOTSTRAP_SEED),
     )  # fmt: skip
     ci = res.confidence_interval
     return Estimate(value, float(ci.low), float(ci.high))

@@ -66,6 +66,9 @@ BLOCK_BYTES: Final = 64 * 2**20
 MAX_BLOCK: Final = 4096
 """Largest number of arms stepped together."""
 
+METRIC_ROWS: Final = 256
+"""Episodes whose metrics are computed together (the result does not depend on it)."""
+
 RECORD_CHUNK: Final = 64
 """Steps buffered time-major before they are transposed into the per-arm rows."""
 
@@ -365,7 +368,9 @@ def _block_metrics(
     full = np.flatnonzero(block.steps == steps)
     short = np.flatnonzero(block.steps < steps)
     for j in range(2):
-        groups = [(full, steps)] + [(np.array([i]), int(block.steps[i])) for i in short]
+        # full-length episodes in chunks of rows (temporaries stay small and in cache)
+        groups = [(full[lo : lo + METRIC_ROWS], steps) for lo in range(0, full.size, METRIC_ROWS)]
+        groups += [(np.array([i]), int(block.steps[i])) for i in short]
         for rows, n in groups:
             if rows.size == 0:
                 continue

@@ -29,6 +29,8 @@ BOOTSTRAP_RESAMPLES: Final = 2000
 """Bootstrap resamples per interval."""
 BOOTSTRAP_SEED: Final = 0
 """Seed of the bootstrap's generator (each interval starts from it)."""
+BOOTSTRAP_BATCH: Final = 250
+"""Resamples drawn at a time: memory stays at 250 x episodes values, whatever their number."""
 
 
 @dataclass(frozen=True)
@@ -134,7 +136,7 @@ def bootstrap(
         return Estimate(value, value, value)
     res = scipy_bootstrap(
         (data,), func, n_resamples=resamples, confidence_level=confidence, method="percentile",
-        vectorized=True, rng=np.random.default_rng(seed),
+        vectorized=True, batch=BOOTSTRAP_BATCH, rng=np.random.default_rng(seed),
     )  # fmt: skip
     ci = res.confidence_interval
     return Estimate(value, back(float(ci.low)), back(float(ci.high)))

@@ -130,11 +130,15 @@ class PPOAgent:
         size = FORWARD_BLOCK * -(-n // FORWARD_BLOCK)
         padded = np.zeros((size, x.shape[1]), dtype=np.float32)
         padded[:n] = x
+        import torch
+
         out = np.empty((size, 2), dtype=np.float32)
         policy = self.model.policy
-        for lo in range(0, size, FORWARD_BLOCK):
-            block, _ = policy.predict(padded[lo : lo + FORWARD_BLOCK], deterministic=deterministic)
-            out[lo : lo + FORWARD_BLOCK] = block
+        inputs = torch.from_numpy(padded)
+        with torch.no_grad():  # the policy's public distribution API, one fixed-shape block each
+            for lo in range(0, size, FORWARD_BLOCK):
+                dist = policy.get_distribution(inputs[lo : lo + FORWARD_BLOCK])
+                out[lo : lo + FORWARD_BLOCK] = dist.get_actions(deterministic=deterministic)
         action = np.clip(out[:n].reshape(*obs.shape[:-1], 2), -1.0, 1.0) * self.action_scale
         return action.astype(np.float32), state
 
