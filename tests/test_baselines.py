@@ -30,8 +30,9 @@ from two_link_env.actions import torque_to_action
 from two_link_env.dynamics import mass_matrix
 from two_link_env.observation import OBS_DIM
 
-NAMES = [  # mpc solves a nonlinear program per step: its runs are in the slow set
-    pytest.param(n, marks=pytest.mark.slow) if n == "mpc" else n for n in baselines.available()
+NAMES = baselines.available()
+PARAMS = [  # mpc solves a nonlinear program per step: its runs are in the slow set
+    pytest.param(n, marks=pytest.mark.slow) if n == "mpc" else n for n in NAMES
 ]
 
 
@@ -177,7 +178,7 @@ def test_controller_argument_validation():
 # -- the policy interface --------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", PARAMS)
 def test_predict_shapes_dtype_bounds(env, name):
     policy = baselines.make(name, env)
     obs = _observations(5)
@@ -198,7 +199,7 @@ def test_predict_shapes_dtype_bounds(env, name):
         policy.predict(np.zeros(15, dtype=np.float32))
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", PARAMS)
 def test_torque_is_what_predict_normalizes(env, name):
     obs = _observations(4, seed=3)
     a = baselines.make(name, env)
@@ -210,7 +211,7 @@ def test_torque_is_what_predict_normalizes(env, name):
         assert tau.dtype == np.float64
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", PARAMS)
 def test_batch_equals_single(env, name):
     obs = _observations(6, seed=1)
     batch = baselines.make(name, env)
@@ -348,7 +349,7 @@ def test_layer_helpers_validate():
 # -- SB3 and the observation-only contract ---------------------------------------------------
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", PARAMS)
 def test_evaluate_policy_accepts_each_controller(name):
     """SB3's evaluate_policy runs the controller as is and gets the return of a plain loop."""
     from stable_baselines3.common.evaluation import evaluate_policy
@@ -386,7 +387,7 @@ class ObservationOnly:
         return obs, terminated or truncated
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", PARAMS)
 def test_policies_run_on_the_observation_alone(name):
     """Built from an EnvConfig alone; the actions equal those of a run with the full env."""
     config = EnvConfig(randomization=ParamRandomization(m2=UniformScale(0.5, 1.5)))
