@@ -32,8 +32,7 @@ a sinusoidal reference (:func:`~two_link_env.tasks.reference_elements`) uses lib
 
 from __future__ import annotations
 
-from collections import namedtuple
-from typing import Final
+from typing import Final, NamedTuple
 
 import numpy as np
 
@@ -52,16 +51,35 @@ from two_link_env.trig import sincos, sincos_poly
 
 PLANT_COLUMNS: Final = ("m1", "m2", "l1", "l2", "g", "b1", "b2", "max_torque1", "max_torque2")
 
-OUT_COLUMNS: Final = (
-    "reward", "reward_tracking", "reward_velocity", "reward_control", "reward_divergence",
-    "tau1", "tau2", "tau_dist1", "tau_dist2",
-    "qd1", "qd2", "dqd1", "dqd2", "ddqd1", "ddqd2",
-    "q1", "q2", "dq1", "dq2",
-    "t",
-)  # fmt: skip
+
+class OutColumns(NamedTuple):
+    """Index of every ``out`` column by name; the fields, in order, are the columns."""
+
+    reward: int
+    reward_tracking: int
+    reward_velocity: int
+    reward_control: int
+    reward_divergence: int
+    tau1: int
+    tau2: int
+    tau_dist1: int
+    tau_dist2: int
+    qd1: int
+    qd2: int
+    dqd1: int
+    dqd2: int
+    ddqd1: int
+    ddqd2: int
+    q1: int
+    q2: int
+    dq1: int
+    dq2: int
+    t: int
+
+
+OUT_COLUMNS: Final = OutColumns._fields
 """Columns of the ``out`` array."""
 
-OutColumns = namedtuple("OutColumns", OUT_COLUMNS)
 OUT: Final = OutColumns(*range(len(OUT_COLUMNS)))
 """Index of every ``out`` column by name (``out[i, OUT.q1]``): the only place the layout is
 written down; the compiled code reads it as constants, the envs through the slices below."""
