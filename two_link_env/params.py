@@ -317,7 +317,7 @@ def sampled_pair(name: str, value: Any) -> tuple[float | Distribution, float | D
             f"{name} must be a number, a distribution, or a pair of them (joint 1, joint 2); "
             f"got {value!r}"
         )
-    return tuple(check_distribution(f"{name}[{j}]", v) for j, v in enumerate(items))  # type: ignore[return-value]
+    return tuple(check_distribution(f"{name}[{j}]", v) for j, v in enumerate(items))
 
 
 def ranged_pair(
@@ -338,6 +338,17 @@ def ranged_pair(
     return pair_
 
 
-def sample_pair(value: tuple, rng: np.random.Generator, nominal: tuple = (1.0, 1.0)) -> tuple:
-    """Draw both joints of a :func:`sampled_pair` (joint 1 first)."""
+def sample_pair(
+    value: PerJointDist, rng: np.random.Generator, nominal: tuple[float, float] = (1.0, 1.0)
+) -> tuple[float, float]:
+    """Draw both joints of a :func:`sampled_pair` (joint 1 first).
+
+    ``value`` is a dataclass field that its ``__post_init__`` has made a pair; the field's type
+    is the wider one its constructor accepts.
+
+    Raises:
+        TypeError: If ``value`` is not a pair.
+    """
+    if not isinstance(value, tuple):
+        raise TypeError(f"expected a (joint 1, joint 2) pair, got {value!r}")
     return (sample_value(value[0], rng, nominal[0]), sample_value(value[1], rng, nominal[1]))

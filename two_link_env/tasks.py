@@ -232,5 +232,8 @@ def reference_elements(q_start, q_goal, move_time, amplitude, frequency, phase, 
 def reference(ref: np.ndarray, t: float) -> np.ndarray:
     """Evaluate a reference table at ``t``: ``(qd1, qd2, dqd1, dqd2, ddqd1, ddqd2)``."""
     ref = np.asarray(ref, dtype=float).reshape(2, 6)
-    (qd1, dqd1, ddqd1), (qd2, dqd2, ddqd2) = (reference_elements(*row, float(t)) for row in ref)
+    (qd1, dqd1, ddqd1), (qd2, dqd2, ddqd2) = (
+        reference_elements(q_start, q_goal, move_time, amplitude, frequency, phase, float(t))
+        for q_start, q_goal, move_time, amplitude, frequency, phase in ref
+    )
     return np.array([qd1, qd2, dqd1, dqd2, ddqd1, ddqd2])
