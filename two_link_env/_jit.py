@@ -17,6 +17,7 @@ import types
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+_numba: Any  # the module or None; Numba sets its ``config`` attributes at import, unseen by mypy
 try:  # pragma: no cover - depends on the installation, not on a branch
     import numba as _numba
 except ImportError:  # pragma: no cover

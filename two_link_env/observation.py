@@ -78,12 +78,12 @@ def unpack(obs: NDArray[np.floating]) -> dict[str, NDArray[np.float64]]:
     obs = np.asarray(obs)
     if obs.ndim < 1 or obs.shape[-1] != OBS_DIM:
         raise ValueError(f"observation must have shape (..., {OBS_DIM}), got {obs.shape}")
-    obs = obs.astype(np.float64, copy=False)
+    obs64 = obs.astype(np.float64, copy=False)
     return {
-        "q": obs[..., Q],
-        "dq": obs[..., DQ],
-        "qd": obs[..., QD],
-        "dqd": obs[..., DQD],
-        "ddqd": obs[..., DDQD],
-        "e": obs[..., ERROR],
+        "q": obs64[..., Q],
+        "dq": obs64[..., DQ],
+        "qd": obs64[..., QD],
+        "dqd": obs64[..., DQD],
+        "ddqd": obs64[..., DDQD],
+        "e": obs64[..., ERROR],
     }

@@ -10,7 +10,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Final
+from typing import Any, Final, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -501,8 +501,10 @@ class ArmBatch:
         )
 
     def _refill_noise(self, i: int) -> None:
-        rng = self._noise_rngs[i]
-        self._noise_blocks[i] = rng.standard_normal((NOISE_BLOCK, 4)) * self._noise_std
+        rng, blocks = self._noise_rngs[i], self._noise_blocks
+        if rng is None or blocks is None:
+            raise RuntimeError(f"arm {i} has no observation noise before its first reset")
+        blocks[i] = rng.standard_normal((NOISE_BLOCK, 4)) * self._noise_std
 
     def step(self, active: NDArray[np.bool_] | None = None) -> None:
         """Step the arms (all, or those with ``active[i]``) with :attr:`action`.
@@ -524,13 +526,13 @@ class ArmBatch:
             for i in np.flatnonzero((idx == 0) & active):
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
-        active = self._all8 if active is None else active.view(np.uint8)
+        active8 = self._all8 if active is None else active.view(np.uint8)
         if not self._can_parallel:
-            code = kernel.step_arms_compiled(*self._args, active)
+            code = kernel.step_arms_compiled(*self._args, active8)
         elif not self._auto:
-            code = self._step_parallel(active)
+            code = self._step_parallel(active8)
         else:
-            code = self._step_auto(active)
+            code = self._step_auto(active8)
         if code == kernel.ERR_NONFINITE_ACTION:
             raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
 
@@ -571,7 +573,8 @@ class ArmBatch:
     @property
     def time(self) -> NDArray[np.float64]:
         """Simulated time of each arm (s)."""
-        return self.k * self.config.dt
+        # NumPy's stubs type int64 * float as floating[Any]; it is float64.
+        return cast(NDArray[np.float64], self.k * self.config.dt)
 
 
 def _numba_threads_available() -> bool:
