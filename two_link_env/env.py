@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
 import numpy as np
@@ -34,17 +34,20 @@ from two_link_env.simulation import (
 )
 from two_link_env.tasks import Task
 
+if TYPE_CHECKING:
+    from two_link_env.rendering import ArmRenderer
+
 RENDER_MODES = ("human", "rgb_array")
 
 
-def observation_space() -> spaces.Box:
+def observation_space() -> spaces.Box[np.float32]:
     """The observation space: cos/sin in [-1, 1]; every other entry unbounded (float32 max)."""
     high = np.full(OBS_DIM, np.finfo(np.float32).max, dtype=np.float32)
     high[:4] = 1.0
     return spaces.Box(-high, high, dtype=np.float32)
 
 
-def action_space() -> spaces.Box:
+def action_space() -> spaces.Box[np.float32]:
     """The action space: normalized joint torques in [-1, 1]."""
     return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
@@ -232,7 +235,8 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         ['reward_control', 'reward_divergence', 'reward_tracking', 'reward_velocity']
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": list(RENDER_MODES), "render_fps": 100}
+    # An instance attribute, as Gymnasium declares it: __init__ sets the per-env render_fps.
+    metadata: dict[str, Any] = {"render_modes": list(RENDER_MODES), "render_fps": 100}  # noqa: RUF012
 
     def __init__(
         self,
@@ -257,27 +261,29 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
             raise ValueError(
                 f"render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}"
             )
-        self.config = EnvConfig(
-            dt=dt,
-            substeps=substeps,
-            params=ArmParams() if params is None else params,
-            max_torque=max_torque,
-            task=task,
-            randomization=randomization,
-            disturbances=disturbance,
-            observation_noise=observation_noise,
-            reward_tracking_weight=reward_tracking_weight,
-            reward_velocity_weight=reward_velocity_weight,
-            reward_control_weight=reward_control_weight,
-            divergence_penalty=divergence_penalty,
-            max_speed=max_speed,
+        self.config = EnvConfig.from_dict(
+            {
+                "dt": dt,
+                "substeps": substeps,
+                "params": ArmParams() if params is None else params,
+                "max_torque": max_torque,
+                "task": task,
+                "randomization": randomization,
+                "disturbance": disturbance,
+                "observation_noise": observation_noise,
+                "reward_tracking_weight": reward_tracking_weight,
+                "reward_velocity_weight": reward_velocity_weight,
+                "reward_control_weight": reward_control_weight,
+                "divergence_penalty": divergence_penalty,
+                "max_speed": max_speed,
+            }
         )
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
         self.observation_space = observation_space()
         self.action_space = action_space()
         self._batch = ArmBatch(self.config, 1)
-        self._renderer = None
+        self._renderer: ArmRenderer | None = None
         self._has_reset = False
 
     @property

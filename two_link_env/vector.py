@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import secrets
 from collections.abc import Mapping, Sequence
-from typing import Any, ClassVar, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -44,6 +44,9 @@ from two_link_env.simulation import (
     sample_episode,
 )
 from two_link_env.tasks import Task
+
+if TYPE_CHECKING:
+    from two_link_env.rendering import ArmRenderer
 
 INFO_KEYS: Final = (
     "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist",
@@ -96,7 +99,9 @@ def _subset(full: dict[str, Any], rows: NDArray[np.int64], n: int) -> dict[str, 
 
 
 class TwoLinkArmVectorEnv(
-    ConfigAccessors, VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[np.float64]]
+    # VectorEnv's one ArrayType types the rewards and the termination flags alike: NDArray[Any].
+    ConfigAccessors,
+    VectorEnv[NDArray[np.float32], NDArray[np.float32], NDArray[Any]],
 ):
     r"""``N`` independent two-link arms in one NumPy/Numba batch (a Gymnasium ``VectorEnv``).
 
@@ -174,7 +179,8 @@ class TwoLinkArmVectorEnv(
         ((8,), (8, 2))
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    # An instance attribute, as Gymnasium declares it: __init__ sets the per-env render_fps.
+    metadata: dict[str, Any] = {  # noqa: RUF012
         "render_modes": ["rgb_array"],
         "render_fps": 100,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
@@ -217,20 +223,22 @@ class TwoLinkArmVectorEnv(
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.config = EnvConfig(
-            dt=dt,
-            substeps=substeps,
-            params=ArmParams() if params is None else params,
-            max_torque=max_torque,
-            task=task,
-            randomization=randomization,
-            disturbances=disturbance,
-            observation_noise=observation_noise,
-            reward_tracking_weight=reward_tracking_weight,
-            reward_velocity_weight=reward_velocity_weight,
-            reward_control_weight=reward_control_weight,
-            divergence_penalty=divergence_penalty,
-            max_speed=max_speed,
+        self.config = EnvConfig.from_dict(
+            {
+                "dt": dt,
+                "substeps": substeps,
+                "params": ArmParams() if params is None else params,
+                "max_torque": max_torque,
+                "task": task,
+                "randomization": randomization,
+                "disturbance": disturbance,
+                "observation_noise": observation_noise,
+                "reward_tracking_weight": reward_tracking_weight,
+                "reward_velocity_weight": reward_velocity_weight,
+                "reward_control_weight": reward_control_weight,
+                "divergence_penalty": divergence_penalty,
+                "max_speed": max_speed,
+            }
         )
         self.metadata = {
             **type(self).metadata,
@@ -248,7 +256,7 @@ class TwoLinkArmVectorEnv(
         """The seed drawn by the first ``reset(seed=None)`` (arm ``i`` got ``base_seed + i``)."""
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._has_reset = False
-        self._renderer = None
+        self._renderer: ArmRenderer | None = None
 
     # -- properties ------------------------------------------------------------------------------
 
@@ -257,7 +265,8 @@ class TwoLinkArmVectorEnv(
         """True plant of each arm's episode (analysis only; controllers must not read it)."""
         return tuple(self._batch.params)
 
-    @property
+    # One generator per arm, read-only, in place of VectorEnv's single settable one.
+    @property  # type: ignore[misc]
     def np_random(self) -> tuple[np.random.Generator | None, ...]:  # type: ignore[override]
         """Each arm's generator (``None`` before its first reset)."""
         return tuple(self._rngs)
@@ -388,7 +397,9 @@ class TwoLinkArmVectorEnv(
         b = self._batch
         b.obs, b.out = b.obs.copy(), b.out.copy()
 
-    def _load(self, rows: NDArray[np.int64], arm_options: list[dict] | None = None) -> None:
+    def _load(
+        self, rows: NDArray[np.int64], arm_options: Sequence[dict[str, Any] | None] | None = None
+    ) -> None:
         """Sample new episodes for arms ``rows`` from their generators and load them."""
         b = self._batch
         if arm_options is None and b.fixed_episode is not None:
@@ -561,14 +572,18 @@ class TwoLinkArmVectorEnv(
             from two_link_env.rendering import ArmRenderer
 
             self._renderer = ArmRenderer(self.render_mode, fps=self.metadata["render_fps"])
-        return tuple(self._draw(i) for i in range(min(self.num_envs, RENDER_ARMS)))
+        renderer = self._renderer
+        return tuple(self._draw(renderer, i) for i in range(min(self.num_envs, RENDER_ARMS)))
 
-    def _draw(self, i: int) -> NDArray[np.uint8]:
+    def _draw(self, renderer: ArmRenderer, i: int) -> NDArray[np.uint8]:
         b = self._batch
-        return self._renderer.draw(
+        frame = renderer.draw(
             q=b.x[i, :2], qd=b.out[i, OUT_QD], tau=b.out[i, OUT_TAU],
             max_torque=self.config.max_torque, params=b.params[i], t=float(b.k[i] * self.dt),
         )  # fmt: skip
+        if frame is None:  # only "human" mode draws no frame, and the vector env has none
+            raise RuntimeError(f"render mode {self.render_mode!r} gave no frame")
+        return frame
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the renderer, if any."""
