@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, replace
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 from baselines.adaptive import ADAPTIVE_GAINS, AdaptiveController, AdaptiveGains
 from baselines.base import Controller
@@ -20,11 +20,14 @@ from baselines.supertwisting import (
 from two_link_env.params import ArmParams
 from two_link_env.simulation import EnvConfig
 
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
+
 
 @dataclass(frozen=True)
 class _Entry:
     summary: str
-    gains_type: type
+    gains_type: type[DataclassInstance]
     default_gains: Any
     options: dict[str, Any]
     build: Callable[..., Controller]
@@ -128,7 +131,7 @@ def register(
     name: str,
     build: Callable[..., Controller],
     *,
-    gains_type: type,
+    gains_type: type[DataclassInstance],
     default_gains: Any,
     summary: str,
     options: dict[str, Any] | None = None,

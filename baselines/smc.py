@@ -77,7 +77,7 @@ from dataclasses import dataclass, replace
 from typing import Any, ClassVar, Final
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from baselines.base import (
     Controller,
@@ -202,12 +202,14 @@ class SlidingModeController(Controller):
             raise ValueError(
                 f"switching must be one of {list(SWITCHING_FUNCTIONS)}, got {switching!r}"
             )
-        if gains.phi is None:
-            gains = replace(gains, phi=discrete_boundary_layer(gains.k, self.dt))
+        phi = gains.phi
+        if phi is None:
+            phi = discrete_boundary_layer(gains.k, self.dt)
+            gains = replace(gains, phi=phi)
         self.gains = gains
         self.switching = switching
         if switching != "sign":
-            ratio = layer_ratio(gains.k, gains.phi, self.dt)
+            ratio = layer_ratio(gains.k, phi, self.dt)
             if max(ratio) > 1.0:
                 warnings.warn(
                     f"boundary layer phi={gains.phi} is too thin for dt={self.dt} s with "
@@ -370,7 +372,7 @@ def design_switching_gains(
     w = np.array(list(itertools.product((-1.0, 1.0), repeat=2))) * w_bar
     ddqr = w.reshape(1, 1, -1, 2) - lam_arr * dq
 
-    def drift(p: ArmParams) -> tuple[FloatArray, FloatArray]:
+    def drift(p: ArmParams) -> tuple[NDArray[np.floating], NDArray[np.floating]]:
         minv = np.linalg.inv(mass_matrix(q, p))
         rhs = -(coriolis(q, dq, p) + gravity(q, p)) + friction_torque(dq, p)
         return minv, np.einsum("...ij,...j->...i", minv, rhs)
@@ -410,7 +412,8 @@ def design_switching_gains(
             "narrow mass_factor/length_factor"
         )
     k = np.linalg.solve(a, f_bound + eta_arr)
-    gains = SMCGains(lam=tuple(lam_arr.tolist()), k=tuple(k.tolist()), phi=phi)
+    phi_pair = None if phi is None else positive_pair("phi", phi)
+    gains = SMCGains(lam=tuple(lam_arr.tolist()), k=tuple(k.tolist()), phi=phi_pair)
     return SlidingDesign(
         gains=gains,
         input_gain_error=(tuple(d_mat[0].tolist()), tuple(d_mat[1].tolist())),

@@ -139,7 +139,7 @@ class Scenario:
             "name": self.name,
             "description": self.description,
             "env": self.config.to_dict(),
-            "nominal": self.nominal.to_dict(),
+            "nominal": (self.config.params if self.nominal is None else self.nominal).to_dict(),
             "duration": self.duration,
             "episodes": self.episodes,
             "seed": self.seed,
