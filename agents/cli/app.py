@@ -16,7 +16,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
-from typing import Any, Final, NoReturn
+from typing import TYPE_CHECKING, Any, Final, NoReturn, cast
 
 from agents.cli.argtypes import non_negative_float, positive_float, positive_int, seed_int
 from agents.eval import policies as policy_names
@@ -28,6 +28,9 @@ from two_link_env.scenarios import (
     ScenarioError,
     get_scenario,
 )
+
+if TYPE_CHECKING:
+    from agents.eval.engine import TrajectoryMode
 
 PROG = "two-link-arm"
 
@@ -156,7 +159,10 @@ def _run_logged(
         if keep_first and episode == 0:
             kept[0] = trajectory
 
-    engine_mode = mode if mode != "none" else ("first" if keep_first else "none")
+    # mode is one of TRAJECTORY_CHOICES (argparse's choices)
+    engine_mode = cast(
+        "TrajectoryMode", mode if mode != "none" else ("first" if keep_first else "none")
+    )
     if writer is None:
         result = evaluate(policy, scenario, trajectories=engine_mode, sink=sink, **kwargs)
     else:
@@ -757,6 +763,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         handler = getattr(args, "handler", None)
         if handler is None:  # the train subcommand registers its own run(args)
             train = _train_cli()
+            if train is None:  # pragma: no cover - argparse only offers train when present
+                raise UsageError("the train subcommand is not installed")
             handler = train.run
         prog = f"{PROG} {args.command}"
         return int(handler(args))

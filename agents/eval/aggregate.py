@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from agents.eval.stats import (
     BOOTSTRAP_BATCH,
@@ -49,7 +49,7 @@ def _u_fraction(x: NDArray[np.float64], y: NDArray[np.float64], axis: int = -1) 
     return 1.0 - u / (x.shape[axis] * y.shape[axis])
 
 
-def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> Estimate:
+def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> Estimate:
     """``P(IAE_X < IAE_Y)`` over random episodes, with its 95 % bootstrap interval."""
     from scipy.stats import bootstrap
 

@@ -164,6 +164,8 @@ def plot_estimates(result: EvalResult, path: Path) -> Path:
     policy_state = tr.policy_state
     if policy_state is None:
         raise ValueError("the trajectory holds no policy state (evaluate with record_state=True)")
+    if result.scenario.nominal is None:  # a Scenario always sets it; for the type checker
+        raise ValueError("the scenario has no nominal model")
     nominal = parameters(result.scenario.nominal)
     truth = parameters(tr.params)
     estimates = nominal + policy_state  # the memory is the offset from the nominal model

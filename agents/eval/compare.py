@@ -77,7 +77,7 @@ def tidy_header() -> list[str]:
 
 def tidy_rows(results: Results) -> list[list[Any]]:
     """One row per policy, scenario, episode and joint (long format)."""
-    rows = []
+    rows: list[list[Any]] = []
     for (policy, scenario), result in results.items():
         rows.extend([policy, scenario, *row] for row in result.rows())
     return rows
@@ -192,6 +192,7 @@ def _agent_meta(name: str) -> dict[str, Any] | None:
 
     from agents.eval.policies import PPO_PREFIX, SHIPPED_NAME, shipped_agent_path
 
+    path: Path | None
     if name.startswith(PPO_PREFIX):
         path = Path(name[len(PPO_PREFIX) :])
     elif name == SHIPPED_NAME:

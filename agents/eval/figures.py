@@ -85,14 +85,17 @@ def plot_overlay(
         for row, panel in enumerate(panels):
             axes[row, j].set_ylabel(units[panel])
             axes[row, j].grid(True, lw=0.3)
-    handles, labels = [], []
+    handles: list[Any] = []
+    labels: list[str] = []
     for ax in axes[:, 0]:  # the policies' lines (first row) and the reference (angle row)
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
             if lab not in labels:
                 handles.append(h)
                 labels.append(lab)
-    order = {r.policy: i for i, r in enumerate(results)}
-    legend = sorted(zip(labels, handles, strict=True), key=lambda x: order.get(x[0], len(order)))
+    position = {r.policy: i for i, r in enumerate(results)}
+    legend = sorted(
+        zip(labels, handles, strict=True), key=lambda x: position.get(x[0], len(position))
+    )
     fig.legend([h for _, h in legend], [lab for lab, _ in legend], loc="upper left",
                bbox_to_anchor=(0.84, 1 - 0.75 / fig.get_figheight()), fontsize="small",
                frameon=False)  # fmt: skip

@@ -236,7 +236,7 @@ def adapt_to_env(policy: Any, env: Any) -> Any:
             f"policy {policy!r} acts at dt={float(own_dt):g} s, the scenario at dt={env_dt:g} s; "
             "evaluate it at its own control period"
         )
-    env_limit = tuple(float(v) for v in env.unwrapped.config.max_torque)
+    env_limit = _pair(env.unwrapped.config.max_torque)
     own = policy_max_torque(policy, env)
     return policy if own == env_limit else TorqueRescaled(policy, own, env_limit)
 
@@ -244,6 +244,10 @@ def adapt_to_env(policy: Any, env: Any) -> Any:
 def policy_max_torque(policy: Any, env: Any) -> tuple[float, float]:
     """The torque limit a built policy acts under (its own, else the env's)."""
     own = getattr(policy, "max_torque", None)
-    if own is None:
-        return tuple(float(v) for v in env.unwrapped.config.max_torque)
-    return tuple(float(v) for v in np.broadcast_to(np.asarray(own, dtype=float), (2,)))
+    return _pair(env.unwrapped.config.max_torque if own is None else own)
+
+
+def _pair(value: Any) -> tuple[float, float]:
+    """A per-joint pair of floats from a scalar or a pair."""
+    a, b = np.broadcast_to(np.asarray(value, dtype=float), (2,))
+    return (float(a), float(b))

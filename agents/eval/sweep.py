@@ -134,7 +134,7 @@ def tidy_header() -> list[str]:
 
 def tidy_rows(results: SweepResults) -> list[list[Any]]:
     """One row per policy, cell, episode and joint."""
-    rows = []
+    rows: list[list[Any]] = []
     for (policy, m, a), r in results.items():
         rows.extend([policy, m, a, *row] for row in r.rows())
     return rows

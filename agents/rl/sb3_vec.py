@@ -158,7 +158,7 @@ class TwoLinkArmVecEnv(VecEnv):
         obs, rewards, terminated, truncated, rows, final_obs = self.venv.step_arrays(actions)
         dones = terminated | truncated
         infos: list[dict[str, Any]] = [{"TimeLimit.truncated": False} for _ in range(self.num_envs)]
-        if rows.size:
+        if rows.size and final_obs is not None:  # SameStep mode: the reset arms' last obs
             for j, i in enumerate(rows.tolist()):
                 infos[i]["terminal_observation"] = final_obs[j]
                 infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])

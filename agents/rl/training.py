@@ -100,7 +100,7 @@ def _prepare_run_dir(out_dir: Path, force: bool) -> Path | None:
 
 def draw_seed() -> int:
     """A fresh seed from the OS entropy pool (printed and saved by the trainer)."""
-    return int(np.random.SeedSequence().entropy % (2**31))
+    return int(np.random.SeedSequence().entropy) % 2**31  # entropy: an int when drawn
 
 
 def _set_threads() -> None:
