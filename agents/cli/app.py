@@ -18,8 +18,15 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any, NoReturn
 
-from agents.cli.argtypes import non_negative_float, positive_float, positive_int, seed_int
+from agents.cli.argtypes import (
+    add_backend_options,
+    non_negative_float,
+    positive_float,
+    positive_int,
+    seed_int,
+)
 from agents.eval import policies as policy_names
+from agents.eval.backends import BackendUnavailableError
 from agents.eval.sweep import DEFAULT_AMPLITUDES, DEFAULT_MASS_SCALES, DEFAULT_METRICS
 from agents.io import OutputDir, OutputExistsError
 from two_link_env.scenarios import (
@@ -165,6 +172,54 @@ def _run_logged(
     return replace(result, trajectories=kept)
 
 
+def _backend(args: argparse.Namespace) -> Any:
+    """The evaluation backend of ``--backend`` (a context manager; Ray is imported only here)."""
+    from agents.eval.backends import open_backend
+
+    if args.backend == "local":
+        for flag in ("address", "shard_episodes"):
+            if getattr(args, flag) is not None:
+                raise UsageError(f"--{flag.replace('_', '-')} needs --backend ray")
+    return open_backend(args.backend, address=args.address, shard_episodes=args.shard_episodes)
+
+
+def _run_all_logged(
+    out: OutputDir,
+    backend: Any,
+    pairs: Sequence[tuple[Any, Scenario]],
+    mode: str,
+    *,
+    keep_first: bool = False,
+    on_progress: Any = None,
+) -> list[Any]:
+    """:func:`_run_logged` for every ``(policy, scenario)``, on ``backend``.
+
+    The local backend streams each evaluation's trajectories to disk as it runs; another backend
+    runs all pairs at once and the trajectories are written after, in the same order and form.
+    """
+    from dataclasses import replace
+
+    from agents.eval.backends import EvalJob
+
+    if backend.name == "local":
+        return [
+            _run_logged(out, p, sc, mode, keep_first=keep_first, on_progress=on_progress)
+            for p, sc in pairs
+        ]
+    engine_mode = mode if mode != "none" else ("first" if keep_first else "none")
+    jobs = [EvalJob(p, (sc,), engine_mode) for p, sc in pairs]
+    results = []
+    for (result,) in backend.run(jobs, on_progress):
+        writer = _trajectory_sink(out, result.policy, result.scenario.name, mode)
+        if writer is not None:
+            with writer:
+                for episode, trajectory in result.trajectories.items():
+                    writer.write(episode, trajectory)
+        kept = {0: result.trajectories[0]} if keep_first and 0 in result.trajectories else {}
+        results.append(replace(result, trajectories=kept))
+    return results
+
+
 def _output_facts(mode: str) -> dict[str, Any]:
     from agents.eval.outputs import trajectory_format
     from agents.eval.summary import interval_settings
@@ -188,11 +243,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, dt=args.dt
     )
     out = OutputDir(args.out, args.force)
-    with out:
+    with out, _backend(args) as backend:
         with _progress(scenario.episodes, not args.no_progress, args.policy) as bar:
-            result = _run_logged(
-                out, args.policy, scenario, args.trajectories, on_progress=bar.update
-            )
+            [result] = _run_all_logged(
+                out, backend, [(args.policy, scenario)], args.trajectories,
+                on_progress=bar.update,
+            )  # fmt: skip
         atomic_write_csv(out / "metrics.csv", result.header(), result.rows())
         atomic_write_json(out / "summary.json", result.summary())
         settings = _settings(
@@ -239,16 +295,15 @@ def cmd_compare(args: argparse.Namespace) -> int:
         for s in _scenarios(args.scenarios)
     ]
     out = OutputDir(args.out, args.force)
-    with out:
+    with out, _backend(args) as backend:
         total = total_episodes(len(names), scenarios, None)
-        results = {}
+        pairs = [(name, scenario) for scenario in scenarios for name in names]
         with _progress(total, not args.no_progress, "compare") as bar:
-            for scenario in scenarios:
-                for name in names:
-                    results[(name, scenario.name)] = _run_logged(
-                        out, name, scenario, args.trajectories, keep_first=not args.no_figures,
-                        on_progress=bar.update,
-                    )  # fmt: skip
+            ran = _run_all_logged(
+                out, backend, pairs, args.trajectories, keep_first=not args.no_figures,
+                on_progress=bar.update,
+            )  # fmt: skip
+        results = {(name, sc.name): r for (name, sc), r in zip(pairs, ran, strict=True)}
         atomic_write_csv(out / "metrics.csv", tidy_header(), tidy_rows(results))
         rows = [comparison_row(r.summary()) for r in results.values()]
         header = list(COMPARISON_HEADER)
@@ -303,14 +358,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError(f"unknown metric(s) {unknown}; valid: {', '.join(METRIC_NAMES)}")
     base = get_scenario(args.scenario)
     out = OutputDir(args.out, args.force)
-    with out:
+    with out, _backend(args) as backend:
         n_ep = base.episodes if args.episodes is None else args.episodes
         total = len(args.policies) * len(args.mass_scales) * len(args.amplitudes) * n_ep
         with _progress(total, not args.no_progress, "sweep") as bar:
             results = run_sweep(
                 args.policies, base, args.mass_scales, args.amplitudes,
                 frequency=args.frequency, episodes=args.episodes, seed=args.seed, dt=args.dt,
-                on_progress=bar.update,
+                on_progress=bar.update, backend=backend,
             )  # fmt: skip
         atomic_write_csv(out / "sweep.csv", tidy_header(), tidy_rows(results))
         if not args.no_figures:
@@ -341,9 +396,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     out = OutputDir(args.out, args.force)
-    with out:
+    with out, _backend(args) as backend:
         with _progress(experiment_episodes(), not args.no_progress, "reproduce") as bar:
-            ex = run_experiments(on_progress=bar.update)
+            ex = run_experiments(on_progress=bar.update, backend=backend)
         git = git_commit()
         header = {
             "package version": package_version(),
@@ -496,6 +551,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario", required=True, help="scenario name or YAML file")
     _trajectories(p)
     _common(p, None)
+    add_backend_options(p)
     p.set_defaults(handler=cmd_evaluate)
 
     p = sub.add_parser(
@@ -525,6 +581,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the figures")  # fmt: skip
     _trajectories(p)
     _common(p, "runs/compare")
+    add_backend_options(p)
     p.set_defaults(handler=cmd_compare)
 
     p = sub.add_parser(
@@ -571,6 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-figures", action="store_true", help="skip the heatmaps")  # fmt: skip
     _common(p, "runs/sweep")
+    add_backend_options(p)
     p.set_defaults(handler=cmd_sweep)
 
     p = sub.add_parser(
@@ -581,6 +639,7 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=f"example:\n  {PROG} reproduce --out report/",
     )  # fmt: skip
     _out(p, "report")
+    add_backend_options(p)
     p.set_defaults(handler=cmd_reproduce)
 
     train = _train_cli()
@@ -605,7 +664,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     prog = f"{PROG} {args.command}"
     try:
         return int(handler(args))
-    except (UsageError, ScenarioError, OutputExistsError, policy_names.UnknownPolicyError) as exc:
+    except (
+        UsageError, ScenarioError, OutputExistsError, policy_names.UnknownPolicyError,
+        BackendUnavailableError,
+    ) as exc:  # fmt: skip
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as exc:  # e.g. --out inside a file, or not writable

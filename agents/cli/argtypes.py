@@ -32,3 +32,51 @@ positive_int = number_type(int, 1)
 seed_int = number_type(int, 0)
 positive_float = number_type(float, 0.0, strict=True)
 non_negative_float = number_type(float, 0.0)
+
+
+OLD_TRAIN_BACKENDS = ("auto", "native", "dummy")
+"""``train``'s former ``--backend`` values, now ``--vec-env``'s."""
+
+
+def backend_name(text: str) -> str:
+    """An argparse ``type``: ``local`` or ``ray`` (a former training VecEnv name says so)."""
+    if text in OLD_TRAIN_BACKENDS:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is a training VecEnv, now chosen with --vec-env {text}; --backend picks "
+            "where the work runs: local or ray"
+        )
+    if text not in ("local", "ray"):
+        raise argparse.ArgumentTypeError(f"expected local or ray, got {text!r}")
+    return text
+
+
+backend_name.__name__ = "backend"
+
+
+def add_backend_options(p: argparse.ArgumentParser, *, shards: bool = True) -> None:
+    """Add ``--backend``, ``--address`` (and ``--shard-episodes`` if ``shards``) to ``p``."""
+    p.add_argument(
+        "--backend",
+        type=backend_name,
+        default="local",
+        metavar="{local,ray}",
+        help="where the work runs: in this process, or as Ray tasks (needs the ray extra: "
+        'pip install "two-link-arm[ray]") (default: local)',
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --backend ray: the cluster to join, 'auto' (a running cluster), HOST:PORT or "
+        "ray://HOST:PORT (default: RAY_ADDRESS if set, else a new local Ray instance sized to "
+        "this machine)",
+    )
+    if shards:
+        p.add_argument(
+            "--shard-episodes",
+            type=positive_int,
+            default=None,
+            metavar="N",
+            help="with --backend ray: episodes per Ray task (default: about 4 tasks per CPU of "
+            "the cluster)",
+        )

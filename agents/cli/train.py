@@ -5,6 +5,8 @@ Examples::
     two-link-arm train --algo ppo --out runs/ppo                      # tuned default config
     two-link-arm train --algo ppo --config my.yaml --seed 3 --timesteps 2e6 --out runs/ppo3
     two-link-arm train --resume runs/ppo                              # continue after Ctrl-C
+    two-link-arm train --seeds 0-4 --backend ray --out runs/ppo5      # 5 seeds in parallel
+    two-link-arm train --summarize runs/ppo5                          # across-seed summary
 
 Bad input prints one line and exits with status 2; Ctrl-C saves a checkpoint and exits 130.
 """
@@ -18,7 +20,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from agents.cli.argtypes import positive_int
+from agents.cli.argtypes import add_backend_options, positive_int
 
 PROG = "two-link-arm train"
 EXIT_USAGE = 2
@@ -79,11 +81,26 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
     p.add_argument("--force", action="store_true", help="replace an earlier run in --out")
     p.add_argument(
-        "--backend",
+        "--vec-env",
         default="auto",
         choices=["auto", "native", "dummy"],
         help="training VecEnv: native batched adapter, SB3 DummyVecEnv, or auto",
     )
+    p.add_argument(
+        "--seeds",
+        nargs="+",
+        default=None,
+        metavar="K",
+        help="train one run per seed into OUT/seed_K/ and summarize them in OUT/seeds.json and "
+        "OUT/seeds.md; seeds as 0 1 2 or ranges 0-4",
+    )
+    p.add_argument(
+        "--summarize",
+        default=None,
+        metavar="DIR",
+        help="only write the across-seed summary of the seed_K/ runs in DIR",
+    )
+    add_backend_options(p, shards=False)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
 
@@ -119,10 +136,16 @@ def run(args: argparse.Namespace) -> int:
             print(msg, file=sys.stderr, flush=True)
 
     progress = not getattr(args, "no_progress", False) and sys.stderr.isatty() and not quiet
+    if args.summarize is not None:
+        return _summarize(args, quiet)
+    if args.address is not None and args.backend != "ray":
+        return _fail("--address needs --backend ray")
+    if args.seeds is not None and args.seed is not None:
+        return _fail("give either --seed K or --seeds K1 K2 ...")
     if args.resume is not None:
         extra = [
             name
-            for name in ("config", "seed", "n_envs", "scenario", "out")
+            for name in ("config", "seed", "seeds", "n_envs", "scenario", "out")
             if getattr(args, name) is not None
         ]
         if extra:
@@ -134,12 +157,18 @@ def run(args: argparse.Namespace) -> int:
         from agents.rl import training as train_mod
     except ImportError as exc:  # pragma: no cover - missing optional dependencies
         return _fail(f"training needs the 'rl' extra (stable-baselines3, torch): {exc}")
+    if (
+        args.seeds is not None
+        or args.backend == "ray"
+        or (args.resume is not None and _multiseed().is_multiseed(args.resume))
+    ):
+        return _run_seeds(args, train_mod, log)
     try:
         if args.resume is not None:
             run_dir = train_mod.resume(
                 args.resume,
                 timesteps=args.timesteps,
-                backend=args.backend,
+                backend=args.vec_env,
                 progress_bar=progress,
                 log=log,
             )
@@ -152,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
                 n_envs=args.n_envs,
                 scenario=args.scenario,
                 force=args.force,
-                backend=args.backend,
+                backend=args.vec_env,
                 progress_bar=progress,
                 log=log,
             )
@@ -170,6 +199,72 @@ def run(args: argparse.Namespace) -> int:
         return _fail(str(exc))
     if not quiet:
         print(Path(run_dir))
+    return 0
+
+
+def _multiseed() -> Any:
+    from agents.rl import multiseed
+
+    return multiseed
+
+
+def _summarize(args: argparse.Namespace, quiet: bool) -> int:
+    """``--summarize DIR``: the across-seed summary of an existing folder of seed runs."""
+    ms = _multiseed()
+    try:
+        ms.summarize(args.summarize)
+    except (FileNotFoundError, ValueError) as exc:
+        return _fail(str(exc))
+    if not quiet:
+        print(Path(args.summarize) / ms.SUMMARY_MD)
+    return 0
+
+
+def _run_seeds(args: argparse.Namespace, train_mod: Any, log: Any) -> int:
+    """``--seeds`` (or ``--backend ray``, or ``--resume`` of a multi-seed folder)."""
+    from agents.eval.backends import BackendUnavailableError
+    from agents.io import OutputExistsError
+    from agents.rl.config import ConfigError
+
+    ms = _multiseed()
+    try:
+        if args.backend == "ray":
+            from agents.eval.backends import import_ray
+
+            import_ray()  # before anything is written
+        if args.resume is not None:
+            if not ms.is_multiseed(args.resume):
+                return _fail(
+                    "--backend ray resumes multi-seed folders (train --seeds); resume a single "
+                    "run with --backend local"
+                )
+            out = ms.resume_seeds(
+                args.resume, timesteps=args.timesteps, vec_env=args.vec_env,
+                backend=args.backend, address=args.address, log=log,
+            )  # fmt: skip
+        else:
+            seeds = ms.parse_seeds(args.seeds) if args.seeds is not None else None
+            if seeds is None:  # --backend ray with one seed: a multi-seed folder of one
+                seeds = [args.seed if args.seed is not None else train_mod.draw_seed()]
+            out = ms.train_seeds(
+                args.config, args.out, seeds, timesteps=args.timesteps, n_envs=args.n_envs,
+                scenario=args.scenario, force=args.force, vec_env=args.vec_env,
+                backend=args.backend, address=args.address, log=log,
+            )  # fmt: skip
+    except KeyboardInterrupt:
+        where = args.resume or args.out
+        print(
+            f"{PROG}: interrupted; the seeds saved checkpoints; continue with "
+            f"`{PROG} --resume {where}`",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED
+    except (
+        ConfigError, OutputExistsError, BackendUnavailableError, OSError, ValueError, TypeError,
+    ) as exc:  # fmt: skip
+        return _fail(str(exc))
+    if not args.quiet:
+        print(Path(out))
     return 0
 
 

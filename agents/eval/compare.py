@@ -14,7 +14,8 @@ from collections.abc import Callable, Sequence
 from typing import Any, Final
 
 from agents.eval import tables
-from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode, evaluate
+from agents.eval.backends import Backend, EvalJob, LocalBackend
+from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode
 from agents.eval.summary import SCORE_TITLES, SCORE_UNITS
 from two_link_env.metrics import METRIC_NAMES, METRIC_UNITS
 from two_link_env.scenarios import Scenario
@@ -94,16 +95,28 @@ def run_compare(
     metric_options: dict[str, float] | None = None,
     trajectories: TrajectoryMode = "first",
     max_block: int | None = None,
+    backend: Backend | None = None,
 ) -> Results:
-    """Evaluate every policy on every scenario with the same seeds (scenario-major order)."""
+    """Evaluate every policy on every scenario with the same seeds (scenario-major order).
+
+    ``backend`` runs the evaluations (default: :class:`~agents.eval.backends.LocalBackend`, in
+    this process); every backend gives the same results.
+    """
+    options = dict(metric_options or {})
+    jobs = [
+        EvalJob(
+            policy,
+            (s.with_overrides(episodes=episodes, seed=seed, dt=dt),),
+            trajectories,
+            options,
+            max_block,
+        )
+        for s in scenarios
+        for policy in policies
+    ]
     results: Results = {}
-    for scenario in scenarios:
-        for policy in policies:
-            r = evaluate(
-                policy, scenario, episodes, seed, dt=dt, on_progress=on_progress,
-                metric_options=metric_options, trajectories=trajectories, max_block=max_block,
-            )  # fmt: skip
-            results[(r.policy, scenario.name)] = r
+    for job, (r,) in zip(jobs, (backend or LocalBackend()).run(jobs, on_progress), strict=True):
+        results[(r.policy, job.scenarios[0].name)] = r
     return results
 
 

@@ -552,6 +552,121 @@ class _Collector:
         )  # fmt: skip
 
 
+# --------------------------------------------------------------------------- episode blocks
+
+
+def episode_block(scenario: Scenario, lo: int, hi: int) -> Scenario:
+    """Episodes ``[lo, hi)`` of ``scenario`` as a scenario of their own.
+
+    Episode ``i`` of a scenario is reset with ``seed + i``, so the block's episode ``k`` is the
+    scenario's episode ``lo + k``: the same plant, start, target and disturbance.
+
+    Raises:
+        ValueError: Unless ``0 <= lo < hi <= scenario.episodes``.
+    """
+    if not (isinstance(lo, int) and isinstance(hi, int) and 0 <= lo < hi <= scenario.episodes):
+        raise ValueError(
+            f"lo, hi must be integers with 0 <= lo < hi <= {scenario.episodes} (the scenario's "
+            f"episodes), got lo={lo!r}, hi={hi!r}"
+        )
+    return scenario.with_overrides(seed=scenario.seed + lo, episodes=hi - lo)
+
+
+def _block_mode(mode: str, lo: int, hi: int) -> str:
+    """The engine mode that keeps what ``mode`` keeps of the whole scenario within ``[lo, hi)``."""
+    if mode == "first":
+        return "first" if lo < FIRST_EPISODES else "none"
+    return mode
+
+
+def evaluate_blocks(
+    policy: PolicySpec,
+    blocks: Sequence[tuple[Scenario, int, int]],
+    *,
+    metric_options: dict[str, float] | None = None,
+    trajectories: TrajectoryMode = "first",
+    max_block: int | None = None,
+) -> list[EvalResult]:
+    """Evaluate episode blocks ``(scenario, lo, hi)`` of one policy (see :func:`merge_results`).
+
+    Each result holds the episodes ``[lo, hi)`` of its scenario; its kept trajectories are keyed
+    by the episode's index in the whole scenario, and ``trajectories="first"`` keeps those of the
+    scenario's first :data:`FIRST_EPISODES` episodes that fall in the block. Merging the results
+    of blocks that cover a scenario gives :func:`evaluate`'s result on it, bit for bit.
+
+    Returns:
+        One result per block, in order.
+    """
+    _check_mode(trajectories)
+    out: list[EvalResult | None] = [None] * len(blocks)
+    by_mode: dict[str, list[int]] = {}
+    for index, (scenario, lo, hi) in enumerate(blocks):
+        episode_block(scenario, lo, hi)  # validates the range
+        by_mode.setdefault(_block_mode(trajectories, lo, hi), []).append(index)
+    for mode, members in by_mode.items():
+        results = evaluate_many(
+            policy, [episode_block(*blocks[i]) for i in members], metric_options=metric_options,
+            trajectories=mode, max_block=max_block,
+        )  # fmt: skip
+        for i, result in zip(members, results, strict=True):
+            _, lo, _ = blocks[i]
+            kept = {
+                lo + k: t
+                for k, t in result.trajectories.items()
+                if trajectories != "first" or lo + k < FIRST_EPISODES
+            }
+            out[i] = replace(result, trajectories=kept)
+    return [r for r in out if r is not None]
+
+
+def merge_results(parts: Sequence[EvalResult], scenario: Scenario) -> EvalResult:
+    """One result from the results of consecutive episode blocks of ``scenario``.
+
+    Args:
+        parts: Results of :func:`evaluate_blocks` whose blocks cover ``[0, scenario.episodes)``
+            in order, all of one policy with the same metric options.
+        scenario: The whole scenario (the merged result's ``scenario``).
+
+    Returns:
+        The result :func:`evaluate` gives on ``scenario``: the per-episode arrays concatenated
+        in episode order, the kept trajectories of every block.
+
+    Raises:
+        ValueError: If ``parts`` is empty, their seeds do not follow each other from the
+            scenario's first seed to its last, or they differ in policy, torque limit or
+            metric options.
+    """
+    if not parts:
+        raise ValueError("parts must hold at least one result")
+    seeds = np.concatenate([p.seeds for p in parts])
+    if not np.array_equal(seeds, np.asarray(scenario.seeds(), dtype=np.int64)):
+        raise ValueError(
+            f"parts must cover the episodes of {scenario.name!r} in order (seeds "
+            f"{scenario.seed}..{scenario.seed + scenario.episodes - 1}), got "
+            f"{seeds.size} episodes"
+        )
+    first = parts[0]
+    for p in parts[1:]:
+        if (p.policy, p.max_torque, p.metric_options) != (
+            first.policy, first.max_torque, first.metric_options,
+        ):  # fmt: skip
+            raise ValueError(
+                "parts must come from one policy with one torque limit and the same metric "
+                f"options; got {first.policy!r} and {p.policy!r}"
+            )
+    trajectories: dict[int, Trajectory] = {}
+    for p in parts:
+        trajectories.update(p.trajectories)
+    return EvalResult(
+        first.policy, scenario, seeds,
+        np.concatenate([p.steps for p in parts]),
+        np.concatenate([p.returns for p in parts]),
+        np.concatenate([p.diverged for p in parts]),
+        {name: np.concatenate([p.metrics[name] for p in parts]) for name in first.metrics},
+        first.max_torque, dict(first.metric_options), dict(sorted(trajectories.items())),
+    )  # fmt: skip
+
+
 def total_episodes(scenarios: Sequence[Scenario]) -> int:
     """Episodes of one policy over ``scenarios`` (for progress bars)."""
     return int(sum(s.episodes for s in scenarios))
@@ -563,6 +678,9 @@ __all__ = [
     "TRAJECTORY_COLUMNS",
     "EvalResult",
     "Trajectory",
+    "episode_block",
     "evaluate",
+    "evaluate_blocks",
     "evaluate_many",
+    "merge_results",
 ]

@@ -132,16 +132,22 @@ class Experiments:
     ratio_fine: tuple[float, float]
 
 
-def run_experiments(on_progress: Callable[[int], None] | None = None) -> Experiments:
-    """Run the thesis scenarios and the boundary-layer experiment at the fine ``dt``."""
+def run_experiments(
+    on_progress: Callable[[int], None] | None = None, backend: Any = None
+) -> Experiments:
+    """Run the thesis scenarios and the boundary-layer experiment at the fine ``dt``.
+
+    ``backend`` runs the evaluations (see :func:`agents.eval.compare.run_compare`).
+    """
     scenarios = [BUILTIN_SCENARIOS[name] for name in THESIS_SCENARIOS]
     dt = scenarios[0].config.dt
-    results = run_compare(thesis_policies(), scenarios, on_progress=on_progress)
+    on = {"on_progress": on_progress, "backend": backend}
+    results = run_compare(thesis_policies(), scenarios, **on)
     heavy = BUILTIN_SCENARIOS["thesis-heavy"]
-    results.update(run_compare([designed_smc()], [heavy], on_progress=on_progress))
+    results.update(run_compare([designed_smc()], [heavy], **on))
     dt_fine, ratio, ratio_fine = fine_dt(dt)
     fine_policies = ["smc", NamedPolicy(SMC_THESIS_BL, _thesis_bl)]
-    fine = run_compare(fine_policies, scenarios[:1], dt=dt_fine, on_progress=on_progress)
+    fine = run_compare(fine_policies, scenarios[:1], dt=dt_fine, **on)
     return Experiments(results, fine, dt, dt_fine, ratio, ratio_fine)
 
 

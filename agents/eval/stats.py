@@ -76,9 +76,15 @@ def _mean(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
     return np.mean(x, axis=axis)
 
 
+def _iqm(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
+    from scipy.stats import trim_mean
+
+    return trim_mean(x, 0.25, axis=axis)
+
+
 _HUGE: Final = 1e150
 
-STATISTICS: Final = {"mean": _mean, "median": _median}
+STATISTICS: Final = {"mean": _mean, "median": _median, "iqm": _iqm}
 """Statistics :func:`bootstrap` knows."""
 
 
@@ -94,7 +100,8 @@ def bootstrap(
 
     Args:
         values: One value per episode (``inf`` allowed: see the module docstring).
-        statistic: ``"mean"`` or ``"median"``.
+        statistic: ``"mean"``, ``"median"`` or ``"iqm"`` (the interquartile mean: the mean of
+            the middle half, 25 % trimmed at each end).
         confidence: Confidence level.
         resamples: Number of bootstrap resamples.
         seed: Seed of the resampling generator.

@@ -18,13 +18,8 @@ from typing import Any, Final
 
 import numpy as np
 
-from agents.eval.engine import (
-    EPISODE_COLUMNS,
-    EvalResult,
-    PolicySpec,
-    TrajectoryMode,
-    evaluate_many,
-)
+from agents.eval.backends import Backend, EvalJob, LocalBackend
+from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode
 from two_link_env.disturbances import Sinusoid
 from two_link_env.metrics import METRIC_NAMES, METRIC_UNITS
 from two_link_env.scenarios import Scenario
@@ -112,16 +107,19 @@ def run_sweep(
     dt: float | None = None,
     trajectories: TrajectoryMode = "none",
     on_progress: Callable[[int], None] | None = None,
+    backend: Backend | None = None,
 ) -> SweepResults:
-    """Evaluate every policy in every cell; results keyed ``(policy, mass_scale, amplitude)``."""
+    """Evaluate every policy in every cell; results keyed ``(policy, mass_scale, amplitude)``.
+
+    ``backend`` runs the evaluations (default: :class:`~agents.eval.backends.LocalBackend`, in
+    this process); every backend gives the same results.
+    """
     cells = sweep_cells(
         base, mass_scales, amplitudes, frequency, episodes=episodes, seed=seed, dt=dt
     )
+    jobs = [EvalJob(policy, tuple(c for _, _, c in cells), trajectories) for policy in policies]
     out: SweepResults = {}
-    for policy in policies:
-        results = evaluate_many(
-            policy, [c for _, _, c in cells], trajectories=trajectories, on_progress=on_progress
-        )
+    for results in (backend or LocalBackend()).run(jobs, on_progress):
         for (m, a, _), r in zip(cells, results, strict=True):
             out[(r.policy, m, a)] = r
     return out

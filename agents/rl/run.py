@@ -80,7 +80,11 @@ def callback_class() -> type:
 
 
 class TrainingRun:
-    """State of one training run (evaluation schedule, history, files); used by the callback."""
+    """State of one training run (evaluation schedule, history, files); used by the callback.
+
+    ``on_evaluation``, if given, is called with every evaluation's history entry (steps, wall
+    time, success rate, ...) once it is recorded: a hyperparameter search reports through it.
+    """
 
     def __init__(
         self,
@@ -92,10 +96,12 @@ class TrainingRun:
         venv: Any,
         log: Callable[[str], None],
         stop_at_competence: bool = False,
+        on_evaluation: Callable[[dict[str, Any]], None] | None = None,
     ) -> None:
         from two_link_env.scenarios import get_scenario
 
         self.stop_at_competence = stop_at_competence
+        self.on_evaluation = on_evaluation
         self.run_dir = run_dir
         self.config = config
         self.env_config = env_config
@@ -198,6 +204,8 @@ class TrainingRun:
             f"wall={wall:.0f}s"
         )
         self.write_card(n)
+        if self.on_evaluation is not None:
+            self.on_evaluation(entry)
         return entry
 
     def checkpoint(self, model: Any, n: int, keep: bool = False) -> Path:

@@ -123,6 +123,7 @@ def train(
     log: Callable[[str], None] | None = None,
     command: Sequence[str] | None = None,
     stop_at_competence: bool = False,
+    on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> Path:
     """Train PPO from ``config`` into the new run folder ``out_dir``.
 
@@ -140,6 +141,8 @@ def train(
         command: The command line recorded in the run card (default ``sys.argv``).
         stop_at_competence: Stop at the first evaluation reaching ``eval.success_threshold``
             (the time-to-competence benchmark); the final agent is saved as usual.
+        on_evaluation: Called with each periodic evaluation's history entry (see
+            :class:`agents.rl.run.TrainingRun`).
 
     Returns:
         The run folder.
@@ -175,8 +178,9 @@ def train(
     old = _prepare_run_dir(out_dir, force)
     try:
         return _start(
-            out_dir, config, seed, command, backend, progress_bar, log, stop_at_competence
-        )
+            out_dir, config, seed, command, backend, progress_bar, log, stop_at_competence,
+            on_evaluation,
+        )  # fmt: skip
     except TrainingInterrupted:
         raise  # the new run holds a checkpoint: the replaced run is not needed
     except BaseException:
@@ -198,6 +202,7 @@ def _start(
     progress_bar: bool,
     log: Callable[[str], None],
     stop_at_competence: bool,
+    on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> Path:
     """Write the run card and config of a new run in ``out_dir`` and train it."""
     card = aio.run_card(
@@ -215,7 +220,10 @@ def _start(
     )
     aio.atomic_write_text(out_dir / CONFIG_FILE, dump_config(config))
     aio.atomic_write_json(out_dir / aio.RUN_CARD, card)
-    return _learn(out_dir, config, seed, card, None, backend, progress_bar, log, stop_at_competence)
+    return _learn(
+        out_dir, config, seed, card, None, backend, progress_bar, log, stop_at_competence,
+        on_evaluation,
+    )  # fmt: skip
 
 
 def resume(
@@ -290,6 +298,7 @@ def _learn(
     progress_bar: bool,
     log: Callable[[str], None],
     stop_at_competence: bool = False,
+    on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> Path:
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
@@ -326,7 +335,9 @@ def _learn(
         card["resumed"][-1]["seed"] = cont_seed
     card["backend"] = name
     log(f"training PPO on {name} VecEnv x{config.n_envs}, seed {seed} -> {run_dir}")
-    run = TrainingRun(run_dir, config, env_config, seed, card, venv, log, stop_at_competence)
+    run = TrainingRun(
+        run_dir, config, env_config, seed, card, venv, log, stop_at_competence, on_evaluation
+    )
     callback = callback_class()(run)
     remaining = config.n_timesteps - model.num_timesteps
     try:

@@ -1,0 +1,307 @@
+"""Evaluation on Ray: jobs cut into shards of episodes, run as Ray tasks, merged in a fixed order.
+
+A shard is a list of episode blocks ``(scenario, lo, hi)`` of one job (one policy): a large
+scenario is cut into blocks of at most ``shard_episodes`` episodes, and the small scenarios of a
+sweep are packed together until a shard holds about that many. Each shard is one Ray task (one
+CPU, one torch thread) that rebuilds the policy from its spec (a name, or a
+:class:`~agents.eval.policies.NamedPolicy`) and runs the batched engine on its blocks
+(:func:`agents.eval.engine.evaluate_blocks`). Episode ``i`` of a scenario is reset with
+``seed + i`` wherever it runs, so the blocks, merged in shard order
+(:func:`agents.eval.engine.merge_results`), give the local backend's result bit for bit.
+
+Faults: a task whose worker dies is run again by Ray (``max_retries``); it recomputes the same
+episodes from the same seeds, and its result is stored under its shard id once, so nothing is
+counted twice. Ctrl-C on the driver cancels every task still pending.
+
+Only :mod:`agents.eval.backends` imports this module, when ``--backend ray`` is asked for.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import math
+import os
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any, Final
+
+import ray
+
+from agents.eval.backends import BackendUnavailableError, EvalJob
+from agents.eval.engine import MAX_BLOCK, EvalResult, evaluate_blocks, merge_results
+from agents.eval.policies import PPO_PREFIX, NamedPolicy
+
+MAX_RETRIES: Final = 3
+"""How often Ray reruns a task whose worker process died."""
+
+SHARDS_PER_WORKER: Final = 4
+"""The automatic shard size aims at this many shards per CPU of the cluster (load balance)."""
+
+Block = tuple[int, int, int]
+"""``(scenario index, lo, hi)``: episodes ``[lo, hi)`` of one of a job's scenarios."""
+
+
+@dataclass(frozen=True)
+class Shard:
+    """One Ray task's work: episode blocks of one job.
+
+    Attributes:
+        id: Position in the plan (results are merged in this order).
+        job: Index of the job.
+        blocks: The blocks, in the job's scenario and episode order.
+    """
+
+    id: int
+    job: int
+    blocks: tuple[Block, ...]
+
+    @property
+    def episodes(self) -> int:
+        """Episodes of the shard."""
+        return sum(hi - lo for _, lo, hi in self.blocks)
+
+
+def auto_shard_episodes(total: int, workers: int) -> int:
+    """Episodes per shard: about :data:`SHARDS_PER_WORKER` shards per worker, at most a block.
+
+    Raises:
+        ValueError: If ``total`` or ``workers`` is below 1.
+    """
+    if total < 1:
+        raise ValueError(f"total must be >= 1, got {total}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, got {workers}")
+    return max(1, min(MAX_BLOCK, math.ceil(total / (SHARDS_PER_WORKER * workers))))
+
+
+def plan_shards(jobs: Sequence[EvalJob], shard_episodes: int) -> list[Shard]:
+    """Cut ``jobs`` into shards of at most ``shard_episodes`` episodes, in a fixed order.
+
+    Scenarios larger than a shard are cut into blocks; consecutive small scenarios of one job
+    share a shard. A shard never mixes jobs.
+
+    Raises:
+        ValueError: If ``shard_episodes`` is below 1.
+    """
+    if isinstance(shard_episodes, bool) or not isinstance(shard_episodes, int):
+        raise TypeError(f"shard_episodes must be an int >= 1, got {shard_episodes!r}")
+    if shard_episodes < 1:
+        raise ValueError(f"shard_episodes must be an int >= 1, got {shard_episodes}")
+    shards: list[Shard] = []
+    for j, job in enumerate(jobs):
+        current: list[Block] = []
+        size = 0
+        for s, scenario in enumerate(job.scenarios):
+            for lo in range(0, scenario.episodes, shard_episodes):
+                hi = min(lo + shard_episodes, scenario.episodes)
+                if current and size + (hi - lo) > shard_episodes:
+                    shards.append(Shard(len(shards), j, tuple(current)))
+                    current, size = [], 0
+                current.append((s, lo, hi))
+                size += hi - lo
+        if current:
+            shards.append(Shard(len(shards), j, tuple(current)))
+    return shards
+
+
+def portable_policy(policy: Any) -> str | NamedPolicy:
+    """The policy spec as sent to workers: a name (``ppo:PATH`` made absolute) or a NamedPolicy.
+
+    Raises:
+        TypeError: For a policy object or a bare factory (build it in the worker instead: wrap
+            the factory in a :class:`NamedPolicy`).
+    """
+    if isinstance(policy, str):
+        if policy.startswith(PPO_PREFIX):
+            return PPO_PREFIX + str(Path(policy[len(PPO_PREFIX) :]).resolve())
+        return policy
+    if isinstance(policy, NamedPolicy):
+        return policy
+    raise TypeError(
+        "policy must be a name or a NamedPolicy to run on Ray (workers rebuild it from that), "
+        f"got {type(policy).__name__}"
+    )
+
+
+def _one_thread() -> None:
+    """A task holds one CPU: torch (a loaded agent) and BLAS use one thread."""
+    os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
+@ray.remote(num_cpus=1, max_retries=MAX_RETRIES)
+def run_shard(
+    shard_id: int,
+    policy: str | NamedPolicy,
+    blocks: list[tuple[Any, int, int]],
+    trajectories: str,
+    metric_options: dict[str, float],
+    max_block: int | None,
+) -> tuple[int, list[EvalResult]]:
+    """Evaluate one shard's blocks ``(scenario, lo, hi)`` in a Ray worker."""
+    _one_thread()
+    results = evaluate_blocks(
+        policy, blocks, metric_options=metric_options, trajectories=trajectories,
+        max_block=max_block,
+    )  # fmt: skip
+    return shard_id, results
+
+
+def gather(
+    refs: dict[Any, int],
+    on_done: Callable[[int, Any], None],
+    *,
+    cancel_force: bool = True,
+    grace_s: float = 0.0,
+) -> None:
+    """Wait for Ray tasks; ``on_done(key, value)`` as each finishes (first finished first).
+
+    Args:
+        refs: ``{object_ref: key}``.
+        on_done: Called once per task with its key and its value.
+        cancel_force: How pending tasks are cancelled on Ctrl-C or an error: ``True`` kills
+            their workers at once, ``False`` raises ``KeyboardInterrupt`` inside them (a
+            training task then saves a checkpoint).
+        grace_s: After cancelling, wait up to this long for the cancelled tasks to end.
+
+    Raises:
+        Exception: The first task error, unwrapped from Ray's ``RayTaskError`` (the remaining
+            tasks are cancelled first).
+        KeyboardInterrupt: On Ctrl-C (the remaining tasks are cancelled first).
+    """
+    pending = list(refs)
+    try:
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                try:
+                    value = ray.get(ref)
+                except ray.exceptions.RayTaskError as exc:
+                    cause = exc.cause
+                    if isinstance(cause, Exception):
+                        raise cause from None
+                    raise
+                on_done(refs[ref], value)
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref, force=cancel_force)
+        if grace_s > 0 and pending:
+            ray.wait(pending, num_returns=len(pending), timeout=grace_s)
+        raise
+
+
+class RayBackend:
+    """Runs evaluation jobs as Ray tasks, one per shard (see the module docstring).
+
+    Args:
+        shard_episodes: Episodes per shard (default: :func:`auto_shard_episodes` from the
+            total and the cluster's CPUs).
+    """
+
+    name = "ray"
+
+    def __init__(self, shard_episodes: int | None = None) -> None:
+        if shard_episodes is not None and (
+            isinstance(shard_episodes, bool) or not isinstance(shard_episodes, int)
+        ):
+            raise TypeError(f"shard_episodes must be an int >= 1, got {shard_episodes!r}")
+        if shard_episodes is not None and shard_episodes < 1:
+            raise ValueError(f"shard_episodes must be an int >= 1, got {shard_episodes}")
+        self.shard_episodes = shard_episodes
+
+    def plan(self, jobs: Sequence[EvalJob]) -> list[Shard]:
+        """The shards ``jobs`` are cut into."""
+        total = sum(job.episodes() for job in jobs)
+        size = self.shard_episodes
+        if size is None:
+            workers = max(1, int(ray.cluster_resources().get("CPU", 1)))
+            size = auto_shard_episodes(max(total, 1), workers)
+        return plan_shards(jobs, size)
+
+    def run(
+        self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
+    ) -> list[list[EvalResult]]:
+        """Run ``jobs`` as shards on Ray; the results equal the local backend's."""
+        specs = [portable_policy(job.policy) for job in jobs]
+        shards = self.plan(jobs)
+        refs = {}
+        for shard in shards:
+            job = jobs[shard.job]
+            blocks = [(job.scenarios[s], lo, hi) for s, lo, hi in shard.blocks]
+            ref = run_shard.remote(
+                shard.id, specs[shard.job], blocks, job.trajectories, dict(job.metric_options),
+                job.max_block,
+            )  # fmt: skip
+            refs[ref] = shard.id
+        done: dict[int, list[EvalResult]] = {}
+
+        def store(shard_id: int, value: tuple[int, list[EvalResult]]) -> None:
+            returned_id, results = value
+            if returned_id != shard_id or len(results) != len(shards[shard_id].blocks):
+                raise RuntimeError(f"shard {shard_id} returned the result of shard {returned_id}")
+            if shard_id not in done:  # a shard is counted once, however often it ran
+                done[shard_id] = results
+                if on_progress is not None:
+                    on_progress(shards[shard_id].episodes)
+
+        gather(refs, store)
+        return [self._merge(j, job, shards, done) for j, job in enumerate(jobs)]
+
+    @staticmethod
+    def _merge(
+        j: int, job: EvalJob, shards: Sequence[Shard], done: dict[int, list[EvalResult]]
+    ) -> list[EvalResult]:
+        parts: list[list[EvalResult]] = [[] for _ in job.scenarios]
+        for shard in shards:  # shard order is scenario and episode order within a job
+            if shard.job != j:
+                continue
+            for (s, _, _), result in zip(shard.blocks, done[shard.id], strict=True):
+                parts[s].append(result)
+        merged = [merge_results(p, sc) for p, sc in zip(parts, job.scenarios, strict=True)]
+        if isinstance(job.policy, str):  # the name as given (ppo:PATH not made absolute)
+            merged = [replace(r, policy=job.policy) for r in merged]
+        return merged
+
+
+@contextlib.contextmanager
+def ray_session(address: str | None = None) -> Iterator[None]:
+    """Connect to Ray for the duration of the block (a Ray already initialized is reused).
+
+    ``address=None`` lets ``ray.init`` read ``RAY_ADDRESS`` and otherwise start a local
+    instance with this machine's CPUs; ``"auto"``, ``HOST:PORT`` and ``ray://...`` join a
+    running cluster. A Ray instance started here is shut down at the end.
+
+    Raises:
+        BackendUnavailableError: If the cluster cannot be reached.
+    """
+    if ray.is_initialized():
+        yield
+        return
+    kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
+    if address is not None:
+        kwargs["address"] = address
+    try:
+        ray.init(**kwargs)
+    except (ConnectionError, ValueError, RuntimeError) as exc:
+        where = address or os.environ.get("RAY_ADDRESS") or "a new local instance"
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BackendUnavailableError(f"cannot start or join Ray ({where}): {message}") from None
+    try:
+        yield
+    finally:
+        ray.shutdown()
+
+
+__all__ = [
+    "MAX_RETRIES",
+    "RayBackend",
+    "Shard",
+    "auto_shard_episodes",
+    "gather",
+    "plan_shards",
+    "portable_policy",
+    "ray_session",
+    "run_shard",
+]
