@@ -215,3 +215,46 @@ def test_summary_of_a_folder_of_seed_runs(tmp_path, capsys):
 def test_summary_of_a_folder_without_seed_runs(tmp_path, capsys):
     assert cli.main(["train", "--summarize", str(tmp_path)]) == 2
     assert "no seed_K/" in capsys.readouterr().err
+
+
+TINY_PPO = {
+    "TwoLinkArm-v0": {
+        "n_envs": 2, "n_timesteps": 256, "scenario": "random-targets",
+        "eval": {"freq": 128, "episodes": 2, "seed": 123, "scenario": "random-targets"},
+        "checkpoint_freq": 128, "policy_kwargs": {"net_arch": [16, 16]},
+        "n_steps": 64, "batch_size": 64, "n_epochs": 1,
+    }
+}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path):
+    from agents.rl import multiseed
+    from agents.rl.config import config_from_dict
+    from agents.rl.training import TrainingInterrupted
+
+    config = config_from_dict(TINY_PPO, "tiny")
+    out = tmp_path / "seeds"
+
+    def interrupt_seed_1(msg):
+        if "seed 1 ->" in msg:
+            interrupt_seed_1.armed = True
+        if getattr(interrupt_seed_1, "armed", False) and "[eval] steps=128" in msg:
+            raise KeyboardInterrupt
+
+    with pytest.raises(TrainingInterrupted) as exc:
+        multiseed.train_seeds(config, out, [0, 1], log=interrupt_seed_1, command=["test"])
+    assert exc.value.run_dir == out
+    assert json.loads((out / "seed_0" / "run_card.json").read_text())["status"] == "finished"
+    assert json.loads((out / "seed_1" / "run_card.json").read_text())["status"] == "interrupted"
+    assert not (out / "seeds.json").exists()
+    finished = (out / "seed_0" / "run_card.json").read_text()
+    code = cli.main(["train", "--resume", str(out), "-q"])
+    assert code == 0
+    assert (out / "seed_0" / "run_card.json").read_text() == finished
+    card = json.loads((out / "seed_1" / "run_card.json").read_text())
+    assert (card["status"], card["num_timesteps"], len(card["resumed"])) == ("finished", 256, 1)
+    summary = json.loads((out / "seeds.json").read_text())
+    assert [r["status"] for r in summary["seeds"]] == ["finished", "finished"]
+    with pytest.raises(Exception, match="not empty"):
+        multiseed.train_seeds(config, out, [0], log=lambda _m: None)
