@@ -4,6 +4,8 @@ One local instance (two CPUs) serves the module; tiny settings keep the module u
 minutes. Skipped where ray is not installed (CI installs it through the dev extra).
 """
 
+import csv
+import json
 import os
 import signal
 import subprocess
@@ -185,3 +187,76 @@ def test_ctrl_c_cancels_the_tasks_and_leaves_no_output(ray_instance, tmp_path):
     while _shard_pids() and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _shard_pids(), "cancelled shards still running"
+
+
+TINY_PPO = """\
+TwoLinkArm-v0:
+  n_envs: 2
+  n_timesteps: 256
+  scenario: random-targets
+  eval: {freq: 128, episodes: 2, seed: 123, scenario: random-targets}
+  checkpoint_freq: 128
+  policy_kwargs: {net_arch: [16, 16]}
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+"""
+
+
+@pytest.fixture
+def tiny_ppo(tmp_path):
+    path = tmp_path / "tiny_ppo.yaml"
+    path.write_text(TINY_PPO)
+    return str(path)
+
+
+def test_two_seeds_train_in_parallel_on_ray(ray_instance, tmp_path, tiny_ppo, capsys):
+    out = tmp_path / "ppo2"
+    code = cli.main(["train", "--config", tiny_ppo, "--seeds", "0-1", "--backend", "ray",
+                     "--timesteps", "256", "--n-envs", "2", "--out", str(out), "-q"])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    for seed in (0, 1):
+        card = json.loads((out / f"seed_{seed}" / "run_card.json").read_text())
+        assert (card["seed"], card["status"], card["num_timesteps"]) == (seed, "finished", 256)
+        assert (out / f"seed_{seed}" / "model.zip").is_file()
+    summary = json.loads((out / "seeds.json").read_text())
+    assert [r["seed"] for r in summary["seeds"]] == [0, 1]
+    assert summary["aggregate"]["final_success"]["n"] == 2
+    assert "Across seeds" in (out / "seeds.md").read_text()
+    before = (out / "seed_0" / "run_card.json").read_text()
+    assert cli.main(["train", "--resume", str(out), "--backend", "ray", "-q"]) == 0
+    assert (out / "seed_0" / "run_card.json").read_text() == before  # finished: left alone
+
+
+SPACE = """\
+space:
+  learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
+  gamma: {choice: [0.99, 2.0]}
+initial:
+  - {learning_rate: 3.0e-4, gamma: 0.99}
+  - {learning_rate: 3.0e-4, gamma: 2.0}
+"""
+
+
+def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny_ppo):
+    from agents.rl.config import load_config
+
+    space = tmp_path / "space.yaml"
+    space.write_text(SPACE)
+    out = tmp_path / "tune"
+    code = cli.main(["tune", "--config", tiny_ppo, "--space", str(space), "--trials", "2",
+                     "--timesteps", "256", "--out", str(out), "-q"])  # fmt: skip
+    assert code == 0
+    with open(out / "trials.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted(r["status"] for r in rows) == ["error", "finished"]
+    failed = next(r for r in rows if r["status"] == "error")
+    assert float(failed["gamma"]) == 2.0
+    assert "gamma" in failed["error"]
+    best = load_config(out / "best_config.yml")
+    assert best.ppo["gamma"] == 0.99
+    assert best.ppo["learning_rate"] == pytest.approx(3.0e-4)
+    assert (out / "run_card.json").is_file()
+    assert cli.main(["train", "--config", str(out / "best_config.yml"), "--timesteps", "64",
+                     "--n-envs", "2", "--seed", "0", "--out", str(tmp_path / "best"),
+                     "-q"]) == 0  # fmt: skip

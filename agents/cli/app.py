@@ -645,6 +645,7 @@ def build_parser() -> argparse.ArgumentParser:
     train = _train_cli()
     if train is not None:
         train.add_parser(sub)
+        importlib.import_module("agents.cli.tune").add_parser(sub)
     return parser
 
 

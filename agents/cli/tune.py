@@ -1,0 +1,110 @@
+r"""The ``two-link-arm tune`` subcommand: a PPO hyperparameter search on Ray Tune.
+
+Example::
+
+    two-link-arm tune --space agents/configs/ppo_search_space.yaml --trials 20 \\
+        --timesteps 3e5 --out runs/tune
+    two-link-arm train --config runs/tune/best_config.yml --out runs/ppo_best
+
+Bad input prints one line and exits with status 2; Ctrl-C exits 130 and leaves no output.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import textwrap
+from typing import Any
+
+from agents.cli.argtypes import positive_int, seed_int
+
+PROG = "two-link-arm tune"
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+
+DESCRIPTION = textwrap.fill(
+    "Search PPO hyperparameters with Ray Tune: Optuna's TPE proposes the trials, each trains for "
+    "--timesteps steps and reports its periodic evaluation's success rate, on which ASHA stops "
+    "weak trials early. Writes DIR/best_config.yml (the base config with the best trial's "
+    "settings; train --config takes it), DIR/trials.csv and trials.md (every trial, failed "
+    "ones with their error), DIR/trials/ (Ray Tune's files) and run_card.json. Runs on Ray: a "
+    "new local instance unless --address says otherwise. The search space format is documented "
+    "in agents/configs/ppo_search_space.yaml.",
+    width=79,
+)
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``tune`` on the ``two-link-arm`` subparsers; its handler is :func:`run`."""
+    from agents.cli.train import _timesteps
+
+    p = subparsers.add_parser(
+        "tune",
+        help="search PPO hyperparameters on Ray Tune (writes best_config.yml)",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog="example:\n  two-link-arm tune --space agents/configs/ppo_search_space.yaml "
+        "--trials 20 --timesteps 3e5 --out runs/tune",
+    )
+    p.add_argument(
+        "--config", default=None, metavar="FILE", help="base config (default: the shipped one)"
+    )
+    p.add_argument("--space", required=True, metavar="FILE", help="search space YAML")
+    p.add_argument("--trials", type=positive_int, default=20, metavar="N", help="trials")
+    p.add_argument(
+        "--timesteps", type=_timesteps, default=None, metavar="N",
+        help="training steps per trial (default: the base config's n_timesteps)",
+    )  # fmt: skip
+    p.add_argument(
+        "--n-envs", type=positive_int, default=None, metavar="N", help="training arms per trial"
+    )
+    p.add_argument(
+        "--seed", type=seed_int, default=0, metavar="K",
+        help="training seed of every trial and seed of the sampler (default: 0)",
+    )  # fmt: skip
+    p.add_argument(
+        "--address", default=None, metavar="ADDR",
+        help="the Ray cluster: 'auto', HOST:PORT or ray://HOST:PORT (default: RAY_ADDRESS if "
+        "set, else a new local Ray instance sized to this machine)",
+    )  # fmt: skip
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty)")
+    p.add_argument("--force", action="store_true", help="replace an earlier output in --out")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+    p.set_defaults(handler=run)
+    return p
+
+
+def _fail(message: str) -> int:
+    print(f"{PROG}: error: {message}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run ``tune`` with parsed ``args``; returns the exit status (0, 2 or 130)."""
+    from agents.eval.backends import BackendUnavailableError, import_ray
+    from agents.io import OutputExistsError
+    from agents.rl.config import ConfigError
+
+    try:
+        import_ray()
+        from agents.rl import tune as tune_mod
+    except BackendUnavailableError as exc:
+        return _fail(str(exc).replace("--backend ray", "tune"))
+    try:
+        out, _ = tune_mod.tune_ppo(
+            args.space, args.out, config=args.config, trials=args.trials,
+            timesteps=args.timesteps, n_envs=args.n_envs, seed=args.seed, address=args.address,
+            force=args.force, verbose=0 if args.quiet else 1,
+            log=(lambda _m: None) if args.quiet else None,
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted; no output was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except (
+        ConfigError, tune_mod.SearchSpaceError, OutputExistsError, BackendUnavailableError,
+        FileNotFoundError, RuntimeError, ValueError,
+    ) as exc:  # fmt: skip
+        return _fail(str(exc))
+    if not args.quiet:
+        print(out / tune_mod.BEST_CONFIG)
+    return 0

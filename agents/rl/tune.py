@@ -1,0 +1,542 @@
+"""PPO hyperparameter search with Ray Tune: ``two-link-arm tune --space SPACE.yaml --out DIR``.
+
+The search space file (format and example: ``agents/configs/ppo_search_space.yaml``) names the
+settings searched and their distributions; every other setting is the base config's. Optuna's
+TPE sampler (through Ray Tune's ``OptunaSearch``) proposes the trials, each trains PPO
+(:func:`agents.rl.training.train`, one CPU) for the per-trial budget and reports every periodic
+evaluation's success rate through the training run's evaluation hook; ASHA stops the weak
+trials early on it. A trial that fails (an invalid sampled config, a crash) is recorded with its
+error and the search goes on.
+
+Output (built in a staging folder and moved into place at the end)::
+
+    DIR/best_config.yml   the base config with the best trial's settings: train --config takes it
+    DIR/trials.csv        one row per trial: status, settings, success, steps, error
+    DIR/trials.md         the same table in Markdown, best first
+    DIR/trials/           Ray Tune's own files (each trial's run folder, results)
+    DIR/run_card.json
+
+Only ``tune`` imports this module; it imports Ray.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Final
+
+from agents import io as aio
+from agents.rl.config import (
+    ENV_ID,
+    ConfigError,
+    ExperimentConfig,
+    config_from_dict,
+    default_config,
+    dump_config,
+    load_config,
+)
+
+DISTRIBUTIONS: Final = ("uniform", "loguniform", "int", "choice")
+"""Distribution names of a search space entry."""
+
+METRIC: Final = "success_rate"
+"""What the search maximizes: the periodic evaluation's success rate."""
+
+BEST_CONFIG: Final = "best_config.yml"
+TRIALS_CSV: Final = "trials.csv"
+TRIALS_MD: Final = "trials.md"
+TRIALS_DIR: Final = "trials"
+
+
+class SearchSpaceError(ValueError):
+    """An invalid search space file (the file and the key are named)."""
+
+
+@dataclass(frozen=True)
+class Dimension:
+    """One searched setting.
+
+    Attributes:
+        key: Config key or dotted path (``policy_kwargs.net_arch``).
+        kind: One of :data:`DISTRIBUTIONS`.
+        args: ``(low, high)`` or, for ``choice``, the values.
+    """
+
+    key: str
+    kind: str
+    args: tuple[Any, ...]
+
+    def tune_domain(self) -> Any:
+        """The Ray Tune domain (a ``choice`` samples the index of its value)."""
+        from ray import tune
+
+        if self.kind == "uniform":
+            return tune.uniform(*self.args)
+        if self.kind == "loguniform":
+            return tune.loguniform(*self.args)
+        if self.kind == "int":
+            return tune.randint(self.args[0], self.args[1] + 1)
+        return tune.choice(list(range(len(self.args))))
+
+    def decode(self, sampled: Any) -> Any:
+        """The setting's value for a sampled one (a ``choice`` index becomes its value)."""
+        if self.kind == "choice":
+            return self.args[int(sampled)]
+        if self.kind == "int":
+            return int(sampled)
+        return float(sampled)
+
+    def encode(self, value: Any) -> Any:
+        """The sampled value for a setting's value (for ``initial`` points)."""
+        if self.kind == "choice":
+            for index, option in enumerate(self.args):
+                if option == value:
+                    return index
+            raise SearchSpaceError(f"initial: {self.key}: {value!r} is not one of {self.args}")
+        return value
+
+
+@dataclass(frozen=True)
+class SearchSpace:
+    """A parsed search space file: the dimensions and the points tried first."""
+
+    dimensions: tuple[Dimension, ...]
+    initial: tuple[dict[str, Any], ...] = ()
+
+    def param_space(self) -> dict[str, Any]:
+        """Ray Tune's ``param_space``."""
+        return {d.key: d.tune_domain() for d in self.dimensions}
+
+    def decode(self, sampled: Mapping[str, Any]) -> dict[str, Any]:
+        """``{key: value}`` of a trial's sampled parameters."""
+        return {d.key: d.decode(sampled[d.key]) for d in self.dimensions if d.key in sampled}
+
+    def initial_points(self) -> list[dict[str, Any]]:
+        """The ``initial`` points in sampled form (for ``points_to_evaluate``)."""
+        by_key = {d.key: d for d in self.dimensions}
+        return [{k: by_key[k].encode(v) for k, v in point.items()} for point in self.initial]
+
+
+def _pair(value: Any, where: str, positive: bool = False) -> tuple[float, float]:
+    if (
+        not isinstance(value, list)
+        or len(value) != 2
+        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
+    ):
+        raise SearchSpaceError(f"{where}: expected [LOW, HIGH], got {value!r}")
+    low, high = value
+    if not (math.isfinite(low) and math.isfinite(high) and low < high):
+        raise SearchSpaceError(f"{where}: expected finite LOW < HIGH, got {value!r}")
+    if positive and low <= 0:
+        raise SearchSpaceError(f"{where}: loguniform needs LOW > 0, got {low!r}")
+    return low, high
+
+
+def space_from_dict(data: Any, source: str = "<space>") -> SearchSpace:
+    """Validate search-space data (see ``agents/configs/ppo_search_space.yaml``).
+
+    Raises:
+        SearchSpaceError: For an unknown top-level key, an entry without exactly one known
+            distribution, bad bounds, or an initial point naming an unknown key.
+    """
+    if not isinstance(data, Mapping) or "space" not in data:
+        raise SearchSpaceError(f"{source}: expected a mapping with a 'space' key")
+    unknown = sorted(set(data) - {"space", "initial"})
+    if unknown:
+        raise SearchSpaceError(f"{source}: unknown key(s) {unknown}; expected space, initial")
+    space = data["space"]
+    if not isinstance(space, Mapping) or not space:
+        raise SearchSpaceError(f"{source}: space: expected a non-empty mapping of settings")
+    dims = []
+    for key, entry in space.items():
+        where = f"{source}: space.{key}"
+        if not isinstance(entry, Mapping) or len(entry) != 1:
+            raise SearchSpaceError(
+                f"{where}: expected one of {{{', '.join(DISTRIBUTIONS)}: ...}}, got {entry!r}"
+            )
+        kind, value = next(iter(entry.items()))
+        if kind not in DISTRIBUTIONS:
+            raise SearchSpaceError(
+                f"{where}: unknown distribution {kind!r}; known: {', '.join(DISTRIBUTIONS)}"
+            )
+        if kind == "choice":
+            if not isinstance(value, list) or not value:
+                raise SearchSpaceError(f"{where}: choice needs a non-empty list, got {value!r}")
+            args: tuple[Any, ...] = tuple(value)
+        elif kind == "int":
+            low, high = _pair(value, where)
+            if not (float(low).is_integer() and float(high).is_integer()):
+                raise SearchSpaceError(f"{where}: int needs integer bounds, got {value!r}")
+            args = (int(low), int(high))
+        else:
+            args = _pair(value, where, positive=kind == "loguniform")
+        dims.append(Dimension(str(key), kind, args))
+    initial = data.get("initial") or []
+    if not isinstance(initial, list) or not all(isinstance(p, Mapping) for p in initial):
+        raise SearchSpaceError(f"{source}: initial: expected a list of mappings")
+    keys = {d.key for d in dims}
+    for point in initial:
+        extra = sorted(set(point) - keys)
+        if extra:
+            raise SearchSpaceError(f"{source}: initial: {extra} not in space")
+    parsed = SearchSpace(tuple(dims), tuple(dict(p) for p in initial))
+    parsed.initial_points()  # checks every choice value
+    return parsed
+
+
+def load_space(path: str | Path) -> SearchSpace:
+    """Read a search space YAML file.
+
+    Raises:
+        FileNotFoundError: If ``path`` does not exist.
+        SearchSpaceError: If it is not valid YAML or not a valid space.
+    """
+    import yaml
+
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"search space file not found: {str(path)!r}")
+    try:
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except yaml.YAMLError:
+        raise SearchSpaceError(f"{path}: malformed YAML") from None
+    return space_from_dict(data, str(path))
+
+
+def apply_settings(config: ExperimentConfig, settings: Mapping[str, Any]) -> ExperimentConfig:
+    """``config`` with ``settings`` (``{key or dotted path: value}``) applied and validated.
+
+    Raises:
+        agents.rl.config.ConfigError: If the result is not a valid config.
+    """
+    body = json.loads(json.dumps(config.to_dict()[ENV_ID]))  # a deep copy of plain data
+    for key, value in settings.items():
+        *parents, leaf = key.split(".")
+        node = body
+        for name in parents:
+            child = node.get(name)
+            if child is None:
+                child = node[name] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"{key}: {name!r} is not a mapping in the config")
+            node = child
+        node[leaf] = value
+    return config_from_dict({ENV_ID: body}, "<search space>")
+
+
+# --------------------------------------------------------------------------- one trial
+
+
+def run_trial(
+    sampled: dict[str, Any],
+    *,
+    base: dict[str, Any],
+    space: SearchSpace,
+    timesteps: int | None,
+    n_envs: int | None,
+    seed: int,
+) -> None:
+    """One trial in a Ray Tune worker: train and report every evaluation to Tune."""
+    from ray import tune
+
+    from agents.rl import training
+
+    os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
+    config = apply_settings(config_from_dict(base, "<base>"), space.decode(sampled))
+    changes: dict[str, Any] = {}
+    if timesteps is not None:
+        changes["n_timesteps"] = timesteps
+    if n_envs is not None:
+        changes["n_envs"] = n_envs
+    if changes:
+        config = config.replace(**changes)
+    if config.eval.freq <= 0:
+        raise ConfigError("eval.freq is 0: a trial needs periodic evaluations to report")
+
+    def report(entry: dict[str, Any]) -> None:
+        tune.report({
+            METRIC: entry["success_rate"],
+            "num_timesteps": entry["num_timesteps"],
+            "mean_tail_error": entry["mean_tail_error"],
+            "mean_return": entry["mean_return"],
+        })  # fmt: skip
+
+    run_dir = Path(tune.get_context().get_trial_dir()) / "run"
+    training.train(config, run_dir, seed=seed, on_evaluation=report, log=lambda _m: None)
+
+
+# --------------------------------------------------------------------------- the search
+
+
+@dataclass(frozen=True)
+class TrialRow:
+    """One trial of the table."""
+
+    trial: str
+    status: str
+    settings: dict[str, Any]
+    best_success: float | None
+    best_at: int | None
+    last_success: float | None
+    num_timesteps: int | None
+    mean_tail_error: float | None
+    error: str
+
+
+def _first_line(error: Any) -> str:
+    """One line for a trial's error: the original exception's type and first line."""
+    cause = getattr(error, "cause", None)
+    if isinstance(cause, BaseException):
+        error = cause
+    lines = [line.strip() for line in str(error).splitlines() if line.strip()]
+    return f"{type(error).__name__}: {lines[0] if lines else ''}"
+
+
+def _rows(grid: Any, space: SearchSpace, budget: int) -> list[TrialRow]:
+    rows = []
+    for result in grid:
+        frame = result.metrics_dataframe
+        config = result.config or {}
+        trial = str((result.metrics or {}).get("trial_id") or Path(str(result.path)).name)
+        settings = space.decode(config) if config else {}
+        if frame is not None and len(frame) and METRIC in frame:
+            order = sorted(
+                range(len(frame)),
+                key=lambda i: (frame[METRIC].iloc[i], -frame["mean_tail_error"].iloc[i]),
+            )
+            best = order[-1]
+            best_success = float(frame[METRIC].iloc[best])
+            best_at = int(frame["num_timesteps"].iloc[best])
+            last_success = float(frame[METRIC].iloc[-1])
+            steps = int(frame["num_timesteps"].iloc[-1])
+            tail = float(frame["mean_tail_error"].iloc[best])
+        else:
+            best_success = best_at = last_success = steps = tail = None
+        if result.error is not None:
+            status = "error"
+        elif steps is not None and steps < budget:
+            status = "stopped early"
+        else:
+            status = "finished"
+        error = "" if result.error is None else _first_line(result.error)
+        rows.append(
+            TrialRow(
+                trial, status, settings, best_success, best_at, last_success, steps, tail, error
+            )
+        )
+    return sorted(rows, key=_rank, reverse=True)
+
+
+def _rank(row: TrialRow) -> tuple[float, float]:
+    if row.best_success is None:
+        return (-1.0, -math.inf)
+    tail = row.mean_tail_error if row.mean_tail_error is not None else math.inf
+    return (row.best_success, -tail)
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, list | dict):
+        return json.dumps(value)
+    return str(value)
+
+
+def trial_table(rows: Sequence[TrialRow], space: SearchSpace) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the trial table (best first)."""
+    keys = [d.key for d in space.dimensions]
+    header = ["trial", "status", *keys, "best success", "at step", "last success", "steps",
+              "tail error (rad)", "error"]  # fmt: skip
+    body = [
+        [
+            r.trial,
+            r.status,
+            *(_cell(r.settings.get(k)) for k in keys),
+            _cell(r.best_success),
+            _cell(r.best_at),
+            _cell(r.last_success),
+            _cell(r.num_timesteps),
+            _cell(r.mean_tail_error),
+            r.error,
+        ]
+        for r in rows
+    ]
+    return header, body
+
+
+def tune_ppo(
+    space_path: str | Path,
+    out: str | Path,
+    *,
+    config: str | Path | ExperimentConfig | None = None,
+    trials: int = 20,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    seed: int = 0,
+    address: str | None = None,
+    force: bool = False,
+    verbose: int = 1,
+    log: Callable[[str], None] | None = None,
+    command: Sequence[str] | None = None,
+) -> tuple[Path, list[TrialRow]]:
+    """Search PPO hyperparameters; write ``best_config.yml`` and the trial table into ``out``.
+
+    Args:
+        space_path: The search space file.
+        out: Output folder (new or empty, or an earlier tune output with ``force``).
+        config: Base config (default: the shipped one).
+        trials: Number of trials.
+        timesteps: Training steps per trial (default: the base config's ``n_timesteps``).
+        n_envs: Training arms per trial (default: the base config's).
+        seed: Training seed of every trial (the trials differ only in their settings) and of
+            the TPE sampler.
+        address: The Ray cluster (see :func:`agents.eval.backends.open_backend`).
+        force: Replace an earlier output in ``out``.
+        verbose: Ray Tune's verbosity (0 silent).
+        log: Where progress lines go (default: stderr).
+        command: Command line for the run card.
+
+    Returns:
+        The output folder and the trials, best first.
+
+    Raises:
+        SearchSpaceError: For an invalid space file.
+        agents.rl.config.ConfigError: For an invalid base config.
+        RuntimeError: If every trial failed (their errors are in the message).
+    """
+    from agents.eval.backends import import_ray
+
+    import_ray()
+    from ray import tune
+    from ray.tune.schedulers import ASHAScheduler
+    from ray.tune.search.optuna import OptunaSearch
+
+    from agents.eval.distributed import ray_session
+
+    if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
+        raise ValueError(f"trials must be an int >= 1, got {trials!r}")
+    log = log or (lambda m: print(m, file=sys.stderr, flush=True))
+    space = load_space(space_path)
+    if config is None:
+        base = default_config()
+    elif isinstance(config, ExperimentConfig):
+        base = config
+    else:
+        base = load_config(config)
+    budget = timesteps if timesteps is not None else base.n_timesteps
+    base_data = base.to_dict()
+    os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")  # Ctrl-C ends the command
+    started = _now()
+    with aio.OutputDir(out, force) as folder, ray_session(address):
+        trainable = tune.with_resources(
+            tune.with_parameters(
+                run_trial, base=base_data, space=space, timesteps=timesteps, n_envs=n_envs,
+                seed=seed,
+            ),
+            {"cpu": 1},
+        )  # fmt: skip
+        searcher = OptunaSearch(
+            metric=METRIC, mode="max", seed=seed, points_to_evaluate=space.initial_points() or None
+        )
+        scheduler = ASHAScheduler(
+            time_attr="num_timesteps", max_t=budget, grace_period=max(1, base.eval.freq),
+            reduction_factor=2,
+        )  # fmt: skip
+        tuner = tune.Tuner(
+            trainable,
+            param_space=space.param_space(),
+            tune_config=tune.TuneConfig(
+                metric=METRIC,
+                mode="max",
+                search_alg=searcher,
+                scheduler=scheduler,
+                num_samples=trials,
+            ),
+            run_config=tune.RunConfig(
+                name=TRIALS_DIR,
+                storage_path=str(folder.staging.resolve()),
+                verbose=verbose,
+                failure_config=tune.FailureConfig(max_failures=0, fail_fast=False),
+            ),
+        )
+        grid = tuner.fit()
+        rows = _rows(grid, space, budget)
+        header, body = trial_table(rows, space)
+        _write_tables(folder, header, body)
+        ok = [r for r in rows if r.best_success is not None]
+        if not ok:
+            errors = "; ".join(f"{r.trial}: {r.error}" for r in rows)
+            raise RuntimeError(f"every trial failed ({errors})")
+        best = ok[0]
+        best_config = apply_settings(base, best.settings)
+        aio.atomic_write_text(
+            folder / BEST_CONFIG,
+            f"# Best of {len(rows)} trials of `two-link-arm tune` ({budget} steps each): "
+            f"trial {best.trial}, evaluation success {best.best_success:.3g} at step "
+            f"{best.best_at}.\n# n_timesteps is the base config's; train with "
+            "`two-link-arm train --config best_config.yml`.\n" + dump_config(best_config),
+        )
+        card = aio.run_card(
+            "tune",
+            settings={
+                "space": str(space_path), "config": None if config is None else str(config),
+                "trials": trials, "timesteps_per_trial": budget, "n_envs": n_envs,
+                "seed": seed, "address": address, "searcher": "optuna tpe",
+                "scheduler": "asha", "metric": METRIC,
+            },
+            command_line=list(sys.argv if command is None else command),
+            wall_time_s=round(_now() - started, 3),
+            best=best.trial,
+            failed=[r.trial for r in rows if r.status == "error"],
+        )  # fmt: skip
+        aio.atomic_write_json(folder / aio.RUN_CARD, card)
+    failed = sum(r.status == "error" for r in rows)
+    log(f"{len(rows)} trials ({failed} failed); best: trial {best.trial}, success "
+        f"{best.best_success:.3g}; wrote {Path(out) / BEST_CONFIG}")  # fmt: skip
+    return Path(out), rows
+
+
+def _write_tables(folder: aio.OutputDir, header: list[str], body: list[list[str]]) -> None:
+    from agents.eval.tables import markdown_table
+
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(body)
+    aio.atomic_write_text(folder / TRIALS_CSV, buf.getvalue())
+    aio.atomic_write_text(
+        folder / TRIALS_MD,
+        "# Trials (best first)\n\n" + markdown_table(header, body) + "\n"
+        "- best success: the highest periodic evaluation success of the trial (ties: the lower "
+        "tail error); stopped early: ASHA ended the trial before its budget.\n",
+    )
+
+
+def _now() -> float:
+    import time
+
+    return time.perf_counter()
+
+
+__all__ = [
+    "BEST_CONFIG",
+    "DISTRIBUTIONS",
+    "Dimension",
+    "SearchSpace",
+    "SearchSpaceError",
+    "TrialRow",
+    "apply_settings",
+    "load_space",
+    "space_from_dict",
+    "trial_table",
+    "tune_ppo",
+]
