@@ -5,6 +5,7 @@ minutes. Skipped where ray is not installed (CI installs it through the dev extr
 """
 
 import csv
+import itertools
 import json
 import os
 import signal
@@ -260,3 +261,29 @@ def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny
     assert cli.main(["train", "--config", str(out / "best_config.yml"), "--timesteps", "64",
                      "--n-envs", "2", "--seed", "0", "--out", str(tmp_path / "best"),
                      "-q"]) == 0  # fmt: skip
+
+
+def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
+    from agents.eval.backends import EvalJob
+    from agents.eval.distributed import plan_shards
+    from agents.eval.engine import group_key
+    from agents.eval.sweep import sweep_cells
+    from two_link_env.scenarios import get_scenario
+
+    cells = [c for _, _, c in sweep_cells(get_scenario("random-targets"), [1, 2, 5], [0, 3],
+                                          episodes=7)]  # fmt: skip
+    jobs = [EvalJob("pid", tuple(cells)), EvalJob("smc", tuple(cells[:1]))]
+    shards = plan_shards(jobs, 10)
+    assert [s.id for s in shards] == list(range(len(shards)))
+    for shard in shards:
+        assert 0 < shard.episodes <= 10
+        keys = {group_key(jobs[shard.job].scenarios[s]) for s, _, _ in shard.blocks}
+        assert len(keys) == 1  # one vector env per shard, as in the local run
+    for j, job in enumerate(jobs):
+        for s, scenario in enumerate(job.scenarios):
+            ranges = [(lo, hi) for sh in shards if sh.job == j for t, lo, hi in sh.blocks if t == s]
+            assert ranges[0][0] == 0
+            assert ranges[-1][1] == scenario.episodes
+            assert all(a[1] == b[0] for a, b in itertools.pairwise(ranges))
+    with pytest.raises(ValueError, match="shard_episodes"):
+        plan_shards(jobs, 0)

@@ -1,10 +1,10 @@
 """Evaluation on Ray: jobs cut into shards of episodes, run as Ray tasks, merged in a fixed order.
 
-A shard is a list of episode blocks ``(scenario, lo, hi)`` of one job (one policy): a large
-scenario is cut into blocks of at most ``shard_episodes`` episodes, and the small scenarios of a
-sweep are packed together until a shard holds about that many. Each shard is one Ray task (one
-CPU, one torch thread) that rebuilds the policy from its spec (a name, or a
-:class:`~agents.eval.policies.NamedPolicy`) and runs the batched engine on its blocks
+A shard is a list of episode blocks ``(scenario, lo, hi)`` of one job (one policy), at most
+``shard_episodes`` episodes in all: a large scenario is cut into blocks, and the small cells of a
+sweep that the engine batches together are packed into one shard (:func:`plan_shards`). Each
+shard is one Ray task (one CPU, one torch thread) that rebuilds the policy from its spec (a
+name, or a :class:`~agents.eval.policies.NamedPolicy`) and runs the batched engine on its blocks
 (:func:`agents.eval.engine.evaluate_blocks`). Episode ``i`` of a scenario is reset with
 ``seed + i`` wherever it runs, so the blocks, merged in shard order
 (:func:`agents.eval.engine.merge_results`), give the local backend's result bit for bit.
@@ -30,7 +30,7 @@ from typing import Any, Final
 import ray
 
 from agents.eval.backends import BackendUnavailableError, EvalJob
-from agents.eval.engine import MAX_BLOCK, EvalResult, evaluate_blocks, merge_results
+from agents.eval.engine import MAX_BLOCK, EvalResult, evaluate_blocks, group_key, merge_results
 from agents.eval.policies import PPO_PREFIX, NamedPolicy
 
 MAX_RETRIES: Final = 3
@@ -79,10 +79,13 @@ def auto_shard_episodes(total: int, workers: int) -> int:
 def plan_shards(jobs: Sequence[EvalJob], shard_episodes: int) -> list[Shard]:
     """Cut ``jobs`` into shards of at most ``shard_episodes`` episodes, in a fixed order.
 
-    Scenarios larger than a shard are cut into blocks; consecutive small scenarios of one job
-    share a shard. A shard never mixes jobs.
+    Scenarios that the engine batches together (:func:`agents.eval.engine.group_key`: the
+    cells of a sweep at one disturbance amplitude) are packed into the same shards, so a shard
+    steps as many arms at once as the local run does; a group larger than a shard is cut into
+    blocks. A shard never mixes jobs or groups.
 
     Raises:
+        TypeError: If ``shard_episodes`` is not an int.
         ValueError: If ``shard_episodes`` is below 1.
     """
     if isinstance(shard_episodes, bool) or not isinstance(shard_episodes, int):
@@ -91,18 +94,26 @@ def plan_shards(jobs: Sequence[EvalJob], shard_episodes: int) -> list[Shard]:
         raise ValueError(f"shard_episodes must be an int >= 1, got {shard_episodes}")
     shards: list[Shard] = []
     for j, job in enumerate(jobs):
-        current: list[Block] = []
-        size = 0
+        groups: dict[Any, list[int]] = {}
         for s, scenario in enumerate(job.scenarios):
-            for lo in range(0, scenario.episodes, shard_episodes):
-                hi = min(lo + shard_episodes, scenario.episodes)
-                if current and size + (hi - lo) > shard_episodes:
-                    shards.append(Shard(len(shards), j, tuple(current)))
-                    current, size = [], 0
-                current.append((s, lo, hi))
-                size += hi - lo
-        if current:
-            shards.append(Shard(len(shards), j, tuple(current)))
+            key = group_key(scenario)
+            groups.setdefault(("alone", s) if key is None else key, []).append(s)
+        for members in groups.values():
+            current: list[Block] = []
+            size = 0
+            for s in members:
+                episodes = job.scenarios[s].episodes
+                lo = 0
+                while lo < episodes:
+                    hi = min(lo + shard_episodes - size, episodes)
+                    current.append((s, lo, hi))
+                    size += hi - lo
+                    lo = hi
+                    if size == shard_episodes:
+                        shards.append(Shard(len(shards), j, tuple(current)))
+                        current, size = [], 0
+            if current:
+                shards.append(Shard(len(shards), j, tuple(current)))
     return shards
 
 

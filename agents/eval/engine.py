@@ -422,8 +422,12 @@ def evaluate(
     )[0]  # fmt: skip
 
 
-def _group_key(scenario: Scenario) -> tuple[Any, ...] | None:
-    """Scenarios with the same key can share one vector env (they differ only in the plant)."""
+def group_key(scenario: Scenario) -> tuple[Any, ...] | None:
+    """Scenarios with the same key share one vector env in :func:`evaluate_many`.
+
+    They differ only in their fixed plant (the cells of a mass sweep at one disturbance);
+    ``None``: the scenario runs alone (its randomization is relative to its own plant).
+    """
     config = scenario.config
     if config.randomization is not None:
         return None  # the randomization is relative to each scenario's own params
@@ -454,7 +458,7 @@ def evaluate_many(
     options = dict(metric_options or {})
     groups: dict[Any, list[int]] = {}
     for index, scenario in enumerate(scenarios):
-        key = _group_key(scenario)
+        key = group_key(scenario)
         groups.setdefault(("alone", index) if key is None else key, []).append(index)
     results: list[EvalResult | None] = [None] * len(scenarios)
     for members in groups.values():
