@@ -9,7 +9,7 @@ Measures, in one run:
 * ``ray_cold_s``: the same sweep on a new local Ray instance with ``--workers`` CPUs, counting
   ``ray.init`` and the workers' start and imports (what one ``--backend ray`` command pays);
 * ``ray_warm_s``: the same sweep again on the now running instance (what each further job of a
-  long-lived cluster pays);
+  long-lived cluster pays), alternated with further local runs (``--repeats``; medians);
 * the one-shard overhead: one episode of ``thesis-nominal`` (a one-shard job) on the warm
   instance minus the same locally, and the cold start (``ray.init`` plus a first task).
 
@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import time
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -69,6 +70,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=600, help="episodes per sweep cell")
     parser.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray instance")
     parser.add_argument("--shard-episodes", type=int, default=None, help="default: automatic")
+    parser.add_argument("--repeats", type=int, default=2, help="warm Ray runs (alternated)")
     parser.add_argument("--json", default=None, help="also write the numbers here")
     args = parser.parse_args()
 
@@ -81,8 +83,9 @@ def main() -> None:
     import ray
 
     from agents.eval.backends import EvalJob, LocalBackend
-    from agents.eval.distributed import RayBackend
+    from agents.eval.distributed import WORKER_NICENESS, RayBackend
 
+    os.environ.setdefault(WORKER_NICENESS, "0")  # as --backend ray does for its own instance
     backend = RayBackend(shard_episodes=args.shard_episodes)
     t = time.perf_counter()
     ray.init(num_cpus=args.workers, logging_level="WARNING")
@@ -92,10 +95,20 @@ def main() -> None:
     cold_start_s = time.perf_counter() - t
     remote = _sweep(args.episodes, backend)
     ray_cold_s = time.perf_counter() - t
-    t, cpu = time.perf_counter(), _worker_cpu()
-    remote_warm = _sweep(args.episodes, backend)
-    ray_warm_s = time.perf_counter() - t
-    ray_worker_cpu_s = _cpu_delta(cpu, _worker_cpu())
+    # The machine's load changes over minutes: alternate local and warm Ray runs.
+    local_runs, warm_runs, worker_cpu = [local_s], [], []
+    for k in range(args.repeats):
+        t, cpu = time.perf_counter(), _worker_cpu()
+        remote_warm = _sweep(args.episodes, backend)
+        warm_runs.append(time.perf_counter() - t)
+        worker_cpu.append(_cpu_delta(cpu, _worker_cpu()))
+        if k < args.repeats - 1:
+            t = time.perf_counter()
+            _sweep(args.episodes)
+            local_runs.append(time.perf_counter() - t)
+    ray_warm_s = statistics.median(warm_runs)
+    local_s = statistics.median(local_runs)
+    ray_worker_cpu_s = statistics.median(worker_cpu)
 
     def timed(run, repeats=5):
         best = float("inf")
@@ -117,6 +130,8 @@ def main() -> None:
         "episodes_total": len(POLICIES) * cells * args.episodes,
         "workers": args.workers,
         "cpu_count": os.cpu_count(),
+        "local_runs_s": [round(x, 2) for x in local_runs],
+        "ray_warm_runs_s": [round(x, 2) for x in warm_runs],
         "local_s": round(local_s, 2),
         "ray_cold_s": round(ray_cold_s, 2),
         "ray_warm_s": round(ray_warm_s, 2),
@@ -125,6 +140,7 @@ def main() -> None:
         "local_cpu_s": round(local_cpu_s, 2),
         "ray_warm_worker_cpu_s": round(ray_worker_cpu_s, 2),
         "ray_warm_cores_used": round(ray_worker_cpu_s / ray_warm_s, 2),
+        "local_cores_used": round(local_cpu_s / local_runs[0], 2),
         "ray_init_s": round(init_s, 2),
         "cold_start_s": round(cold_start_s, 2),
         "one_shard_local_s": round(one_local_s, 4),

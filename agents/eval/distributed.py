@@ -39,6 +39,9 @@ MAX_RETRIES: Final = 3
 SHARDS_PER_WORKER: Final = 4
 """The automatic shard size aims at this many shards per CPU of the cluster (load balance)."""
 
+WORKER_NICENESS: Final = "RAY_worker_niceness"
+"""Ray's setting of its workers' niceness (default 15), set to 0 for a local instance we start."""
+
 Block = tuple[int, int, int]
 """``(scenario index, lo, hi)``: episodes ``[lo, hi)`` of one of a job's scenarios."""
 
@@ -281,8 +284,9 @@ def ray_session(address: str | None = None) -> Iterator[None]:
     """Connect to Ray for the duration of the block (a Ray already initialized is reused).
 
     ``address=None`` lets ``ray.init`` read ``RAY_ADDRESS`` and otherwise start a local
-    instance with this machine's CPUs; ``"auto"``, ``HOST:PORT`` and ``ray://...`` join a
-    running cluster. A Ray instance started here is shut down at the end.
+    instance with this machine's CPUs, whose workers run at normal priority (see
+    :data:`WORKER_NICENESS`); ``"auto"``, ``HOST:PORT`` and ``ray://...`` join a running
+    cluster. A Ray instance started here is shut down at the end.
 
     Raises:
         BackendUnavailableError: If the cluster cannot be reached.
@@ -293,6 +297,11 @@ def ray_session(address: str | None = None) -> Iterator[None]:
     kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
     if address is not None:
         kwargs["address"] = address
+    elif not os.environ.get("RAY_ADDRESS"):
+        # A new local instance: its workers do this command's work, so they run at its
+        # priority (Ray's default niceness of 15 lets any other process of the machine starve
+        # them); RAY_worker_niceness set by the user wins.
+        os.environ.setdefault(WORKER_NICENESS, "0")
     try:
         ray.init(**kwargs)
     except (ConnectionError, ValueError, RuntimeError) as exc:
