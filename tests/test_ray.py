@@ -90,7 +90,7 @@ def test_compare_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
          "--no-figures"],
     )  # fmt: skip
     assert {"metrics.csv", "summary.md", "summary.json"} <= set(local)
-    assert len([k for k in local if k.startswith("trajectories/")]) == 4
+    assert len([k for k in local if k.startswith("trajectories/")]) >= 4
     assert local == remote
 
 

@@ -7,8 +7,9 @@ Everything here is plain data. Randomness never lives in these objects: sampling
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import Any, Final
+from typing import Any, Final, cast
 
 import numpy as np
 
@@ -39,25 +40,75 @@ def _non_negative(name: str, value: Any) -> float:
     return value
 
 
+def is_number(value: Any) -> bool:
+    """Whether ``value`` is a real number (Python or NumPy, not ``bool``)."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
+
+def as_items(value: Any) -> tuple[Any, ...] | None:
+    """The elements of a list-like ``value``, or ``None`` if it is not one.
+
+    List-like means any :class:`collections.abc.Sequence` except strings and bytes (tuples,
+    lists, OmegaConf's ``ListConfig``), or a one-dimensional NumPy array. A ``ListConfig`` is read
+    through ``OmegaConf.to_object``: OmegaConf stores the dataclass objects in a list (what Hydra's
+    ``instantiate`` builds from ``[{_target_: ...}, ...]``) as structured configs, and that gives
+    the objects back.
+    """
+    if isinstance(value, np.ndarray):
+        return tuple(value.tolist()) if value.ndim == 1 else None
+    if not isinstance(value, Sequence) or isinstance(value, (str, bytes, bytearray)):
+        return None
+    if type(value).__module__.startswith("omegaconf."):
+        from omegaconf import OmegaConf  # only reached with an OmegaConf value
+
+        return tuple(cast(Sequence, OmegaConf.to_object(value)))  # a ListConfig gives a list
+    return tuple(value)
+
+
+def range_text(low: float, high: float, unit: str = "") -> str:
+    """The allowed range ``[low, high]`` as error messages state it (``>= 0 s``, ``±1e+06 rad``)."""
+    u = f" {unit}" if unit else ""
+    if high == math.inf:
+        return f">= {low:g}{u}"
+    if low == -high:
+        return f"within ±{high:g}{u}"
+    return f"within [{low:g}, {high:g}]{u}"
+
+
+def check_range(name: str, value: Any, low: float, high: float, unit: str = "") -> float:
+    """``value`` as a float, if it is a finite real number with ``low <= value <= high``.
+
+    Raises:
+        TypeError: If ``value`` is not a real number.
+        ValueError: If it is not finite or outside the range (named, with the range and unit).
+    """
+    value = _finite(name, value)
+    if not low <= value <= high:
+        raise ValueError(f"{name} must be {range_text(low, high, unit)}, got {value:g}")
+    return value
+
+
 def pair(name: str, value: Any, check=_finite) -> tuple[float, float]:
     """Return ``value`` as a validated per-joint pair; a scalar is used for both joints.
 
     Args:
         name: Parameter name used in error messages.
-        value: A number or a sequence of two numbers.
+        value: A number or a sequence of two numbers (any list-like, see :func:`as_items`).
         check: Validator applied to each element (``name[i]`` is reported on failure).
 
     Raises:
-        TypeError: If ``value`` is neither a number nor a length-2 sequence of numbers.
-        ValueError: If an element fails ``check``.
+        TypeError: If ``value`` is neither a number nor a sequence.
+        ValueError: If ``value`` is a sequence whose length is not 2, or an element fails
+            ``check``.
     """
-    if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+    if is_number(value):
         value = (value, value)
-    try:
-        items = tuple(np.asarray(value, dtype=object).reshape(-1))
-    except Exception as exc:  # pragma: no cover - defensive
-        raise TypeError(f"{name} must be a number or a pair of numbers") from exc
-    if len(items) != 2 or np.ndim(np.asarray(value, dtype=object)) != 1:
+    items = as_items(value)
+    if items is None:
+        raise TypeError(
+            f"{name} must be a number or a pair (joint 1, joint 2), got {type(value).__name__}"
+        )
+    if len(items) != 2:
         raise ValueError(f"{name} must be a number or a pair (joint 1, joint 2), got {value!r}")
     return (check(f"{name}[0]", items[0]), check(f"{name}[1]", items[1]))
 
@@ -92,17 +143,23 @@ class ArmParams:
         object.__setattr__(self, "friction", pair("friction", self.friction, _non_negative))
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ArmParams:
-        """Build from a mapping, rejecting unknown keys (the inverse of :meth:`to_dict`)."""
+    def from_dict(cls, data: Mapping[str, Any] | ArmParams) -> ArmParams:
+        """Build from a mapping, rejecting unknown keys (the inverse of :meth:`to_dict`).
+
+        Raises:
+            TypeError: If ``data`` is neither an ``ArmParams`` nor a mapping, or a value has the
+                wrong type.
+            ValueError: For unknown keys (the allowed ones are listed) or invalid values.
+        """
         if isinstance(data, ArmParams):
             return data
-        if not isinstance(data, dict):
-            raise TypeError(f"params must be an ArmParams or a dict, got {type(data).__name__}")
-        allowed = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - allowed)
+        if not isinstance(data, Mapping):
+            raise TypeError(f"params must be an ArmParams or a mapping, got {type(data).__name__}")
+        allowed = [f.name for f in fields(cls)]
+        unknown = sorted((k for k in data if k not in allowed), key=str)
         if unknown:
-            raise ValueError(f"unknown ArmParams key(s) {unknown}; allowed: {sorted(allowed)}")
-        return cls(**data)
+            raise ValueError(f"unknown ArmParams key(s) {unknown}; allowed: {allowed}")
+        return cls(**{str(k): v for k, v in data.items()})
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dictionary (JSON/YAML friendly)."""
@@ -128,6 +185,10 @@ class UniformAbsolute:
         high = _finite("high", self.high)
         if low > high:
             raise ValueError(f"UniformAbsolute needs low <= high, got low={low}, high={high}")
+        if not math.isfinite(high - low):
+            raise ValueError(
+                f"UniformAbsolute needs a finite width high - low, got low={low}, high={high}"
+            )
         object.__setattr__(self, "low", low)
         object.__setattr__(self, "high", high)
 
@@ -174,11 +235,21 @@ def sample_value(
 
 
 def check_distribution(name: str, value: Any, allow_number: bool = True) -> Any:
-    """Validate that ``value`` is ``None``, a number (if allowed) or a distribution."""
+    """Validate that ``value`` is ``None``, a number (if allowed) or a distribution.
+
+    Raises:
+        TypeError: For any other type (the message names ``name`` and the allowed types).
+        ValueError: For a non-finite number.
+    """
     if value is None or isinstance(value, (UniformAbsolute, UniformScale)):
         return value
-    if allow_number:
+    if allow_number and is_number(value):
         return _finite(name, value)
+    if allow_number:
+        raise TypeError(
+            f"{name} must be a real number or a distribution (UniformScale, UniformAbsolute), "
+            f"got {type(value).__name__}"
+        )
     raise TypeError(
         f"{name} must be None, UniformScale or UniformAbsolute, got {type(value).__name__}"
     )
@@ -238,16 +309,33 @@ def sampled_pair(name: str, value: Any) -> tuple[float | Distribution, float | D
 
     A single number or distribution applies to both joints (independent draws for a distribution).
     """
-    if isinstance(value, (UniformAbsolute, UniformScale)) or (
-        isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
-    ):
+    if isinstance(value, (UniformAbsolute, UniformScale)) or is_number(value):
         value = (value, value)
-    if not isinstance(value, (tuple, list)) or len(value) != 2:
+    items = as_items(value)
+    if items is None or len(items) != 2:
         raise ValueError(
             f"{name} must be a number, a distribution, or a pair of them (joint 1, joint 2); "
             f"got {value!r}"
         )
-    return tuple(check_distribution(f"{name}[{j}]", v) for j, v in enumerate(value))  # type: ignore[return-value]
+    return tuple(check_distribution(f"{name}[{j}]", v) for j, v in enumerate(items))  # type: ignore[return-value]
+
+
+def ranged_pair(
+    name: str, value: Any, low: float, high: float, unit: str = ""
+) -> tuple[float | Distribution, float | Distribution]:
+    """:func:`sampled_pair` whose every possible value lies in ``[low, high]``.
+
+    Numbers are checked as they are, distributions by their bounds (a :class:`UniformScale` is
+    relative to 1 wherever a per-joint value is sampled), so that a draw can never leave the range.
+
+    Raises:
+        TypeError, ValueError: As :func:`check_range`, naming ``name[joint]``.
+    """
+    pair_ = sampled_pair(name, value)
+    for j, v in enumerate(pair_):
+        for bound in (v.low, v.high) if isinstance(v, (UniformAbsolute, UniformScale)) else (v,):
+            check_range(f"{name}[{j}]", bound, low, high, unit)
+    return pair_
 
 
 def sample_pair(value: tuple, rng: np.random.Generator, nominal: tuple = (1.0, 1.0)) -> tuple:

@@ -8,6 +8,7 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -15,23 +16,53 @@ import numpy as np
 from numpy.typing import NDArray
 
 from two_link_env import _jit, kernel
-from two_link_env.disturbances import Disturbance, as_disturbances, sample_terms
+from two_link_env.config_data import (
+    disturbances_from_data,
+    params_from_data,
+    randomization_from_data,
+    task_from_data,
+    to_data,
+)
+from two_link_env.disturbances import Disturbance, sample_terms
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import (
     ArmParams,
     ParamRandomization,
     UniformScale,
-    _finite,
-    _non_negative,
     _positive,
+    check_range,
     pair,
 )
-from two_link_env.tasks import SetpointTask, Task, TrackingTask, as_task, check_angle
+from two_link_env.tasks import (
+    MAX_ANGLE,
+    MAX_SPEED,
+    SetpointTask,
+    Task,
+    TrackingTask,
+    check_angle,
+)
 
 NOISE_BLOCK: Final = 128
 """Measurement noise is drawn in blocks of this many control steps per arm."""
 
 RESET_OPTION_KEYS: Final = ("q0", "dq0", "qd", "params")
+
+ENV_KEYS: Final = {
+    "dt": "dt",
+    "substeps": "substeps",
+    "params": "params",
+    "max_torque": "max_torque",
+    "task": "task",
+    "randomization": "randomization",
+    "disturbance": "disturbances",
+    "observation_noise": "observation_noise",
+    "reward_tracking_weight": "reward_tracking_weight",
+    "reward_velocity_weight": "reward_velocity_weight",
+    "reward_control_weight": "reward_control_weight",
+    "divergence_penalty": "divergence_penalty",
+    "max_speed": "max_speed",
+}
+"""The env's configuration keywords (the keys of :meth:`EnvConfig.to_dict`) -> field names."""
 
 PARALLEL_BLOCKS: Final = 64
 """With ``num_threads > 1`` the arms are split into this many blocks, taken by idle threads."""
@@ -41,10 +72,46 @@ AUTO_PERIOD: Final = 256
 """With ``num_threads="auto"`` one serial and one threaded step are timed every this many steps;
 the faster kernel runs until the next probe (a loaded machine makes threads slower)."""
 
+DT_RANGE: Final = (1e-6, 1.0)
+"""Allowed control period ``dt`` (s): from a microsecond (``k * dt`` and the render rate stay
+representable) to a second (slower than any control loop of an arm)."""
+MAX_SUBSTEPS: Final = 1000
+"""Most RK4 steps per control period (``dt / substeps`` is then at least 1 ns)."""
+MAX_REWARD_WEIGHT: Final = 1e6
+"""Largest reward weight and divergence penalty: with the speed and reference bounds every reward
+term stays finite in float64 (larger weights only rescale the reward)."""
+NOISE_RANGE: Final = (MAX_ANGLE, MAX_SPEED)
+"""Largest measurement-noise standard deviation on ``(q, dq)`` (rad, rad/s)."""
+
+
+def check_seed(seed: Any, name: str = "seed") -> int | None:
+    """Validate a reset seed: ``None`` or an int ``>= 0`` (Python or NumPy; not a bool).
+
+    The one seed check of the single and the vector env (whose lists check every entry).
+
+    Raises:
+        TypeError: If ``seed`` is neither ``None`` nor an integer (``"7"``, ``1.5``, ``True``).
+        ValueError: If it is negative.
+    """
+    if seed is None:
+        return None
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise TypeError(f"{name} must be None or an int >= 0, got {type(seed).__name__} {seed!r}")
+    if seed < 0:
+        raise ValueError(f"{name} must be None or an int >= 0, got {seed}")
+    return int(seed)
+
 
 @dataclass(frozen=True, slots=True)
 class EnvConfig:
-    """Every setting of a TwoLinkArm env, validated (documented on ``TwoLinkArmEnv``)."""
+    """Every setting of a TwoLinkArm env, validated (documented on ``TwoLinkArmEnv``).
+
+    Each field takes a config object or its plain data (:mod:`two_link_env.config_data`):
+    ``task={"kind": "setpoint", "qd": [1.0, -1.0]}``,
+    ``randomization={"m1": {"uniform_scale": [0.5, 2.0]}}``, a disturbance mapping or a list of
+    them, ``params={"m2": 5.0}``, pairs as any sequence. :meth:`to_dict` writes the plain data
+    with the env's keyword names, :meth:`from_dict` reads it back.
+    """
 
     dt: float = 0.01
     substeps: int = 2
@@ -61,29 +128,18 @@ class EnvConfig:
     max_speed: float = 100.0
 
     def __post_init__(self) -> None:
-        dt = _positive("dt", self.dt)
-        object.__setattr__(self, "dt", dt)
+        object.__setattr__(self, "dt", check_range("dt", self.dt, *DT_RANGE, "s"))
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)):
-            raise TypeError(f"substeps must be an int >= 1, got {self.substeps!r}")
-        if self.substeps < 1:
-            raise ValueError(f"substeps must be an int >= 1, got {self.substeps}")
+            raise TypeError(
+                f"substeps must be an int in [1, {MAX_SUBSTEPS}], got {self.substeps!r}"
+            )
+        if not 1 <= self.substeps <= MAX_SUBSTEPS:
+            raise ValueError(f"substeps must be an int in [1, {MAX_SUBSTEPS}], got {self.substeps}")
         object.__setattr__(self, "substeps", int(self.substeps))
-        if isinstance(self.params, dict):
-            object.__setattr__(self, "params", ArmParams.from_dict(self.params))
-        if not isinstance(self.params, ArmParams):
-            raise TypeError(f"params must be ArmParams or a dict, got {type(self.params).__name__}")
+        object.__setattr__(self, "params", params_from_data(self.params))
         object.__setattr__(self, "max_torque", pair("max_torque", self.max_torque, _positive))
-        object.__setattr__(self, "task", as_task(self.task))
-        if self.randomization is not None and not isinstance(
-            self.randomization, ParamRandomization
-        ):
-            if isinstance(self.randomization, dict):
-                object.__setattr__(self, "randomization", ParamRandomization(**self.randomization))
-            else:
-                raise TypeError(
-                    "randomization must be None or a ParamRandomization, got "
-                    f"{type(self.randomization).__name__}"
-                )
+        object.__setattr__(self, "task", task_from_data(self.task))
+        object.__setattr__(self, "randomization", randomization_from_data(self.randomization))
         if isinstance(getattr(self.randomization, "friction", None), UniformScale) and (
             0.0 in self.params.friction
         ):
@@ -91,20 +147,49 @@ class EnvConfig:
                 "randomization.friction is a UniformScale of a zero nominal friction, which is "
                 "always 0; use UniformAbsolute(low, high) (N·m·s/rad)"
             )
-        object.__setattr__(self, "disturbances", as_disturbances(self.disturbances))
-        object.__setattr__(
-            self,
-            "observation_noise",
-            pair("observation_noise", self.observation_noise, _non_negative),
-        )
+        _check_scaled_ranges(self.randomization, self.params)
+        object.__setattr__(self, "disturbances", disturbances_from_data(self.disturbances))
+        noise = pair("observation_noise", self.observation_noise)
+        for j, (std, unit) in enumerate(zip(noise, ("rad", "rad/s"), strict=True)):
+            check_range(f"observation_noise[{j}]", std, 0.0, NOISE_RANGE[j], unit)
+        object.__setattr__(self, "observation_noise", noise)
         for name in (
             "reward_tracking_weight",
             "reward_velocity_weight",
             "reward_control_weight",
             "divergence_penalty",
         ):
-            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
-        object.__setattr__(self, "max_speed", _positive("max_speed", self.max_speed))
+            value = check_range(name, getattr(self, name), 0.0, MAX_REWARD_WEIGHT)
+            object.__setattr__(self, name, value)
+        max_speed = _positive("max_speed", self.max_speed)
+        if max_speed > MAX_SPEED:
+            raise ValueError(f"max_speed must be > 0 and <= {MAX_SPEED:g} rad/s, got {max_speed:g}")
+        object.__setattr__(self, "max_speed", max_speed)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data (YAML/JSON) keyed by the env's keywords: ``gym.make(id, **config.to_dict())``.
+
+        Every key of :data:`ENV_KEYS` is written; :meth:`from_dict` reads it back exactly.
+        """
+        return {key: to_data(getattr(self, attr)) for key, attr in ENV_KEYS.items()}
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> EnvConfig:
+        """Build from a mapping of env keywords (:data:`ENV_KEYS`; missing ones take defaults).
+
+        Values are config objects or their plain data, as for the constructor.
+
+        Raises:
+            TypeError: If ``data`` is not a mapping, or a value has the wrong type.
+            ValueError: For an unknown key (the allowed ones are listed) or an invalid value;
+                the message names the key.
+        """
+        if not isinstance(data, Mapping):
+            raise TypeError(f"env settings must be a mapping, got {type(data).__name__}")
+        unknown = sorted((k for k in data if k not in ENV_KEYS), key=str)
+        if unknown:
+            raise ValueError(f"unknown env key(s) {unknown}; allowed: {list(ENV_KEYS)}")
+        return cls(**{ENV_KEYS[key]: value for key, value in data.items()})
 
     @property
     def n_terms(self) -> int:
@@ -128,6 +213,30 @@ class EnvConfig:
         )
 
 
+def _check_scaled_ranges(randomization: ParamRandomization | None, params: ArmParams) -> None:
+    """Refuse a :class:`UniformScale` whose draws times the nominal value leave the floats.
+
+    ``m1 = UniformScale(0.5, 1e300)`` of a 10 kg nominal would draw ``inf`` (or, at the other
+    end, 0) at some reset; the product must be a positive (friction: non-negative) finite number
+    at both bounds.
+    """
+    if randomization is None:
+        return
+    for name in ("m1", "m2", "l1", "l2", "friction"):
+        spec = getattr(randomization, name)
+        if not isinstance(spec, UniformScale):
+            continue
+        nominals = params.friction if name == "friction" else (getattr(params, name),)
+        for nominal in nominals:
+            low, high = spec.low * nominal, spec.high * nominal
+            if not np.isfinite(high) or (name != "friction" and low <= 0.0):
+                raise ValueError(
+                    f"randomization.{name} = UniformScale({spec.low:g}, {spec.high:g}) of the "
+                    f"nominal {nominal:g} draws values in [{low:g}, {high:g}]; both bounds must be "
+                    "finite and (masses, lengths) > 0"
+                )
+
+
 @dataclass(frozen=True, slots=True)
 class Episode:
     """Everything drawn at a reset: the plant, the start state, the reference and disturbances."""
@@ -145,15 +254,23 @@ def _option_pair(options: dict, key: str) -> tuple[float, float]:
         raise ValueError(
             f"reset option {key!r} must be a pair (joint 1, joint 2), got {options[key]!r}"
         )
-    return pair(f"options[{key!r}]", tuple(value), _finite if key == "dq0" else check_angle)
+    return pair(f"options[{key!r}]", tuple(value), _check_speed if key == "dq0" else check_angle)
+
+
+def _check_speed(name: str, value: Any) -> float:
+    return check_range(name, value, -MAX_SPEED, MAX_SPEED, "rad/s")
 
 
 def parse_options(options: dict[str, Any] | None) -> dict[str, Any]:
     """Validate ``reset`` options; return them with pairs and params converted.
 
+    Angles (``q0``, ``qd``) must lie within ``±MAX_ANGLE`` (1e6 rad), the start velocity
+    ``dq0`` within ``±MAX_SPEED`` (1e6 rad/s).
+
     Raises:
-        TypeError: If ``options`` is not a dict or ``params`` has the wrong type.
-        ValueError: For unknown keys, wrong shapes or non-finite values.
+        TypeError: If ``options`` is not a dict, a value is not a real number or ``params`` has
+            the wrong type.
+        ValueError: For unknown keys, wrong shapes, non-finite or out-of-range values.
     """
     if options is None:
         return {}
@@ -206,13 +323,16 @@ def sample_episode(
 
 
 def params_info(params: ArmParams) -> dict[str, Any]:
-    """The plant's parameters as reported in ``info["params"]`` (accepted back by ``reset``)."""
+    """The plant's parameters as reported in ``info["params"]`` (accepted back by ``reset``).
+
+    NumPy values like the rest of ``info``: ``np.float64`` scalars and a ``(2,)`` friction array.
+    """
     return {
-        "m1": params.m1,
-        "m2": params.m2,
-        "l1": params.l1,
-        "l2": params.l2,
-        "g": params.g,
+        "m1": np.float64(params.m1),
+        "m2": np.float64(params.m2),
+        "l1": np.float64(params.l1),
+        "l2": np.float64(params.l2),
+        "g": np.float64(params.g),
         "friction": np.array(params.friction),
     }
 

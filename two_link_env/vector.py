@@ -11,6 +11,7 @@ actions, across autoresets (``tests/test_vector_env.py`` checks it bit for bit).
 from __future__ import annotations
 
 import secrets
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar, Final
 
 import numpy as np
@@ -20,13 +21,25 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from two_link_env import MAX_EPISODE_STEPS
-from two_link_env.disturbances import Disturbance
+from two_link_env.actions import as_actions
+from two_link_env.config_data import DisturbanceData
 from two_link_env.env import ConfigAccessors, action_space, observation_space
+from two_link_env.kernel import (
+    OUT,
+    OUT_DDQD,
+    OUT_DQ,
+    OUT_DQD,
+    OUT_Q,
+    OUT_QD,
+    OUT_TAU,
+    OUT_TAU_DIST,
+)
 from two_link_env.params import ArmParams, ParamRandomization
 from two_link_env.simulation import (
     RESET_OPTION_KEYS,
     ArmBatch,
     EnvConfig,
+    check_seed,
     parse_options,
     sample_episode,
 )
@@ -145,7 +158,7 @@ class TwoLinkArmVectorEnv(
     (``"qd": (q1, q2)``, ``"params": ArmParams``) or per arm (``"qd"`` of shape ``(N, 2)``,
     ``"params"`` a list of ``N``), plus ``"reset_mask"`` to reset only some arms.
 
-    Example:
+    Examples:
         >>> import gymnasium as gym
         >>> import two_link_env
         >>> from two_link_env import ParamRandomization, UniformScale
@@ -176,12 +189,12 @@ class TwoLinkArmVectorEnv(
         num_threads: int | str = 1,
         dt: float = 0.01,
         substeps: int = 2,
-        params: ArmParams | dict[str, Any] | None = None,
-        max_torque: float | tuple[float, float] = (200.0, 200.0),
-        task: str | Task = "thesis",
-        randomization: ParamRandomization | None = None,
-        disturbance: Disturbance | tuple[Disturbance, ...] | None = None,
-        observation_noise: float | tuple[float, float] = (0.0, 0.0),
+        params: ArmParams | Mapping[str, Any] | None = None,
+        max_torque: float | Sequence[float] = (200.0, 200.0),
+        task: str | Task | Mapping[str, Any] = "thesis",
+        randomization: ParamRandomization | Mapping[str, Any] | None = None,
+        disturbance: DisturbanceData | Sequence[DisturbanceData] | None = None,
+        observation_noise: float | Sequence[float] = (0.0, 0.0),
         reward_tracking_weight: float = 1.0,
         reward_velocity_weight: float = 0.01,
         reward_control_weight: float = 0.01,
@@ -261,35 +274,30 @@ class TwoLinkArmVectorEnv(
 
     # -- reset -----------------------------------------------------------------------------------
 
-    def _arm_seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
+    def _arm_seeds(
+        self, seed: int | list[int | None] | None
+    ) -> tuple[list[int | None], int | None]:
+        """Each arm's new seed (``None``: keep its generator) and the base seed to record.
+
+        Pure: nothing is stored, so that a reset refused later leaves the env as it was.
+        """
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            if seed < 0:
-                raise ValueError(f"seed must be a non-negative int, got {seed}")
-            seeds = [int(seed) + i for i in range(n)]
-        elif isinstance(seed, (list, tuple)):
+        if isinstance(seed, (list, tuple)):
             if len(seed) != n:
                 raise ValueError(f"a seed list must have num_envs={n} entries, got {len(seed)}")
-            seeds = list(seed)
-            for s in seeds:
-                if s is not None and (
-                    isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 0
-                ):
-                    raise ValueError(f"seed list entries must be None or ints >= 0, got {s!r}")
+            seeds = [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
         else:
-            raise TypeError(
-                f"seed must be None, an int or a list of num_envs ints, got {type(seed).__name__}"
-            )
+            base = check_seed(seed)
+            seeds = [None if base is None else base + i for i in range(n)]
+        base_seed = self.base_seed
         if any(s is None and self._rngs[i] is None for i, s in enumerate(seeds)):
-            if self.base_seed is None:
-                self.base_seed = secrets.randbits(63)
+            if base_seed is None:
+                base_seed = secrets.randbits(63)
             seeds = [
-                self.base_seed + i if s is None and self._rngs[i] is None else s
+                base_seed + i if s is None and self._rngs[i] is None else s
                 for i, s in enumerate(seeds)
             ]
-        return seeds
+        return seeds, base_seed
 
     def _arm_options(self, options: dict[str, Any], rows: NDArray[np.int64]) -> list[dict]:
         """Split batched reset options into one dict per reset arm."""
@@ -301,7 +309,7 @@ class TwoLinkArmVectorEnv(
                     f"unknown reset option {key!r}; allowed: {[*RESET_OPTION_KEYS, 'reset_mask']}"
                 )
             if key in _PAIR_OPTIONS:
-                arr = np.asarray(value, dtype=float)
+                arr = np.asarray(value, dtype=object)  # values are checked by parse_options
                 if arr.shape == (n, 2) and not (n == 2 and arr.ndim == 1):
                     values = [arr[i] for i in rows]
                 elif arr.shape == (2,):
@@ -337,7 +345,8 @@ class TwoLinkArmVectorEnv(
             that were reset.
 
         Raises:
-            ValueError, TypeError: For malformed seeds, options or masks.
+            ValueError, TypeError: For malformed seeds (each must be ``None`` or an int >= 0),
+                options or masks; the env is then left exactly as it was.
         """
         n = self.num_envs
         if options is not None and not isinstance(options, dict):
@@ -357,10 +366,11 @@ class TwoLinkArmVectorEnv(
             rows = np.flatnonzero(mask).astype(np.int64)
         if not self._has_reset and mask is not None and rows.size != n:
             raise RuntimeError("the first reset() must reset every arm (no reset_mask)")
-        seeds = self._arm_seeds(seed)
+        seeds, base_seed = self._arm_seeds(seed)
         arm_options = self._arm_options(options, rows) if options else None
         for arm_option in arm_options or ():
             parse_options(arm_option)  # validate every arm's options before any state changes
+        self.base_seed = base_seed
         for i in rows.tolist():
             if seeds[i] is not None:
                 self._rngs[i], self._seeds[i] = seeding.np_random(int(seeds[i]))
@@ -414,18 +424,9 @@ class TwoLinkArmVectorEnv(
         if not self._has_reset:
             raise RuntimeError("call reset() before step()")
         b = self._batch
-        try:
-            a = np.asarray(actions, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise TypeError(
-                f"actions must be a numeric array of shape ({self.num_envs}, 2), got {actions!r}"
-            ) from None
-        if a.shape != (self.num_envs, 2):
-            raise ValueError(f"actions must have shape ({self.num_envs}, 2), got {a.shape}")
-        if not np.isfinite(a).all():  # the arms being reset (NextStep) may send anything
-            stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else ...
-            if not np.isfinite(a[stepped]).all():
-                raise ValueError(f"actions must be finite (no NaN or inf); got {a.tolist()}")
+        # the arms being reset (NextStep) may send anything real, even NaN
+        stepped = ~self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
+        a = as_actions(actions, (self.num_envs, 2), name="actions", stepped=stepped)
         b.fresh_outputs()
         b.action[:] = a
         final_obs = None
@@ -437,7 +438,7 @@ class TwoLinkArmVectorEnv(
         else:
             b.step()
             reset_rows = np.zeros(0, dtype=np.int64)
-        rewards = b.out[:, 0].copy()
+        rewards = b.out[:, OUT.reward].copy()
         terminated = b.diverged.copy()
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
@@ -464,7 +465,10 @@ class TwoLinkArmVectorEnv(
         """Apply one action per arm, shape ``(N, 2)``, for one control period.
 
         Raises:
-            ValueError: On a wrong shape or a NaN/infinite action of a stepped arm.
+            TypeError: If ``actions`` is not a numeric (float or int) array (strings, complex,
+                bool, object).
+            ValueError: On a wrong shape or a NaN/infinite action of a stepped arm. A rejected
+                step changes nothing.
         """
         rewards, terminated, truncated, rows, final_obs, final = self._advance(
             actions, final_info=True
@@ -481,24 +485,50 @@ class TwoLinkArmVectorEnv(
             info["final_info"], info["_final_info"] = final, mask.copy()
         return self._batch.obs, rewards, terminated, truncated, info
 
+    def step_arrays(
+        self, actions: NDArray[np.floating]
+    ) -> tuple[
+        NDArray[np.float32],
+        NDArray[np.float64],
+        NDArray[np.bool_],
+        NDArray[np.bool_],
+        NDArray[np.int64],
+        NDArray[np.float32] | None,
+    ]:
+        """:meth:`step` without the info dict, for adapters that build their own (SB3's).
+
+        Returns:
+            ``(obs, rewards, terminated, truncated, reset_rows, final_obs)``: the arms reset in
+            this call and, in ``SameStep`` mode, their last observations (rows in
+            ``reset_rows`` order; ``None`` otherwise). Per-arm state is then read from
+            :attr:`plant_params` and the next :meth:`step`'s info.
+
+        Raises:
+            TypeError, ValueError: As :meth:`step`.
+        """
+        rewards, terminated, truncated, rows, final_obs, _ = self._advance(
+            actions, final_info=False
+        )
+        return self._batch.obs, rewards, terminated, truncated, rows, final_obs
+
     def _info(self, reset_rows: NDArray[np.int64] | None) -> dict[str, Any]:
         """Info of all arms from the batch; ``params`` for ``reset_rows`` (if any)."""
         b = self._batch
         n = self.num_envs
         out = b.out  # fresh every step, and holds the state and time of every arm
         values = (
-            out[:, 19],
-            out[:, 15:17],
-            out[:, 17:19],
-            out[:, 9:11],
-            out[:, 11:13],
-            out[:, 13:15],
-            out[:, 5:7],
-            out[:, 7:9],
-            out[:, 1],
-            out[:, 2],
-            out[:, 3],
-            out[:, 4],
+            out[:, OUT.t],
+            out[:, OUT_Q],
+            out[:, OUT_DQ],
+            out[:, OUT_QD],
+            out[:, OUT_DQD],
+            out[:, OUT_DDQD],
+            out[:, OUT_TAU],
+            out[:, OUT_TAU_DIST],
+            out[:, OUT.reward_tracking],
+            out[:, OUT.reward_velocity],
+            out[:, OUT.reward_control],
+            out[:, OUT.reward_divergence],
             b.diverged.copy(),
         )  # in INFO_KEYS order
         masks = np.ones((len(INFO_KEYS), n), dtype=bool)
@@ -536,7 +566,7 @@ class TwoLinkArmVectorEnv(
     def _draw(self, i: int) -> NDArray[np.uint8]:
         b = self._batch
         return self._renderer.draw(
-            q=b.x[i, :2], qd=b.out[i, 9:11], tau=b.out[i, 5:7],
+            q=b.x[i, :2], qd=b.out[i, OUT_QD], tau=b.out[i, OUT_TAU],
             max_torque=self.config.max_torque, params=b.params[i], t=float(b.k[i] * self.dt),
         )  # fmt: skip
 

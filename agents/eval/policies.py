@@ -72,6 +72,11 @@ def available() -> list[str]:
     return names
 
 
+def is_classical(name: str) -> bool:
+    """Whether ``name`` is a classical controller (a baseline), not a learned agent."""
+    return name in baseline_names()
+
+
 def default_policies() -> list[str]:
     """``compare``'s default list: :func:`available` without :data:`NOT_BY_DEFAULT`."""
     return [n for n in available() if n not in NOT_BY_DEFAULT]
@@ -80,6 +85,14 @@ def default_policies() -> list[str]:
 def describe_valid() -> str:
     """One line listing the valid policy names (for error messages)."""
     return ", ".join([*available(), "ppo:PATH"])
+
+
+def did_you_mean(name: str, choices: list[str]) -> str:
+    """``" (did you mean 'x'?)"`` for the closest of ``choices``, or ``""`` if none is close."""
+    import difflib
+
+    close = difflib.get_close_matches(name, choices, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def check_name(name: str) -> None:
@@ -99,7 +112,9 @@ def check_name(name: str) -> None:
             )
         return
     if name not in baseline_names():
-        raise UnknownPolicyError(f"unknown policy {name!r}; valid: {describe_valid()}")
+        raise UnknownPolicyError(
+            f"unknown policy {name!r}{did_you_mean(name, available())}; valid: {describe_valid()}"
+        )
 
 
 @dataclass
