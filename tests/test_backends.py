@@ -258,3 +258,39 @@ def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path):
     assert [r["status"] for r in summary["seeds"]] == ["finished", "finished"]
     with pytest.raises(Exception, match="not empty"):
         multiseed.train_seeds(config, out, [0], log=lambda _m: None)
+
+
+def test_the_shipped_search_space_applies_to_the_shipped_config():
+    from pathlib import Path
+
+    from agents.rl import tune
+    from agents.rl.config import default_config
+
+    path = Path(__file__).parents[1] / "agents" / "configs" / "search_spaces" / "ppo.yaml"
+    space = tune.load_space(path)
+    assert "policy_kwargs.net_arch" in {d.key for d in space.dimensions}
+    [point] = space.initial
+    config = tune.apply_settings(default_config(), point)
+    assert config.policy_kwargs["net_arch"] == [64, 64]
+    assert config.shaping.precision_weight == 0.5
+    assert space.decode(space.initial_points()[0]) == point
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ({"space": {"gamma": {"normal": [0, 1]}}}, "unknown distribution"),
+        ({"space": {"gamma": {"uniform": [1, 0]}}}, "LOW < HIGH"),
+        ({"space": {"lr": {"loguniform": [0, 1]}}}, "LOW > 0"),
+        ({"space": {"n": {"int": [1.5, 3]}}}, "integer bounds"),
+        ({"space": {"a": {"choice": []}}}, "non-empty list"),
+        ({"space": {"a": {"choice": [1]}}, "initial": [{"b": 1}]}, "not in space"),
+        ({"space": {"a": {"choice": [1]}}, "initial": [{"a": 2}]}, "not one of"),
+        ({"space": {"a": {"choice": [1]}}, "grid": 1}, "unknown key"),
+    ],
+)
+def test_bad_search_spaces_name_the_problem(data, match):
+    from agents.rl import tune
+
+    with pytest.raises(tune.SearchSpaceError, match=match):
+        tune.space_from_dict(data, "space.yaml")

@@ -2,7 +2,7 @@ r"""The ``two-link-arm tune`` subcommand: a PPO hyperparameter search on Ray Tun
 
 Example::
 
-    two-link-arm tune --space agents/configs/ppo_search_space.yaml --trials 20 \\
+    two-link-arm tune --space agents/configs/search_spaces/ppo.yaml --trials 20 \\
         --timesteps 3e5 --out runs/tune
     two-link-arm train --config runs/tune/best_config.yml --out runs/ppo_best
 
@@ -29,7 +29,7 @@ DESCRIPTION = textwrap.fill(
     "settings; train --config takes it), DIR/trials.csv and trials.md (every trial, failed "
     "ones with their error), DIR/trials/ (Ray Tune's files) and run_card.json. Runs on Ray: a "
     "new local instance unless --address says otherwise. The search space format is documented "
-    "in agents/configs/ppo_search_space.yaml.",
+    "in agents/configs/search_spaces/ppo.yaml.",
     width=79,
 )
 
@@ -43,7 +43,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         help="search PPO hyperparameters on Ray Tune (writes best_config.yml)",
         description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
-        epilog="example:\n  two-link-arm tune --space agents/configs/ppo_search_space.yaml "
+        epilog="example:\n  two-link-arm tune --space agents/configs/search_spaces/ppo.yaml "
         "--trials 20 --timesteps 3e5 --out runs/tune",
     )
     p.add_argument(

@@ -1,6 +1,6 @@
 """PPO hyperparameter search with Ray Tune: ``two-link-arm tune --space SPACE.yaml --out DIR``.
 
-The search space file (format and example: ``agents/configs/ppo_search_space.yaml``) names the
+The search space file (format and example: ``agents/configs/search_spaces/ppo.yaml``) names the
 settings searched and their distributions; every other setting is the base config's. Optuna's
 TPE sampler (through Ray Tune's ``OptunaSearch``) proposes the trials, each trains PPO
 (:func:`agents.rl.training.train`, one CPU) for the per-trial budget and reports every periodic
@@ -140,7 +140,7 @@ def _pair(value: Any, where: str, positive: bool = False) -> tuple[float, float]
 
 
 def space_from_dict(data: Any, source: str = "<space>") -> SearchSpace:
-    """Validate search-space data (see ``agents/configs/ppo_search_space.yaml``).
+    """Validate search-space data (see ``agents/configs/search_spaces/ppo.yaml``).
 
     Raises:
         SearchSpaceError: For an unknown top-level key, an entry without exactly one known

@@ -1,4 +1,4 @@
-# Search space of `two-link-arm tune --space agents/configs/ppo_search_space.yaml`.
+# Search space of `two-link-arm tune --space agents/configs/search_spaces/ppo.yaml`.
 #
 # space: one entry per searched setting of the experiment config (agents/rl/config.py).
 #   The key is a config key (a PPO keyword such as learning_rate, or n_envs) or a dotted path
