@@ -287,3 +287,37 @@ def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
             assert all(a[1] == b[0] for a, b in itertools.pairwise(ranges))
     with pytest.raises(ValueError, match="shard_episodes"):
         plan_shards(jobs, 0)
+
+
+def test_ctrl_c_on_seeds_saves_checkpoints_and_resume_finishes_them(ray_instance, tmp_path):
+    config = tmp_path / "long.yaml"
+    config.write_text(TINY_PPO.replace("n_timesteps: 256", "n_timesteps: 1000000"))
+    out = tmp_path / "seeds"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.cli", "train", "--config", str(config), "--seeds", "0-1",
+         "--backend", "ray", "--address", ray_instance, "--out", str(out), "-q"],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 90
+    cards = [out / f"seed_{k}" / "run_card.json" for k in (0, 1)]
+    while time.monotonic() < deadline:
+        if all(c.is_file() and json.loads(c.read_text())["evaluations"] for c in cards):
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert f"--resume {out}" in err
+    for card in cards:
+        data = json.loads(card.read_text())
+        assert data["status"] == "interrupted", data["status"]
+    assert not (out / "seeds.json").exists()
+    code = cli.main(["train", "--resume", str(out), "--backend", "ray", "--timesteps", "512",
+                     "-q"])  # fmt: skip
+    assert code == 0
+    for card in cards:
+        data = json.loads(card.read_text())
+        assert data["status"] == "finished"
+        assert data["num_timesteps"] >= 512  # the interrupt may have come later than 512
+        assert len(data["resumed"]) == 1
+    assert (out / "seeds.json").is_file()

@@ -207,12 +207,18 @@ def train_seeds(
         agents.io.OutputExistsError: If ``out`` may not be used.
         agents.rl.training.TrainingInterrupted: After Ctrl-C (resume with ``--resume out``).
     """
-    from agents.rl.config import default_config, dump_config, load_config, resolved
+    from agents.rl.config import (
+        ExperimentConfig,
+        default_config,
+        dump_config,
+        load_config,
+        resolved,
+    )
 
     seeds = parse_seeds([str(s) for s in seeds])
     if config is None:
         config = default_config()
-    elif not isinstance(config, type(default_config())):
+    elif not isinstance(config, ExperimentConfig):
         config = load_config(config)
     changes: dict[str, Any] = {}
     if timesteps is not None:

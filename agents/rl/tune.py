@@ -27,6 +27,7 @@ import json
 import math
 import os
 import sys
+import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -522,8 +523,6 @@ def _write_tables(folder: aio.OutputDir, header: list[str], body: list[list[str]
 
 
 def _now() -> float:
-    import time
-
     return time.perf_counter()
 
 
