@@ -211,24 +211,6 @@ def tiny_ppo(tmp_path):
     return str(path)
 
 
-def test_two_seeds_train_in_parallel_on_ray(ray_instance, tmp_path, tiny_ppo, capsys):
-    out = tmp_path / "ppo2"
-    code = cli.main(["train", "--config", tiny_ppo, "--seeds", "0-1", "--backend", "ray",
-                     "--timesteps", "256", "--n-envs", "2", "--out", str(out), "-q"])  # fmt: skip
-    assert code == 0, capsys.readouterr().err
-    for seed in (0, 1):
-        card = json.loads((out / f"seed_{seed}" / "run_card.json").read_text())
-        assert (card["seed"], card["status"], card["num_timesteps"]) == (seed, "finished", 256)
-        assert (out / f"seed_{seed}" / "model.zip").is_file()
-    summary = json.loads((out / "seeds.json").read_text())
-    assert [r["seed"] for r in summary["seeds"]] == [0, 1]
-    assert summary["aggregate"]["final_success"]["n"] == 2
-    assert "Across seeds" in (out / "seeds.md").read_text()
-    before = (out / "seed_0" / "run_card.json").read_text()
-    assert cli.main(["train", "--resume", str(out), "--backend", "ray", "-q"]) == 0
-    assert (out / "seed_0" / "run_card.json").read_text() == before  # finished: left alone
-
-
 SPACE = """\
 space:
   learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
@@ -246,7 +228,7 @@ def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny
     space.write_text(SPACE)
     out = tmp_path / "tune"
     code = cli.main(["tune", "--config", tiny_ppo, "--space", str(space), "--trials", "2",
-                     "--timesteps", "256", "--out", str(out), "-q"])  # fmt: skip
+                     "--timesteps", "128", "--out", str(out), "-q"])  # fmt: skip
     assert code == 0
     with open(out / "trials.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -289,13 +271,14 @@ def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
         plan_shards(jobs, 0)
 
 
-def test_ctrl_c_on_seeds_saves_checkpoints_and_resume_finishes_them(ray_instance, tmp_path):
+def test_two_seeds_on_ray_stop_on_ctrl_c_resume_and_are_summarized(ray_instance, tmp_path):
     config = tmp_path / "long.yaml"
     config.write_text(TINY_PPO.replace("n_timesteps: 256", "n_timesteps: 1000000"))
     out = tmp_path / "seeds"
     proc = subprocess.Popen(
         [sys.executable, "-m", "agents.cli", "train", "--config", str(config), "--seeds", "0-1",
-         "--backend", "ray", "--address", ray_instance, "--out", str(out), "-q"],
+         "--backend", "ray", "--address", ray_instance, "--n-envs", "2", "--out", str(out),
+         "-q"],
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     deadline = time.monotonic() + 90
@@ -304,20 +287,25 @@ def test_ctrl_c_on_seeds_saves_checkpoints_and_resume_finishes_them(ray_instance
         if all(c.is_file() and json.loads(c.read_text())["evaluations"] for c in cards):
             break
         time.sleep(0.2)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signal.SIGINT)  # both seeds are training in parallel now
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert f"--resume {out}" in err
     for card in cards:
-        data = json.loads(card.read_text())
-        assert data["status"] == "interrupted", data["status"]
+        assert json.loads(card.read_text())["status"] == "interrupted"
     assert not (out / "seeds.json").exists()
     code = cli.main(["train", "--resume", str(out), "--backend", "ray", "--timesteps", "512",
                      "-q"])  # fmt: skip
     assert code == 0
-    for card in cards:
+    for seed, card in enumerate(cards):
         data = json.loads(card.read_text())
-        assert data["status"] == "finished"
+        assert (data["seed"], data["status"], len(data["resumed"])) == (seed, "finished", 1)
         assert data["num_timesteps"] >= 512  # the interrupt may have come later than 512
-        assert len(data["resumed"]) == 1
-    assert (out / "seeds.json").is_file()
+        assert (card.parent / "model.zip").is_file()
+    summary = json.loads((out / "seeds.json").read_text())
+    assert [r["seed"] for r in summary["seeds"]] == [0, 1]
+    assert summary["aggregate"]["final_success"]["n"] == 2
+    assert "Across seeds" in (out / "seeds.md").read_text()
+    before = cards[0].read_text()
+    assert cli.main(["train", "--resume", str(out), "--backend", "ray", "-q"]) == 0
+    assert cards[0].read_text() == before  # a finished seed is left alone
