@@ -1,0 +1,311 @@
+"""The Ray backend on a real local Ray instance: same files as local, faults, seeds, tune.
+
+One local instance (two CPUs) serves the module; tiny settings keep the module under two
+minutes. Skipped where ray is not installed (CI installs it through the dev extra).
+"""
+
+import csv
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+ray = pytest.importorskip("ray")
+
+from agents.cli import app as cli  # noqa: E402
+
+pytestmark = [pytest.mark.ray, pytest.mark.filterwarnings("ignore::DeprecationWarning")]
+
+TINY = """\
+name: tiny
+description: short random episodes
+env:
+  task: {kind: random, low: -1.0, high: 1.0}
+  randomization: {m2: {uniform_scale: [0.5, 1.5]}}
+  disturbance:
+    - {kind: sinusoid, amplitude: 1.0, frequency: 2.0, phase: {uniform_absolute: [0.0, 6.0]}}
+duration: 0.3
+episodes: 13
+seed: 11
+"""
+
+SLOW = TINY.replace("duration: 0.3", "duration: 10.0").replace("name: tiny", "name: slow")
+
+
+@pytest.fixture(scope="module")
+def ray_instance():
+    ray.init(num_cpus=2, logging_level="WARNING")
+    try:
+        yield ray.get_runtime_context().gcs_address
+    finally:
+        ray.shutdown()
+
+
+@pytest.fixture
+def tiny(tmp_path):
+    path = tmp_path / "tiny.yaml"
+    path.write_text(TINY)
+    return str(path)
+
+
+def files(folder):
+    """``{relative path: bytes}`` of an output, without the run card (it records the backend)."""
+    folder = Path(folder)
+    return {
+        str(p.relative_to(folder)): p.read_bytes()
+        for p in sorted(folder.rglob("*"))
+        if p.is_file() and p.name != "run_card.json"
+    }
+
+
+def run_both(tmp_path, argv, shard="3"):
+    local, remote = tmp_path / "local", tmp_path / "ray"
+    assert cli.main([*argv, "--out", str(local), "-q", "--no-progress"]) == 0
+    assert cli.main([*argv, "--out", str(remote), "-q", "--no-progress", "--backend", "ray",
+                     "--shard-episodes", shard]) == 0  # fmt: skip
+    return files(local), files(remote)
+
+
+def test_evaluate_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
+    local, remote = run_both(
+        tmp_path, ["evaluate", "--policy", "smc-bl", "--scenario", tiny, "--trajectories", "all"]
+    )
+    assert set(local) == {"metrics.csv", "summary.json", "trajectories/smc-bl__tiny.parquet"} or (
+        "trajectories/smc-bl__tiny.csv" in local
+    )
+    assert local == remote
+
+
+def test_compare_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
+    local, remote = run_both(
+        tmp_path,
+        ["compare", "--policies", "pid", "smc", "--scenarios", tiny, "thesis-nominal",
+         "--no-figures"],
+    )  # fmt: skip
+    assert {"metrics.csv", "summary.md", "summary.json"} <= set(local)
+    assert len([k for k in local if k.startswith("trajectories/")]) >= 4
+    assert local == remote
+
+
+def test_sweep_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
+    local, remote = run_both(
+        tmp_path,
+        ["sweep", "--policies", "pid", "smc-bl", "--scenario", tiny, "--mass-scales", "1", "2",
+         "--amplitudes", "0", "3", "--no-figures"],
+        shard="5",
+    )  # fmt: skip
+    assert list(local) == ["sweep.csv"]
+    assert local == remote
+
+
+def test_the_automatic_shard_size_gives_about_four_shards_per_cpu(ray_instance, tmp_path, tiny):
+    from agents.eval.backends import EvalJob
+    from agents.eval.distributed import RayBackend
+    from two_link_env.scenarios import load_scenario
+
+    scenario = load_scenario(tiny)
+    backend = RayBackend()
+    shards = backend.plan([EvalJob("pid", (scenario,))])
+    assert len(shards) == 7  # 13 episodes, 2 CPUs: 8 shards of at most 2 episodes asked for
+    assert next(b for s in shards for b in s.blocks) == (0, 0, 2)
+
+
+def _shard_pids():
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            with open(f"/proc/{entry}/cmdline", "rb") as fh:
+                cmd = fh.read()
+        except OSError:
+            continue
+        if cmd.startswith(b"ray::run_shard"):
+            pids.append(int(entry))
+    return pids
+
+
+def test_a_killed_worker_is_retried_and_the_sweep_is_unchanged(ray_instance, tmp_path):
+    scenario = tmp_path / "slow.yaml"
+    scenario.write_text(SLOW)
+    argv = ["sweep", "--policies", "pid", "--scenario", str(scenario), "--mass-scales", "1",
+            "2", "--amplitudes", "0", "--episodes", "12", "--no-figures", "-q",
+            "--no-progress"]  # fmt: skip
+    assert cli.main([*argv, "--out", str(tmp_path / "local")]) == 0
+    killed = []
+    stop = threading.Event()
+
+    def killer():
+        while not stop.is_set() and not killed:
+            for pid in _shard_pids():
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+                break
+            time.sleep(0.005)
+
+    thread = threading.Thread(target=killer, daemon=True)
+    thread.start()
+    try:
+        code = cli.main([*argv, "--out", str(tmp_path / "ray"), "--backend", "ray",
+                         "--shard-episodes", "3"])  # fmt: skip
+    finally:
+        stop.set()
+        thread.join()
+    assert code == 0
+    assert killed, "no shard was running to be killed"
+    assert files(tmp_path / "local") == files(tmp_path / "ray")
+
+
+def test_ctrl_c_cancels_the_tasks_and_leaves_no_output(ray_instance, tmp_path):
+    scenario = tmp_path / "slow.yaml"
+    scenario.write_text(SLOW.replace("episodes: 13", "episodes: 400"))
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.cli", "sweep", "--policies", "pid", "smc", "--scenario",
+         str(scenario), "--mass-scales", "1", "2", "3", "--amplitudes", "0", "--no-figures",
+         "--no-progress", "--backend", "ray", "--address", ray_instance, "--shard-episodes", "20",
+         "--out", str(out)],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not _shard_pids() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _shard_pids(), "the sweep's shards never started"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "no output was written" in err
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]
+    deadline = time.monotonic() + 20
+    while _shard_pids() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _shard_pids(), "cancelled shards still running"
+
+
+TINY_PPO = """\
+TwoLinkArm-v0:
+  n_envs: 2
+  n_timesteps: 256
+  scenario: random-targets
+  eval: {freq: 128, episodes: 2, seed: 123, scenario: random-targets}
+  checkpoint_freq: 128
+  policy_kwargs: {net_arch: [16, 16]}
+  n_steps: 64
+  batch_size: 64
+  n_epochs: 1
+"""
+
+
+@pytest.fixture
+def tiny_ppo(tmp_path):
+    path = tmp_path / "tiny_ppo.yaml"
+    path.write_text(TINY_PPO)
+    return str(path)
+
+
+SPACE = """\
+space:
+  learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
+  gamma: {choice: [0.99, 2.0]}
+initial:
+  - {learning_rate: 3.0e-4, gamma: 0.99}
+  - {learning_rate: 3.0e-4, gamma: 2.0}
+"""
+
+
+def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny_ppo):
+    from agents.rl.config import load_config
+
+    space = tmp_path / "space.yaml"
+    space.write_text(SPACE)
+    out = tmp_path / "tune"
+    code = cli.main(["tune", "--config", tiny_ppo, "--space", str(space), "--trials", "2",
+                     "--timesteps", "128", "--out", str(out), "-q"])  # fmt: skip
+    assert code == 0
+    with open(out / "trials.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert sorted(r["status"] for r in rows) == ["error", "finished"]
+    failed = next(r for r in rows if r["status"] == "error")
+    assert float(failed["gamma"]) == 2.0
+    assert "gamma" in failed["error"]
+    best = load_config(out / "best_config.yml")
+    assert best.ppo["gamma"] == 0.99
+    assert best.ppo["learning_rate"] == pytest.approx(3.0e-4)
+    assert (out / "run_card.json").is_file()
+    assert cli.main(["train", "--config", str(out / "best_config.yml"), "--timesteps", "64",
+                     "--n-envs", "2", "--seed", "0", "--out", str(tmp_path / "best"),
+                     "-q"]) == 0  # fmt: skip
+
+
+def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
+    from agents.eval.backends import EvalJob
+    from agents.eval.distributed import plan_shards
+    from agents.eval.engine import group_key
+    from agents.eval.sweep import sweep_cells
+    from two_link_env.scenarios import get_scenario
+
+    cells = [c for _, _, c in sweep_cells(get_scenario("random-targets"), [1, 2, 5], [0, 3],
+                                          episodes=7)]  # fmt: skip
+    jobs = [EvalJob("pid", tuple(cells)), EvalJob("smc", tuple(cells[:1]))]
+    shards = plan_shards(jobs, 10)
+    assert [s.id for s in shards] == list(range(len(shards)))
+    for shard in shards:
+        assert 0 < shard.episodes <= 10
+        keys = {group_key(jobs[shard.job].scenarios[s]) for s, _, _ in shard.blocks}
+        assert len(keys) == 1  # one vector env per shard, as in the local run
+    for j, job in enumerate(jobs):
+        for s, scenario in enumerate(job.scenarios):
+            ranges = [(lo, hi) for sh in shards if sh.job == j for t, lo, hi in sh.blocks if t == s]
+            assert ranges[0][0] == 0
+            assert ranges[-1][1] == scenario.episodes
+            assert all(a[1] == b[0] for a, b in itertools.pairwise(ranges))
+    with pytest.raises(ValueError, match="shard_episodes"):
+        plan_shards(jobs, 0)
+
+
+def test_two_seeds_on_ray_stop_on_ctrl_c_resume_and_are_summarized(ray_instance, tmp_path):
+    config = tmp_path / "long.yaml"
+    config.write_text(TINY_PPO.replace("n_timesteps: 256", "n_timesteps: 1000000"))
+    out = tmp_path / "seeds"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "agents.cli", "train", "--config", str(config), "--seeds", "0-1",
+         "--backend", "ray", "--address", ray_instance, "--n-envs", "2", "--out", str(out),
+         "-q"],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + 90
+    cards = [out / f"seed_{k}" / "run_card.json" for k in (0, 1)]
+    while time.monotonic() < deadline:
+        if all(c.is_file() and json.loads(c.read_text())["evaluations"] for c in cards):
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)  # both seeds are training in parallel now
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert f"--resume {out}" in err
+    for card in cards:
+        assert json.loads(card.read_text())["status"] == "interrupted"
+    assert not (out / "seeds.json").exists()
+    code = cli.main(["train", "--resume", str(out), "--backend", "ray", "--timesteps", "512",
+                     "-q"])  # fmt: skip
+    assert code == 0
+    for seed, card in enumerate(cards):
+        data = json.loads(card.read_text())
+        assert (data["seed"], data["status"], len(data["resumed"])) == (seed, "finished", 1)
+        assert data["num_timesteps"] >= 512  # the interrupt may have come later than 512
+        assert (card.parent / "model.zip").is_file()
+    summary = json.loads((out / "seeds.json").read_text())
+    assert [r["seed"] for r in summary["seeds"]] == [0, 1]
+    assert summary["aggregate"]["final_success"]["n"] == 2
+    assert "Across seeds" in (out / "seeds.md").read_text()
+    before = cards[0].read_text()
+    assert cli.main(["train", "--resume", str(out), "--backend", "ray", "-q"]) == 0
+    assert cards[0].read_text() == before  # a finished seed is left alone
