@@ -212,7 +212,9 @@ def _run_all_logged(
             _run_logged(out, p, sc, mode, keep_first=keep_first, on_progress=on_progress)
             for p, sc in pairs
         ]
-    engine_mode = mode if mode != "none" else ("first" if keep_first else "none")
+    engine_mode = cast(  # mode is one of TRAJECTORY_CHOICES (argparse's choices)
+        "TrajectoryMode", mode if mode != "none" else ("first" if keep_first else "none")
+    )
     jobs = [EvalJob(p, (sc,), engine_mode) for p, sc in pairs]
     results = []
     for (result,) in backend.run(jobs, on_progress):

@@ -30,7 +30,14 @@ from typing import Any, Final
 import ray
 
 from agents.eval.backends import BackendUnavailableError, EvalJob
-from agents.eval.engine import MAX_BLOCK, EvalResult, evaluate_blocks, group_key, merge_results
+from agents.eval.engine import (
+    MAX_BLOCK,
+    EvalResult,
+    TrajectoryMode,
+    evaluate_blocks,
+    group_key,
+    merge_results,
+)
 from agents.eval.policies import PPO_PREFIX, NamedPolicy
 
 MAX_RETRIES: Final = 3
@@ -150,7 +157,7 @@ def run_shard(
     shard_id: int,
     policy: str | NamedPolicy,
     blocks: list[tuple[Any, int, int]],
-    trajectories: str,
+    trajectories: TrajectoryMode,
     metric_options: dict[str, float],
     max_block: int | None,
 ) -> tuple[int, list[EvalResult]]:

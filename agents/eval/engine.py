@@ -597,7 +597,7 @@ def episode_block(scenario: Scenario, lo: int, hi: int) -> Scenario:
     return scenario.with_overrides(seed=scenario.seed + lo, episodes=hi - lo)
 
 
-def _block_mode(mode: str, lo: int, hi: int) -> str:
+def _block_mode(mode: TrajectoryMode, lo: int, hi: int) -> TrajectoryMode:
     """The engine mode that keeps what ``mode`` keeps of the whole scenario within ``[lo, hi)``."""
     if mode == "first":
         return "first" if lo < FIRST_EPISODES else "none"
@@ -624,7 +624,7 @@ def evaluate_blocks(
     """
     _check_mode(trajectories)
     out: list[EvalResult | None] = [None] * len(blocks)
-    by_mode: dict[str, list[int]] = {}
+    by_mode: dict[TrajectoryMode, list[int]] = {}
     for index, (scenario, lo, hi) in enumerate(blocks):
         episode_block(scenario, lo, hi)  # validates the range
         by_mode.setdefault(_block_mode(trajectories, lo, hi), []).append(index)

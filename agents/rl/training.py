@@ -100,7 +100,10 @@ def _prepare_run_dir(out_dir: Path, force: bool) -> Path | None:
 
 def draw_seed() -> int:
     """A fresh seed from the OS entropy pool (printed and saved by the trainer)."""
-    return int(np.random.SeedSequence().entropy) % 2**31  # entropy: an int when drawn
+    entropy = np.random.SeedSequence().entropy  # an int when drawn from the OS
+    if not isinstance(entropy, int):  # pragma: no cover - only given entropy is not an int
+        raise TypeError(f"unexpected entropy {entropy!r}")
+    return entropy % 2**31
 
 
 def _set_threads() -> None:

@@ -319,7 +319,8 @@ def _rows(grid: Any, space: SearchSpace, budget: int) -> list[TrialRow]:
             steps = int(frame["num_timesteps"].iloc[-1])
             tail = float(frame["mean_tail_error"].iloc[best])
         else:
-            best_success = best_at = last_success = steps = tail = None
+            best_success = last_success = tail = None  # type: ignore[assignment]  # no evaluation: blank cells
+            best_at = steps = None  # type: ignore[assignment]
         if result.error is not None:
             status = "error"
         elif steps is not None and steps < budget:
