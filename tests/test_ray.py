@@ -21,7 +21,11 @@ ray = pytest.importorskip("ray")
 
 from agents.cli import app as cli  # noqa: E402
 
-pytestmark = [pytest.mark.ray, pytest.mark.filterwarnings("ignore::DeprecationWarning")]
+pytestmark = [
+    pytest.mark.ray,
+    pytest.mark.slow,  # a local Ray instance and its tasks: about a minute
+    pytest.mark.filterwarnings("ignore::DeprecationWarning"),
+]
 
 TINY = """\
 name: tiny
