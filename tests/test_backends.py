@@ -107,6 +107,7 @@ def test_iqm_is_the_mean_of_the_middle_half():
     assert bootstrap(values, "iqm").value == pytest.approx(np.mean([2.0, 3.0, 4.0, 5.0]))
 
 
+@pytest.mark.slow
 def test_local_backend_never_imports_ray(tmp_path):
     code = (
         "import sys\n"

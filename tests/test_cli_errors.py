@@ -228,6 +228,7 @@ def argv_strategy(draw):
     max_examples=60, deadline=None, derandomize=True, database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
 )  # fmt: skip
+@pytest.mark.slow
 @given(argv=argv_strategy())
 def test_cli_fuzz_never_crashes_and_never_touches_other_files(tmp_path_factory, argv):
     folder = tmp_path_factory.mktemp("fuzz")

@@ -58,10 +58,7 @@ def policies():
 
 @pytest.mark.parametrize(
     "scenario_name",
-    [  # one scenario in the fast loop, every scenario in CI
-        n if n == "random-targets" else pytest.param(n, marks=pytest.mark.slow)
-        for n in BUILTIN_SCENARIOS
-    ],
+    [pytest.param(n, marks=pytest.mark.slow) for n in BUILTIN_SCENARIOS],  # CI runs them all
 )
 def test_batched_equals_sequential_for_every_policy(scenario_name):
     scenario = get_scenario(scenario_name).with_overrides(episodes=EPISODES)

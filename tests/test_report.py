@@ -51,6 +51,7 @@ def test_reproduce_end_to_end(tmp_path, short_thesis, capsys):
     assert (out / "run_card.json").is_file()
 
 
+@pytest.mark.slow
 def test_claims_are_computed_from_the_numbers(short_thesis):
     ex = report.run_experiments()
     claims = report.evaluate_claims(ex)
