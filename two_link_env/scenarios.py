@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
-from two_link_env.disturbances import DISTURBANCE_KINDS, Sinusoid, disturbance_from_dict
+from two_link_env.disturbances import DISTURBANCE_KINDS, Sinusoid, Step, disturbance_from_dict
 from two_link_env.params import ArmParams, ParamRandomization, UniformAbsolute, UniformScale
 from two_link_env.simulation import EnvConfig
 from two_link_env.tasks import SetpointTask, TrackingTask, random_targets
@@ -463,6 +463,25 @@ BUILTIN_SCENARIOS: Final[dict[str, Scenario]] = {
             "Track qd = (π/4) sin(2π f t + φ) with f = (0.2, 0.3) Hz and φ ~ U(0, 2π) per joint, "
             "starting on the reference; 1 kg arm, default 200 N·m limits.",
             EnvConfig(task=TrackingTask(phase=UniformAbsolute(0.0, 2.0 * math.pi))),
+            episodes=200,
+        ),
+        Scenario(
+            "random-disturbance",
+            "Random set points as random-targets, 1 kg arm, default 200 N·m limits; per joint a "
+            "sinusoidal torque of amplitude U(0, 2) N·m, frequency U(0.2, 2) Hz and phase "
+            "U(0, 2π), plus a step of U(-2, 2) N·m switched on at a time U(0, 8) s (at least 1 s "
+            "before the last second, over which success is judged).",
+            EnvConfig(
+                task=random_targets(),
+                disturbances=(
+                    Sinusoid(
+                        amplitude=UniformAbsolute(0.0, 2.0),
+                        frequency=UniformAbsolute(0.2, 2.0),
+                        phase=UniformAbsolute(0.0, 2.0 * math.pi),
+                    ),
+                    Step(amplitude=UniformAbsolute(-2.0, 2.0), time=UniformAbsolute(0.0, 8.0)),
+                ),
+            ),
             episodes=200,
         ),
     )
