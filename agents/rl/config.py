@@ -460,6 +460,75 @@ def _ppo_kwargs(data: dict[str, Any], where: str) -> dict[str, Any]:
     return out
 
 
+MIXTURE_GROUP_KEYS: Final = ("name", "n_envs", "scenario", "env_kwargs")
+"""Keys of one ``env_mixture`` group."""
+
+
+@dataclass(frozen=True, slots=True)
+class MixtureGroup:
+    """One group of training arms of a task mixture (``env_mixture``).
+
+    The group's env is its ``scenario`` (default: the experiment's ``scenario``), then the
+    experiment's ``env_kwargs``, then the group's own ``env_kwargs`` on top (key by key).
+
+    Attributes:
+        n_envs: Number of arms of this group, >= 1.
+        name: A label (run card, logs); default ``group<i>``.
+        scenario: Scenario name or YAML path of the group's base env (``None``: the
+            experiment's ``scenario``).
+        env_kwargs: Env keywords (scenario ``env`` format) of this group.
+    """
+
+    n_envs: int
+    name: str = ""
+    scenario: str | None = None
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    @classmethod
+    def from_dict(cls, data: Any, where: str, index: int) -> MixtureGroup:
+        """Validate one ``env_mixture`` entry."""
+        d = _check_keys(data, MIXTURE_GROUP_KEYS, where)
+        if "n_envs" not in d:
+            raise ConfigError(f"{where}: a mixture group needs n_envs (its number of arms)")
+        name = d.get("name", f"group{index}")
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"{where}.name: expected a non-empty string, got {name!r}")
+        scenario = d.get("scenario")
+        if scenario is not None and (not isinstance(scenario, str) or not scenario):
+            raise ConfigError(f"{where}.scenario: expected a scenario name, a path or null")
+        ek = d.get("env_kwargs") or {}
+        if not isinstance(ek, Mapping):
+            raise ConfigError(f"{where}.env_kwargs: expected a mapping, got {ek!r}")
+        return cls(
+            n_envs=_int(d["n_envs"], f"{where}.n_envs", 1),
+            name=name,
+            scenario=scenario,
+            env_kwargs=dict(ek),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data, accepted back by :meth:`from_dict`."""
+        out: dict[str, Any] = {"name": self.name, "n_envs": self.n_envs}
+        if self.scenario is not None:
+            out["scenario"] = self.scenario
+        out["env_kwargs"] = self.env_kwargs
+        return out
+
+
+def _mixture(data: Any, where: str) -> tuple[MixtureGroup, ...]:
+    if not isinstance(data, (list, tuple)) or not data:
+        raise ConfigError(
+            f"{where}: expected a non-empty list of groups {{n_envs, env_kwargs, ...}}, "
+            f"got {data!r}"
+        )
+    groups = tuple(MixtureGroup.from_dict(g, f"{where}[{i}]", i) for i, g in enumerate(data))
+    names = [g.name for g in groups]
+    dupes = sorted({n for n in names if names.count(n) > 1})
+    if dupes:
+        raise ConfigError(f"{where}: group names must be unique, repeated: {dupes}")
+    return groups
+
+
 # --------------------------------------------------------------------------- the experiment
 
 EXPERIMENT_KEYS: Final = (
@@ -468,6 +537,7 @@ EXPERIMENT_KEYS: Final = (
     "policy",
     "scenario",
     "env_kwargs",
+    "env_mixture",
     "normalize",
     "features",
     "shaping",
@@ -490,6 +560,9 @@ class ExperimentConfig:
         scenario: Scenario whose env settings are the base of training (``None``: the env's
             defaults).
         env_kwargs: Env keywords (scenario ``env`` format) applied on top of the scenario.
+        env_mixture: Groups of arms with their own env settings, trained at once (a task
+            mixture; empty: every arm uses ``scenario`` + ``env_kwargs``). ``n_envs`` is then
+            the sum of the groups' arms; arm ``i`` of the whole gets seed ``seed + i``.
         normalize: ``VecNormalize`` settings.
         features: Extra observation features.
         shaping: Training-only reward shaping and action scaling.
@@ -505,6 +578,7 @@ class ExperimentConfig:
     policy: str = "MlpPolicy"
     scenario: str | None = "random-targets"
     env_kwargs: dict[str, Any] = field(default_factory=dict)
+    env_mixture: tuple[MixtureGroup, ...] = ()
     normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
     features: FeatureConfig = field(default_factory=FeatureConfig)
     shaping: ShapingConfig = field(default_factory=ShapingConfig)
@@ -521,6 +595,7 @@ class ExperimentConfig:
             "policy": self.policy,
             "scenario": self.scenario,
             "env_kwargs": self.env_kwargs,
+            **self._mixture_dict(),
             "normalize": dataclasses.asdict(self.normalize),
             "features": {k: list(v) for k, v in dataclasses.asdict(self.features).items()},
             "shaping": dataclasses.asdict(self.shaping),
@@ -530,6 +605,11 @@ class ExperimentConfig:
             **self.ppo,
         }
         return {self.env_id: body}
+
+    def _mixture_dict(self) -> dict[str, Any]:
+        if not self.env_mixture:
+            return {}
+        return {"env_mixture": [g.to_dict() for g in self.env_mixture]}
 
     def replace(self, **changes: Any) -> ExperimentConfig:
         """A copy with some fields changed (validated like a loaded config)."""
@@ -579,6 +659,16 @@ def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
         if not isinstance(ek, Mapping):
             raise ConfigError(f"{where}.env_kwargs: expected a mapping, got {ek!r}")
         kw["env_kwargs"] = dict(ek)
+    if body.get("env_mixture") is not None:
+        groups = _mixture(body["env_mixture"], f"{where}.env_mixture")
+        total = sum(g.n_envs for g in groups)
+        if "n_envs" in kw and kw["n_envs"] != total:
+            raise ConfigError(
+                f"{where}.n_envs: {kw['n_envs']} differs from the sum of the env_mixture "
+                f"groups' n_envs ({total}); leave n_envs out or set it to {total}"
+            )
+        kw["env_mixture"] = groups
+        kw["n_envs"] = total
     if "normalize" in body:
         kw["normalize"] = NormalizeConfig.from_dict(body["normalize"], f"{where}.normalize")
     if "features" in body:
@@ -641,33 +731,86 @@ def default_config() -> ExperimentConfig:
 # --------------------------------------------------------------------------- resolution
 
 
-def resolve_env_config(config: ExperimentConfig, source: str = "<config>") -> Any:
-    """The training :class:`~two_link_env.simulation.EnvConfig`: scenario env + ``env_kwargs``.
-
-    Raises:
-        ConfigError: For an unknown scenario or invalid env keywords (source named).
-    """
+def _scenario_env(scenario: str | None, where: str) -> dict[str, Any]:
     from two_link_env import scenarios
 
-    base: dict[str, Any] = {}
-    if config.scenario is not None:
-        try:
-            base = scenarios.config_to_dict(scenarios.get_scenario(config.scenario).config)
-        except scenarios.ScenarioError as exc:
-            raise ConfigError(f"{source}: scenario: {exc}") from None
-    merged = {**base, **config.env_kwargs}
+    if scenario is None:
+        return {}
     try:
-        return scenarios.config_from_dict(merged, f"{source}: env_kwargs")
+        return scenarios.config_to_dict(scenarios.get_scenario(scenario).config)
+    except scenarios.ScenarioError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _env_config(merged: dict[str, Any], where: str) -> Any:
+    from two_link_env import scenarios
+
+    try:
+        return scenarios.config_from_dict(merged, where)
     except scenarios.ScenarioError as exc:
         raise ConfigError(str(exc)) from None
 
 
+def resolve_mixture(config: ExperimentConfig, source: str = "<config>") -> list[tuple[int, Any]]:
+    """``(n_envs, EnvConfig)`` of each training group, in arm order.
+
+    Without ``env_mixture`` this is one group, ``(config.n_envs, scenario env + env_kwargs)``.
+    A group's env is its scenario (or the experiment's), the experiment's ``env_kwargs``, then
+    its own ``env_kwargs``. All groups must share ``dt`` and ``max_torque`` (the agent records
+    one of each).
+
+    Raises:
+        ConfigError: For an unknown scenario, invalid env keywords or groups whose ``dt`` or
+            ``max_torque`` differ (source and group named).
+    """
+    where = f"{source}: {ENV_ID}"
+    if not config.env_mixture:
+        base = _scenario_env(config.scenario, f"{source}: scenario")
+        merged = {**base, **config.env_kwargs}
+        return [(config.n_envs, _env_config(merged, f"{source}: env_kwargs"))]
+    groups = []
+    for i, g in enumerate(config.env_mixture):
+        w = f"{where}.env_mixture[{i}] ({g.name})"
+        scenario = g.scenario if g.scenario is not None else config.scenario
+        base = _scenario_env(scenario, f"{w}.scenario")
+        merged = {**base, **config.env_kwargs, **g.env_kwargs}
+        groups.append((g.n_envs, _env_config(merged, f"{w}.env_kwargs")))
+    first = groups[0][1]
+    for (_, env), g in zip(groups[1:], config.env_mixture[1:], strict=True):
+        for attr in ("dt", "max_torque"):
+            if getattr(env, attr) != getattr(first, attr):
+                raise ConfigError(
+                    f"{where}.env_mixture: group {g.name!r} has {attr} {getattr(env, attr)}, "
+                    f"group {config.env_mixture[0].name!r} {getattr(first, attr)}; every group "
+                    f"must share {attr}"
+                )
+    return groups
+
+
+def resolve_env_config(config: ExperimentConfig, source: str = "<config>") -> Any:
+    """The training :class:`~two_link_env.simulation.EnvConfig`: scenario env + ``env_kwargs``.
+
+    With ``env_mixture``, the first group's (every group shares its ``dt`` and torque limits;
+    :func:`resolve_mixture` gives all of them).
+
+    Raises:
+        ConfigError: For an unknown scenario or invalid env keywords (source named).
+    """
+    return resolve_mixture(config, source)[0][1]
+
+
 def resolved(config: ExperimentConfig) -> ExperimentConfig:
-    """The config with the scenario folded into ``env_kwargs`` (every env setting explicit)."""
+    """The config with the scenarios folded into ``env_kwargs`` (every env setting explicit)."""
     from two_link_env import scenarios
 
-    env = scenarios.config_to_dict(resolve_env_config(config))
-    return dataclasses.replace(config, scenario=None, env_kwargs=env)
+    if not config.env_mixture:
+        env = scenarios.config_to_dict(resolve_env_config(config))
+        return dataclasses.replace(config, scenario=None, env_kwargs=env)
+    groups = tuple(
+        dataclasses.replace(g, scenario=None, env_kwargs=scenarios.config_to_dict(env))
+        for g, (_, env) in zip(config.env_mixture, resolve_mixture(config), strict=True)
+    )
+    return dataclasses.replace(config, scenario=None, env_kwargs={}, env_mixture=groups)
 
 
 def sb3_kwargs(config: ExperimentConfig) -> dict[str, Any]:
@@ -699,6 +842,7 @@ __all__ = [
     "EvalConfig",
     "ExperimentConfig",
     "FeatureConfig",
+    "MixtureGroup",
     "NormalizeConfig",
     "Schedule",
     "ShapingConfig",
@@ -709,6 +853,7 @@ __all__ = [
     "load_config",
     "parse_schedule",
     "resolve_env_config",
+    "resolve_mixture",
     "resolved",
     "sb3_kwargs",
 ]

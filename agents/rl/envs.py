@@ -2,7 +2,9 @@
 
 ``base VecEnv -> VecMonitor -> TrainingWrapper (features, shaping) -> VecNormalize``. The base
 VecEnv is the native batched adapter (:mod:`agents.rl.sb3_vec`) unless ``DummyVecEnv`` over
-``gym.make`` envs is asked for; the run card says which.
+``gym.make`` envs is asked for; the run card says which. A task mixture (``env_mixture``) is
+one base VecEnv per group, concatenated by :func:`concat_vec_env_class` into one VecEnv whose
+arm ``i`` is seeded ``seed + i`` as without a mixture.
 """
 
 from __future__ import annotations
@@ -13,7 +15,13 @@ from typing import Any, Final
 
 import numpy as np
 
-from agents.rl.config import ENV_ID, ExperimentConfig, FeatureConfig, ShapingConfig
+from agents.rl.config import (
+    ENV_ID,
+    ExperimentConfig,
+    FeatureConfig,
+    ShapingConfig,
+    resolve_mixture,
+)
 from two_link_env.observation import ERROR, OBS_DIM
 
 VEC_ENVS: Final = ("auto", "native", "dummy")
@@ -79,10 +87,157 @@ def make_base_venv(env_config: Any, n_envs: int, seed: int, backend: str = "auto
 
 
 def backend_name(venv: Any) -> str:
-    """``"native"`` or ``"dummy"`` for a venv built by :func:`make_base_venv`."""
+    """``"native"`` or ``"dummy"`` for a venv built by :func:`make_base_venv` (or a mixture)."""
     from stable_baselines3.common.vec_env import DummyVecEnv
 
-    return "dummy" if isinstance(venv, DummyVecEnv) else "native"
+    parts = getattr(venv, "venvs", [venv])
+    return "dummy" if isinstance(parts[0], DummyVecEnv) else "native"
+
+
+_CONCAT_CLASS: type | None = None
+
+
+def concat_vec_env_class() -> type:
+    """The class :class:`ConcatVecEnv` (built lazily: SB3 is imported only when training)."""
+    global _CONCAT_CLASS
+    if _CONCAT_CLASS is not None:
+        return _CONCAT_CLASS
+    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+    class ConcatVecEnv(VecEnv):
+        """Several VecEnvs with equal spaces stepped as one: arms of ``venvs[0]`` come first.
+
+        Each part keeps its own settings (a task mixture). ``seed(s)`` seeds arm ``i`` of the
+        whole with ``s + i`` (part ``k`` gets ``s + offset_k``); ``set_options``, attribute
+        access and ``env_method`` are routed to the parts by index.
+
+        Args:
+            venvs: The parts, each an SB3 ``VecEnv`` with the same observation and action
+                spaces.
+
+        Raises:
+            ValueError: If ``venvs`` is empty or the spaces differ.
+        """
+
+        def __init__(self, venvs: list[Any]) -> None:
+            if not venvs:
+                raise ValueError("ConcatVecEnv needs at least one VecEnv")
+            first = venvs[0]
+            for v in venvs[1:]:
+                if v.observation_space != first.observation_space:
+                    raise ValueError("ConcatVecEnv: the parts' observation spaces differ")
+                if v.action_space != first.action_space:
+                    raise ValueError("ConcatVecEnv: the parts' action spaces differ")
+            self.venvs = list(venvs)
+            sizes = [v.num_envs for v in venvs]
+            self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+            super().__init__(int(sum(sizes)), first.observation_space, first.action_space)
+            self.reset_infos = [{} for _ in range(self.num_envs)]
+
+        def _slices(self) -> list[slice]:
+            return [slice(a, b) for a, b in zip(self.offsets[:-1], self.offsets[1:], strict=True)]
+
+        def _split(self, indices: Any) -> list[list[int]]:
+            """Global indices -> local indices per part (parts without any get [])."""
+            out: list[list[int]] = [[] for _ in self.venvs]
+            for i in self._get_indices(indices):
+                k = int(np.searchsorted(self.offsets, i, side="right") - 1)
+                out[k].append(int(i - self.offsets[k]))
+            return out
+
+        def seed(self, seed: int | None = None) -> Any:
+            """Seed arm ``i`` with ``seed + i`` (for the next reset)."""
+            seeds: list[Any] = []
+            for v, off in zip(self.venvs, self.offsets[:-1], strict=False):
+                seeds += list(v.seed(None if seed is None else int(seed + off)) or [])
+            return seeds
+
+        def set_options(self, options: Any = None) -> None:
+            """One mapping for every arm, or a list with one per arm."""
+            if isinstance(options, list):
+                for v, sl in zip(self.venvs, self._slices(), strict=True):
+                    v.set_options(options[sl])
+            else:
+                for v in self.venvs:
+                    v.set_options(options)
+
+        def reset(self) -> Any:
+            """Reset every part; the observations concatenated in arm order."""
+            obs = np.concatenate([v.reset() for v in self.venvs])
+            self.reset_infos = [info for v in self.venvs for info in v.reset_infos]
+            return obs
+
+        def step_async(self, actions: np.ndarray) -> None:
+            """Send each part its rows of ``actions``."""
+            for v, sl in zip(self.venvs, self._slices(), strict=True):
+                v.step_async(actions[sl])
+
+        def step_wait(self) -> Any:
+            """Step every part; obs, rewards, dones and infos concatenated in arm order."""
+            results = [v.step_wait() for v in self.venvs]
+            obs = np.concatenate([r[0] for r in results])
+            rewards = np.concatenate([r[1] for r in results])
+            dones = np.concatenate([r[2] for r in results])
+            infos = [info for r in results for info in r[3]]
+            self.reset_infos = [info for v in self.venvs for info in v.reset_infos]
+            return obs, rewards, dones, infos
+
+        def close(self) -> None:
+            """Close every part."""
+            for v in self.venvs:
+                v.close()
+
+        def get_images(self) -> Any:
+            """Frames of every part, in order."""
+            return [img for v in self.venvs for img in v.get_images()]
+
+        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+            """One value per index, read from the part that holds the arm."""
+            out: list[Any] = []
+            for v, local in zip(self.venvs, self._split(indices), strict=True):
+                if local:
+                    out += v.get_attr(attr_name, local)
+            return out
+
+        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+            """Set the attribute on the parts that hold the indices."""
+            for v, local in zip(self.venvs, self._split(indices), strict=True):
+                if local:
+                    v.set_attr(attr_name, value, local)
+
+        def env_method(
+            self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+        ) -> list[Any]:
+            """Call the method on the parts that hold the indices; one result per index."""
+            out: list[Any] = []
+            for v, local in zip(self.venvs, self._split(indices), strict=True):
+                if local:
+                    out += v.env_method(method_name, *method_args, indices=local, **method_kwargs)
+            return out
+
+        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+            """Per index, whether that arm's env is wrapped by ``wrapper_class``."""
+            out: list[bool] = []
+            for v, local in zip(self.venvs, self._split(indices), strict=True):
+                if local:
+                    out += v.env_is_wrapped(wrapper_class, local)
+            return out
+
+    _CONCAT_CLASS = ConcatVecEnv
+    return ConcatVecEnv
+
+
+def make_mixture_venv(groups: list[tuple[int, Any]], seed: int, backend: str = "auto") -> Any:
+    """One VecEnv over groups ``(n_envs, env_config)``; arm ``i`` of the whole gets ``seed + i``.
+
+    A single group is its base VecEnv itself (no wrapper), exactly as without a mixture.
+    """
+    parts = []
+    offset = 0
+    for n, env_config in groups:
+        parts.append(make_base_venv(env_config, n, seed + offset, backend))
+        offset += n
+    return parts[0] if len(parts) == 1 else concat_vec_env_class()(parts)
 
 
 def _training_wrapper_class() -> type:
@@ -148,11 +303,22 @@ def make_training_venv(
 ) -> tuple[Any, str]:
     """The full training VecEnv (normalized) and the backend name.
 
-    ``vecnormalize_path`` restores saved statistics (resume) instead of starting fresh.
+    With ``config.env_mixture`` the base is one VecEnv per group (``env_config`` is then only
+    the first group's and is not used), concatenated. ``vecnormalize_path`` restores saved
+    statistics (resume) instead of starting fresh.
     """
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    base = make_base_venv(env_config, n_envs, seed, backend)
+    if config.env_mixture:
+        groups = resolve_mixture(config)
+        total = sum(n for n, _ in groups)
+        if n_envs != total:
+            raise ValueError(
+                f"n_envs {n_envs} differs from the env_mixture total {total} (set by the groups)"
+            )
+        base = make_mixture_venv(groups, seed, backend)
+    else:
+        base = make_base_venv(env_config, n_envs, seed, backend)
     name = backend_name(base)
     venv = _training_wrapper_class()(VecMonitor(base), config.features, config.shaping)
     if vecnormalize_path is not None:
