@@ -347,7 +347,7 @@ def test_shipped_agent_reaches_random_targets():
     from two_link_env.scenarios import get_scenario
 
     path = ppo.shipped_agent_path()
-    assert path is not None, "agents/shipped/model.zip is missing"
+    assert path is not None, "agents/shipped/ppo/model.zip is missing"
     agent = ppo.load(path)
     meta = json.loads((path.parent / "agent.json").read_text())
     card = json.loads((path.parent / "run_card.json").read_text())

@@ -6,8 +6,10 @@ Names:
   for the env by ``baselines.make(name, env, nominal=...)`` with the scenario's nominal model;
 * ``ppo:PATH``: a trained agent (run folder or ``model.zip``) saved by ``two-link-arm train``,
   loaded by :func:`agents.rl.agent.load` (stable-baselines3 and torch are imported only then);
-* ``ppo``: the agent shipped with the package, if this install has one
-  (:func:`agents.rl.agent.shipped_agent_path`).
+* ``ppo`` and ``ppo-robust``: the agents shipped with the package, if this install has them
+  (:func:`agents.rl.agent.shipped_agent_path`): ``ppo`` trained on set points of the nominal
+  arm, ``ppo-robust`` on a task mixture (set points, moving references, randomized masses,
+  disturbances).
 
 A policy returns actions normalized to the torque limit *it* was built for (its ``max_torque``
 attribute, which every baseline and loaded agent has). When that differs from the env's limit —
@@ -31,21 +33,25 @@ from two_link_env.params import ArmParams
 
 PPO_PREFIX: Final = "ppo:"
 SHIPPED_NAME: Final = "ppo"
+SHIPPED_NAMES: Final = ("ppo", "ppo-robust")
+"""Names of the shipped agents (``agents/shipped/<name>/``); ``SHIPPED_NAME`` is the first."""
 
 
 class UnknownPolicyError(ValueError):
-    """A policy name that is neither a baseline, ``ppo`` nor ``ppo:PATH`` of an existing file."""
+    """A policy name that is neither a baseline, a shipped agent nor ``ppo:PATH`` of a file."""
 
 
-def shipped_agent_path() -> Path | None:
-    """Path of the PPO agent shipped with the package, or ``None`` if this install has none."""
+def shipped_agent_path(name: str = SHIPPED_NAME) -> Path | None:
+    """Path of the shipped agent ``name`` (:data:`SHIPPED_NAMES`), or ``None`` if not shipped."""
+    if name not in SHIPPED_NAMES:
+        return None
     try:  # agents.rl.agent is light: stable-baselines3 is imported only by ppo.load
         ppo = importlib.import_module("agents.rl.agent")
     except ModuleNotFoundError as exc:
         if exc.name != "agents.rl.agent":
             raise
         return None  # an install without the PPO agent module ships no agent
-    return ppo.shipped_agent_path()
+    return ppo.shipped_agent_path(name)
 
 
 def baseline_names() -> list[str]:
@@ -67,8 +73,7 @@ step (about 6-14 ms each here), minutes for the default comparison's thousands o
 def available() -> list[str]:
     """Every name :func:`make_policy` accepts except ``ppo:PATH``."""
     names = baseline_names()
-    if shipped_agent_path() is not None:
-        names.append(SHIPPED_NAME)
+    names += [n for n in SHIPPED_NAMES if shipped_agent_path(n) is not None]
     return names
 
 
@@ -92,10 +97,10 @@ def check_name(name: str) -> None:
         if not path.exists():
             raise UnknownPolicyError(f"policy {name!r}: no such file or folder {str(path)!r}")
         return
-    if name == SHIPPED_NAME:
-        if shipped_agent_path() is None:
+    if name in SHIPPED_NAMES:
+        if shipped_agent_path(name) is None:
             raise UnknownPolicyError(
-                f"policy 'ppo': this install ships no trained agent; valid: {describe_valid()}"
+                f"policy {name!r}: this install does not ship that agent; valid: {describe_valid()}"
             )
         return
     if name not in baseline_names():
@@ -167,7 +172,7 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
     """Build the policy called ``name`` for ``env``.
 
     Args:
-        name: A baseline factory name, ``ppo`` or ``ppo:PATH``.
+        name: A baseline factory name, ``ppo``, ``ppo-robust`` or ``ppo:PATH``.
         env: The (wrapped) TwoLinkArm env the policy will act in; baselines take ``dt`` and the
             torque limit from ``env.unwrapped.config``.
         nominal: The controller's model of the plant (a scenario's ``nominal``); ``None`` keeps
@@ -180,8 +185,8 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
         UnknownPolicyError: For a name that does not resolve (the valid names are listed).
     """
     check_name(name)
-    if name.startswith(PPO_PREFIX) or name == SHIPPED_NAME:
-        path = Path(name[len(PPO_PREFIX) :]) if name != SHIPPED_NAME else shipped_agent_path()
+    if name.startswith(PPO_PREFIX) or name in SHIPPED_NAMES:
+        path = shipped_agent_path(name) if name in SHIPPED_NAMES else Path(name[len(PPO_PREFIX) :])
         policy = _load_ppo(name, path)
     else:
         import baselines

@@ -264,7 +264,9 @@ def load(path: str | Path) -> PPOAgent:
 
     Args:
         path: A folder written by ``two-link-arm train`` (a run folder, its ``best/`` folder, a
-            checkpoint folder, the shipped agent) or the ``.zip`` model inside one.
+            checkpoint folder, a shipped agent), the ``.zip`` model inside one, or the name of
+            a shipped agent (:data:`SHIPPED_AGENTS`: ``"ppo"``, ``"ppo-robust"``; an existing
+            path of that name wins).
 
     Returns:
         A :class:`PPOAgent` (``predict``/``reset``), its actions in units of
@@ -275,6 +277,11 @@ def load(path: str | Path) -> PPOAgent:
         ValueError: If a file is corrupt, or the agent was trained for another env, observation
             layout or feature transform (the message names the file).
     """
+    if isinstance(path, str) and path in SHIPPED_AGENTS and not Path(path).exists():
+        shipped = shipped_agent_path(path)
+        if shipped is None:
+            raise FileNotFoundError(f"this install does not ship the agent {path!r}")
+        path = shipped.parent
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no PPO agent at {str(path)!r}")
@@ -327,16 +334,30 @@ def _apply_thread_setting() -> None:
         torch.set_num_threads(int(value))
 
 
-def shipped_agent_path() -> Path | None:
-    """Path of the shipped agent's ``model.zip`` (``agents/shipped/``, via importlib.resources).
+SHIPPED_AGENTS: Final = ("ppo", "ppo-robust")
+"""Names of the agents shipped with the package, each in ``agents/shipped/<name>/``: ``ppo``
+(set points of the nominal arm) and ``ppo-robust`` (the task mixture: set points, moving
+references, randomized masses, disturbances)."""
+
+
+def shipped_agent_path(name: str = "ppo") -> Path | None:
+    """Path of a shipped agent's ``model.zip`` (``agents/shipped/<name>/``, importlib.resources).
+
+    Args:
+        name: One of :data:`SHIPPED_AGENTS`.
 
     Returns:
-        The path, or ``None`` if this install has no shipped agent.
+        The path, or ``None`` if this install does not ship that agent.
+
+    Raises:
+        ValueError: If ``name`` is not a shipped agent's name.
     """
+    if name not in SHIPPED_AGENTS:
+        raise ValueError(f"unknown shipped agent {name!r}; shipped agents: {list(SHIPPED_AGENTS)}")
     from importlib.resources import files
 
-    path = Path(str(files("agents") / "shipped" / MODEL_FILE))
+    path = Path(str(files("agents") / "shipped" / name / MODEL_FILE))
     return path if path.is_file() else None
 
 
-__all__ = ["PPOAgent", "agent_meta", "load", "shipped_agent_path"]
+__all__ = ["SHIPPED_AGENTS", "PPOAgent", "agent_meta", "load", "shipped_agent_path"]
