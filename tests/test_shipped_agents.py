@@ -1,0 +1,88 @@
+"""The shipped agents ``ppo`` and ``ppo-robust``: names, files, loading, and what they claim."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("torch")
+
+import agents  # noqa: E402
+from agents.eval import policies  # noqa: E402
+from agents.eval.engine import evaluate  # noqa: E402
+from agents.rl import agent as ppo  # noqa: E402
+from agents.rl import config as cfg  # noqa: E402
+from two_link_env.scenarios import BUILTIN_SCENARIOS, get_scenario  # noqa: E402
+
+FILES = ("model.zip", "vecnormalize.pkl", "agent.json", "config.yml", "run_card.json", "README.md")
+
+
+@pytest.mark.parametrize("name", ppo.SHIPPED_AGENTS)
+def test_shipped_agent_files_load_by_name(name):
+    path = ppo.shipped_agent_path(name)
+    assert path is not None, f"agents/shipped/{name}/model.zip is missing"
+    for f in FILES:
+        assert (path.parent / f).is_file(), f
+    meta = json.loads((path.parent / "agent.json").read_text())
+    card = json.loads((path.parent / "run_card.json").read_text())
+    assert meta["seed"] == card["seed"]
+    cfg.load_config(path.parent / "config.yml")  # the config it was trained from is valid
+    agent = agents.load(name)
+    assert agent.path == path.parent
+    action, _ = agent.predict(np.zeros((2, 16), dtype=np.float32))
+    assert action.shape == (2, 2)
+
+
+def test_shipped_names_are_policy_names():
+    assert set(ppo.SHIPPED_AGENTS) <= set(policies.available())
+    assert "ppo-robust" in policies.describe_valid()
+    for name in ppo.SHIPPED_AGENTS:
+        policies.check_name(name)
+    with pytest.raises(ValueError, match="shipped agents"):
+        ppo.shipped_agent_path("ppo-nope")
+    with pytest.raises(policies.UnknownPolicyError, match="ppo-nope"):
+        policies.check_name("ppo-nope")
+
+
+def test_robust_agent_was_trained_on_the_committed_mixture():
+    path = ppo.shipped_agent_path("ppo-robust")
+    trained = cfg.load_config(path.parent / "config.yml")
+    committed = cfg.resolved(
+        cfg.load_config(cfg.default_config_path().parent / "ppo_two_link_arm_robust.yaml")
+    )
+    assert [g.name for g in trained.env_mixture] == [g.name for g in committed.env_mixture]
+    assert cfg.resolve_mixture(trained) == cfg.resolve_mixture(committed)
+
+
+def test_random_disturbance_scenario():
+    s = BUILTIN_SCENARIOS["random-disturbance"]
+    assert list(BUILTIN_SCENARIOS)[-1] == "random-disturbance"
+    assert s.episodes == 200
+    sine, step = s.config.disturbances
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        t = sine.terms(rng)
+        assert np.all((t[:, 1] >= 0) & (t[:, 1] <= 2))
+        assert np.all((t[:, 2] >= 0.2) & (t[:, 2] <= 2))
+        t = step.terms(rng)
+        assert np.all(np.abs(t[:, 1]) <= 2)
+        assert np.all((t[:, 4] >= 0) & (t[:, 4] <= 8))
+
+
+@pytest.mark.parametrize(
+    ("name", "scenario"),
+    [
+        ("ppo", "random-targets"),
+        ("ppo-robust", "random-targets"),
+        ("ppo-robust", "random-masses"),
+        ("ppo-robust", "tracking"),
+        ("ppo-robust", "random-disturbance"),
+    ],
+)
+def test_shipped_agent_succeeds_where_it_claims(name, scenario):
+    """A quick check on 50 episodes (seeds 20000+); the README's numbers use 500 at 9000+."""
+    result = evaluate(agents.load(name), get_scenario(scenario), episodes=50, seed=20000)
+    assert result.success_rate() >= 0.9, result.summary()
