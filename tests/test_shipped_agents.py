@@ -10,12 +10,12 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
 
-import agents  # noqa: E402
-from agents.eval import policies  # noqa: E402
-from agents.eval.engine import evaluate  # noqa: E402
-from agents.rl import agent as ppo  # noqa: E402
-from agents.rl import config as cfg  # noqa: E402
-from two_link_env.scenarios import BUILTIN_SCENARIOS, get_scenario  # noqa: E402
+import agents
+from agents.eval import policies
+from agents.eval.engine import evaluate
+from agents.rl import agent as ppo
+from agents.rl import config as cfg
+from two_link_env.scenarios import BUILTIN_SCENARIOS, get_scenario
 
 FILES = ("model.zip", "vecnormalize.pkl", "agent.json", "config.yml", "run_card.json", "README.md")
 
