@@ -572,8 +572,14 @@ def cmd_list(args: argparse.Namespace) -> int:
     except ModuleNotFoundError as exc:
         if exc.name != "baselines":
             raise
-    shipped = policy_names.shipped_agent_path()
-    print(f"  {'ppo':12s} the shipped PPO agent" + ("" if shipped else " (not in this install)"))
+    what = {
+        "ppo": "the shipped PPO agent for set points (random targets, 1 kg arm)",
+        "ppo-robust": "the shipped PPO agent for the whole job (set points, moving references, "
+        "masses 0.5-2x, disturbances)",
+    }
+    for name in policy_names.SHIPPED_NAMES:
+        here = policy_names.shipped_agent_path(name) is not None
+        print(f"  {name:12s} {what.get(name, 'a shipped agent')}" + ("" if here else " (absent)"))
     print(f"  {'ppo:PATH':12s} a trained agent saved by `{PROG} train`")
     print("scenarios:")
     for name, s in BUILTIN_SCENARIOS.items():
@@ -589,13 +595,14 @@ examples:
   {PROG} list                                   # policies and scenarios
   {PROG} evaluate --policy smc-bl --scenario thesis-nominal --out runs/smc
   {PROG} evaluate --policy ppo:runs/ppo/model.zip --scenario random-targets --out runs/ev
-  {PROG} compare                                # baselines (+ shipped PPO), thesis scenarios
+  {PROG} compare                                # every policy but mpc, every built-in scenario
   {PROG} compare --policies pid smc --scenarios thesis-heavy my_scenario.yaml --out runs/cmp
   {PROG} sweep --policies pid smc-bl --mass-scales 1 2 5 --amplitudes 0 5 --out runs/sweep
   {PROG} reproduce --out report/                # the thesis report (under a minute)
 
 Policies are baseline names ({", ".join(policy_names.baseline_names()) or "none installed"}),
-`ppo` (the shipped agent) or `ppo:PATH`. Scenarios are built-in names or YAML files.
+`ppo` and `ppo-robust` (the shipped agents) or `ppo:PATH`. Scenarios are built-in names or
+YAML files.
 Every policy in a run meets the same seeds: episode i of a scenario is reset with seed + i.
 Exit status: 0 on success, 2 on a usage error, 130 when interrupted.
 """
