@@ -203,8 +203,8 @@ def test_hydra_instantiates_the_env_with_plain_data_and_objects() -> None:
 
 
 def _shipped_env_kwargs() -> list[dict]:
-    config = yaml.safe_load((AGENTS / "shipped" / "config.yml").read_text())
-    card = json.loads((AGENTS / "shipped" / "run_card.json").read_text())
+    config = yaml.safe_load((AGENTS / "shipped" / "ppo" / "config.yml").read_text())
+    card = json.loads((AGENTS / "shipped" / "ppo" / "run_card.json").read_text())
     return [config[ENV_ID]["env_kwargs"], card["settings"][ENV_ID]["env_kwargs"]]
 
 
