@@ -208,28 +208,12 @@ def train_seeds(
         agents.rl.training.TrainingInterrupted: After Ctrl-C (resume with ``--resume out``).
     """
     from agents.rl.config import (
-        ExperimentConfig,
-        default_config,
         dump_config,
-        load_config,
-        resolved,
     )
+    from agents.rl.training import prepare_config
 
     seeds = parse_seeds([str(s) for s in seeds])
-    if config is None:
-        config = default_config()
-    elif not isinstance(config, ExperimentConfig):
-        config = load_config(config)
-    changes: dict[str, Any] = {}
-    if timesteps is not None:
-        changes["n_timesteps"] = timesteps
-    if n_envs is not None:
-        changes["n_envs"] = n_envs
-    if scenario is not None:
-        changes["scenario"] = scenario
-    if changes:
-        config = config.replace(**changes)
-    config = resolved(config)
+    config = prepare_config(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
     out = Path(out)
     _prepare(out, force)
     aio.atomic_write_text(out / CONFIG_FILE, dump_config(config))

@@ -155,22 +155,7 @@ def train(
         agents.rl.config.ConfigError: For an invalid config.
         TrainingInterrupted: After Ctrl-C; a checkpoint was saved and the run can be resumed.
     """
-    if config is None:
-        from agents.rl.config import default_config
-
-        config = default_config()
-    elif not isinstance(config, ExperimentConfig):
-        config = load_config(config)
-    changes: dict[str, Any] = {}
-    if timesteps is not None:
-        changes["n_timesteps"] = timesteps
-    if n_envs is not None:
-        changes["n_envs"] = n_envs
-    if scenario is not None:
-        changes["scenario"] = scenario
-    if changes:
-        config = config.replace(**changes)
-    config = resolved(config)
+    config = prepare_config(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
     check_trainable(config)  # everything that can be checked, before anything is written
     log = log or _stderr
     out_dir = Path(out_dir)
@@ -195,6 +180,35 @@ def train(
     finally:
         if old is not None:
             shutil.rmtree(old, ignore_errors=True)
+
+
+def prepare_config(
+    config: ExperimentConfig | str | Path | None,
+    *,
+    timesteps: int | None = None,
+    n_envs: int | None = None,
+    scenario: str | None = None,
+) -> ExperimentConfig:
+    """The resolved config of a run, with the command line's overrides applied.
+
+    ``config`` is an :class:`ExperimentConfig`, a YAML path or ``None`` (the tuned default).
+    """
+    if config is None:
+        from agents.rl.config import default_config
+
+        config = default_config()
+    elif not isinstance(config, ExperimentConfig):
+        config = load_config(config)
+    changes: dict[str, Any] = {}
+    if timesteps is not None:
+        changes["n_timesteps"] = timesteps
+    if n_envs is not None:
+        changes["n_envs"] = n_envs
+    if scenario is not None:
+        changes["scenario"] = scenario
+    if changes:
+        config = config.replace(**changes)
+    return resolved(config)
 
 
 def check_trainable(config: ExperimentConfig) -> None:
