@@ -465,3 +465,19 @@ def test_a_parseable_but_wrong_agent_file_errors_cleanly(tmp_path, key, value, m
     (folder / "agent.json").write_text(json.dumps(meta))
     with pytest.raises(ValueError, match=match):
         load(folder)
+
+
+def test_resume_with_the_budget_already_done_evaluates_without_learning(tiny_run, tmp_path):
+    """A checkpoint that holds the whole budget: resume evaluates and finishes (no learn())."""
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    card = json.loads((run / "run_card.json").read_text())
+    last = card["evaluations"].pop()  # as if the run was interrupted before its last evaluation
+    (run / "run_card.json").write_text(json.dumps(card))
+    tr.resume(run, log=_quiet)
+    card = json.loads((run / "run_card.json").read_text())
+    assert card["status"] == "finished"
+    assert card["evaluations"][-1]["num_timesteps"] == last["num_timesteps"]
+    assert card["evaluations"][-1]["success_rate"] == last["success_rate"]

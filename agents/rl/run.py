@@ -189,11 +189,14 @@ class TrainingRun:
                 "wall_time_s": entry["wall_time_s"],
                 "train_time_s": entry["train_time_s"],
             }
-        logger = model.logger
-        logger.record("eval/success_rate", res.success_rate)
-        logger.record("eval/mean_return", res.mean_return)
-        logger.record("eval/mean_tail_error", res.mean_tail_error)
-        logger.record("charts/wall_time_s", wall)
+        # A resumed run whose checkpoint already holds its whole budget never calls learn(),
+        # so SB3 has set up no logger: the evaluation then goes to the run card only.
+        logger = getattr(model, "_logger", None)
+        if logger is not None:
+            logger.record("eval/success_rate", res.success_rate)
+            logger.record("eval/mean_return", res.mean_return)
+            logger.record("eval/mean_tail_error", res.mean_tail_error)
+            logger.record("charts/wall_time_s", wall)
         if self.best_key is None or self._key(entry) > self.best_key:
             self.best_key = self._key(entry)
             save_agent(self.run_dir / BEST_DIR, model, self.venv, self.meta(n), self.config_text)
