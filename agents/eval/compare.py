@@ -201,17 +201,10 @@ def policy_notes(results: Results) -> str:
 def _agent_meta(name: str) -> dict[str, Any] | None:
     """The ``agent.json`` of a learned agent's name, if it can be found (else ``None``)."""
     import json
-    from pathlib import Path
 
-    from agents.eval.policies import PPO_PREFIX, SHIPPED_NAME, shipped_agent_path
+    from agents.eval.policies import agent_path
 
-    path: Path | None
-    if name.startswith(PPO_PREFIX):
-        path = Path(name[len(PPO_PREFIX) :])
-    elif name == SHIPPED_NAME:
-        path = shipped_agent_path()
-    else:
-        return None
+    path = agent_path(name)
     if path is None:
         return None
     folder = path if path.is_dir() else path.parent

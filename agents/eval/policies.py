@@ -41,6 +41,20 @@ class UnknownPolicyError(ValueError):
     """A policy name that is neither a baseline, a shipped agent nor ``ppo:PATH`` of a file."""
 
 
+def is_learned_name(name: str) -> bool:
+    """Whether ``name`` names a trained agent: a shipped one or ``ppo:PATH``."""
+    return name.startswith(PPO_PREFIX) or name in SHIPPED_NAMES
+
+
+def agent_path(name: str) -> Path | None:
+    """Where the agent ``name`` lives (``None``: not a learned name, or not shipped here)."""
+    if name in SHIPPED_NAMES:
+        return shipped_agent_path(name)
+    if name.startswith(PPO_PREFIX):
+        return Path(name[len(PPO_PREFIX) :])
+    return None
+
+
 def shipped_agent_path(name: str = SHIPPED_NAME) -> Path | None:
     """Path of the shipped agent ``name`` (:data:`SHIPPED_NAMES`), or ``None`` if not shipped."""
     if name not in SHIPPED_NAMES:
@@ -211,8 +225,8 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
         UnknownPolicyError: For a name that does not resolve (the valid names are listed).
     """
     check_name(name)
-    if name.startswith(PPO_PREFIX) or name in SHIPPED_NAMES:
-        path = shipped_agent_path(name) if name in SHIPPED_NAMES else Path(name[len(PPO_PREFIX) :])
+    if is_learned_name(name):
+        path = agent_path(name)
         if path is None:  # check_name refused a shipped name this install lacks
             raise UnknownPolicyError(f"policy {name!r}: this install does not ship it")
         policy = _load_ppo(name, path)
