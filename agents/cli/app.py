@@ -298,9 +298,11 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     names = args.policies if args.policies else policy_names.default_policies()
-    if not args.policies and not policy_names.rl_available():
+    left_out = [n for n in policy_names.available() if n not in names]
+    left_out = [n for n in left_out if n not in policy_names.NOT_BY_DEFAULT]
+    if not args.policies and left_out:
         print(
-            f"{PROG} compare: note: the shipped agents are left out (they need the RL extra: "
+            f"{PROG} compare: note: {', '.join(left_out)} left out (they need the RL extra: "
             "pip install 'two-link-arm[rl]')",
             file=sys.stderr,
         )
@@ -513,9 +515,7 @@ def _reproduce_video(args: argparse.Namespace, ex: Any, out: Any) -> None:
     from agents.eval.video import write_video
 
     scenario = BUILTIN_SCENARIOS["thesis-nominal"]
-    chosen = list(args.video) or [
-        p for p in VIDEO_DEFAULT if p != "ppo" or policy_names.rl_available()
-    ]
+    chosen = list(args.video) or [p for p in VIDEO_DEFAULT if policy_names.can_act(p)]
     results = []
     for name in chosen:
         r = ex.results.get((name, scenario.name))

@@ -29,9 +29,9 @@ EXIT_INTERRUPTED = 130
 DESCRIPTION = textwrap.fill(
     "Train PPO (stable-baselines3) on TwoLinkArm-v0 from a zoo-style YAML config (default: the "
     "tuned agents/configs/ppo_two_link_arm.yaml). Writes into --out: run_card.json, config.yml, "
-    "the final agent (model.zip, vecnormalize.pkl, agent.json), best/ (best evaluation), "
-    "checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) or use it as "
-    "policy ppo:DIR/model.zip.",
+    "the final agent (model.zip, vecnormalize.pkl, policy.npz, agent.json), best/ (best "
+    "evaluation), checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) or "
+    "use it as policy ppo:DIR/model.zip.",
     width=79,
 )
 

@@ -5,7 +5,8 @@ Names:
 * a baseline factory name (``baselines.available()``: ``pid``, ``smc``, ``smc-bl``, ...), built
   for the env by ``baselines.make(name, env, nominal=...)`` with the scenario's nominal model;
 * ``ppo:PATH``: a trained agent (run folder or ``model.zip``) saved by ``two-link-arm train``,
-  loaded by :func:`agents.rl.agent.load` (stable-baselines3 and torch are imported only then);
+  loaded by :func:`agents.rl.agent.load` (which acts in NumPy from the folder's ``policy.npz``;
+  only a folder without that file needs stable-baselines3 and torch, imported then);
 * ``ppo`` and ``ppo-robust``: the agents shipped with the package, if this install has them
   (:func:`agents.rl.agent.shipped_agent_path`): ``ppo`` trained on set points of the nominal
   arm, ``ppo-robust`` on a task mixture (set points, moving references, randomized masses,
@@ -103,13 +104,28 @@ def rl_available() -> bool:
     return all(importlib.util.find_spec(m) is not None for m in ("stable_baselines3", "torch"))
 
 
+def can_act(name: str) -> bool:
+    """Whether policy ``name`` can be built in this install.
+
+    A baseline always can; a shipped agent can when its folder holds ``policy.npz`` (it acts in
+    NumPy) or the RL extra is installed (stable-baselines3 and torch read its ``model.zip``).
+    """
+    if is_classical(name):
+        return True
+    path = shipped_agent_path(name)
+    if path is None:
+        return False
+    from agents.rl.network import NETWORK_FILE
+
+    return (path.parent / NETWORK_FILE).is_file() or rl_available()
+
+
 def default_policies() -> list[str]:
     """``compare``'s default list: :func:`available` without :data:`NOT_BY_DEFAULT`.
 
-    The shipped agents are left out when the RL extra is not installed (they need torch).
+    A shipped agent that this install cannot build (:func:`can_act`) is left out too.
     """
-    rl = rl_available()
-    return [n for n in available() if n not in NOT_BY_DEFAULT and (rl or is_classical(n))]
+    return [n for n in available() if n not in NOT_BY_DEFAULT and can_act(n)]
 
 
 def describe_valid() -> str:

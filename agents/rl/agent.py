@@ -4,6 +4,8 @@ An *agent folder* (written by ``two-link-arm train``; see :mod:`agents.rl.traini
 
 * ``model.zip``: the stable-baselines3 PPO model (weights and optimizer state);
 * ``vecnormalize.pkl``: the ``VecNormalize`` statistics the policy was trained with;
+* ``policy.npz``: the action network and the frozen observation normalization as plain arrays
+  (:mod:`agents.rl.network`), what the agent acts with;
 * ``agent.json``: what the policy expects (env id, observation layout, feature transform, the
   action scale and the torque limit its actions refer to, the training step count and seed);
 * ``config.yml``: the resolved experiment config (to retrain it).
@@ -13,8 +15,12 @@ then the saved observation normalization (frozen), then the deterministic policy
 are ``action_scale * clip(policy output)`` in units of its own torque limit
 (:attr:`PPOAgent.max_torque`), which the policy resolver converts to another env's limit.
 
+The network runs in NumPy: loading a folder with ``policy.npz`` imports neither torch nor
+stable-baselines3. A folder without it (written before the file existed) is read through
+stable-baselines3 and torch; :func:`export_network` adds the file to such a folder.
+
 The ``.zip`` and ``.pkl`` files are pickles underneath (as in stable-baselines3): load only files
-you trust.
+you trust. ``policy.npz`` is read without unpickling.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.rl.network import NETWORK_FILE, PolicyNetwork, network_bytes, read_network
 from two_link_env.observation import OBS_DIM, OBS_NAMES
 
 MODEL_FILE: Final = "model.zip"
@@ -37,18 +44,14 @@ AGENT_FILE: Final = "agent.json"
 CONFIG_FILE: Final = "config.yml"
 AGENT_FORMAT: Final = 1
 """Version of the ``agent.json`` layout."""
-FORWARD_BLOCK: Final = 256
-"""Rows per network call. Every call has exactly this many rows (the last block zero-padded),
-so a row's action does not depend on how many observations came with it: a matrix product's
-rounding depends on its shape, and a fixed shape makes one observation and a batch of thousands
-give bit-identical actions (``tests/test_engine.py`` checks it)."""
 
 
 class PPOAgent:
     """A trained PPO policy with the ``predict``/``reset`` interface of the baselines.
 
     Args:
-        model: The stable-baselines3 ``PPO`` model.
+        network: The deterministic action network (:func:`agents.rl.network.network_from_sb3`
+            builds it from a stable-baselines3 policy).
         meta: The agent's ``agent.json`` content (see :func:`agent_meta`).
         obs_mean: Running mean of the (feature-augmented) observation, or ``None`` (no
             normalization).
@@ -58,16 +61,16 @@ class PPOAgent:
 
     def __init__(
         self,
-        model: Any,
+        network: PolicyNetwork,
         meta: dict[str, Any],
         obs_mean: NDArray[np.float64] | None,
         obs_var: NDArray[np.float64] | None,
         path: Path | None = None,
     ) -> None:
-        """Wrap ``model``; see the class docstring."""
+        """Wrap ``network``; see the class docstring."""
         from agents.rl.config import FeatureConfig
 
-        self.model = model
+        self.network = network
         self.meta = meta
         self.path = path
         self.features = FeatureConfig(
@@ -79,6 +82,16 @@ class PPOAgent:
         self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var) + meta["epsilon"])
         self._clip = float(meta["clip_obs"])
         self.input_dim = OBS_DIM + self.features.n_extra
+        if network.input_dim != self.input_dim or network.output_dim != 2:
+            raise ValueError(
+                f"the network maps {network.input_dim} inputs to {network.output_dim} outputs; "
+                f"this agent needs {self.input_dim} (observation and features) to 2"
+            )
+        if self._mean is not None and self._mean.shape != (self.input_dim,):
+            raise ValueError(
+                f"normalization statistics have shape {self._mean.shape}, the policy expects "
+                f"({self.input_dim},)"
+            )
 
     @property
     def max_torque(self) -> tuple[float, float]:
@@ -112,34 +125,28 @@ class PPOAgent:
             observation: Env observation(s).
             state: Unused (the policy has no memory); returned unchanged.
             episode_start: Unused.
-            deterministic: Use the policy's mean action (the default, as in evaluation).
+            deterministic: Must be ``True``: the agent acts with its policy's mean action
+                (sampling needs the training-time model).
 
         Returns:
             ``(action, state)``: float32 actions in [-1, 1] of shape ``(2,)`` or ``(N, 2)``.
 
         Raises:
-            ValueError: If the observation does not have ``OBS_DIM`` entries in its last axis.
+            ValueError: If the observation does not have ``OBS_DIM`` entries in its last axis,
+                or ``deterministic`` is false.
         """
+        if not deterministic:
+            raise ValueError(
+                "deterministic=False is not supported: a loaded agent acts with its policy's "
+                "mean action"
+            )
         obs = np.asarray(observation, dtype=np.float32)
         if obs.ndim not in (1, 2) or obs.shape[-1] != OBS_DIM:
             raise ValueError(
                 f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}"
             )
-        x = self.normalize(obs).reshape(-1, self.input_dim)
-        n = x.shape[0]
-        size = FORWARD_BLOCK * -(-n // FORWARD_BLOCK)
-        padded = np.zeros((size, x.shape[1]), dtype=np.float32)
-        padded[:n] = x
-        import torch
-
-        out = np.empty((size, 2), dtype=np.float32)
-        policy = self.model.policy
-        inputs = torch.from_numpy(padded)
-        with torch.no_grad():  # the policy's public distribution API, one fixed-shape block each
-            for lo in range(0, size, FORWARD_BLOCK):
-                dist = policy.get_distribution(inputs[lo : lo + FORWARD_BLOCK])
-                out[lo : lo + FORWARD_BLOCK] = dist.get_actions(deterministic=deterministic)
-        action = np.clip(out[:n].reshape(*obs.shape[:-1], 2), -1.0, 1.0) * self.action_scale
+        out = self.network(self.normalize(obs).reshape(-1, self.input_dim))
+        action = np.clip(out.reshape(*obs.shape[:-1], 2), -1.0, 1.0) * self.action_scale
         return action.astype(np.float32), state
 
     def reset(self) -> None:
@@ -296,10 +303,34 @@ def load(path: str | Path) -> PPOAgent:
         if not p.is_file():
             raise FileNotFoundError(f"PPO agent file not found: {str(p)!r}")
     meta = _read_meta(meta_path)
+    network_path = model_path.parent / NETWORK_FILE
+    if model_path.name == MODEL_FILE and network_path.is_file():
+        network, mean, var = read_network(network_path)
+    else:
+        network, mean, var = _network_from_sb3_files(model_path, vecnorm_path, meta)
+    if not meta.get("norm_obs", True):
+        mean = var = None
+    elif mean is None or var is None:
+        raise ValueError(
+            f"{str(network_path)!r}: the agent normalizes observations but the file holds no "
+            f"statistics"
+        )
+    try:
+        return PPOAgent(network, meta, mean, var, path=path)
+    except ValueError as exc:
+        raise ValueError(f"PPO agent {str(path)!r}: {exc}") from None
 
+
+def _network_from_sb3_files(
+    model_path: Path, vecnorm_path: Path, meta: dict[str, Any]
+) -> tuple[PolicyNetwork, NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """The network and normalization of a folder without ``policy.npz`` (needs torch and SB3)."""
     _apply_thread_setting()
     try:
         model = _load_policy(model_path)
+        from agents.rl.network import network_from_sb3
+
+        network = network_from_sb3(model.policy)
     except Exception as exc:
         raise ValueError(
             f"cannot load PPO model {str(model_path)!r}: {type(exc).__name__}: {exc}"
@@ -320,7 +351,34 @@ def load(path: str | Path) -> PPOAgent:
     mean = var = None
     if meta.get("norm_obs", True):
         mean, var = _read_obs_stats(vecnorm_path, dim)
-    return PPOAgent(model, meta, mean, var, path=path)
+    return network, mean, var
+
+
+def export_network(path: str | Path) -> Path:
+    """Write ``policy.npz`` into an agent folder that lacks it (read through SB3 and torch).
+
+    Args:
+        path: An agent folder (see :func:`load`).
+
+    Returns:
+        The path of the written file (written atomically).
+
+    Raises:
+        FileNotFoundError: If the folder's model or agent file is missing.
+        ValueError: If a file is corrupt or describes another kind of agent.
+    """
+    from agents import io as aio
+
+    folder = Path(path)
+    model_path, vecnorm_path, meta_path = _agent_files(folder)
+    for p in (model_path, meta_path):
+        if not p.is_file():
+            raise FileNotFoundError(f"PPO agent file not found: {str(p)!r}")
+    meta = _read_meta(meta_path)
+    network, mean, var = _network_from_sb3_files(model_path, vecnorm_path, meta)
+    target = model_path.parent / NETWORK_FILE
+    aio.atomic_write_bytes(target, network_bytes(network, mean, var))
+    return target
 
 
 class _NoOptimizer:
@@ -398,4 +456,11 @@ def shipped_agent_path(name: str = "ppo") -> Path | None:
     return path if path.is_file() else None
 
 
-__all__ = ["SHIPPED_AGENTS", "PPOAgent", "agent_meta", "load", "shipped_agent_path"]
+__all__ = [
+    "SHIPPED_AGENTS",
+    "PPOAgent",
+    "agent_meta",
+    "export_network",
+    "load",
+    "shipped_agent_path",
+]

@@ -142,7 +142,10 @@ class TrainingRun:
         )
 
     def started(self, model: Any) -> None:
-        """Mark the run as running in its card."""
+        """Mark the run as running in its card (the evaluator's compiled code ready first)."""
+        # Compiling (or reading the cache of) the network's product during a periodic
+        # evaluation would put Numba's compiler where Ctrl-C lands: it swallows the interrupt.
+        agent_from_model(model, self.venv, self.meta(0))
         self.card["status"] = "running"
         self.write_card(model.num_timesteps)
 

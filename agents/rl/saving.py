@@ -16,6 +16,7 @@ import numpy as np
 
 from agents import io as aio
 from agents.rl.agent import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, PPOAgent
+from agents.rl.network import NETWORK_FILE, network_bytes, network_from_sb3
 
 CHECKPOINT_DIR: Final = "checkpoints"
 BEST_DIR: Final = "best"
@@ -34,7 +35,7 @@ def _obs_stats(venv: Any) -> tuple[np.ndarray | None, np.ndarray | None]:
 def agent_from_model(model: Any, venv: Any, meta: dict[str, Any]) -> PPOAgent:
     """The in-memory agent for ``model`` with the current (frozen) normalization of ``venv``."""
     mean, var = _obs_stats(venv)
-    return PPOAgent(model, meta, mean, var)
+    return PPOAgent(network_from_sb3(model.policy), meta, mean, var)
 
 
 def _model_bytes(model: Any) -> bytes:
@@ -47,6 +48,11 @@ def _vecnormalize_bytes(venv: Any) -> bytes:
     return pickle.dumps(venv)
 
 
+def _network_bytes(model: Any, venv: Any) -> bytes:
+    mean, var = _obs_stats(venv)
+    return network_bytes(network_from_sb3(model.policy), mean, var)
+
+
 def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config_text: str) -> Path:
     """Write an agent folder atomically: built beside ``folder`` and renamed into place."""
     folder = Path(folder)
@@ -56,6 +62,7 @@ def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config
     try:
         (staging / MODEL_FILE).write_bytes(_model_bytes(model))
         (staging / VECNORMALIZE_FILE).write_bytes(_vecnormalize_bytes(venv))
+        (staging / NETWORK_FILE).write_bytes(_network_bytes(model, venv))
         (staging / AGENT_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         (staging / CONFIG_FILE).write_text(config_text, encoding="utf-8")
         old = None
@@ -72,9 +79,10 @@ def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config
 
 
 def save_top_level(run_dir: Path, model: Any, venv: Any, meta: dict[str, Any]) -> None:
-    """Write the final agent's three files at the top of a run folder (each atomically)."""
+    """Write the final agent's four files at the top of a run folder (each atomically)."""
     aio.atomic_write_bytes(run_dir / MODEL_FILE, _model_bytes(model))
     aio.atomic_write_bytes(run_dir / VECNORMALIZE_FILE, _vecnormalize_bytes(venv))
+    aio.atomic_write_bytes(run_dir / NETWORK_FILE, _network_bytes(model, venv))
     aio.atomic_write_json(run_dir / AGENT_FILE, meta)
 
 

@@ -1,0 +1,304 @@
+"""A trained policy's deterministic action network as plain NumPy arrays (no torch to act).
+
+stable-baselines3's ``MlpPolicy`` acts deterministically through
+``action_net(policy_net(flatten(x)))``: a stack of linear layers with one activation between
+them, then a linear head whose output is the Gaussian's mean (the deterministic action, before
+clipping). :class:`PolicyNetwork` holds those weights as float32 arrays and evaluates them with
+NumPy, so a trained agent acts without importing torch or stable-baselines3 — the seconds of
+start-up that ``two-link-arm evaluate --policy ppo`` would otherwise spend — and every path
+that acts (evaluation, training's periodic evaluation, ``compare``, the Ray shards) runs the same
+arithmetic.
+
+Each layer's matrix product sums its inputs in one fixed order per output (a compiled loop, or
+the same order in NumPy when Numba is missing or disabled), so an observation's action does not
+depend on how many other observations share the call, the thread count or the BLAS library:
+one observation and a batch of thousands give bit-identical actions (``tests/test_engine.py``).
+It rounds differently from torch's product, by about 1e-7 of the action range.
+
+An agent folder keeps the arrays in ``policy.npz`` (:data:`NETWORK_FILE`, written beside
+``model.zip`` by training or by :func:`export_network` for older folders), together with the
+frozen observation normalization, read with ``allow_pickle=False``.
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+from numpy.typing import NDArray
+
+NETWORK_FILE: Final = "policy.npz"
+"""File of an agent folder holding the action network and the observation normalization."""
+NETWORK_FORMAT: Final = 1
+"""Version of the ``policy.npz`` layout."""
+
+
+def _affine_ordered(
+    x: NDArray[np.float32], w_t: NDArray[np.float32], b: NDArray[np.float32]
+) -> NDArray[np.float32]:
+    """``x @ w_t + b`` summed over inputs in index order, in float32 (the NumPy version)."""
+    acc = np.zeros((x.shape[0], w_t.shape[1]), dtype=np.float32)
+    for k in range(w_t.shape[0]):
+        acc += x[:, k : k + 1] * w_t[k]
+    return acc + b
+
+
+def _affine_loop(
+    x: NDArray[np.float32], w_t: NDArray[np.float32], b: NDArray[np.float32]
+) -> NDArray[np.float32]:
+    """The same sums as :func:`_affine_ordered`, as loops for Numba to compile."""
+    n, n_in = x.shape
+    n_out = w_t.shape[1]
+    out = np.zeros((n, n_out), dtype=np.float32)
+    for i in range(n):
+        for k in range(n_in):
+            xi = x[i, k]
+            for j in range(n_out):
+                out[i, j] += xi * w_t[k, j]
+        for j in range(n_out):
+            out[i, j] += b[j]
+    return out
+
+
+@functools.cache
+def _compiled_affine() -> Any:
+    try:
+        import numba
+    except ImportError:  # pragma: no cover - numba is a dependency; the fallback rounds the same
+        return _affine_ordered
+    if getattr(numba.config, "DISABLE_JIT", False):
+        return _affine_ordered
+    signature = "float32[:, ::1](float32[:, ::1], float32[:, ::1], float32[::1])"
+    return numba.njit(signature, cache=True, error_model="numpy")(_affine_loop)
+
+
+def affine(
+    x: NDArray[np.float32], w_t: NDArray[np.float32], b: NDArray[np.float32]
+) -> NDArray[np.float32]:
+    """``x @ w_t + b`` for C-contiguous float32 ``x (N, in)``, ``w_t (in, out)``, ``b (out,)``.
+
+    Summed in input order: compiled by Numba where it runs (compiled or read from its cache when
+    the first network is built), otherwise the same sums in NumPy.
+    """
+    result: NDArray[np.float32] = _compiled_affine()(x, w_t, b)
+    return result
+
+
+def _gelu(x: NDArray[np.float32]) -> NDArray[np.float32]:
+    from scipy.special import erf
+
+    return (0.5 * x * (1.0 + erf(x / np.float32(math.sqrt(2.0))))).astype(np.float32)
+
+
+def _elu(x: NDArray[np.float32]) -> NDArray[np.float32]:
+    return np.where(x > 0, x, np.expm1(np.minimum(x, 0))).astype(np.float32)
+
+
+def _silu(x: NDArray[np.float32]) -> NDArray[np.float32]:
+    return (x / (1.0 + np.exp(-x))).astype(np.float32)
+
+
+Activation = Callable[[NDArray[np.float32]], NDArray[np.float32]]
+
+ACTIVATION_FUNCTIONS: Final[dict[str, Activation]] = {
+    "tanh": np.tanh,
+    "relu": lambda x: np.maximum(x, np.float32(0)),
+    "elu": _elu,
+    "leaky_relu": lambda x: np.where(x > 0, x, np.float32(0.01) * x).astype(np.float32),
+    "gelu": _gelu,
+    "silu": _silu,
+}
+"""The activations a network may use, by the name of the config's ``activation_fn``."""
+
+_TORCH_NAMES: Final = {
+    "Tanh": "tanh",
+    "ReLU": "relu",
+    "ELU": "elu",
+    "LeakyReLU": "leaky_relu",
+    "GELU": "gelu",
+    "SiLU": "silu",
+}
+
+
+@dataclass(frozen=True, eq=False)
+class PolicyNetwork:
+    """Weights of a deterministic MLP policy: hidden layers with one activation, a linear head.
+
+    Attributes:
+        weights: One ``(out, in)`` float32 matrix per layer, the action head last.
+        biases: One ``(out,)`` float32 vector per layer.
+        activation: Name of the activation after every hidden layer (a key of
+            :data:`ACTIVATION_FUNCTIONS`).
+    """
+
+    weights: tuple[NDArray[np.float32], ...]
+    biases: tuple[NDArray[np.float32], ...]
+    activation: str
+    _transposed: tuple[NDArray[np.float32], ...] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        """Check that the layers chain and the activation is known."""
+        if self.activation not in ACTIVATION_FUNCTIONS:
+            raise ValueError(
+                f"activation must be one of {list(ACTIVATION_FUNCTIONS)}, got {self.activation!r}"
+            )
+        if not self.weights or len(self.weights) != len(self.biases):
+            raise ValueError(
+                f"a network needs as many bias vectors as weight matrices (at least one), got "
+                f"{len(self.weights)} and {len(self.biases)}"
+            )
+        for i, (w, b) in enumerate(zip(self.weights, self.biases, strict=True)):
+            if w.ndim != 2 or b.shape != (w.shape[0],):
+                raise ValueError(f"layer {i}: weight {w.shape} and bias {b.shape} do not match")
+            if i and w.shape[1] != self.weights[i - 1].shape[0]:
+                raise ValueError(
+                    f"layer {i} takes {w.shape[1]} inputs, layer {i - 1} gives "
+                    f"{self.weights[i - 1].shape[0]}"
+                )
+            if not (np.isfinite(w).all() and np.isfinite(b).all()):
+                raise ValueError(f"layer {i} has non-finite weights")
+        object.__setattr__(
+            self, "biases", tuple(np.ascontiguousarray(b, np.float32) for b in self.biases)
+        )
+        _compiled_affine()  # compiled (or read from the cache) now, not at the first action
+        transposed = tuple(np.ascontiguousarray(w.T, dtype=np.float32) for w in self.weights)
+        object.__setattr__(self, "_transposed", transposed)
+
+    @property
+    def input_dim(self) -> int:
+        """Length of the network's input vector."""
+        return int(self.weights[0].shape[1])
+
+    @property
+    def output_dim(self) -> int:
+        """Length of the network's output (the action) vector."""
+        return int(self.weights[-1].shape[0])
+
+    def __call__(self, x: NDArray[np.float32]) -> NDArray[np.float32]:
+        """The network's output ``(N, output_dim)`` for inputs ``(N, input_dim)``."""
+        h = np.ascontiguousarray(x, dtype=np.float32)
+        if h.ndim != 2 or h.shape[1] != self.input_dim:
+            raise ValueError(f"input must have shape (N, {self.input_dim}), got {h.shape}")
+        act = ACTIVATION_FUNCTIONS[self.activation]
+        last = len(self.weights) - 1
+        for i, (w_t, b) in enumerate(zip(self._transposed, self.biases, strict=True)):
+            h = affine(h, w_t, b)
+            if i < last:
+                h = act(h)
+        return h
+
+
+def network_from_sb3(policy: Any) -> PolicyNetwork:
+    """The deterministic action network of a stable-baselines3 ``ActorCriticPolicy``.
+
+    Args:
+        policy: An SB3 ``MlpPolicy`` (``model.policy``) with a flattening features extractor,
+            a Gaussian action distribution and no output squashing.
+
+    Returns:
+        A copy of its weights as a :class:`PolicyNetwork`.
+
+    Raises:
+        ValueError: If the policy has another structure (the message says which part).
+    """
+    import torch
+    from stable_baselines3.common.torch_layers import FlattenExtractor
+
+    extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
+    if not isinstance(extractor, FlattenExtractor):
+        raise ValueError(
+            f"only flat observations are supported, the policy's features extractor is "
+            f"{type(extractor).__name__}"
+        )
+    if getattr(policy, "squash_output", False):
+        raise ValueError("policies with squashed (tanh) outputs are not supported")
+    weights: list[NDArray[np.float32]] = []
+    biases: list[NDArray[np.float32]] = []
+    activations: set[str] = set()
+    modules = [*policy.mlp_extractor.policy_net, policy.action_net]
+    for module in modules:
+        if isinstance(module, torch.nn.Linear):
+            weights.append(module.weight.detach().cpu().numpy().astype(np.float32, copy=True))
+            biases.append(module.bias.detach().cpu().numpy().astype(np.float32, copy=True))
+        elif type(module).__name__ in _TORCH_NAMES:
+            activations.add(_TORCH_NAMES[type(module).__name__])
+        else:
+            raise ValueError(f"unsupported layer {type(module).__name__} in the policy network")
+    if len(activations) > 1:
+        raise ValueError(f"the policy network mixes activations {sorted(activations)}")
+    return PolicyNetwork(
+        tuple(weights), tuple(biases), activations.pop() if activations else "tanh"
+    )
+
+
+def network_bytes(
+    network: PolicyNetwork,
+    obs_mean: NDArray[np.float64] | None,
+    obs_var: NDArray[np.float64] | None,
+) -> bytes:
+    """The ``policy.npz`` content for ``network`` and the observation normalization."""
+    arrays: dict[str, NDArray[Any]] = {
+        "format": np.array(NETWORK_FORMAT),
+        "activation": np.array(network.activation),
+        "n_layers": np.array(len(network.weights)),
+    }
+    for i, (w, b) in enumerate(zip(network.weights, network.biases, strict=True)):
+        arrays[f"weight_{i}"] = w
+        arrays[f"bias_{i}"] = b
+    if obs_mean is not None and obs_var is not None:
+        arrays["obs_mean"] = np.asarray(obs_mean, dtype=np.float64)
+        arrays["obs_var"] = np.asarray(obs_var, dtype=np.float64)
+    buf = io.BytesIO()
+    np.savez(buf, allow_pickle=False, **arrays)
+    return buf.getvalue()
+
+
+def read_network(
+    path: Path,
+) -> tuple[PolicyNetwork, NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """Read a ``policy.npz``: the network, and the observation mean and variance (or ``None``).
+
+    Raises:
+        ValueError: If the file is not a readable network file of this layout (names the file).
+    """
+    where = f"network file {str(path)!r}"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read {where}: {exc}") from None
+    try:
+        if int(arrays["format"]) != NETWORK_FORMAT:
+            raise ValueError(f"layout {int(arrays['format'])}, expected {NETWORK_FORMAT}")
+        n = int(arrays["n_layers"])
+        network = PolicyNetwork(
+            tuple(arrays[f"weight_{i}"].astype(np.float32) for i in range(n)),
+            tuple(arrays[f"bias_{i}"].astype(np.float32) for i in range(n)),
+            str(arrays["activation"]),
+        )
+    except KeyError as exc:
+        raise ValueError(f"{where} lacks array {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    mean = arrays.get("obs_mean")
+    var = arrays.get("obs_var")
+    if (mean is None) != (var is None):
+        raise ValueError(f"{where} holds only one of obs_mean and obs_var")
+    return network, mean, var
+
+
+__all__ = [
+    "ACTIVATION_FUNCTIONS",
+    "NETWORK_FILE",
+    "PolicyNetwork",
+    "affine",
+    "network_bytes",
+    "network_from_sb3",
+    "read_network",
+]
