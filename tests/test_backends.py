@@ -95,6 +95,71 @@ def test_local_backend_is_evaluate():
     assert_same_result(result, evaluate("pid", scenario, trajectories="first"))
 
 
+@pytest.mark.slow
+def test_worker_processes_give_the_numbers_of_this_process():
+    jobs = [
+        EvalJob("pid", (short("random-masses", 9), short("thesis-heavy", 1)), "first"),
+        EvalJob("smc-bl", (short("random-targets", 12),), "all"),
+        EvalJob("ctc", (short("thesis-disturbance", 1),), "none"),
+    ]
+    here = LocalBackend(1).run(jobs)
+    seen = []
+    pool = LocalBackend(2)
+    there = pool.run(jobs, on_progress=seen.append)
+    assert pool.last_workers == 2
+    assert sorted(seen) == sorted(job.episodes() for job in jobs)
+    for a, b in zip(here, there, strict=True):
+        for x, y in zip(a, b, strict=True):
+            assert_same_result(x, y)
+            assert "_summary" in y.__dict__  # intervals computed in the worker
+            assert json.dumps(y.summary(), sort_keys=True) == json.dumps(
+                x.summary(), sort_keys=True
+            )
+
+
+def test_workers_are_checked_and_auto_skips_small_work():
+    for bad in (0, -1, "two", True, 1.5):
+        with pytest.raises(ValueError, match="workers must be 'auto' or an integer >= 1"):
+            LocalBackend(bad)
+    tiny = [EvalJob("pid", (short(episodes=2),)) for _ in range(3)]
+    assert LocalBackend("auto").workers_for(tiny) == 1
+    assert LocalBackend(4).workers_for(tiny) == 3  # never more workers than jobs
+    only_local = pytest.raises(ValueError, match="workers is only used with backend 'local'")
+    with only_local, open_backend("ray", workers=2):
+        pass
+
+
+def test_a_policy_that_cannot_reach_a_worker_is_a_clear_error():
+    class Local:  # defined in a function: pickle cannot find it by name
+        max_torque = (200.0, 200.0)
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros((len(obs), 2), np.float32), state
+
+        def reset(self):
+            pass
+
+    jobs = [EvalJob(Local(), (short(episodes=2),)) for _ in range(2)]
+    with pytest.raises(TypeError, match=r"cannot be sent .*give it by name"):
+        LocalBackend(2).run(jobs)
+
+
+def test_workers_flag_is_checked_at_the_command_line(tmp_path, capsys):
+    out = tmp_path / "c"
+    for argv, message in (
+        (["--workers", "0"], "expected 'auto' or an integer >= 1, got '0'"),
+        (["--workers", "2", "--backend", "ray"], "--workers needs --backend local"),
+    ):
+        try:
+            code = cli.main(["compare", "--policies", "pid", "--out", str(out), *argv])
+        except SystemExit as exc:  # argparse's own usage error
+            code = exc.code
+        assert code == 2
+        err = capsys.readouterr().err
+        assert message in err
+        assert not out.exists()
+
+
 def test_local_backend_takes_no_ray_options():
     with pytest.raises(ValueError, match="address"), open_backend("local", address="auto"):
         pass

@@ -104,11 +104,13 @@ def _check_policies(names: Sequence[str]) -> None:
         policy_names.check_name(name)
 
 
-def _settings(args: argparse.Namespace, **extra: Any) -> dict[str, Any]:
+def _settings(args: argparse.Namespace, backend: Any = None, **extra: Any) -> dict[str, Any]:
     skip = {"func", "handler"}
     out = {
         k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items() if k not in skip
     }
+    if backend is not None and backend.name == "local":
+        out["workers_used"] = backend.last_workers  # what --workers auto chose
     out.update(extra)
     return out
 
@@ -184,9 +186,15 @@ def _backend(args: argparse.Namespace) -> Any:
 
     if args.backend == "local":
         for flag in ("address", "shard_episodes"):
-            if getattr(args, flag) is not None:
+            if getattr(args, flag, None) is not None:
                 raise UsageError(f"--{flag.replace('_', '-')} needs --backend ray")
-    return open_backend(args.backend, address=args.address, shard_episodes=args.shard_episodes)
+        workers = "auto" if args.workers is None else args.workers
+        return open_backend("local", workers=workers)
+    if args.workers is not None:
+        raise UsageError("--workers needs --backend local (Ray schedules its own workers)")
+    return open_backend(
+        "ray", address=args.address, shard_episodes=getattr(args, "shard_episodes", None)
+    )
 
 
 def _run_all_logged(
@@ -200,31 +208,45 @@ def _run_all_logged(
 ) -> list[Any]:
     """:func:`_run_logged` for every ``(policy, scenario)``, on ``backend``.
 
-    The local backend streams each evaluation's trajectories to disk as it runs; another backend
-    runs all pairs at once and the trajectories are written after, in the same order and form.
+    The local backend in this process streams each evaluation's trajectories to disk as it runs;
+    worker processes or Ray run all pairs at once and the trajectories are written after, in the
+    same order and form.
     """
-    from dataclasses import replace
-
     from agents.eval.backends import EvalJob
 
-    if backend.name == "local":
-        return [
-            _run_logged(out, p, sc, mode, keep_first=keep_first, on_progress=on_progress)
-            for p, sc in pairs
-        ]
     engine_mode = cast(  # mode is one of TRAJECTORY_CHOICES (argparse's choices)
         "TrajectoryMode", mode if mode != "none" else ("first" if keep_first else "none")
     )
-    jobs = [EvalJob(p, (sc,), engine_mode) for p, sc in pairs]
+    if backend.name == "local":
+        # one job per policy: its scenarios that differ only in the plant share a vector env
+        members: dict[int, list[int]] = {}
+        for k, (p, _) in enumerate(pairs):
+            first = next((i for i, (q, _) in enumerate(pairs) if q is p or q == p), k)
+            members.setdefault(first, []).append(k)
+        groups = list(members.values())
+        jobs = [EvalJob(pairs[g[0]][0], tuple(pairs[k][1] for k in g), engine_mode) for g in groups]
+        if backend.workers_for(jobs) == 1:
+            backend.last_workers = 1
+            return [
+                _run_logged(out, p, sc, mode, keep_first=keep_first, on_progress=on_progress)
+                for p, sc in pairs
+            ]
+    else:  # Ray shards each pair's episodes over the cluster
+        groups = [[k] for k in range(len(pairs))]
+        jobs = [EvalJob(p, (sc,), engine_mode) for p, sc in pairs]
+    ran: list[Any] = [None] * len(pairs)
+    for group, job_results in zip(groups, backend.run(jobs, on_progress), strict=True):
+        for k, result in zip(group, job_results, strict=True):
+            ran[k] = result
     results = []
-    for (result,) in backend.run(jobs, on_progress):
+    for result in ran:
         writer = _trajectory_sink(out, result.policy, result.scenario.name, mode)
         if writer is not None:
             with writer:
                 for episode, trajectory in result.trajectories.items():
                     writer.write(episode, trajectory)
         kept = {0: result.trajectories[0]} if keep_first and 0 in result.trajectories else {}
-        results.append(replace(result, trajectories=kept))
+        results.append(result.with_trajectories(kept))
     return results
 
 
@@ -260,7 +282,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         atomic_write_csv(out / "metrics.csv", result.header(), result.rows())
         atomic_write_json(out / "summary.json", result.summary())
         settings = _settings(
-            args, scenario_resolved=scenario.to_dict(), first_seed=scenario.seed,
+            args, backend, scenario_resolved=scenario.to_dict(), first_seed=scenario.seed,
             episodes_resolved=scenario.episodes, policy_max_torque=list(result.max_torque),
             **_output_facts(args.trajectories),
         )  # fmt: skip
@@ -380,7 +402,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
                 )
         seeds = {s.name: {"first_seed": s.seed, "episodes": s.episodes} for s in scenarios}
         settings = _settings(
-            args, policies=names, scenarios_resolved=[s.to_dict() for s in scenarios],
+            args, backend, policies=names, scenarios_resolved=[s.to_dict() for s in scenarios],
             seeds=seeds, **_output_facts(args.trajectories),
         )  # fmt: skip
         _write_card(out, "compare", settings, started)
@@ -491,7 +513,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         atomic_write_csv(out / "sweep.csv", tidy_header(), tidy_rows(results))
         if not args.no_figures:
             plot_heatmaps(results, args.policies, args.metrics, out.staging / "heatmaps")
-        settings = _settings(args, base_resolved=base.to_dict(), **_output_facts("none"))
+        settings = _settings(args, backend, base_resolved=base.to_dict(), **_output_facts("none"))
         _write_card(out, "sweep", settings, started)
     metric = args.metrics[0]
     rows = []
@@ -550,7 +572,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         claims = write_report(ex, out.staging, header)
         if args.video is not None:
             _reproduce_video(args, ex, out)
-        _write_card(out, "reproduce", _settings(args, dt_fine=ex.dt_fine), started)
+        _write_card(out, "reproduce", _settings(args, backend, dt_fine=ex.dt_fine), started)
     rows = [[c.row()[0], c.claim, c.reading, c.verdict] for c in claims]
     _say(args, text_table([CLAIM_HEADER[0], "claim", "reading", "verdict"], rows))
     _say(args, f"wrote {out.path}/report.md (+ report.html, figures/, claims.csv)")

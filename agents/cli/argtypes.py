@@ -53,14 +53,35 @@ def backend_name(text: str) -> str:
 backend_name.__name__ = "backend"
 
 
-def add_backend_options(p: argparse.ArgumentParser, *, shards: bool = True) -> None:
-    """Add ``--backend``, ``--address`` (and ``--shard-episodes`` if ``shards``) to ``p``."""
+def worker_count(text: str) -> int | str:
+    """An argparse ``type``: ``auto`` or an integer >= 1 (worker processes)."""
+    if text == "auto":
+        return text
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer >= 1, got {text!r}")
+    return value
+
+
+worker_count.__name__ = "workers"
+
+
+def add_backend_options(
+    p: argparse.ArgumentParser, *, shards: bool = True, workers: bool = True
+) -> None:
+    """Add ``--backend`` and ``--address`` to ``p``, and ``--shard-episodes``, ``--workers``.
+
+    ``--shard-episodes`` only if ``shards``, ``--workers`` only if ``workers``.
+    """
     p.add_argument(
         "--backend",
         type=backend_name,
         default="local",
         metavar="{local,ray}",
-        help="where the work runs: in this process, or as Ray tasks (needs the ray extra: "
+        help="where the work runs: on this machine, or as Ray tasks (needs the ray extra: "
         'pip install "two-link-arm[ray]") (default: local)',
     )
     p.add_argument(
@@ -71,6 +92,16 @@ def add_backend_options(p: argparse.ArgumentParser, *, shards: bool = True) -> N
         "ray://HOST:PORT (default: RAY_ADDRESS if set, else a new local Ray instance sized to "
         "this machine)",
     )
+    if workers:
+        p.add_argument(
+            "--workers",
+            type=worker_count,
+            default=None,
+            metavar="N",
+            help="with --backend local: worker processes of this machine, each running whole "
+            "evaluations with one thread (results do not depend on it), or 'auto': one per CPU (at "
+            "most 8) when there is enough work to pay for their start-up (default: auto)",
+        )
     if shards:
         p.add_argument(
             "--shard-episodes",

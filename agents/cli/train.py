@@ -100,7 +100,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="only write the across-seed summary of the seed_K/ runs in DIR",
     )
-    add_backend_options(p, shards=False)
+    add_backend_options(p, shards=False, workers=False)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
 

@@ -2,7 +2,8 @@
 
 A backend takes a list of :class:`EvalJob` (one policy on some scenarios, as one
 :func:`agents.eval.engine.evaluate_many` call) and returns each job's results. The local backend
-runs the jobs one after another in this process; the Ray backend
+runs the jobs in this process, or on a pool of worker processes of this machine (``workers``;
+each job whole in one worker, with one thread); the Ray backend
 (:mod:`agents.eval.distributed`, imported only when asked for) cuts them into shards of episodes
 and runs the shards as Ray tasks. Both give the same numbers for the same seeds::
 
@@ -17,6 +18,9 @@ This module never imports Ray.
 from __future__ import annotations
 
 import contextlib
+import math
+import os
+import pickle
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Final, Protocol
@@ -26,6 +30,12 @@ from two_link_env.scenarios import Scenario
 
 BACKENDS: Final = ("local", "ray")
 """Names accepted by :func:`open_backend` (``--backend``)."""
+MAX_AUTO_WORKERS: Final = 8
+"""Most worker processes ``workers="auto"`` starts (one per CPU up to this)."""
+POOL_MIN_STEPS: Final = 20_000
+"""Least work, in block steps (a scenario's steps per block of up to
+:data:`~agents.eval.engine.MAX_BLOCK` arms), for which ``workers="auto"`` starts a pool; below it
+the pool's start-up (about a second per worker) would cost more than it saves."""
 
 RAY_INSTALL_HINT: Final = 'pip install "two-link-arm[ray]"'
 
@@ -71,28 +81,174 @@ class Backend(Protocol):
         ...
 
 
+def job_steps(job: EvalJob) -> int:
+    """The work of ``job`` in block steps: each scenario's steps per block of arms it needs."""
+    from agents.eval.engine import MAX_BLOCK
+
+    size = job.max_block or MAX_BLOCK
+    return sum(sc.steps() * math.ceil(sc.episodes / size) for sc in job.scenarios)
+
+
+def workers_can_start() -> bool:
+    """Whether worker processes can start here.
+
+    They import the main script again by its file, so a program read from standard input
+    (``python - < file``) cannot have them.
+    """
+    import sys
+
+    main_file = getattr(sys.modules.get("__main__"), "__file__", None)
+    return main_file is None or os.path.exists(main_file)
+
+
+def auto_workers(jobs: Sequence[EvalJob]) -> int:
+    """Worker processes for ``workers="auto"``.
+
+    One per CPU (at most :data:`MAX_AUTO_WORKERS` and one per job), or 1 (this process) for less
+    than :data:`POOL_MIN_STEPS` of work.
+    """
+    if len(jobs) < 2 or sum(job_steps(j) for j in jobs) < POOL_MIN_STEPS:
+        return 1
+    if not workers_can_start():
+        return 1
+    return max(1, min(os.cpu_count() or 1, MAX_AUTO_WORKERS, len(jobs)))
+
+
+def _run_job(job: EvalJob) -> list[EvalResult]:
+    return evaluate_many(
+        job.policy,
+        job.scenarios,
+        metric_options=job.metric_options,
+        trajectories=job.trajectories,
+        max_block=job.max_block,
+    )
+
+
+def _worker_start() -> None:
+    """A pool worker: Ctrl-C is the parent's to handle, and every library gets one thread."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        import numba
+
+        numba.set_num_threads(1)
+    except ImportError:  # pragma: no cover - numba is a dependency
+        pass
+
+
+def _indexed_job(item: tuple[int, EvalJob]) -> tuple[int, list[EvalResult]]:
+    index, job = item
+    results = _run_job(job)
+    for result in results:  # the bootstrap intervals, computed in the worker (and cached)
+        result.summary()
+    return index, results
+
+
 class LocalBackend:
-    """Every job in this process, one after another (the engine's own batching)."""
+    """Every job on this machine: in this process, or on a pool of worker processes.
+
+    Args:
+        workers: Worker processes (``1``: every job in this process, one after another), or
+            ``"auto"`` (:func:`auto_workers`: one per CPU when the work is large enough to pay
+            for the pool's start-up). Each job runs whole in one worker, so the numbers do not
+            depend on the number of workers.
+
+    Raises:
+        ValueError: If ``workers`` is neither ``"auto"`` nor an integer >= 1.
+    """
 
     name = "local"
+
+    def __init__(self, workers: int | str = 1) -> None:
+        """See the class docstring."""
+        if workers != "auto" and (
+            not isinstance(workers, int) or isinstance(workers, bool) or workers < 1
+        ):
+            raise ValueError(f"workers must be 'auto' or an integer >= 1, got {workers!r}")
+        self.workers = workers
+        self.last_workers = 1
+        """Worker processes the last :meth:`run` used (1: this process)."""
+
+    def workers_for(self, jobs: Sequence[EvalJob]) -> int:
+        """How many worker processes :meth:`run` uses for ``jobs`` (1: this process)."""
+        if self.workers == "auto":
+            return auto_workers(jobs)
+        return max(1, min(int(self.workers), len(jobs)))
 
     def run(
         self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
     ) -> list[list[EvalResult]]:
-        """Run ``jobs`` with :func:`evaluate_many`."""
-        out = []
-        for job in jobs:
-            out.append(
-                evaluate_many(
-                    job.policy,
-                    job.scenarios,
-                    metric_options=job.metric_options,
-                    trajectories=job.trajectories,
-                    max_block=job.max_block,
-                    on_progress=on_progress,
+        """Run ``jobs`` with :func:`evaluate_many`, in job order.
+
+        Raises:
+            TypeError: With more than one worker, if a job's policy cannot be sent to a worker
+                (give it by name or as a :class:`~agents.eval.policies.NamedPolicy` of a
+                module-level factory).
+            RuntimeError: With more than one worker in a program read from standard input
+                (:func:`workers_can_start`).
+        """
+        workers = self.workers_for(jobs)
+        self.last_workers = workers
+        if workers == 1:
+            out = []
+            for job in jobs:
+                out.append(
+                    evaluate_many(
+                        job.policy,
+                        job.scenarios,
+                        metric_options=job.metric_options,
+                        trajectories=job.trajectories,
+                        max_block=job.max_block,
+                        on_progress=on_progress,
+                    )
                 )
+            return out
+        return self._run_pool(jobs, workers, on_progress)
+
+    @staticmethod
+    def _run_pool(
+        jobs: Sequence[EvalJob], workers: int, on_progress: Callable[[int], None] | None
+    ) -> list[list[EvalResult]]:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        if not workers_can_start():
+            raise RuntimeError(
+                "worker processes cannot start from a program read from standard input (they "
+                "import the main script by its file); run a file, or use workers=1"
             )
-        return out
+
+        for job in jobs:
+            try:
+                pickle.dumps(job.policy)
+            except Exception as exc:
+                raise TypeError(
+                    f"workers > 1 sends each policy to a worker process, and policy "
+                    f"{job.policy!r} cannot be sent ({type(exc).__name__}: {exc}); give it by "
+                    "name or as a NamedPolicy of a module-level factory, or use workers=1"
+                ) from None
+        # the longest jobs first, so that no worker is left with a long one at the end
+        order = sorted(range(len(jobs)), key=lambda i: -job_steps(jobs[i]))
+        results: list[list[EvalResult] | None] = [None] * len(jobs)
+        context = multiprocessing.get_context("spawn")
+        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start)
+        try:
+            futures = [pool.submit(_indexed_job, (i, jobs[i])) for i in order]
+            for future in as_completed(futures):
+                index, result = future.result()
+                results[index] = result
+                if on_progress is not None:
+                    on_progress(jobs[index].episodes())
+        except BaseException:
+            # Ctrl-C or a failed job: the other jobs' results are not wanted, so their workers
+            # stop now instead of finishing (they ignore Ctrl-C themselves)
+            pool.shutdown(wait=False, cancel_futures=True)
+            for child in multiprocessing.active_children():
+                child.terminate()
+            raise
+        pool.shutdown()
+        return [r for r in results if r is not None]
 
 
 def check_backend_name(name: str) -> None:
@@ -116,7 +272,11 @@ def import_ray() -> Any:
 
 @contextlib.contextmanager
 def open_backend(
-    name: str = "local", *, address: str | None = None, shard_episodes: int | None = None
+    name: str = "local",
+    *,
+    address: str | None = None,
+    shard_episodes: int | None = None,
+    workers: int | str | None = None,
 ) -> Iterator[Backend]:
     """The backend called ``name``, ready to run jobs; a Ray instance it started is stopped after.
 
@@ -127,9 +287,12 @@ def open_backend(
             running cluster; ``HOST:PORT`` or ``ray://...`` joins that one.
         shard_episodes: With ``"ray"``: episodes per shard (default: chosen from the work and
             the cluster's CPUs).
+        workers: With ``"local"``: worker processes of this machine, or ``"auto"`` (see
+            :class:`LocalBackend`; default 1, this process).
 
     Raises:
-        ValueError: For an unknown ``name``, or ``address``/``shard_episodes`` with ``"local"``.
+        ValueError: For an unknown ``name``, ``address``/``shard_episodes`` with ``"local"``,
+            ``workers`` with ``"ray"``, or a bad ``workers`` value.
         BackendUnavailableError: For ``"ray"`` without Ray installed.
     """
     check_backend_name(name)
@@ -138,8 +301,10 @@ def open_backend(
             raise ValueError("address is only used with backend 'ray'")
         if shard_episodes is not None:
             raise ValueError("shard_episodes is only used with backend 'ray'")
-        yield LocalBackend()
+        yield LocalBackend(1 if workers is None else workers)
         return
+    if workers is not None:
+        raise ValueError("workers is only used with backend 'local' (Ray schedules its own)")
     import_ray()
     from agents.eval import distributed
 
@@ -153,7 +318,10 @@ __all__ = [
     "BackendUnavailableError",
     "EvalJob",
     "LocalBackend",
+    "auto_workers",
     "check_backend_name",
     "import_ray",
+    "job_steps",
     "open_backend",
+    "workers_can_start",
 ]

@@ -215,6 +215,13 @@ class EvalResult:
             self.__dict__["_summary"] = cached
         return cached
 
+    def with_trajectories(self, trajectories: dict[int, Trajectory]) -> EvalResult:
+        """The same result keeping only ``trajectories`` (and its cached :meth:`summary`)."""
+        new = replace(self, trajectories=trajectories)
+        if "_summary" in self.__dict__:
+            new.__dict__["_summary"] = self.__dict__["_summary"]
+        return new
+
     def relabel(self, name: str) -> EvalResult:
         """The same result under another policy name (reports, tables)."""
         return replace(self, policy=name)
