@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from baselines.base import Controller, FloatArray, Pair, non_negative_pair, positive_pair
-from two_link_env.dynamics import gravity, mass_matrix
+from two_link_env.dynamics import gravity, mass_matrix, solve_mass_matrix
 from two_link_env.params import ArmParams
 
 
@@ -154,7 +154,7 @@ class PID(Controller):
         if self.anti_windup:
             excess = np.clip(tau, -self._max_torque, self._max_torque) - tau
             if self.inertia_scaled:
-                excess = np.linalg.solve(m, excess[..., None])[..., 0]
+                excess = solve_mass_matrix(q, excess, self.nominal)
             memory = memory + self.dt * excess / self._tt
         return tau, memory
 

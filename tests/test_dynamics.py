@@ -316,3 +316,17 @@ def test_bad_shapes_and_integration_settings_raise() -> None:
         dyn.rk4_step(np.zeros(4), np.zeros(2), 0.01, p, 0)
     with pytest.raises(TypeError, match="params must be ArmParams"):
         dyn.gravity(np.zeros(2), {"m1": 1.0})  # type: ignore[arg-type]
+
+
+def test_solve_mass_matrix_inverts_the_mass_matrix():
+    from two_link_env.dynamics import mass_matrix, solve_mass_matrix
+
+    rng = np.random.default_rng(7)
+    q = rng.uniform(-10, 10, (500, 2))
+    rhs = rng.normal(0, 100, (500, 2))
+    params = ArmParams(m1=0.7, m2=3.0, l1=1.2, l2=0.4)
+    x = solve_mass_matrix(q, rhs, params)
+    np.testing.assert_allclose(np.einsum("nij,nj->ni", mass_matrix(q, params), x), rhs, atol=1e-9)
+    assert solve_mass_matrix(q[0], rhs[0], params).shape == (2,)
+    with pytest.raises(ValueError, match=r"rhs must have shape \(\.\.\., 2\)"):
+        solve_mass_matrix(q, rhs[:, :1], params)

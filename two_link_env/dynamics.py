@@ -88,6 +88,12 @@ def trig_elements(q1, q2):
     return s1, s2, c2, s1 * c2 + c1 * s2
 
 
+def mass_solve_elements(m11, m12, m22, r1, r2):
+    """``M⁻¹ r`` for the symmetric ``M = [[m11, m12], [m12, m22]]``: the closed-form 2×2 inverse."""
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
+
+
 def acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2):
     """Joint accelerations ``q̈ = M⁻¹ (τ - c - G - b q̇)`` by the closed-form 2×2 inverse."""
     s1, s2, cos2, s12 = trig_elements(q1, q2)
@@ -96,8 +102,7 @@ def acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b
     g1, g2 = gravity_elements(s1, s12, m1, m2, l1, l2, g)
     r1 = tau1 - c1 - g1 - b1 * dq1
     r2 = tau2 - c2 - g2 - b2 * dq2
-    inv_det = 1.0 / (m11 * m22 - m12 * m12)
-    return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
+    return mass_solve_elements(m11, m12, m22, r1, r2)
 
 
 def inverse_dynamics_elements(q1, q2, dq1, dq2, ddq1, ddq2, m1, m2, l1, l2, g, b1, b2):
@@ -158,6 +163,7 @@ STEP_ELEMENTS = (
     mass_matrix_elements,
     coriolis_elements,
     gravity_elements,
+    mass_solve_elements,
     acceleration_elements,
     rk4_step_elements,
 )
@@ -202,6 +208,21 @@ def mass_matrix(q: ArrayLike, params: ArmParams) -> FloatArray:
     m11, m12, m22 = mass_matrix_elements(np.cos(q[..., 1]), m1, m2, l1, l2)
     m22 = np.broadcast_to(m22, m11.shape)
     return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
+
+
+def solve_mass_matrix(q: ArrayLike, rhs: ArrayLike, params: ArmParams) -> FloatArray:
+    """``M(q)⁻¹ rhs`` by the closed-form 2×2 inverse, shape ``(..., 2)``.
+
+    Args:
+        q: Joint angles (rad), shape ``(..., 2)``.
+        rhs: Right-hand side (e.g. torques, N·m), shape ``(..., 2)``.
+        params: Arm parameters.
+    """
+    q, rhs = _split(q, 2, "q"), _split(rhs, 2, "rhs")
+    m1, m2, l1, l2, _ = _p(params)
+    m11, m12, m22 = mass_matrix_elements(np.cos(q[..., 1]), m1, m2, l1, l2)
+    x1, x2 = mass_solve_elements(m11, m12, m22, rhs[..., 0], rhs[..., 1])
+    return np.stack(np.broadcast_arrays(x1, x2), -1)
 
 
 def coriolis(q: ArrayLike, dq: ArrayLike, params: ArmParams) -> FloatArray:
