@@ -549,6 +549,7 @@ def _evaluate_group(
                     per[s].trajectories[i] = block.trajectories[k]
             if on_progress is not None:
                 on_progress(len(chunk))
+            del block, metrics  # the next block's arrays must not meet this one's in memory
     finally:
         venv.close()
     return [c.result(name, limit, options) for c in per]
