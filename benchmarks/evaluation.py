@@ -15,7 +15,12 @@ Measured in one run, one core (``OMP_NUM_THREADS=1``, torch one thread):
 * the wall time of ``two-link-arm evaluate --policy ppo --scenario random-targets --episodes 500
   --trajectories none`` as a fresh process (target < 5 s);
 * the wall time of ``two-link-arm sweep`` over 11 mass scales x 11 amplitudes x 32 seeds for
-  every baseline but ``mpc`` and the shipped agent (target < 2 min);
+  every baseline but ``mpc`` and the shipped agent, in one process (``--workers 1``; target
+  < 2 min);
+* the wall time of the default ``two-link-arm compare`` (every default policy on the thesis's
+  scenarios, the random ones with 200 episodes, and their 200 N·m readings; figures included)
+  as a fresh process, with its default ``--workers auto`` (one worker process per CPU) and with
+  ``--workers 1`` (target < 30 s);
 * the peak resident memory of a 10 000-episode ``evaluate --trajectories none`` (target
   < 500 MB).
 
@@ -142,10 +147,21 @@ def main(argv: list[str] | None = None) -> int:
         wall_sweep, rc, err = cli(
             "sweep", "--policies", *policies, "--mass-scales", *scales, "--amplitudes", *amps,
             "--episodes", seeds, "--no-figures", "--out", str(Path(tmp) / "s"), "-q",
-            "--no-progress",
+            "--no-progress", "--workers", "1",
         )  # fmt: skip
         if rc != 0:
             raise RuntimeError(f"sweep failed: {err}")
+        compare = {}
+        for workers in ("auto", "1"):
+            extra = ["--episodes", "20"] if args.quick else []
+            wall, rc, err = cli(
+                "compare", "--out", str(Path(tmp) / f"c{workers}"), "-q", "--no-progress",
+                "--workers", workers, *extra,
+            )  # fmt: skip
+            if rc != 0:
+                raise RuntimeError(f"compare failed: {err}")
+            card = json.loads((Path(tmp) / f"c{workers}" / "run_card.json").read_text())
+            compare[workers] = {"wall_s": wall, "workers_used": card["settings"]["workers_used"]}
     sweep_episodes = len(policies) * len(scales) * len(amps) * int(seeds)
     memory = peak_memory_mb(1000 if args.quick else 10_000)
 
@@ -163,6 +179,7 @@ def main(argv: list[str] | None = None) -> int:
             "seeds": int(seeds),
         },
         "peak_rss_mb_10000_episodes": memory,
+        "cli_compare_default": compare,
     }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "evaluation.json").write_text(json.dumps(report, indent=2) + "\n")
@@ -185,6 +202,11 @@ def main(argv: list[str] | None = None) -> int:
         f"| `sweep`: {len(scales)} x {len(amps)} cells x {seeds} seeds x {len(policies)} "
         f"policies = {sweep_episodes} episodes | {wall_sweep:.1f} s | | | < 2 min |"
     )
+    for workers, c in compare.items():
+        lines.append(
+            f"| default `compare --workers {workers}` ({c['workers_used']} process(es), "
+            f"figures included; fresh process) | {c['wall_s']:.1f} s | | | < 30 s |"
+        )
     n_mem = 1000 if args.quick else 10_000
     lines.append(
         f"| peak memory of `evaluate --episodes {n_mem} --trajectories none` | {memory:.0f} MB "

@@ -99,8 +99,9 @@ def add_backend_options(
             default=None,
             metavar="N",
             help="with --backend local: worker processes of this machine, each running whole "
-            "evaluations with one thread (results do not depend on it), or 'auto': one per CPU (at "
-            "most 8) when there is enough work to pay for their start-up (default: auto)",
+            "evaluations with one thread (results do not depend on it), or 'auto': one per idle "
+            "CPU (CPUs less the load average, at most 8) when there is enough work to pay for "
+            "their start-up (default: auto)",
         )
     if shards:
         p.add_argument(

@@ -31,7 +31,7 @@ from two_link_env.scenarios import Scenario
 BACKENDS: Final = ("local", "ray")
 """Names accepted by :func:`open_backend` (``--backend``)."""
 MAX_AUTO_WORKERS: Final = 8
-"""Most worker processes ``workers="auto"`` starts (one per CPU up to this)."""
+"""Most worker processes ``workers="auto"`` starts (one per idle CPU up to this)."""
 POOL_MIN_STEPS: Final = 20_000
 """Least work, in block steps (a scenario's steps per block of up to
 :data:`~agents.eval.engine.MAX_BLOCK` arms), for which ``workers="auto"`` starts a pool; below it
@@ -101,17 +101,32 @@ def workers_can_start() -> bool:
     return main_file is None or os.path.exists(main_file)
 
 
+def idle_cpus() -> int:
+    """CPUs not busy with other work.
+
+    The CPU count less the 1-minute load average, rounded (at least 1; the CPU count where the
+    load is unknown).
+    """
+    cpus = os.cpu_count() or 1
+    try:
+        load = os.getloadavg()[0]
+    except (AttributeError, OSError):  # pragma: no cover - no load average on this platform
+        return cpus
+    return max(1, min(cpus, int(cpus - load + 0.5)))
+
+
 def auto_workers(jobs: Sequence[EvalJob]) -> int:
     """Worker processes for ``workers="auto"``.
 
-    One per CPU (at most :data:`MAX_AUTO_WORKERS` and one per job), or 1 (this process) for less
-    than :data:`POOL_MIN_STEPS` of work.
+    One per idle CPU (:func:`idle_cpus`; at most :data:`MAX_AUTO_WORKERS` and one per job): on
+    a machine whose other work holds its cores, more processes than free cores only add their
+    start-up. 1 (this process) for less than :data:`POOL_MIN_STEPS` of work.
     """
     if len(jobs) < 2 or sum(job_steps(j) for j in jobs) < POOL_MIN_STEPS:
         return 1
     if not workers_can_start():
         return 1
-    return max(1, min(os.cpu_count() or 1, MAX_AUTO_WORKERS, len(jobs)))
+    return max(1, min(idle_cpus(), MAX_AUTO_WORKERS, len(jobs)))
 
 
 def _run_job(job: EvalJob) -> list[EvalResult]:
@@ -150,7 +165,7 @@ class LocalBackend:
 
     Args:
         workers: Worker processes (``1``: every job in this process, one after another), or
-            ``"auto"`` (:func:`auto_workers`: one per CPU when the work is large enough to pay
+            ``"auto"`` (:func:`auto_workers`: one per idle CPU when the work is large enough to pay
             for the pool's start-up). Each job runs whole in one worker, so the numbers do not
             depend on the number of workers.
 
@@ -320,6 +335,7 @@ __all__ = [
     "LocalBackend",
     "auto_workers",
     "check_backend_name",
+    "idle_cpus",
     "import_ray",
     "job_steps",
     "open_backend",
