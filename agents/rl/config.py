@@ -347,6 +347,41 @@ class ShapingConfig:
             raise ConfigError(f"{where}.action_scale: must be in (0, 1]")
         return cls(**kw)
 
+    def env_action(self, action: Any) -> NDArray[np.float64]:
+        """The env action for policy output(s) ``(..., 2)``: clipped to [-1, 1], scaled."""
+        return np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.action_scale
+
+    def shaped_reward(
+        self,
+        reward: Any,
+        error: Any,
+        action: NDArray[np.float64],
+        prev_action: NDArray[np.float64],
+    ) -> NDArray[np.float64]:
+        """The env's reward plus the precision bonus, minus the action-rate penalty.
+
+        Works on one arm (``reward`` a number, the others ``(2,)``) or a batch (``reward``
+        ``(n,)``, the others ``(n, 2)``).
+
+        Args:
+            reward: The env's reward(s) for the step.
+            error: Tracking error ``e = q - qd`` (rad) of the post-step observation(s).
+            action: The env action(s) of the step (:meth:`env_action`).
+            prev_action: The env action(s) of the step before (zeros after a reset).
+
+        Returns:
+            The shaped reward(s), float64, of the shape of ``reward``.
+        """
+        out = np.asarray(reward, dtype=np.float64)
+        if self.precision_weight > 0:
+            e = np.asarray(error, dtype=np.float64)
+            norm = np.sqrt(np.sum(e * e, axis=-1))
+            out = out + self.precision_weight * np.exp(-norm / self.precision_scale)
+        if self.action_rate_weight > 0:
+            da = action - prev_action
+            out = out - self.action_rate_weight * np.sum(da * da, axis=-1)
+        return out
+
 
 @dataclass(frozen=True, slots=True)
 class EvalConfig:

@@ -267,8 +267,7 @@ def _training_wrapper_class() -> type:
             return self.features.apply(np.asarray(self.venv.reset(), dtype=np.float32))
 
         def step_async(self, actions: np.ndarray) -> None:
-            a = np.clip(np.asarray(actions, dtype=np.float64), -1.0, 1.0)
-            self.action = a * self.shaping.action_scale
+            self.action = self.shaping.env_action(actions)
             self.venv.step_async(self.action)
 
         def step_wait(self) -> Any:
@@ -280,14 +279,7 @@ def _training_wrapper_class() -> type:
                 if term is not None:
                     err[i] = term[ERROR]
                     infos[i]["terminal_observation"] = self.features.apply(term)
-            w = self.shaping.precision_weight
-            if w > 0:
-                norm = np.sqrt(np.sum(err * err, axis=1))
-                rewards = rewards + w * np.exp(-norm / self.shaping.precision_scale)
-            wr = self.shaping.action_rate_weight
-            if wr > 0:
-                da = self.action - self.prev_action
-                rewards = rewards - wr * np.sum(da * da, axis=1)
+            rewards = self.shaping.shaped_reward(rewards, err, self.action, self.prev_action)
             self.prev_action = np.where(np.asarray(dones)[:, None], 0.0, self.action)
             return self.features.apply(obs), rewards.astype(np.float32), dones, infos
 
