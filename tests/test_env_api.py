@@ -481,7 +481,7 @@ def test_info_values_are_numpy_values_with_a_dtype() -> None:
 
 
 def test_torchrl_default_info_reader_reads_every_info_key() -> None:
-    """Runs where torchrl is installed (it is not a dev dependency); skipped otherwise."""
+    """torchrl is a dev dependency; skipped only where it is not installed."""
     pytest.importorskip("torchrl")
     from torchrl.envs import GymEnv
     from torchrl.envs.gym_like import default_info_dict_reader

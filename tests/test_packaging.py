@@ -39,6 +39,7 @@ def wheel_venv(tmp_path_factory: pytest.TempPathFactory) -> Path:
     for pkg in ("two_link_env/__init__.py", "baselines/__init__.py", "agents/__init__.py"):
         assert pkg in names
     assert "two_link_env/py.typed" in names
+    assert "agents/configs/zoo/ppo.yml" in names  # python -m rl_zoo3.train --conf-file
     assert not any(n.startswith("tests/") for n in names)
     env_dir = tmp / "venv"
     venv.EnvBuilder(with_pip=False).create(env_dir)

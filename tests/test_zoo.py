@@ -1,0 +1,224 @@
+"""rl-zoo3: the shipped zoo file trains what ``two-link-arm train`` trains, for real."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+import two_link_env  # noqa: F401  (registers the env)
+from agents.rl import config as cfg
+from agents.rl import envs
+from agents.rl.zoo import ZOO_CONFIG, TrainingEnvWrapper, export_zoo_agent, read_zoo_yaml
+from two_link_env.observation import OBS_DIM
+from two_link_env.simulation import EnvConfig
+
+ENV_ID = "TwoLinkArm-v0"
+WRAPPER = "agents.rl.zoo.TrainingEnvWrapper"
+
+# Keys of the zoo file that are not PPO keywords (each handled by rl-zoo3's ExperimentManager).
+ZOO_KEYS = {"n_envs", "n_timesteps", "policy", "env_kwargs", "env_wrapper", "normalize",
+            "policy_kwargs"}  # fmt: skip
+
+
+def zoo_body() -> dict:
+    data = yaml.safe_load(ZOO_CONFIG.read_text(encoding="utf-8"))
+    assert list(data) == [ENV_ID]
+    return data[ENV_ID]
+
+
+def wrapper_kwargs(body: dict) -> dict:
+    (entry,) = body["env_wrapper"]
+    (name, kwargs) = next(iter(entry.items()))
+    assert name == WRAPPER
+    return kwargs
+
+
+def test_zoo_file_holds_the_default_configs_env_features_shaping_and_ppo_keywords() -> None:
+    body = zoo_body()
+    default = cfg.default_config()
+    assert set(body) <= ZOO_KEYS | set(cfg.PPO_KWARGS)
+    assert body["n_envs"] == default.n_envs
+    assert body["n_timesteps"] == default.n_timesteps
+    assert body["policy"] == default.policy
+    assert EnvConfig.from_dict(body["env_kwargs"]) == cfg.resolve_env_config(default)
+    wrapped = TrainingEnvWrapper(gym.make(ENV_ID, **body["env_kwargs"]), **wrapper_kwargs(body))
+    assert wrapped.features == default.features
+    assert wrapped.shaping == default.shaping
+    assert cfg.NormalizeConfig.from_dict(body["normalize"], "zoo") == default.normalize
+    assert {k: v for k, v in body.items() if k in cfg.PPO_KWARGS} == default.ppo
+
+
+def _zoo_style_venv(env_kwargs: dict, kwargs: dict, n: int, seed: int):
+    """What rl-zoo3 builds: SB3's make_vec_env over gym.make, Monitor, then the env_wrapper."""
+    from stable_baselines3.common.env_util import make_vec_env
+
+    return make_vec_env(
+        ENV_ID, n_envs=n, seed=seed, env_kwargs=env_kwargs,
+        wrapper_class=TrainingEnvWrapper, wrapper_kwargs=kwargs,
+    )  # fmt: skip
+
+
+SCALED = {"precision_weight": 0.7, "precision_scale": 0.1, "action_scale": 0.5,
+          "action_rate_weight": 2.0}  # fmt: skip
+
+
+@pytest.mark.parametrize("shaping", [None, SCALED], ids=["default-config", "scaled-actions"])
+def test_single_env_wrapper_matches_the_training_venv_on_the_same_seed(shaping) -> None:
+    body = zoo_body()
+    kwargs = dict(wrapper_kwargs(body))
+    config = cfg.default_config()
+    if shaping is not None:
+        kwargs["shaping"] = shaping
+        config = config.replace(shaping=cfg.ShapingConfig.from_dict(shaping, "test"))
+    n, seed = 2, 7
+    # The training path of `two-link-arm train`, without its normalization (VecNormalize.venv).
+    train_venv, backend = envs.make_training_venv(
+        config, cfg.resolve_env_config(config), seed, n, backend="native"
+    )
+    assert backend == "native"
+    vector = train_venv.venv
+    single = _zoo_style_venv(body["env_kwargs"], kwargs, n, seed)
+    assert single.observation_space.shape == vector.observation_space.shape
+    assert vector.observation_space.shape == (OBS_DIM + config.features.n_extra,)
+    np.testing.assert_array_equal(single.reset(), vector.reset())
+    rng = np.random.default_rng(3)
+    done_arms = set()
+    for _ in range(1010):  # past the 1000-step time limit: the autoreset is compared too
+        action = rng.uniform(-1.5, 1.5, size=(n, 2)).astype(np.float32)
+        obs_s, rew_s, done_s, info_s = single.step(action)
+        obs_v, rew_v, done_v, info_v = vector.step(action)
+        np.testing.assert_array_equal(obs_s, obs_v)
+        np.testing.assert_array_equal(done_s, done_v)
+        # The same float64 shaping; the VecEnv rounds the env's reward to float32 first.
+        np.testing.assert_allclose(rew_s, rew_v, rtol=1e-6, atol=1e-6)
+        for i in np.flatnonzero(done_v):
+            np.testing.assert_array_equal(
+                info_s[i]["terminal_observation"], info_v[i]["terminal_observation"]
+            )
+            done_arms.add(int(i))
+    assert done_arms == set(range(n))  # every arm ended an episode (time limit or divergence)
+
+
+def test_wrapper_refuses_another_env_and_bad_sections() -> None:
+    env = gym.make(ENV_ID)
+    with pytest.raises(ValueError, match=r"observations of shape \(16,\)"):
+        TrainingEnvWrapper(gym.make("CartPole-v1"))
+    with pytest.raises(ValueError, match="error_scale"):
+        TrainingEnvWrapper(env, features={"error_scale": [0.1]})
+    with pytest.raises(ValueError, match=r"shaping\.action_scale"):
+        TrainingEnvWrapper(env, shaping={"action_scale": 2.0})
+    with pytest.raises(TypeError, match="features must be a mapping"):
+        TrainingEnvWrapper(env, features=[0.1])
+
+
+def test_wrapper_without_sections_is_the_env_itself() -> None:
+    plain = gym.make(ENV_ID, task="random")
+    wrapped = TrainingEnvWrapper(gym.make(ENV_ID, task="random"))
+    np.testing.assert_array_equal(wrapped.reset(seed=4)[0], plain.reset(seed=4)[0])
+    a = np.array([0.3, -2.0], dtype=np.float32)
+    obs_w, r_w, *_ = wrapped.step(a)
+    obs_p, r_p, *_ = plain.step(a)
+    np.testing.assert_array_equal(obs_w, obs_p)
+    assert r_w == r_p
+
+
+def test_zoo_run_files_are_read_without_any_python_tag_but_ordered_dict(tmp_path) -> None:
+    good = tmp_path / "config.yml"
+    good.write_text(
+        "!!python/object/apply:collections.OrderedDict\n- - - n_envs\n    - 2\n  - - policy\n"
+        "    - MlpPolicy\n"
+    )
+    assert read_zoo_yaml(good) == {"n_envs": 2, "policy": "MlpPolicy"}
+    evil = tmp_path / "evil.yml"
+    evil.write_text("!!python/object/apply:os.system ['echo owned']\n")
+    with pytest.raises(ValueError, match="cannot read rl-zoo3 file"):
+        read_zoo_yaml(evil)
+
+
+def test_export_refuses_a_run_with_another_env_wrapper(tmp_path) -> None:
+    run = tmp_path / "ppo" / f"{ENV_ID}_1"
+    (run / ENV_ID).mkdir(parents=True)
+    (run / f"{ENV_ID}.zip").write_bytes(b"not read: the config is refused first")
+    (run / ENV_ID / "config.yml").write_text(
+        yaml.safe_dump({"env_wrapper": ["rl_zoo3.wrappers.TimeFeatureWrapper"]})
+    )
+    with pytest.raises(ValueError, match="TimeFeatureWrapper"):
+        export_zoo_agent(run, tmp_path / "agent")
+    with pytest.raises(FileNotFoundError, match="rl-zoo3 model not found"):
+        export_zoo_agent(run, tmp_path / "agent", best=True)
+
+
+def _zoo(module: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "TWO_LINK_ARM_TORCH_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    return subprocess.run(
+        [sys.executable, "-m", module, "--algo", "ppo", "--env", ENV_ID,
+         "--gym-packages", "two_link_env", "--num-threads", "1", *args],
+        cwd=cwd, env=env, capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+
+
+@pytest.mark.slow
+def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None:
+    import torch
+    from stable_baselines3 import PPO
+
+    import agents
+
+    logs = tmp_path / "logs"
+    train = _zoo(
+        "rl_zoo3.train", "--conf-file", str(ZOO_CONFIG), "-n", "2048", "--seed", "0",
+        "--eval-freq", "-1", "-f", str(logs), "-params", "n_envs:2", cwd=tmp_path,
+    )  # fmt: skip
+    assert train.returncode == 0, train.stderr[-3000:]
+    run = logs / "ppo" / f"{ENV_ID}_1"
+    default = cfg.default_config()
+    n_obs = OBS_DIM + default.features.n_extra
+
+    # The model the zoo trained: the project's feature observation and PPO settings.
+    model = PPO.load(run / f"{ENV_ID}.zip", device="cpu")
+    assert model.num_timesteps == 2048
+    assert model.n_envs == 2
+    assert model.observation_space.shape == (n_obs,)
+    for key, value in default.ppo.items():
+        got = getattr(model, key)
+        assert (got(1.0) if callable(got) else got) == value, key
+    assert model.policy_kwargs == cfg.sb3_kwargs(default)["policy_kwargs"]
+    assert model.policy_kwargs["activation_fn"] is torch.nn.Tanh
+    saved = read_zoo_yaml(run / ENV_ID / "config.yml")
+    assert saved["env_wrapper"] == zoo_body()["env_wrapper"]
+    with (run / ENV_ID / "vecnormalize.pkl").open("rb") as fh:
+        import pickle
+
+        vecnormalize = pickle.load(fh)
+    assert vecnormalize.obs_rms.mean.shape == (n_obs,)
+    assert (vecnormalize.clip_obs, vecnormalize.gamma) == (10.0, default.gamma)
+
+    enjoy = _zoo(
+        "rl_zoo3.enjoy", "-f", str(logs), "--no-render", "--deterministic", "-n", "1010",
+        cwd=tmp_path,
+    )  # fmt: skip
+    assert enjoy.returncode == 0, enjoy.stderr[-3000:]
+    assert "Loading running average" in enjoy.stdout
+    lengths = [int(m) for m in re.findall(r"Episode Length (\d+)", enjoy.stdout)]
+    assert lengths, enjoy.stdout[-2000:]
+    assert all(1 <= n <= 1000 for n in lengths)
+
+    # The zoo run as a project agent: the same actions as the zoo's model on the same input.
+    agent = agents.load(export_zoo_agent(run, tmp_path / "agent"))
+    assert agent.meta["num_timesteps"] == 2048
+    assert agent.max_torque == (200.0, 200.0)
+    env = gym.make(ENV_ID, **zoo_body()["env_kwargs"])
+    obs, _ = env.reset(seed=5)
+    features = cfg.FeatureConfig.from_dict(wrapper_kwargs(zoo_body())["features"], "zoo")
+    expected, _ = model.predict(
+        vecnormalize.normalize_obs(features.apply(obs)[None]), deterministic=True
+    )
+    np.testing.assert_allclose(agent.predict(obs)[0], np.clip(expected[0], -1, 1), atol=1e-6)
