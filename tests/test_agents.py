@@ -146,6 +146,7 @@ def tiny_run(tmp_path_factory):
     return out
 
 
+@pytest.mark.slow
 def test_short_run_writes_everything(tiny_run):
     for name in ("model.zip", "vecnormalize.pkl", "agent.json", "config.yml", "run_card.json"):
         assert (tiny_run / name).is_file(), name
@@ -191,6 +192,7 @@ def test_loaded_agent_acts_like_the_in_memory_agent(tiny_run):
         agent.predict(np.zeros(15, dtype=np.float32))
 
 
+@pytest.mark.slow
 def test_training_evaluation_is_the_engines_evaluation(tiny_run):
     """The run card's last evaluation is exactly `evaluate` of the saved final agent."""
     from agents.eval.engine import evaluate
@@ -219,6 +221,7 @@ def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path):
     assert (other / "precious.txt").read_text() == "keep"
 
 
+@pytest.mark.slow
 def test_interrupt_saves_a_checkpoint_and_resume_continues(tmp_path):
     config = cfg.config_from_dict(TINY, "tiny")
     out = tmp_path / "run"
@@ -328,6 +331,7 @@ def test_mismatched_agent_raises_value_error(tiny_run, tmp_path):
         ppo.load(agent)
 
 
+@pytest.mark.slow
 def test_importing_agents_does_not_import_torch():
     code = textwrap.dedent(
         """

@@ -413,6 +413,7 @@ def test_policies_run_on_the_observation_alone(name):
     np.testing.assert_array_equal(opaque, full)
 
 
+@pytest.mark.slow
 def test_baselines_import_no_ml_framework():
     code = (
         "import sys, baselines; "

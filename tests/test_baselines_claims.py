@@ -178,6 +178,7 @@ def test_boundary_layer_at_default_dt_keeps_tracking_and_removes_chattering(nomi
     assert np.all(bl.torque_variation() * 100 < smc.torque_variation())
 
 
+@pytest.mark.slow
 def test_thesis_boundary_layer_works_only_where_the_discrete_condition_holds():
     """Thesis Φ = 0.01: at dt = 0.01 (K dt/Φ = 10) it chatters exactly like sign; at
     dt = 0.0005 (K dt/Φ = 0.5, the condition holds) it tracks like sign (IAE within 2 %) with
@@ -298,6 +299,7 @@ def test_heavy_plant_thesis_gains_fail():
         assert np.max(run.final_error(2.0)) > 1.0, name
 
 
+@pytest.mark.slow
 def test_heavy_plant_designed_gains_succeed_where_sampling_allows(design):
     """The designed gains (several thousand rad/s²) with φ = sign: within 0.02 rad and staying
     at dt = 0.001. At the default dt = 0.01 the sampled sign law's ripple (about the effective
@@ -351,6 +353,7 @@ def test_sinusoidal_disturbance_default_dt():
     assert err["pid"][1] > BAND  # the PID leaves the 0.02 band under this disturbance
 
 
+@pytest.mark.slow
 def test_sinusoidal_disturbance_where_the_layer_condition_holds():
     """At dt = 0.001, where the thesis's own Φ = 0.01 satisfies K dt/Φ <= 1 (r = 1, 0.4), both
     SMCs (smc-bl with the thesis Φ) beat the PID on joint 2 by more than an order of magnitude.

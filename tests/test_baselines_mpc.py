@@ -133,6 +133,7 @@ def test_missing_casadi_is_a_one_line_install_hint(monkeypatch):
     assert str(info.value) == INSTALL_HINT
 
 
+@pytest.mark.slow
 def test_importing_baselines_does_not_import_casadi():
     code = "import sys, baselines; sys.exit(1 if 'casadi' in sys.modules else 0)"
     subprocess.run([sys.executable, "-c", code], check=True, cwd=Path(__file__).parents[1])

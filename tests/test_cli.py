@@ -109,6 +109,7 @@ def test_compare_gives_every_policy_the_same_episodes(tiny):
     assert not np.array_equal(trs[0][0].qd, trs[0][1].qd)
 
 
+@pytest.mark.slow
 def test_compare_cli(tmp_path, tiny, capsys):
     out = tmp_path / "cmp"
     code = cli.main(["compare", "--policies", "pid", "smc", "--scenarios", tiny,
@@ -146,6 +147,7 @@ def test_compare_cli(tmp_path, tiny, capsys):
     assert len(read_csv(out / "metrics.csv")) == 1 + 2 * 2
 
 
+@pytest.mark.slow
 def test_sweep_cli(tmp_path, tiny):
     out = tmp_path / "sw"
     code = cli.main(["sweep", "--policies", "pid", "smc-bl", "--scenario", tiny,

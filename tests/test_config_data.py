@@ -146,6 +146,7 @@ def env_configs(draw: st.DrawFn) -> EnvConfig:
 # --------------------------------------------------------------------------- valid data
 
 
+@pytest.mark.slow
 @BOUNDED
 @given(env_configs())
 def test_config_to_yaml_and_back_is_the_identity(config: EnvConfig) -> None:
@@ -265,6 +266,7 @@ def _named_keys(path: tuple) -> list[str]:
     return [keys[0], keys[-1]] if keys else []
 
 
+@pytest.mark.slow
 @settings(BOUNDED, max_examples=300)
 @given(env_configs(), st.data())
 def test_invalid_data_raises_naming_the_key(config: EnvConfig, data: st.DataObject) -> None:

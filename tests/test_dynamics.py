@@ -63,6 +63,7 @@ def _symbolic_model():
     )
 
 
+@pytest.mark.slow
 def test_symbolic_rederivation_matches_closed_forms() -> None:
     mass_f, cor_f, grav_f = _symbolic_model()
     for p in PARAMS:
@@ -163,6 +164,7 @@ def test_energy_drift_at_defaults() -> None:
     assert _passive_energy_drift(0.01, 2) < 1.0e-4
 
 
+@pytest.mark.slow
 def test_energy_drift_with_fine_substeps() -> None:
     """16 substeps (h = 0.625 ms): measured 1.7e-8 J."""
     assert _passive_energy_drift(0.01, 16) < 1.0e-7

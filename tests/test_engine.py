@@ -80,6 +80,7 @@ def test_batched_equals_sequential_for_every_policy(scenario_name):
                     assert got == want or (np.isnan(got) and np.isnan(want)), (name, metric, j)
 
 
+@pytest.mark.slow
 def test_block_size_and_trajectory_choice_do_not_change_numbers():
     scenario = get_scenario("random-masses").with_overrides(episodes=37)
     a = evaluate("smc-bl", scenario, trajectories="none")
@@ -142,6 +143,7 @@ def test_ppo_actions_do_not_depend_on_the_batch():
     np.testing.assert_array_equal(agent.predict(obs[5:300])[0], batch[5:300])
 
 
+@pytest.mark.slow
 def test_summary_has_intervals():
     result = evaluate("pid", get_scenario("random-masses").with_overrides(episodes=40))
     s = result.summary()

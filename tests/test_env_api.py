@@ -480,6 +480,7 @@ def test_info_values_are_numpy_values_with_a_dtype() -> None:
     assert diverged_seen
 
 
+@pytest.mark.slow
 def test_torchrl_default_info_reader_reads_every_info_key() -> None:
     """torchrl is a dev dependency; skipped only where it is not installed."""
     pytest.importorskip("torchrl")

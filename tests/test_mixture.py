@@ -141,6 +141,7 @@ def test_mixture_groups_keep_their_own_settings():
     venv.close()
 
 
+@pytest.mark.slow
 def test_tiny_mixture_training_run(tmp_path):
     from agents.rl.agent import load
 

@@ -88,6 +88,7 @@ def test_console_script_is_installed(wheel_venv: Path, tmp_path: Path) -> None:
     assert "compare" in proc.stdout
 
 
+@pytest.mark.slow
 def test_import_registers_and_imports_nothing_heavy() -> None:
     """Importing the packages pulls in no ML, plotting or rendering library.
 

@@ -247,6 +247,7 @@ REFUSED: list[str] = []
 """Messages of the configurations refused at construction (inspected while writing the tests)."""
 
 
+@pytest.mark.slow
 @bounded("random_configs")
 @given(spec=config_specs(), seed=st.integers(0, 2**32 - 1))
 def test_random_configs_are_refused_or_keep_observations_and_rewards_finite(
@@ -506,6 +507,7 @@ SINGLE_KW = {
 }
 
 
+@pytest.mark.slow
 @bounded("rejected_single")
 @given(
     prefix=st.integers(0, 140),
@@ -532,6 +534,7 @@ def test_a_rejected_call_leaves_the_single_env_exactly_as_it_was(prefix, bad, se
     np.testing.assert_array_equal(env.reset()[0], twin.reset()[0])
 
 
+@pytest.mark.slow
 @bounded("rejected_vector")
 @given(
     prefix=st.integers(0, 30),

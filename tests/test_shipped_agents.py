@@ -76,10 +76,11 @@ def test_random_disturbance_scenario():
     ("name", "scenario"),
     [
         ("ppo", "random-targets"),
-        ("ppo-robust", "random-targets"),
-        ("ppo-robust", "random-masses"),
-        ("ppo-robust", "tracking"),
-        ("ppo-robust", "random-disturbance"),
+        # About a second each: the fast loop checks one agent, CI all of them.
+        pytest.param("ppo-robust", "random-targets", marks=pytest.mark.slow),
+        pytest.param("ppo-robust", "random-masses", marks=pytest.mark.slow),
+        pytest.param("ppo-robust", "tracking", marks=pytest.mark.slow),
+        pytest.param("ppo-robust", "random-disturbance", marks=pytest.mark.slow),
     ],
 )
 def test_shipped_agent_succeeds_where_it_claims(name, scenario):

@@ -41,6 +41,7 @@ def test_quick_benchmark_writes_json_and_table(tmp_path: Path) -> None:
     assert not list(tmp_path.glob(".*"))  # atomic writes leave no temporary files
 
 
+@pytest.mark.slow
 def test_bad_cli_input_exits_2_with_one_line(tmp_path: Path) -> None:
     res = subprocess.run(
         [sys.executable, "-m", "benchmarks.run", "--repeats", "0", "--out", str(tmp_path)],

@@ -121,7 +121,10 @@ def test_identical_to_sync_vector_env(mode: str, max_speed: float) -> None:
         assert native.unwrapped._batch.diverged.any() or dones > 2 * n
 
 
-@pytest.mark.parametrize(("n", "steps", "limit"), [(4, 75, 30), (2 * BLOCK + 7, 25, 10)])
+@pytest.mark.parametrize(
+    ("n", "steps", "limit"),
+    [(4, 75, 30), pytest.param(2 * BLOCK + 7, 25, 10, marks=pytest.mark.slow)],  # 263 arms: 3 s
+)
 def test_arm_i_equals_single_env_seeded_s_plus_i(n: int, steps: int, limit: int) -> None:
     """Arm i of a vector env seeded s == gym.make env reset with seed s + i, across autoresets.
 
@@ -352,6 +355,7 @@ def _flatten(x) -> np.ndarray:
 
 
 @pytest.mark.parametrize("mode", ["disable_jit", "no_numba"])
+@pytest.mark.slow
 def test_interpreted_path_matches_compiled(mode: str) -> None:
     """Interpreted (NUMBA_DISABLE_JIT=1, or Numba not installed), the same code gives the same
     rollouts bit for bit: the kernel's polynomial sincos is swapped in there too (libm's would

@@ -59,6 +59,7 @@ def mp4_frames(path, size):
     return out.stderr.decode(errors="replace"), list(frames)
 
 
+@pytest.mark.slow
 def test_writes_mp4_and_gif_next_to_the_stem(clip):
     assert [p.name for p in clip] == ["clip.mp4", "clip.gif"]
     assert all(p.stat().st_size > 0 for p in clip)
@@ -177,6 +178,7 @@ def test_missing_extra_is_a_one_line_install_hint(results, tmp_path, monkeypatch
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_importing_the_module_imports_no_video_dependency():
     code = (
         "import sys, agents.eval, agents.eval.video\n"
