@@ -27,11 +27,12 @@ EXIT_USAGE = 2
 EXIT_INTERRUPTED = 130
 
 DESCRIPTION = textwrap.fill(
-    "Train PPO (stable-baselines3) on TwoLinkArm-v0 from a zoo-style YAML config (default: the "
-    "tuned agents/configs/ppo_two_link_arm.yaml). Writes into --out: run_card.json, config.yml, "
-    "the final agent (model.zip, vecnormalize.pkl, policy.npz, agent.json), best/ (best "
-    "evaluation), checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) or "
-    "use it as policy ppo:DIR/model.zip.",
+    "Train PPO (stable-baselines3) on TwoLinkArm-v0 from an experiment config in the project's "
+    "YAML format (default: the tuned agents/configs/ppo_two_link_arm.yaml; rl-zoo3 does not read "
+    "this format, its file is agents/configs/zoo/ppo.yml). Writes into --out: run_card.json, "
+    "config.yml, the final agent (model.zip, vecnormalize.pkl, policy.npz, agent.json), best/ "
+    "(best evaluation), checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) "
+    "or use it as policy ppo:DIR/model.zip.",
     width=79,
 )
 
@@ -66,7 +67,7 @@ def _seed(text: str) -> int:
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the ``train`` options to ``p``."""
     p.add_argument("--algo", default="ppo", choices=["ppo"], help="algorithm")
-    p.add_argument("--config", default=None, metavar="FILE", help="experiment YAML (zoo-style)")
+    p.add_argument("--config", default=None, metavar="FILE", help="experiment config (YAML)")
     p.add_argument(
         "--timesteps", type=_timesteps, default=None, metavar="N", help="total env steps"
     )

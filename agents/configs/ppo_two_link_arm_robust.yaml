@@ -1,5 +1,5 @@
-# ppo-robust: PPO trained on a task mixture, for the whole job (zoo-style, SB3 PPO keywords one
-# to one; agents/rl/config.py documents every key). Every arm sees a randomized plant (both
+# ppo-robust: PPO trained on a task mixture, for the whole job (the project's config format for
+# `two-link-arm train`, SB3 PPO keywords one to one; agents/rl/config.py documents every key). Every arm sees a randomized plant (both
 # masses scaled by U(0.5, 2) per episode) and torque disturbances (per joint a sinusoid of
 # U(0, 2) N.m at U(0.2, 2) Hz, random phase, plus a step of U(-2, 2) N.m at U(0, 8) s); the arms
 # are split into groups by task: random set points, minimum-jerk moves between random points,

@@ -1,7 +1,7 @@
-"""Experiment configuration for PPO on ``TwoLinkArm-v0``: a zoo-style YAML, validated.
+"""PPO experiment configs for ``TwoLinkArm-v0``: the YAML that ``two-link-arm train`` reads.
 
-A config file follows rl-baselines3-zoo's layout: one top-level key, the env id, whose entries
-are the experiment settings plus stable-baselines3's ``PPO`` keyword arguments **one to one**::
+A config file has one top-level key, the env id, whose entries are the experiment settings plus
+stable-baselines3's ``PPO`` keyword arguments **one to one**::
 
     TwoLinkArm-v0:
       n_envs: 16
@@ -18,10 +18,13 @@ are the experiment settings plus stable-baselines3's ``PPO`` keyword arguments *
       n_steps: 256
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -1.0}
 
-Differences from the zoo, all deliberate: schedules and ``policy_kwargs`` are structured data
-(never strings passed to ``eval``); every key is checked and an unknown key is an error naming
-the file and the key; numbers written as strings (PyYAML reads ``3e-4`` as a string) are
-rejected with a hint. This module imports neither torch nor stable-baselines3; the
+This is the project's own format, not rl-baselines3-zoo's, although both are keyed by the env
+id: ``scenario``, ``env_mixture``, ``features``, ``shaping``, ``eval`` and ``checkpoint_freq``
+are this trainer's keys, and schedules and ``policy_kwargs`` are structured data (never strings
+passed to ``eval``). rl-zoo3 reads its own file, ``agents/configs/zoo/ppo.yml``
+(:mod:`agents.rl.zoo`). Every key is checked and an unknown key is an error naming the file and
+the key; numbers written as strings (PyYAML reads ``3e-4`` as a string) are rejected with a
+hint. This module imports neither torch nor stable-baselines3; the
 conversion to SB3 objects (:func:`sb3_kwargs`) imports torch lazily.
 """
 
@@ -250,7 +253,7 @@ class NormalizeConfig:
     @classmethod
     def from_dict(cls, data: Any, where: str) -> NormalizeConfig:
         """Validate a ``normalize`` mapping."""
-        if isinstance(data, bool):  # zoo shorthand ``normalize: true``
+        if isinstance(data, bool):  # ``normalize: true``: both on
             return cls(norm_obs=data, norm_reward=data)
         d = _check_keys(data, NORMALIZE_KEYS, where)
         kw: dict[str, Any] = {}
@@ -623,7 +626,7 @@ class ExperimentConfig:
     ppo: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """Zoo-style plain data ``{env_id: {...}}``, accepted back by :func:`config_from_dict`."""
+        """Plain data ``{env_id: {...}}``, accepted back by :func:`config_from_dict`."""
         body: dict[str, Any] = {
             "n_envs": self.n_envs,
             "n_timesteps": self.n_timesteps,
@@ -658,7 +661,7 @@ class ExperimentConfig:
 
 
 def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
-    """Validate zoo-style data ``{env_id: {...}}`` into an :class:`ExperimentConfig`.
+    """Validate config data ``{env_id: {...}}`` into an :class:`ExperimentConfig`.
 
     Raises:
         ConfigError: For a wrong env id, an unknown key or an invalid value (source and key named).
