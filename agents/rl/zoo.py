@@ -201,9 +201,10 @@ def _wrapper_sections(value: Any, where: str) -> tuple[FeatureConfig, ShapingCon
 def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) -> Path:
     """Write an agent folder from a ``python -m rl_zoo3.train`` run folder.
 
-    The agent folder (``model.zip``, ``vecnormalize.pkl``, ``agent.json``, ``config.yml``) is
-    what :func:`agents.load <agents.rl.agent.load>` and ``two-link-arm evaluate --policy
-    ppo:OUT`` read. The env settings come from the run's ``env_kwargs`` (the command line's
+    The agent folder (``model.zip``, ``vecnormalize.pkl``, ``agent.json``, ``config.yml`` and
+    ``policy.npz``, written by :func:`~agents.rl.agent.export_network`) is what
+    :func:`agents.load <agents.rl.agent.load>` and ``two-link-arm evaluate --policy ppo:OUT``
+    read. The env settings come from the run's ``env_kwargs`` (the command line's
     ``--env-kwargs``, if given, as the zoo's ``enjoy`` does), the features and the action scale
     from its :class:`TrainingEnvWrapper` entry, the normalization from its saved
     ``VecNormalize``.
@@ -232,6 +233,7 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
         MODEL_FILE,
         VECNORMALIZE_FILE,
         agent_meta,
+        export_network,
     )
     from agents.rl.config import ENV_ID, NormalizeConfig
     from two_link_env.simulation import EnvConfig
@@ -295,6 +297,7 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
     header = f"# rl-zoo3 hyperparameters of {run} (exported by agents.rl.zoo.export_zoo_agent)\n"
     body = yaml.safe_dump({ENV_ID: dict(hyperparams)}, sort_keys=False, default_flow_style=None)
     aio.atomic_write_text(out / CONFIG_FILE, header + body)
+    export_network(out)  # policy.npz: the agent acts in NumPy, without torch
     return out
 
 
