@@ -284,6 +284,7 @@ def test_nominal_iae_against_ctc():
     assert np.all(joint(adaptive, "peak_torque") > 2 * joint(ctc, "peak_torque"))
 
 
+@pytest.mark.slow
 def test_estimates_stay_bounded_under_the_disturbance_for_60_s():
     """thesis-disturbance, 60 s: the tracking holds and every estimate stays within its bounds.
 

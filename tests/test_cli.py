@@ -408,6 +408,7 @@ def test_out_may_not_be_the_current_folder(tmp_path: Path, monkeypatch, capsys) 
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_compare_video_writes_a_clip_per_scenario(tmp_path, tiny):
     out = tmp_path / "v"
     code = cli.main(["compare", "--policies", "pid", "smc", "--scenarios", tiny, "--video",

@@ -139,6 +139,7 @@ def test_a_second_writer_into_the_same_out_is_refused(tmp_path, capsys, monkeypa
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
+@pytest.mark.slow
 def test_ctrl_c_while_the_libraries_load_exits_130_quietly():
     code = (
         "import builtins, sys\n"

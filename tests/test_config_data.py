@@ -158,6 +158,7 @@ def test_config_to_yaml_and_back_is_the_identity(config: EnvConfig) -> None:
     assert again.to_dict() == data
 
 
+@pytest.mark.slow
 @settings(BOUNDED, max_examples=60)
 @given(env_configs())
 def test_config_from_omegaconf_data_is_the_same_config(config: EnvConfig) -> None:

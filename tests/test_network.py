@@ -116,6 +116,7 @@ def test_sampling_is_refused_with_a_clear_error():
         load("ppo").predict(np.zeros(16, np.float32), deterministic=False)
 
 
+@pytest.mark.slow
 def test_shipped_agents_act_without_torch_or_sb3():
     code = (
         "import sys\n"
