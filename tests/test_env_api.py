@@ -480,8 +480,9 @@ def test_info_values_are_numpy_values_with_a_dtype() -> None:
     assert diverged_seen
 
 
+@pytest.mark.slow
 def test_torchrl_default_info_reader_reads_every_info_key() -> None:
-    """Runs where torchrl is installed (it is not a dev dependency); skipped otherwise."""
+    """torchrl is a dev dependency; skipped only where it is not installed."""
     pytest.importorskip("torchrl")
     from torchrl.envs import GymEnv
     from torchrl.envs.gym_like import default_info_dict_reader
