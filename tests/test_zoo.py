@@ -223,3 +223,39 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
         vecnormalize.normalize_obs(features.apply(obs)[None]), deterministic=True
     )
     np.testing.assert_allclose(agent.predict(obs)[0], np.clip(expected[0], -1, 1), atol=1e-6)
+
+
+def test_two_link_arm_train_reads_the_zoo_file_as_the_default_config() -> None:
+    from agents.rl.zoo import parse_policy_kwargs
+
+    zoo, default = cfg.load_config(ZOO_CONFIG), cfg.default_config()
+    assert cfg.resolve_env_config(zoo) == cfg.resolve_env_config(default)
+    assert cfg.sb3_kwargs(zoo) == cfg.sb3_kwargs(default)
+    for name in ("n_envs", "n_timesteps", "normalize", "features", "shaping", "policy_kwargs"):
+        assert getattr(zoo, name) == getattr(default, name), name
+    assert parse_policy_kwargs("dict(net_arch=dict(pi=[8], vf=[4]), activation_fn=nn.ReLU)") == {
+        "net_arch": {"pi": [8], "vf": [4]},
+        "activation_fn": "relu",
+    }
+    for bad, match in (
+        ("__import__('os').system('true')", "unsupported expression"),
+        ("dict(activation_fn=nn.Sigmoidish)", "unsupported name 'nn.Sigmoidish'"),
+        ("[64, 64]", r"expected dict\(...\)"),
+        ("dict(", "not an expression"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            parse_policy_kwargs(bad)
+
+
+def test_zoo_keys_the_trainer_cannot_honour_are_refused(tmp_path) -> None:
+    data = read_zoo_yaml(ZOO_CONFIG)
+    data["TwoLinkArm-v0"]["callback"] = "rl_zoo3.callbacks.ParallelTrainCallback"
+    path = tmp_path / "zoo.yml"
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(cfg.ConfigError, match=r"callback .* has no counterpart in two-link-arm"):
+        cfg.load_config(path)
+    data["TwoLinkArm-v0"].pop("callback")
+    data["TwoLinkArm-v0"]["env_wrapper"] = ["gymnasium.wrappers.TimeLimit"]
+    path.write_text(yaml.safe_dump(data))
+    with pytest.raises(cfg.ConfigError, match=r"is not agents\.rl\.zoo\.TrainingEnvWrapper"):
+        cfg.load_config(path)

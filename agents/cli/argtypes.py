@@ -100,8 +100,8 @@ def add_backend_options(
             metavar="N",
             help="with --backend local: worker processes of this machine, each running whole "
             "evaluations with one thread (results do not depend on it), or 'auto': one per idle "
-            "CPU (CPUs less the load average, at most 8) when there is enough work to pay for "
-            "their start-up (default: auto)",
+            "CPU (CPUs not kept busy by other work, at most 8) when there is enough work to pay "
+            "for their start-up (default: auto)",
         )
     if shards:
         p.add_argument(

@@ -1,5 +1,7 @@
-# Tuned PPO for TwoLinkArm-v0 set-point control on random targets (zoo-style: keyed by env id,
-# stable-baselines3 PPO keywords one to one). See agents/config.py for every key.
+# Tuned PPO for TwoLinkArm-v0 set-point control on random targets: the project's experiment config
+# (keyed by env id, stable-baselines3 PPO keywords one to one; agents/rl/config.py has every key),
+# read by `two-link-arm train`. The same training in rl-baselines3-zoo's format, for
+# `python -m rl_zoo3.train`, is agents/configs/zoo/ppo.yml.
 TwoLinkArm-v0:
   n_envs: 16
   n_timesteps: 1500000

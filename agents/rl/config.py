@@ -675,6 +675,13 @@ def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
     if env_id != ENV_ID:
         raise ConfigError(f"{source}: unknown env id {env_id!r}; this trainer supports {ENV_ID!r}")
     where = f"{source}: {ENV_ID}"
+    from agents.rl import zoo
+
+    if zoo.is_zoo_body(body):  # rl-zoo3's hyperparameter format (agents/configs/zoo/ppo.yml)
+        try:
+            body = zoo.project_body(body, where)
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
     body = _check_keys(body, (*EXPERIMENT_KEYS, *PPO_KWARGS), where)
     kw: dict[str, Any] = {}
     if "n_envs" in body:

@@ -17,6 +17,7 @@ Importing this module imports neither torch nor stable-baselines3 (the export do
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping
 from importlib.resources import files
 from pathlib import Path
@@ -198,6 +199,110 @@ def _wrapper_sections(value: Any, where: str) -> tuple[FeatureConfig, ShapingCon
     )
 
 
+ZOO_ONLY_KEYS: Final = ("env_wrapper", "callback", "vec_env_wrapper", "frame_stack")
+"""Keys of a zoo hyperparameter file that the project's own config does not have."""
+
+
+def is_zoo_body(body: Any) -> bool:
+    """Whether an env section is written in rl-zoo3's form (a wrapper, a string policy_kwargs)."""
+    return isinstance(body, Mapping) and (
+        any(k in body for k in ZOO_ONLY_KEYS) or isinstance(body.get("policy_kwargs"), str)
+    )
+
+
+def _literal(node: Any, where: str) -> Any:
+    import ast
+
+    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
+        if node.value.id == "nn":  # an activation class: torch.nn.<Name>
+            from agents.rl.config import _TORCH_ACTIVATIONS
+
+            names = {cls: name for name, cls in _TORCH_ACTIVATIONS.items()}
+            if node.attr in names:
+                return names[node.attr]
+        raise ValueError(f"{where}: unsupported name {ast.unparse(node)!r}")
+    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
+        if node.args:
+            raise ValueError(f"{where}: dict(...) takes keywords only")
+        return {kw.arg: _literal(kw.value, where) for kw in node.keywords}
+    if isinstance(node, ast.Dict):
+        pairs = zip(node.keys, node.values, strict=True)
+        return {_literal(k, where): _literal(v, where) for k, v in pairs}
+    if isinstance(node, (ast.List, ast.Tuple)):
+        return [_literal(e, where) for e in node.elts]
+    try:
+        return ast.literal_eval(node)
+    except ValueError:
+        raise ValueError(f"{where}: unsupported expression {ast.unparse(node)!r}") from None
+
+
+def parse_policy_kwargs(text: str, where: str = "policy_kwargs") -> dict[str, Any]:
+    """The zoo's ``policy_kwargs`` string as plain data, without evaluating it.
+
+    ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"`` gives ``{"net_arch": [64, 64],
+    "activation_fn": "tanh"}``: literals, ``dict(...)`` and ``nn.<Activation>`` only.
+
+    Raises:
+        ValueError: For any other expression (named in the message).
+    """
+    import ast
+
+    try:
+        tree = ast.parse(text, mode="eval")
+    except SyntaxError as exc:
+        raise ValueError(f"{where}: not an expression: {exc.msg}") from None
+    value = _literal(tree.body, where)
+    if not isinstance(value, dict):
+        raise ValueError(f"{where}: expected dict(...) or {{...}}, got {text!r}")
+    return value
+
+
+def project_body(body: Mapping[str, Any], where: str) -> dict[str, Any]:
+    """A zoo env section as the project's: what ``two-link-arm train --config ZOO_FILE`` trains.
+
+    ``env_wrapper`` (only :class:`TrainingEnvWrapper`) becomes ``features`` and ``shaping``, a
+    string ``policy_kwargs`` is read as data (:func:`parse_policy_kwargs`), ``normalize: true``
+    is the default normalization, and ``env_kwargs`` stay the env's keywords (no scenario). The
+    zoo's evaluation and checkpoints are command-line options there, so ``eval`` and
+    ``checkpoint_freq`` keep the project's defaults.
+
+    Raises:
+        ValueError: For a wrapper, callback or frame stacking that the project's trainer does
+            not apply.
+    """
+    out = {k: v for k, v in body.items() if k not in ZOO_ONLY_KEYS}
+    for key in ("callback", "vec_env_wrapper", "frame_stack"):
+        if body.get(key) is not None:
+            raise ValueError(
+                f"{where}: {key} {body[key]!r} has no counterpart in two-link-arm train (its own "
+                "callback evaluates and checkpoints); run this file with python -m rl_zoo3.train"
+            )
+    features, shaping = _wrapper_sections(body.get("env_wrapper"), where)
+    out["features"] = {
+        "error_scales": list(features.error_scales),
+        "velocity_scales": list(features.velocity_scales),
+    }
+    out["shaping"] = {f.name: getattr(shaping, f.name) for f in dataclasses.fields(shaping)}
+    if isinstance(body.get("policy_kwargs"), str):
+        out["policy_kwargs"] = parse_policy_kwargs(body["policy_kwargs"], f"{where}.policy_kwargs")
+    normalize = body.get("normalize")
+    if isinstance(normalize, str):
+        import ast
+
+        try:
+            normalize = ast.literal_eval(normalize)
+        except (ValueError, SyntaxError):
+            raise ValueError(f"{where}.normalize: not a literal mapping: {normalize!r}") from None
+    if normalize is True:
+        out["normalize"] = {}
+    elif normalize is False:
+        out["normalize"] = {"norm_obs": False, "norm_reward": False}
+    elif normalize is not None:
+        out["normalize"] = {k: v for k, v in dict(normalize).items() if k != "gamma"}
+    out.setdefault("scenario", None)
+    return out
+
+
 def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) -> Path:
     """Write an agent folder from a ``python -m rl_zoo3.train`` run folder.
 
@@ -301,4 +406,13 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
     return out
 
 
-__all__ = ["WRAPPER_NAME", "ZOO_CONFIG", "TrainingEnvWrapper", "export_zoo_agent", "read_zoo_yaml"]
+__all__ = [
+    "WRAPPER_NAME",
+    "ZOO_CONFIG",
+    "TrainingEnvWrapper",
+    "export_zoo_agent",
+    "is_zoo_body",
+    "parse_policy_kwargs",
+    "project_body",
+    "read_zoo_yaml",
+]
