@@ -50,3 +50,15 @@ def test_readme_links_the_reference_and_names_every_subcommand() -> None:
     for name in _live_help():
         if name != "two-link-arm":
             assert f"two-link-arm {name}" in readme, name
+
+
+def test_train_help_names_the_default_configs_real_values() -> None:
+    from agents.rl.config import default_config, default_config_path
+
+    text = _normalized(_live_help()["train"])
+    config = default_config()
+    assert "(default: None)" not in text
+    assert f"agents/configs/{default_config_path().name}" in text
+    assert f"{config.n_timesteps} in the default config" in text
+    assert f"{config.n_envs} in the default config" in text
+    assert f"{config.scenario} in the default config" in text

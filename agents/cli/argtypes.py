@@ -82,7 +82,7 @@ def add_backend_options(
         default="local",
         metavar="{local,ray}",
         help="where the work runs: on this machine, or as Ray tasks (needs the ray extra: "
-        'pip install "two-link-arm[ray]") (default: local)',
+        'pip install "two-link-arm[ray]") (default: %(default)s)',
     )
     p.add_argument(
         "--address",

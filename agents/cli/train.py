@@ -28,8 +28,8 @@ EXIT_INTERRUPTED = 130
 
 DESCRIPTION = textwrap.fill(
     "Train PPO (stable-baselines3) on TwoLinkArm-v0 from an experiment config in the project's "
-    "YAML format (default: the tuned agents/configs/ppo_two_link_arm.yaml; rl-zoo3 does not read "
-    "this format, its file is agents/configs/zoo/ppo.yml). Writes into --out: run_card.json, "
+    "YAML format (default: the tuned agents/configs/ppo_two_link_arm.yaml) or an rl-zoo3 "
+    "hyperparameter file such as agents/configs/zoo/ppo.yml. Writes into --out: run_card.json, "
     "config.yml, the final agent (model.zip, vecnormalize.pkl, policy.npz, agent.json), best/ "
     "(best evaluation), checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) "
     "or use it as policy ppo:DIR/model.zip.",
@@ -38,7 +38,12 @@ DESCRIPTION = textwrap.fill(
 
 
 class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    pass
+    """Defaults shown as argparse does, except ``None``: its help text says what happens."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        if action.default is None:
+            return action.help
+        return super()._get_help_string(action)
 
 
 def _timesteps(text: str) -> int:
@@ -67,19 +72,48 @@ def _seed(text: str) -> int:
 def configure(p: argparse.ArgumentParser) -> None:
     """Add the ``train`` options to ``p``."""
     p.add_argument("--algo", default="ppo", choices=["ppo"], help="algorithm")
-    p.add_argument("--config", default=None, metavar="FILE", help="experiment config (YAML)")
     p.add_argument(
-        "--timesteps", type=_timesteps, default=None, metavar="N", help="total env steps"
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="experiment config (YAML: the project's format or rl-zoo3's) (default: "
+        "agents/configs/ppo_two_link_arm.yaml)",
     )
-    p.add_argument("--seed", type=_seed, default=None, metavar="K", help="seed (drawn if absent)")
     p.add_argument(
-        "--n-envs", type=positive_int, default=None, metavar="N", help="parallel training arms"
+        "--timesteps",
+        type=_timesteps,
+        default=None,
+        metavar="N",
+        help="total env steps (default: the config's n_timesteps; 1500000 in the default config)",
     )
     p.add_argument(
-        "--scenario", default=None, metavar="S", help="training scenario (name or YAML file)"
+        "--seed",
+        type=_seed,
+        default=None,
+        metavar="K",
+        help="seed (default: drawn from the OS, printed and saved in the run card)",
     )
-    p.add_argument("--out", default=None, metavar="DIR", help="run folder (new or empty)")
-    p.add_argument("--resume", default=None, metavar="DIR", help="continue a run folder")
+    p.add_argument(
+        "--n-envs",
+        type=positive_int,
+        default=None,
+        metavar="N",
+        help="parallel training arms (default: the config's n_envs; 16 in the default config)",
+    )
+    p.add_argument(
+        "--scenario",
+        default=None,
+        metavar="S",
+        help="training scenario, a name or a YAML file (default: the config's scenario; "
+        "random-targets in the default config)",
+    )
+    p.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="run folder, new or empty (required unless --resume or --summarize)",
+    )
+    p.add_argument("--resume", default=None, metavar="DIR", help="continue the run folder DIR")
     p.add_argument("--force", action="store_true", help="replace an earlier run in --out")
     p.add_argument(
         "--vec-env",
@@ -93,7 +127,7 @@ def configure(p: argparse.ArgumentParser) -> None:
         default=None,
         metavar="K",
         help="train one run per seed into OUT/seed_K/ and summarize them in OUT/seeds.json and "
-        "OUT/seeds.md; seeds as 0 1 2 or ranges 0-4",
+        "OUT/seeds.md; seeds as 0 1 2 or ranges 0-4 (default: one run, seed --seed)",
     )
     p.add_argument(
         "--summarize",
