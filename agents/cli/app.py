@@ -221,21 +221,24 @@ def _run_all_logged(
         # one job per policy: its scenarios that differ only in the plant share a vector env
         members: dict[int, list[int]] = {}
         for k, (p, _) in enumerate(pairs):
-            first = next((i for i, (q, _) in enumerate(pairs) if q is p or q == p), k)
+            first = next(i for i, (q, _) in enumerate(pairs) if q is p or q == p)
             members.setdefault(first, []).append(k)
         groups = list(members.values())
         jobs = [EvalJob(pairs[g[0]][0], tuple(pairs[k][1] for k in g), engine_mode) for g in groups]
-        if backend.workers_for(jobs) == 1:
+        workers = backend.workers_for(jobs)
+        if workers == 1:
             backend.last_workers = 1
             return [
                 _run_logged(out, p, sc, mode, keep_first=keep_first, on_progress=on_progress)
                 for p, sc in pairs
             ]
+        ran_jobs = backend.run(jobs, on_progress, workers=workers)
     else:  # Ray shards each pair's episodes over the cluster
         groups = [[k] for k in range(len(pairs))]
         jobs = [EvalJob(p, (sc,), engine_mode) for p, sc in pairs]
+        ran_jobs = backend.run(jobs, on_progress)
     ran: list[Any] = [None] * len(pairs)
-    for group, job_results in zip(groups, backend.run(jobs, on_progress), strict=True):
+    for group, job_results in zip(groups, ran_jobs, strict=True):
         for k, result in zip(group, job_results, strict=True):
             ran[k] = result
     results = []
@@ -320,8 +323,9 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     names = args.policies if args.policies else policy_names.default_policies()
-    left_out = [n for n in policy_names.available() if n not in names]
-    left_out = [n for n in left_out if n not in policy_names.NOT_BY_DEFAULT]
+    left_out = [
+        n for n in policy_names.available() if n not in names + list(policy_names.NOT_BY_DEFAULT)
+    ]
     if not args.policies and left_out:
         print(
             f"{PROG} compare: note: {', '.join(left_out)} left out (they need the RL extra: "

@@ -149,13 +149,14 @@ def auto_workers(jobs: Sequence[EvalJob]) -> int:
     return max(1, min(idle_cpus(), MAX_AUTO_WORKERS, len(jobs)))
 
 
-def _run_job(job: EvalJob) -> list[EvalResult]:
+def _run_job(job: EvalJob, on_progress: Callable[[int], None] | None = None) -> list[EvalResult]:
     return evaluate_many(
         job.policy,
         job.scenarios,
         metric_options=job.metric_options,
         trajectories=job.trajectories,
         max_block=job.max_block,
+        on_progress=on_progress,
     )
 
 
@@ -212,9 +213,16 @@ class LocalBackend:
         return max(1, min(int(self.workers), len(jobs)))
 
     def run(
-        self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
+        self,
+        jobs: Sequence[EvalJob],
+        on_progress: Callable[[int], None] | None = None,
+        *,
+        workers: int | None = None,
     ) -> list[list[EvalResult]]:
         """Run ``jobs`` with :func:`evaluate_many`, in job order.
+
+        ``workers``, if given, is the count :meth:`workers_for` returned for these jobs (so that
+        ``"auto"`` does not sample the CPUs a second time).
 
         Raises:
             TypeError: With more than one worker, if a job's policy cannot be sent to a worker
@@ -223,22 +231,11 @@ class LocalBackend:
             RuntimeError: With more than one worker in a program read from standard input
                 (:func:`workers_can_start`).
         """
-        workers = self.workers_for(jobs)
+        if workers is None:
+            workers = self.workers_for(jobs)
         self.last_workers = workers
         if workers == 1:
-            out = []
-            for job in jobs:
-                out.append(
-                    evaluate_many(
-                        job.policy,
-                        job.scenarios,
-                        metric_options=job.metric_options,
-                        trajectories=job.trajectories,
-                        max_block=job.max_block,
-                        on_progress=on_progress,
-                    )
-                )
-            return out
+            return [_run_job(job, on_progress) for job in jobs]
         return self._run_pool(jobs, workers, on_progress)
 
     @staticmethod

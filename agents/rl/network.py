@@ -67,7 +67,12 @@ def _affine_loop(
 
 
 @functools.cache
-def _compiled_affine() -> Any:
+def affine_kernel() -> Any:
+    """The function behind :func:`affine`.
+
+    Compiled by Numba (or read from its cache) on the first call; the NumPy version where Numba
+    is missing or disabled.
+    """
     try:
         import numba
     except ImportError:  # pragma: no cover - numba is a dependency; the fallback rounds the same
@@ -86,7 +91,7 @@ def affine(
     Summed in input order: compiled by Numba where it runs (compiled or read from its cache when
     the first network is built), otherwise the same sums in NumPy.
     """
-    result: NDArray[np.float32] = _compiled_affine()(x, w_t, b)
+    result: NDArray[np.float32] = affine_kernel()(x, w_t, b)
     return result
 
 
@@ -166,7 +171,7 @@ class PolicyNetwork:
         object.__setattr__(
             self, "biases", tuple(np.ascontiguousarray(b, np.float32) for b in self.biases)
         )
-        _compiled_affine()  # compiled (or read from the cache) now, not at the first action
+        affine_kernel()  # compiled (or read from the cache) now, not at the first action
         transposed = tuple(np.ascontiguousarray(w.T, dtype=np.float32) for w in self.weights)
         object.__setattr__(self, "_transposed", transposed)
 
@@ -298,6 +303,7 @@ __all__ = [
     "NETWORK_FILE",
     "PolicyNetwork",
     "affine",
+    "affine_kernel",
     "network_bytes",
     "network_from_sb3",
     "read_network",

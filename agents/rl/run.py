@@ -22,6 +22,7 @@ import numpy as np
 from agents import io as aio
 from agents.rl.agent import agent_meta
 from agents.rl.config import ExperimentConfig, dump_config
+from agents.rl.network import affine_kernel
 from agents.rl.saving import (
     BEST_DIR,
     CHECKPOINT_DIR,
@@ -145,7 +146,7 @@ class TrainingRun:
         """Mark the run as running in its card (the evaluator's compiled code ready first)."""
         # Compiling (or reading the cache of) the network's product during a periodic
         # evaluation would put Numba's compiler where Ctrl-C lands: it swallows the interrupt.
-        agent_from_model(model, self.venv, self.meta(0))
+        affine_kernel()
         self.card["status"] = "running"
         self.write_card(model.num_timesteps)
 

@@ -251,13 +251,7 @@ def run_trial(
 
     os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
     config = apply_settings(config_from_dict(base, "<base>"), space.decode(sampled))
-    changes: dict[str, Any] = {}
-    if timesteps is not None:
-        changes["n_timesteps"] = timesteps
-    if n_envs is not None:
-        changes["n_envs"] = n_envs
-    if changes:
-        config = config.replace(**changes)
+    config = training.prepare_config(config, timesteps=timesteps, n_envs=n_envs)
     if config.eval.freq <= 0:
         raise ConfigError("eval.freq is 0: a trial needs periodic evaluations to report")
 
