@@ -207,9 +207,7 @@ def train_seeds(
         agents.io.OutputExistsError: If ``out`` may not be used.
         agents.rl.training.TrainingInterrupted: After Ctrl-C (resume with ``--resume out``).
     """
-    from agents.rl.config import (
-        dump_config,
-    )
+    from agents.rl.config import dump_config
     from agents.rl.training import prepare_config
 
     seeds = parse_seeds([str(s) for s in seeds])

@@ -278,11 +278,9 @@ def project_body(body: Mapping[str, Any], where: str) -> dict[str, Any]:
                 "callback evaluates and checkpoints); run this file with python -m rl_zoo3.train"
             )
     features, shaping = _wrapper_sections(body.get("env_wrapper"), where)
-    out["features"] = {
-        "error_scales": list(features.error_scales),
-        "velocity_scales": list(features.velocity_scales),
-    }
-    out["shaping"] = {f.name: getattr(shaping, f.name) for f in dataclasses.fields(shaping)}
+    # the plain-data forms of ExperimentConfig.to_dict
+    out["features"] = {k: list(v) for k, v in dataclasses.asdict(features).items()}
+    out["shaping"] = dataclasses.asdict(shaping)
     if isinstance(body.get("policy_kwargs"), str):
         out["policy_kwargs"] = parse_policy_kwargs(body["policy_kwargs"], f"{where}.policy_kwargs")
     normalize = body.get("normalize")
