@@ -17,11 +17,12 @@ stable-baselines3's ``PPO`` keyword arguments **one to one**::
       learning_rate: {kind: linear, start: 3.0e-4, end: 0.0}
       n_steps: 256
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -1.0}
+      ppo_update: lean                  # or sb3: stable-baselines3's own PPO.train
 
 This is the project's own format, not rl-baselines3-zoo's, although both are keyed by the env
-id: ``scenario``, ``env_mixture``, ``features``, ``shaping``, ``eval`` and ``checkpoint_freq``
-are this trainer's keys, and schedules and ``policy_kwargs`` are structured data (never strings
-passed to ``eval``). rl-zoo3 reads its own file, ``agents/configs/zoo/ppo.yml``
+id: ``scenario``, ``env_mixture``, ``features``, ``shaping``, ``eval``, ``checkpoint_freq`` and
+``ppo_update`` are this trainer's keys, and schedules and ``policy_kwargs`` are structured data
+(never strings passed to ``eval``). rl-zoo3 reads its own file, ``agents/configs/zoo/ppo.yml``
 (:mod:`agents.rl.zoo`). Every key is checked and an unknown key is an error naming the file and
 the key; numbers written as strings (PyYAML reads ``3e-4`` as a string) are rejected with a
 hint. This module imports neither torch nor stable-baselines3; the
@@ -582,8 +583,12 @@ EXPERIMENT_KEYS: Final = (
     "eval",
     "checkpoint_freq",
     "policy_kwargs",
+    "ppo_update",
 )
 """Settings of an experiment other than PPO's keyword arguments."""
+
+PPO_UPDATES: Final = ("lean", "sb3")
+"""Implementations of PPO's update (``ppo_update``): :mod:`agents.rl.lean_ppo`'s or SB3's own."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -608,6 +613,10 @@ class ExperimentConfig:
         checkpoint_freq: Save a checkpoint every this many steps (0: only at the end).
         policy_kwargs: SB3 ``policy_kwargs`` as plain data (activation by name).
         ppo: PPO keyword arguments as plain data (schedules as mappings).
+        ppo_update: ``"lean"`` (default): PPO's update with its gradient written out and
+            Adam fused (:class:`agents.rl.lean_ppo.LeanPPO`, about twice as fast); ``"sb3"``:
+            stable-baselines3's own ``PPO.train``. The same loss; the weights agree to
+            rounding after an update, so runs of the two differ as runs of two seeds do.
     """
 
     env_id: str = ENV_ID
@@ -624,6 +633,7 @@ class ExperimentConfig:
     checkpoint_freq: int = 100_000
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     ppo: dict[str, Any] = field(default_factory=dict)
+    ppo_update: str = "lean"
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data ``{env_id: {...}}``, accepted back by :func:`config_from_dict`."""
@@ -640,6 +650,7 @@ class ExperimentConfig:
             "eval": dataclasses.asdict(self.eval),
             "checkpoint_freq": self.checkpoint_freq,
             "policy_kwargs": self.policy_kwargs,
+            "ppo_update": self.ppo_update,
             **self.ppo,
         }
         return {self.env_id: body}
@@ -726,6 +737,13 @@ def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
         kw["checkpoint_freq"] = _int(body["checkpoint_freq"], f"{where}.checkpoint_freq", 0)
     if "policy_kwargs" in body:
         kw["policy_kwargs"] = _policy_kwargs(body["policy_kwargs"] or {}, f"{where}.policy_kwargs")
+    if "ppo_update" in body:
+        if body["ppo_update"] not in PPO_UPDATES:
+            raise ConfigError(
+                f"{where}.ppo_update: expected one of {list(PPO_UPDATES)}, got "
+                f"{body['ppo_update']!r}"
+            )
+        kw["ppo_update"] = body["ppo_update"]
     kw["ppo"] = _ppo_kwargs({k: v for k, v in body.items() if k in PPO_KWARGS}, where)
     config = ExperimentConfig(**kw)
     # The env section is validated now (not at the first reset), with the file named.
@@ -883,6 +901,7 @@ __all__ = [
     "ALGOS",
     "ENV_ID",
     "PPO_KWARGS",
+    "PPO_UPDATES",
     "ConfigError",
     "EvalConfig",
     "ExperimentConfig",

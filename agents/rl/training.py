@@ -349,11 +349,15 @@ def _learn(
     from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
 
+    from agents.rl.lean_ppo import LeanPPO
+
+    algo = LeanPPO if config.ppo_update == "lean" else PPO
+
     _set_threads()
     env_config = resolve_env_config(config)
     if checkpoint is None:
         venv, name = make_training_venv(config, env_config, seed, config.n_envs, backend)
-        model = PPO(
+        model = algo(
             config.policy,
             venv,
             seed=seed,
@@ -370,7 +374,7 @@ def _learn(
             config, env_config, cont_seed, config.n_envs, backend, checkpoint / VECNORMALIZE_FILE
         )
         kw = sb3_kwargs(config)
-        model = PPO.load(
+        model = algo.load(
             checkpoint / MODEL_FILE,
             env=venv,
             device="cpu",

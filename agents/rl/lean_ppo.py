@@ -1,0 +1,433 @@
+"""PPO with a lean update loop: stable-baselines3's algorithm with less work per minibatch.
+
+The project trains SB3's ``MlpPolicy``: separate actor and critic MLPs on the flat observation
+and a diagonal Gaussian whose log-std does not depend on the observation. For networks this
+small, most of the time of SB3's update goes to bookkeeping around the arithmetic: a
+``torch.distributions.Normal`` built (and its arguments checked) for every forward pass, a fresh
+tensor copy of every minibatch, a ``.item()`` per logged loss, and Adam's loop over the
+parameter tensors one by one. :class:`LeanPPO` computes the same quantities without them:
+
+* the Gaussian's log-density and entropy in closed form, term by term as ``Normal`` computes
+  them, and the same draw of the exploration noise from torch's generator: a rollout gives the
+  same actions, values and log-probabilities as SB3's policy;
+* the minibatches cut from one tensor built once per update, in the order of SB3's rollout
+  buffer (one ``np.random.permutation`` per epoch, as SB3 draws it);
+* the losses logged once per update, and Adam run as one fused kernel (``fused=True``).
+
+The loss, the advantage normalization, the clipping of ratio, value and gradient norm, the KL
+early stop and the logged values are those of ``stable_baselines3.PPO.train``. Any other policy
+(``use_sde``, image observations, another distribution) runs SB3's own update. The models save
+and load as SB3's ``PPO`` models.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
+from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
+from stable_baselines3.common.utils import explained_variance
+from torch import nn
+
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+
+_ACTIVATIONS: tuple[type[nn.Module], ...] = (nn.Tanh, nn.ReLU)
+"""Hidden-layer activations whose derivative :func:`ppo_gradients` writes out."""
+
+
+def lean_policy_supported(policy: Any) -> bool:
+    """Whether ``policy`` is an MLP actor-critic with a state-independent diagonal Gaussian."""
+    if not isinstance(policy, ActorCriticPolicy) or policy.use_sde or policy.squash_output:
+        return False
+    space = policy.observation_space
+    extractors = (
+        [policy.features_extractor]
+        if policy.share_features_extractor
+        else [policy.pi_features_extractor, policy.vf_features_extractor]
+    )
+    return (
+        isinstance(policy.action_dist, DiagGaussianDistribution)
+        and isinstance(policy.mlp_extractor, MlpExtractor)
+        and isinstance(space, spaces.Box)
+        and len(space.shape) == 1
+        and isinstance(policy.action_space, spaces.Box)
+        and len(policy.action_space.shape) == 1
+        and all(type(e) is FlattenExtractor for e in extractors)
+    )
+
+
+def lean_update_supported(policy: Any) -> bool:
+    """Whether :func:`ppo_gradients` covers ``policy``.
+
+    That is a policy :func:`lean_policy_supported` accepts, whose hidden layers are ``Linear``
+    followed by ``Tanh`` or ``ReLU``, and which has no parameters besides theirs, the heads'
+    and the log-std.
+    """
+    if not lean_policy_supported(policy):
+        return False
+    actor, critic = _networks(policy)
+    layers = actor + critic
+    if any(type(m) is not nn.Linear and type(m) not in _ACTIVATIONS for m in layers):
+        return False
+    covered = {id(t) for m in layers if type(m) is nn.Linear for t in (m.weight, m.bias)}
+    covered.add(id(policy.log_std))
+    return {id(t) for t in policy.parameters()} == covered
+
+
+def _networks(policy: ActorCriticPolicy) -> tuple[list[nn.Module], list[nn.Module]]:
+    """The actor's and the critic's layers, each ending in its linear head."""
+    ext = policy.mlp_extractor
+    return [*ext.policy_net, policy.action_net], [*ext.value_net, policy.value_net]
+
+
+def _forward(x: th.Tensor, layers: list[nn.Module]) -> list[th.Tensor]:
+    """The input and every layer's output."""
+    outs = [x]
+    for layer in layers:
+        if type(layer) is nn.Linear:
+            x = th.addmm(layer.bias, x, layer.weight.t())
+        elif type(layer) is nn.Tanh:
+            x = th.tanh(x)
+        elif type(layer) is nn.ReLU:
+            x = th.relu(x)
+        else:
+            x = layer(x)
+        outs.append(x)
+    return outs
+
+
+def _backward(
+    grad: th.Tensor, layers: list[nn.Module], outs: list[th.Tensor], grads: dict[int, th.Tensor]
+) -> None:
+    """Write the gradient of the loss with respect to each layer's parameters into ``grads``.
+
+    ``grad`` is the gradient at the last output; ``grads`` maps ``id(parameter)`` to the tensor
+    that receives its gradient.
+    """
+    for i in range(len(layers) - 1, -1, -1):
+        layer, out = layers[i], outs[i + 1]
+        if type(layer) is nn.Linear:
+            th.mm(grad.t(), outs[i], out=grads[id(layer.weight)])
+            th.sum(grad, dim=0, out=grads[id(layer.bias)])
+            if i > 0:
+                grad = grad.mm(layer.weight)
+        elif type(layer) is nn.Tanh:
+            grad = th.ops.aten.tanh_backward(grad, out)
+        else:  # nn.ReLU
+            grad = th.ops.aten.threshold_backward(grad, out, 0.0)
+
+
+def actor_critic(policy: ActorCriticPolicy, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """The action mean ``(batch, action_dim)`` and the value ``(batch, 1)`` of flat ``obs``."""
+    actor, critic = _networks(policy)
+    return _forward(obs, actor)[-1], _forward(obs, critic)[-1]
+
+
+def gaussian_log_prob(actions: th.Tensor, mean: th.Tensor, log_std: th.Tensor) -> th.Tensor:
+    """Log-density of ``actions`` under N(mean, exp(log_std)^2), summed over action dims."""
+    diff = actions - mean
+    return _log_prob(diff * diff, log_std)
+
+
+def _log_prob(squared_error: th.Tensor, log_std: th.Tensor) -> th.Tensor:
+    inv_var = th.exp(-2 * log_std)
+    return -0.5 * squared_error.mv(inv_var) - (log_std.sum() + len(log_std) * _LOG_SQRT_2PI)
+
+
+def gaussian_entropy(log_std: th.Tensor) -> th.Tensor:
+    """Entropy of the diagonal Gaussian with ``log_std`` (the same for every observation)."""
+    return (0.5 + 0.5 * math.log(2 * math.pi) + log_std).sum()
+
+
+class LeanMlpPolicy(ActorCriticPolicy):
+    """SB3's ``MlpPolicy`` with closed-form Gaussian math and Adam's fused kernel.
+
+    Same networks, initialization, constructor and saved parameters as ``ActorCriticPolicy``;
+    ``forward``, ``evaluate_actions`` and ``predict_values`` give the same results with less
+    overhead (the parent's code runs for anything :func:`lean_policy_supported` rejects).
+    Adam runs fused unless ``optimizer_kwargs`` say otherwise.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        if kwargs.get("optimizer_class", th.optim.Adam) is th.optim.Adam:
+            given = kwargs.get("optimizer_kwargs")
+            # SB3's default for Adam is eps=1e-5 when no optimizer keywords are given.
+            opt = {"eps": 1e-5} if given is None else dict(given)
+            opt.setdefault("fused", True)
+            kwargs["optimizer_kwargs"] = opt
+        super().__init__(*args, **kwargs)
+        self._lean = lean_policy_supported(self)
+
+    def forward(
+        self, obs: th.Tensor, deterministic: bool = False
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        """Action, value and log-probability of the action (see ``ActorCriticPolicy``)."""
+        if not self._lean:
+            return super().forward(obs, deterministic)
+        mean, values = actor_critic(self, obs.float())
+        if deterministic:
+            actions = mean
+        else:  # torch's Normal.rsample: loc + (standard normal draw) * scale
+            actions = mean + th.empty_like(mean).normal_() * self.log_std.exp()
+        log_prob = gaussian_log_prob(actions, mean, self.log_std)
+        return actions.reshape((-1, *self.action_space.shape)), values, log_prob  # type: ignore[misc]
+
+    def evaluate_actions(
+        self, obs: Any, actions: th.Tensor
+    ) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        """Value, log-probability and entropy of ``actions`` (see ``ActorCriticPolicy``)."""
+        if not self._lean:
+            return super().evaluate_actions(obs, actions)
+        mean, values = actor_critic(self, obs.float())
+        log_prob = gaussian_log_prob(actions, mean, self.log_std)
+        return values, log_prob, gaussian_entropy(self.log_std).expand(len(mean))
+
+    def predict_values(self, obs: Any) -> th.Tensor:
+        """The critic's value of ``obs``, ``(batch, 1)``."""
+        if not self._lean:
+            return super().predict_values(obs)
+        return _forward(obs.float(), _networks(self)[1])[-1]
+
+
+class LeanPPO(PPO):
+    """stable-baselines3's ``PPO`` with the lean update of this module.
+
+    ``"MlpPolicy"`` means :class:`LeanMlpPolicy`. The constructor, ``learn``, ``save`` and
+    ``load`` are SB3's; ``train`` (one update on the filled rollout buffer) minimizes the loss of
+    ``PPO.train`` with its gradient written out (:func:`ppo_gradients`) where
+    :func:`lean_update_supported` holds, and runs SB3's own update otherwise.
+    """
+
+    policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
+        **PPO.policy_aliases,
+        "MlpPolicy": LeanMlpPolicy,
+    }
+
+    def train(self) -> None:
+        """Update the policy on the rollout buffer (the update of ``stable_baselines3.PPO``)."""
+        policy = self.policy
+        if not lean_update_supported(policy):
+            super().train()
+            return
+        policy.set_training_mode(True)
+        self._update_learning_rate(policy.optimizer)
+        progress = self._current_progress_remaining
+        coefs = LossCoefficients(
+            clip_range=self.clip_range(progress),  # type: ignore[operator]
+            clip_range_vf=(
+                None if self.clip_range_vf is None else self.clip_range_vf(progress)  # type: ignore[operator]
+            ),
+            ent_coef=float(self.ent_coef),
+            vf_coef=float(self.vf_coef),
+            normalize_advantage=self.normalize_advantage,
+        )
+        data = flat_rollout(self.rollout_buffer)
+        n = len(data)
+        flat_grad, grads = GradientBuffer.of(policy)
+        stats: list[th.Tensor] = []
+        approx_kl: list[th.Tensor] = []
+        continue_training = True
+        with th.no_grad():
+            for epoch in range(self.n_epochs):
+                approx_kl = []
+                # SB3's rollout buffer draws from NumPy's global RNG, which SB3 seeds: so do we.
+                order = th.from_numpy(np.random.permutation(n))  # noqa: NPY002
+                for start in range(0, n, self.batch_size):
+                    batch = Minibatch.of(data[order[start : start + self.batch_size]], policy)
+                    step = ppo_gradients(policy, batch, coefs, grads)
+                    stats.append(step)
+                    approx_kl.append(step[4])
+                    if self.target_kl is not None and step[4].item() > 1.5 * self.target_kl:
+                        continue_training = False
+                        if self.verbose >= 1:
+                            print(
+                                f"Early stopping at step {epoch} due to reaching max kl: "
+                                f"{step[4].item():.2f}"
+                            )
+                        break
+                    # clip_grad_norm_ over all parameters, on the one buffer that holds them
+                    norm = flat_grad.norm()
+                    flat_grad.mul_(th.clamp(self.max_grad_norm / (norm + 1e-6), max=1.0))
+                    policy.optimizer.step()
+                self._n_updates += 1
+                if not continue_training:
+                    break
+        for p in policy.parameters():
+            p.grad = None
+        self._log_update(stats, approx_kl, coefs)
+
+    def _log_update(
+        self, stats: list[th.Tensor], approx_kl: list[th.Tensor], coefs: LossCoefficients
+    ) -> None:
+        """Record what ``PPO.train`` records, from the per-minibatch ``stats``."""
+        buf = self.rollout_buffer
+        table = th.stack(stats).numpy().astype(np.float64)
+        pg, value, entropy, clipped = table[:, :4].mean(axis=0)
+        log = self.logger.record
+        log("train/entropy_loss", entropy)
+        log("train/policy_gradient_loss", pg)
+        log("train/value_loss", value)
+        log("train/approx_kl", np.mean([float(k) for k in approx_kl]))
+        log("train/clip_fraction", clipped)
+        log("train/loss", table[-1, 5])
+        log(
+            "train/explained_variance",
+            explained_variance(buf.values.flatten(), buf.returns.flatten()),
+        )
+        log("train/std", th.exp(self.policy.log_std).mean().item())
+        log("train/n_updates", self._n_updates, exclude="tensorboard")
+        log("train/clip_range", coefs.clip_range)
+        if coefs.clip_range_vf is not None:
+            log("train/clip_range_vf", coefs.clip_range_vf)
+
+
+@dataclass(frozen=True)
+class LossCoefficients:
+    """The settings of PPO's loss for one update (schedules evaluated at its progress)."""
+
+    clip_range: float
+    clip_range_vf: float | None
+    ent_coef: float
+    vf_coef: float
+    normalize_advantage: bool
+
+
+@dataclass(frozen=True)
+class Minibatch:
+    """One minibatch of the rollout: observations, actions and the rollout's estimates."""
+
+    observations: th.Tensor
+    actions: th.Tensor
+    old_values: th.Tensor
+    old_log_prob: th.Tensor
+    advantages: th.Tensor
+    returns: th.Tensor
+
+    @classmethod
+    def of(cls, rows: th.Tensor, policy: ActorCriticPolicy) -> Minibatch:
+        """Split rows of :func:`flat_rollout` into their columns."""
+        d_obs = policy.observation_space.shape[0]  # type: ignore[index]
+        k = d_obs + policy.action_space.shape[0]  # type: ignore[index]
+        return cls(
+            rows[:, :d_obs], rows[:, d_obs:k], rows[:, k], rows[:, k + 1], rows[:, k + 2],
+            rows[:, k + 3],
+        )  # fmt: skip
+
+
+class GradientBuffer:
+    """One flat tensor that holds every parameter's gradient (the parameters' ``.grad``)."""
+
+    @staticmethod
+    def of(policy: ActorCriticPolicy) -> tuple[th.Tensor, dict[int, th.Tensor]]:
+        """The flat buffer, and ``id(parameter)`` -> its ``.grad``, a view into the buffer."""
+        params = list(policy.parameters())
+        flat = th.zeros(sum(p.numel() for p in params), dtype=params[0].dtype)
+        grads: dict[int, th.Tensor] = {}
+        offset = 0
+        for p in params:
+            p.grad = flat[offset : offset + p.numel()].view_as(p)
+            grads[id(p)] = p.grad
+            offset += p.numel()
+        return flat, grads
+
+
+def flat_rollout(buf: Any) -> th.Tensor:
+    """The rollout buffer as one ``(n, columns)`` float32 tensor, rows in the buffer's order.
+
+    Row ``k`` is step ``k % n_steps`` of arm ``k // n_steps`` (the order SB3's buffer flattens
+    to); the columns are observation, action, value, log-probability, advantage and return.
+    """
+    n = buf.buffer_size * buf.n_envs
+    parts = []
+    columns = (buf.observations, buf.actions, buf.values, buf.log_probs, buf.advantages)
+    for a in (*columns, buf.returns):
+        flat = a if buf.generator_ready else a.swapaxes(0, 1)
+        parts.append(np.asarray(flat, dtype=np.float32).reshape(n, -1))
+    return th.from_numpy(np.concatenate(parts, axis=1))
+
+
+def ppo_gradients(
+    policy: ActorCriticPolicy,
+    batch: Minibatch,
+    coefs: LossCoefficients,
+    grads: dict[int, th.Tensor],
+) -> th.Tensor:
+    """Write the gradient of PPO's loss on ``batch`` into ``grads`` (``id(parameter)`` -> tensor).
+
+    The loss is that of ``stable_baselines3.PPO.train``: the clipped surrogate of the
+    probability ratio on the (per-minibatch normalized) advantage, plus ``vf_coef`` times the
+    mean squared error of the (optionally clipped) value, minus ``ent_coef`` times the
+    Gaussian's entropy. Where the surrogate's two terms are equal (the ratio inside the clip
+    range), the gradient is the unclipped term's, as autograd gives it.
+
+    Returns:
+        ``[policy loss, value loss, entropy loss, clip fraction, approximate KL, loss]``.
+    """
+    actor, critic = _networks(policy)
+    obs, b = batch.observations, len(batch.observations)
+    pi_outs, vf_outs = _forward(obs, actor), _forward(obs, critic)
+    mean, values = pi_outs[-1], vf_outs[-1][:, 0]
+    log_std = policy.log_std
+    inv_var = th.exp(-2 * log_std)
+    diff = batch.actions - mean
+    squared = diff * diff
+    log_prob = _log_prob(squared, log_std)
+    adv = batch.advantages
+    if coefs.normalize_advantage and b > 1:
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    log_ratio = log_prob - batch.old_log_prob
+    ratio = log_ratio.exp()
+    eps = coefs.clip_range
+    surrogate = adv * ratio
+    clipped = adv * ratio.clamp(1 - eps, 1 + eps)
+    active = surrogate <= clipped  # the unclipped term is the minimum (or both are equal)
+    policy_loss = -th.minimum(surrogate, clipped).mean()
+    g_log_prob = (surrogate * active) * (-1.0 / b)  # d surrogate / d log_prob = surrogate
+    g_mean = (g_log_prob[:, None] * diff) * inv_var
+    g_log_std = inv_var * squared.t().mv(g_log_prob) - g_log_prob.sum() - coefs.ent_coef
+    if coefs.clip_range_vf is None:
+        err = values - batch.returns
+        g_values = err * (2 * coefs.vf_coef / b)
+    else:
+        c = coefs.clip_range_vf
+        delta = values - batch.old_values
+        err = batch.old_values + delta.clamp(-c, c) - batch.returns
+        g_values = err * ((delta >= -c) & (delta <= c)) * (2 * coefs.vf_coef / b)
+    value_loss = (err * err).mean()
+    entropy_loss = -gaussian_entropy(log_std)
+    _backward(g_mean, actor, pi_outs, grads)
+    _backward(g_values[:, None], critic, vf_outs, grads)
+    grads[id(log_std)].copy_(g_log_std)
+    return th.stack(
+        [
+            policy_loss,
+            value_loss,
+            entropy_loss,
+            ((ratio - 1).abs() > eps).float().mean(),
+            ((ratio - 1) - log_ratio).mean(),
+            policy_loss + coefs.ent_coef * entropy_loss + coefs.vf_coef * value_loss,
+        ]
+    )
+
+
+__all__ = [
+    "GradientBuffer",
+    "LeanMlpPolicy",
+    "LeanPPO",
+    "LossCoefficients",
+    "Minibatch",
+    "actor_critic",
+    "flat_rollout",
+    "gaussian_entropy",
+    "gaussian_log_prob",
+    "lean_policy_supported",
+    "lean_update_supported",
+    "ppo_gradients",
+]

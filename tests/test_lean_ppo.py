@@ -1,0 +1,293 @@
+"""The lean PPO update (agents.rl.lean_ppo): SB3's loss and gradient, rollouts, fallbacks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from gymnasium import spaces  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.policies import ActorCriticPolicy  # noqa: E402
+
+from agents.rl import lean_ppo as lp  # noqa: E402
+
+OBS, ACT = 7, 2
+
+
+def _policies(activation=torch.nn.Tanh, net_arch=None, seed=0):
+    """An SB3 ``ActorCriticPolicy`` and a :class:`LeanMlpPolicy` with the same weights."""
+    kw = {
+        "net_arch": net_arch if net_arch is not None else {"pi": [16, 8], "vf": [12]},
+        "activation_fn": activation,
+        "log_std_init": -0.5,
+    }
+    args = (
+        spaces.Box(-10.0, 10.0, (OBS,), np.float32),
+        spaces.Box(-1.0, 1.0, (ACT,), np.float32),
+        lambda _: 1e-3,
+    )
+    torch.manual_seed(seed)
+    ref = ActorCriticPolicy(*args, **kw)
+    lean = lp.LeanMlpPolicy(*args, **kw)
+    lean.load_state_dict(ref.state_dict())
+    return ref, lean
+
+
+def _batch(policy, n=300, seed=1):
+    """A minibatch whose probability ratios fall inside and on both sides of the clip range."""
+    g = torch.Generator().manual_seed(seed)
+    obs = torch.randn(n, OBS, generator=g) * 2
+    actions = torch.randn(n, ACT, generator=g)
+    with torch.no_grad():
+        values, log_prob, _ = policy.evaluate_actions(obs, actions)
+    return lp.Minibatch(
+        observations=obs,
+        actions=actions,
+        old_values=values.flatten() + 0.3 * torch.randn(n, generator=g),
+        old_log_prob=log_prob + 0.4 * torch.randn(n, generator=g),
+        advantages=torch.randn(n, generator=g) + 0.2,
+        returns=torch.randn(n, generator=g),
+    )
+
+
+def _sb3_loss(policy, batch, c: lp.LossCoefficients):
+    """PPO's loss as stable_baselines3.PPO.train computes it, through SB3's own policy."""
+    values, log_prob, entropy = policy.evaluate_actions(batch.observations, batch.actions)
+    values = values.flatten()
+    adv = batch.advantages
+    if c.normalize_advantage:
+        adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+    ratio = torch.exp(log_prob - batch.old_log_prob)
+    eps = c.clip_range
+    policy_loss = -torch.min(adv * ratio, adv * torch.clamp(ratio, 1 - eps, 1 + eps)).mean()
+    if c.clip_range_vf is None:
+        pred = values
+    else:
+        pred = batch.old_values + torch.clamp(
+            values - batch.old_values, -c.clip_range_vf, c.clip_range_vf
+        )
+    value_loss = torch.nn.functional.mse_loss(batch.returns, pred)
+    entropy_loss = -torch.mean(entropy)
+    loss = policy_loss + c.ent_coef * entropy_loss + c.vf_coef * value_loss
+    return loss, policy_loss, value_loss, entropy_loss, ratio
+
+
+@pytest.mark.parametrize("activation", [torch.nn.Tanh, torch.nn.ReLU])
+@pytest.mark.parametrize("clip_range_vf", [None, 0.1])
+@pytest.mark.parametrize(("ent_coef", "normalize"), [(0.0, True), (0.05, False)])
+def test_gradients_are_those_of_sb3s_loss_by_autograd(
+    activation, clip_range_vf, ent_coef, normalize
+):
+    ref, lean = _policies(activation)
+    batch = _batch(ref)
+    c = lp.LossCoefficients(0.2, clip_range_vf, ent_coef, 0.5, normalize)
+    loss, policy_loss, value_loss, entropy_loss, ratio = _sb3_loss(ref, batch, c)
+    # the batch exercises every branch: ratios clipped above and below, and inside the range
+    assert (ratio > 1.2).sum() > 20
+    assert (ratio < 0.8).sum() > 20
+    assert ((ratio - 1).abs() < 0.2).sum() > 20
+    ref.zero_grad()
+    loss.backward()
+    _, grads = lp.GradientBuffer.of(lean)
+    with torch.no_grad():
+        stats = lp.ppo_gradients(lean, batch, c, grads)
+    for (name, p_ref), p in zip(ref.named_parameters(), lean.parameters(), strict=True):
+        np.testing.assert_allclose(
+            p.grad.numpy(), p_ref.grad.numpy(), rtol=1e-4, atol=1e-6, err_msg=name
+        )
+    clip_fraction = ((ratio - 1).abs() > 0.2).float().mean()
+    expected = [policy_loss, value_loss, entropy_loss, clip_fraction, loss]
+    np.testing.assert_allclose(
+        stats[[0, 1, 2, 3, 5]].numpy(), [float(t.detach()) for t in expected], rtol=1e-5, atol=1e-7
+    )
+
+
+def test_a_gradient_check_that_would_catch_a_wrong_sign():
+    """The comparison above is not vacuous: a flipped advantage gives other gradients."""
+    ref, lean = _policies()
+    batch = _batch(ref)
+    c = lp.LossCoefficients(0.2, None, 0.0, 0.5, True)
+    loss = _sb3_loss(ref, batch, c)[0]
+    ref.zero_grad()
+    loss.backward()
+    flipped = lp.Minibatch(**{**batch.__dict__, "advantages": -batch.advantages})
+    _, grads = lp.GradientBuffer.of(lean)
+    with torch.no_grad():
+        lp.ppo_gradients(lean, flipped, c, grads)
+    w_ref = next(ref.mlp_extractor.policy_net.parameters()).grad
+    w = next(lean.mlp_extractor.policy_net.parameters()).grad
+    assert not np.allclose(w.numpy(), w_ref.numpy(), rtol=1e-2, atol=1e-4)
+
+
+def test_the_lean_policy_acts_like_sb3s():
+    ref, lean = _policies()
+    obs = torch.randn(64, OBS) * 3
+    with torch.no_grad():
+        torch.manual_seed(5)
+        a_ref, v_ref, lp_ref = ref(obs)
+        torch.manual_seed(5)
+        a, v, logp = lean(obs)
+        assert torch.equal(a, a_ref)  # the same exploration draw from torch's generator
+        assert torch.equal(v, v_ref)
+        np.testing.assert_allclose(logp.numpy(), lp_ref.numpy(), rtol=1e-6, atol=1e-6)
+        assert torch.equal(lean(obs, deterministic=True)[0], ref(obs, deterministic=True)[0])
+        v2, lp2, ent2 = lean.evaluate_actions(obs, a_ref)
+        v1, lp1, ent1 = ref.evaluate_actions(obs, a_ref)
+        assert torch.equal(v2, v1)
+        np.testing.assert_allclose(lp2.numpy(), lp1.numpy(), rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(ent2.numpy(), ent1.numpy(), rtol=1e-6)
+        assert torch.equal(lean.predict_values(obs), ref.predict_values(obs))
+
+
+def test_adam_runs_fused_with_sb3s_default_eps_unless_told_otherwise():
+    _, lean = _policies()
+    group = lean.optimizer.param_groups[0]
+    assert group["fused"] is True
+    assert group["eps"] == 1e-5
+    space = spaces.Box(-1.0, 1.0, (OBS,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (ACT,), np.float32)
+    given = lp.LeanMlpPolicy(space, act, lambda _: 1e-3, optimizer_kwargs={"weight_decay": 0.1})
+    group = given.optimizer.param_groups[0]
+    assert group["fused"] is True
+    assert group["eps"] == 1e-8
+    assert group["weight_decay"] == 0.1
+    off = lp.LeanMlpPolicy(space, act, lambda _: 1e-3, optimizer_kwargs={"fused": False})
+    assert not off.optimizer.param_groups[0]["fused"]
+
+
+def test_what_the_lean_update_covers():
+    ref, lean = _policies()
+    assert lp.lean_update_supported(ref)
+    assert lp.lean_update_supported(lean)
+    elu, _ = _policies(torch.nn.ELU)
+    assert lp.lean_policy_supported(elu)
+    assert not lp.lean_update_supported(elu)
+    space = spaces.Box(-1.0, 1.0, (OBS,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (ACT,), np.float32)
+    sde = ActorCriticPolicy(space, act, lambda _: 1e-3, use_sde=True)
+    assert not lp.lean_policy_supported(sde)
+    discrete = ActorCriticPolicy(space, spaces.Discrete(3), lambda _: 1e-3)
+    assert not lp.lean_policy_supported(discrete)
+
+
+def _venv(seed=0, n_envs=4):
+    from agents.rl.config import default_config, resolve_env_config, resolved
+    from agents.rl.envs import make_training_venv
+
+    cfg = resolved(default_config())
+    return make_training_venv(cfg, resolve_env_config(cfg), seed, n_envs, "native")[0]
+
+
+def _flat_params(model):
+    return torch.nn.utils.parameters_to_vector(model.policy.parameters()).detach().numpy()
+
+
+_SMALL = {"n_steps": 64, "batch_size": 64, "n_epochs": 3, "policy_kwargs": {"net_arch": [32, 32]}}
+
+
+def test_one_update_tracks_sb3s_update():
+    """Same seed, same env: the same rollout, and after one update the same weights to ~1e-6."""
+    # one after the other: each constructor seeds the global RNGs that learn() draws from
+    sb3 = PPO("MlpPolicy", _venv(), seed=3, device="cpu", **_SMALL)
+    before = _flat_params(sb3)
+    sb3.learn(256)
+    kw = {**_SMALL, "policy_kwargs": {**_SMALL["policy_kwargs"], "optimizer_kwargs": {}}}
+    kw["policy_kwargs"]["optimizer_kwargs"] = {"eps": 1e-5, "fused": False}  # SB3's Adam
+    lean = lp.LeanPPO("MlpPolicy", _venv(), seed=3, device="cpu", **kw)
+    assert isinstance(lean.policy, lp.LeanMlpPolicy)
+    np.testing.assert_array_equal(before, _flat_params(lean))
+    lean.learn(256)
+
+    # SB3's update flattened its buffer arm by arm; the lean one reads it in place
+    def flat(a):
+        return a.swapaxes(0, 1).reshape(len(sb3.rollout_buffer.actions), -1)
+
+    np.testing.assert_array_equal(flat(lean.rollout_buffer.actions), sb3.rollout_buffer.actions)
+    np.testing.assert_allclose(
+        flat(lean.rollout_buffer.log_probs), sb3.rollout_buffer.log_probs, rtol=0, atol=1e-5
+    )
+    moved = np.abs(_flat_params(sb3) - before).max()
+    diff = np.abs(_flat_params(lean) - _flat_params(sb3)).max()
+    assert moved > 1e-3
+    assert diff < 2e-6, (moved, diff)
+    for key in ("policy_gradient_loss", "value_loss", "entropy_loss", "approx_kl", "loss"):
+        a = lean.logger.name_to_value[f"train/{key}"]
+        b = sb3.logger.name_to_value[f"train/{key}"]
+        assert a == pytest.approx(b, rel=1e-3, abs=1e-6), key
+
+
+def test_lean_training_is_bit_identical_for_a_seed_and_loads_as_sb3_ppo(tmp_path):
+    runs = []
+    for _ in range(2):
+        model = lp.LeanPPO("MlpPolicy", _venv(seed=11), seed=11, device="cpu", **_SMALL)
+        model.learn(512)
+        runs.append(_flat_params(model))
+    np.testing.assert_array_equal(runs[0], runs[1])
+    model.save(tmp_path / "model.zip")
+    loaded = PPO.load(tmp_path / "model.zip", device="cpu")
+    np.testing.assert_array_equal(_flat_params(loaded), runs[1])
+    obs = np.random.default_rng(0).normal(size=(5, model.observation_space.shape[0]))
+    np.testing.assert_array_equal(
+        loaded.predict(obs.astype(np.float32), deterministic=True)[0],
+        model.predict(obs.astype(np.float32), deterministic=True)[0],
+    )
+
+
+def test_a_policy_outside_the_lean_update_trains_with_sb3s_update():
+    kw = {**_SMALL, "policy_kwargs": {"net_arch": [16], "activation_fn": torch.nn.ELU}}
+    model = lp.LeanPPO("MlpPolicy", _venv(), seed=0, device="cpu", **kw)
+    assert not lp.lean_update_supported(model.policy)
+    before = _flat_params(model)
+    model.learn(256)
+    after = _flat_params(model)
+    assert np.isfinite(after).all()
+    assert np.abs(after - before).max() > 1e-4
+    assert model.logger.name_to_value["train/n_updates"] == 3
+
+
+_TRAIN = {
+    "TwoLinkArm-v0": {
+        "n_envs": 4,
+        "n_timesteps": 512,
+        "eval": {"freq": 256, "episodes": 2, "seed": 123},
+        "checkpoint_freq": 256,
+        "policy_kwargs": {"net_arch": [16, 16]},
+        "n_steps": 64,
+        "batch_size": 64,
+        "n_epochs": 2,
+    }
+}
+
+
+def test_ppo_update_is_a_validated_config_key():
+    from agents.rl.config import ConfigError, config_from_dict
+
+    assert config_from_dict(_TRAIN).ppo_update == "lean"
+    body = {**_TRAIN["TwoLinkArm-v0"], "ppo_update": "sb3"}
+    config = config_from_dict({"TwoLinkArm-v0": body})
+    assert config.ppo_update == "sb3"
+    assert config_from_dict(config.to_dict()).ppo_update == "sb3"
+    with pytest.raises(ConfigError, match=r"ppo_update: expected one of \['lean', 'sb3'\]"):
+        config_from_dict({"TwoLinkArm-v0": {**body, "ppo_update": "fast"}})
+
+
+@pytest.mark.parametrize(
+    ("update", "policy"), [("lean", "LeanMlpPolicy"), ("sb3", "ActorCriticPolicy")]
+)
+def test_train_runs_the_update_its_config_names_and_resumes_with_it(tmp_path, update, policy):
+    import json
+
+    from agents.rl import agent, training
+    from agents.rl.config import config_from_dict
+
+    config = config_from_dict({"TwoLinkArm-v0": {**_TRAIN["TwoLinkArm-v0"], "ppo_update": update}})
+    run = training.train(config, tmp_path / "run", seed=0, log=lambda _: None)
+    model = PPO.load(run / "model.zip", device="cpu")
+    assert type(model.policy).__name__ == policy
+    card = json.loads((run / "run_card.json").read_text())
+    assert card["settings"]["TwoLinkArm-v0"]["ppo_update"] == update
+    training.resume(run, timesteps=768, log=lambda _: None)
+    assert type(PPO.load(run / "model.zip", device="cpu").policy).__name__ == policy
+    assert agent.load(run).meta["num_timesteps"] == 768
