@@ -53,3 +53,37 @@ def test_bad_cli_input_exits_2_with_one_line(tmp_path: Path) -> None:
     assert len(res.stderr.strip().splitlines()) == 1
     assert "--repeats" in res.stderr
     assert "Traceback" not in res.stderr
+
+
+@pytest.mark.slow
+def test_ppo_update_benchmark_measures_both_updates(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    from benchmarks.ppo_update import main
+
+    assert main(["--quick", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "ppo_update.json").read_text())
+    for update in ("lean", "sb3"):
+        m = result["median"][update]
+        assert m["steps_per_s"] > 0
+        assert 0 < m["update_ms"] + m["rollout_ms"] < 1e3 * 4096 / m["steps_per_s"]
+    assert result["lean_over_sb3"] == pytest.approx(
+        result["median"]["lean"]["steps_per_s"] / result["median"]["sb3"]["steps_per_s"]
+    )
+    assert "| lean |" in (tmp_path / "ppo_update.md").read_text()
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "benchmarks.ppo_update",
+            "--iterations",
+            "0",
+            "--out",
+            str(tmp_path),
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert "--iterations" in res.stderr
