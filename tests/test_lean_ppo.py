@@ -291,3 +291,45 @@ def test_train_runs_the_update_its_config_names_and_resumes_with_it(tmp_path, up
     training.resume(run, timesteps=768, log=lambda _: None)
     assert type(PPO.load(run / "model.zip", device="cpu").policy).__name__ == policy
     assert agent.load(run).meta["num_timesteps"] == 768
+
+
+@pytest.mark.slow
+def test_lean_and_sb3_updates_agree_along_a_training_run():
+    """On the default config, at each of the first five updates of a lean training run, one lean
+    update and one SB3 update from the same state (weights, Adam, NumPy RNG) agree to rounding."""
+    import copy
+    import types
+
+    from agents.rl.config import default_config, resolve_env_config, resolved, sb3_kwargs
+    from agents.rl.envs import make_training_venv
+
+    config = resolved(default_config())
+    venv, _ = make_training_venv(config, resolve_env_config(config), 4, config.n_envs, "native")
+    model = lp.LeanPPO("MlpPolicy", venv, seed=4, device="cpu", **sb3_kwargs(config))
+    lean_train = model.train
+    checked = []
+
+    def train_and_compare():
+        state = copy.deepcopy(model.policy.state_dict())
+        adam = copy.deepcopy(model.policy.optimizer.state_dict())
+        rng = np.random.get_state()  # noqa: NPY002  (SB3's buffer draws from it)
+        before = _flat_params(model)
+        lean_train()
+        lean = _flat_params(model)
+        model.policy.load_state_dict(state)
+        model.policy.optimizer.load_state_dict(adam)
+        np.random.set_state(rng)  # noqa: NPY002
+        # SB3's own update, with SB3's own evaluate_actions (torch.distributions, autograd)
+        model.policy.evaluate_actions = types.MethodType(
+            ActorCriticPolicy.evaluate_actions, model.policy
+        )
+        PPO.train(model)
+        del model.policy.evaluate_actions
+        checked.append((np.abs(lean - before).max(), np.abs(lean - _flat_params(model)).max()))
+
+    model.train = train_and_compare
+    model.learn(5 * 4096)
+    assert len(checked) == 5
+    for moved, diff in checked:
+        assert moved > 1e-2
+        assert diff < 2e-6, checked

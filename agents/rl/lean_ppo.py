@@ -1,23 +1,26 @@
-"""PPO with a lean update loop: stable-baselines3's algorithm with less work per minibatch.
+"""PPO with a lean update: stable-baselines3's algorithm with less work per minibatch.
 
 The project trains SB3's ``MlpPolicy``: separate actor and critic MLPs on the flat observation
 and a diagonal Gaussian whose log-std does not depend on the observation. For networks this
 small, most of the time of SB3's update goes to bookkeeping around the arithmetic: a
 ``torch.distributions.Normal`` built (and its arguments checked) for every forward pass, a fresh
-tensor copy of every minibatch, a ``.item()`` per logged loss, and Adam's loop over the
-parameter tensors one by one. :class:`LeanPPO` computes the same quantities without them:
+tensor copy of every minibatch, a ``.item()`` per logged loss, autograd's graph of a few dozen
+small operations, and Adam's loop over the parameter tensors one by one. :class:`LeanPPO`
+computes the same update without them:
 
-* the Gaussian's log-density and entropy in closed form, term by term as ``Normal`` computes
-  them, and the same draw of the exploration noise from torch's generator: a rollout gives the
-  same actions, values and log-probabilities as SB3's policy;
+* the gradient of PPO's loss written out (:func:`ppo_gradients`): the MLPs' backward pass by
+  hand, the Gaussian's log-density and entropy in closed form;
 * the minibatches cut from one tensor built once per update, in the order of SB3's rollout
-  buffer (one ``np.random.permutation`` per epoch, as SB3 draws it);
-* the losses logged once per update, and Adam run as one fused kernel (``fused=True``).
+  buffer (one ``np.random.permutation`` per epoch from NumPy's global RNG, as SB3 draws it);
+* the gradients in one flat buffer (the norm clipped in one operation), Adam run as one fused
+  kernel, and the losses logged once per update.
 
 The loss, the advantage normalization, the clipping of ratio, value and gradient norm, the KL
-early stop and the logged values are those of ``stable_baselines3.PPO.train``. Any other policy
-(``use_sde``, image observations, another distribution) runs SB3's own update. The models save
-and load as SB3's ``PPO`` models.
+early stop and the logged values are those of ``stable_baselines3.PPO.train``.
+:class:`LeanMlpPolicy` acts as SB3's policy does (the same actions from the same draws of
+torch's generator), with less overhead. A policy outside :func:`lean_update_supported`
+(``use_sde``, another activation than ``tanh``/``relu``, another distribution) runs SB3's own
+update. The models save and load as SB3's ``PPO`` models.
 """
 
 from __future__ import annotations
