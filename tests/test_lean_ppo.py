@@ -204,7 +204,10 @@ def test_one_update_tracks_sb3s_update():
     def flat(a):
         return a.swapaxes(0, 1).reshape(len(sb3.rollout_buffer.actions), -1)
 
-    np.testing.assert_array_equal(flat(lean.rollout_buffer.actions), sb3.rollout_buffer.actions)
+    # the same draws of torch's generator; the fused rollout network rounds a little differently
+    np.testing.assert_allclose(
+        flat(lean.rollout_buffer.actions), sb3.rollout_buffer.actions, rtol=0, atol=1e-5
+    )
     np.testing.assert_allclose(
         flat(lean.rollout_buffer.log_probs), sb3.rollout_buffer.log_probs, rtol=0, atol=1e-5
     )
@@ -333,3 +336,24 @@ def test_lean_and_sb3_updates_agree_along_a_training_run():
     for moved, diff in checked:
         assert moved > 1e-2
         assert diff < 2e-6, checked
+
+
+@pytest.mark.parametrize("activation", [torch.nn.Tanh, torch.nn.ELU])
+def test_a_rollout_acts_through_one_fused_network_like_the_two(activation):
+    _, lean = _policies(activation, net_arch=[32, 16])
+    obs = torch.randn(50, OBS) * 3
+    with torch.no_grad():
+        separate = lean(obs, deterministic=True)
+        values = lean.predict_values(obs)
+        with lean.fixed_weights():
+            assert lean._fused is not None
+            fused = lean(obs, deterministic=True)
+            fused_values = lean.predict_values(obs)
+        assert lean._fused is None
+    for a, b in zip(fused, separate, strict=True):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(fused_values.numpy(), values.numpy(), rtol=1e-5, atol=1e-6)
+    # actor and critic of different depths stay two networks
+    _, uneven = _policies(activation, net_arch={"pi": [16, 8], "vf": [12]})
+    with uneven.fixed_weights():
+        assert uneven._fused is None

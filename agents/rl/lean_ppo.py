@@ -17,15 +17,18 @@ computes the same update without them:
 
 The loss, the advantage normalization, the clipping of ratio, value and gradient norm, the KL
 early stop and the logged values are those of ``stable_baselines3.PPO.train``.
-:class:`LeanMlpPolicy` acts as SB3's policy does (the same actions from the same draws of
-torch's generator), with less overhead. A policy outside :func:`lean_update_supported`
+:class:`LeanMlpPolicy` acts as SB3's policy does (the same draws of torch's generator; during a
+rollout the actor and critic run as one fused network, equal to float32 rounding), with less
+overhead. A policy outside :func:`lean_update_supported`
 (``use_sde``, another activation than ``tanh``/``relu``, another distribution) runs SB3's own
 update. The models save and load as SB3's ``PPO`` models.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -38,11 +41,17 @@ from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
 from stable_baselines3.common.utils import explained_variance
 from torch import nn
+from torch.nn import functional as F
 
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 _ACTIVATIONS: tuple[type[nn.Module], ...] = (nn.Tanh, nn.ReLU)
 """Hidden-layer activations whose derivative :func:`ppo_gradients` writes out."""
+
+_ELEMENTWISE: tuple[type[nn.Module], ...] = (
+    nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU, nn.GELU, nn.SiLU,
+)  # fmt: skip
+"""Activations that act on each feature alone (the actor and critic can share a tensor)."""
 
 
 def lean_policy_supported(policy: Any) -> bool:
@@ -167,6 +176,32 @@ class LeanMlpPolicy(ActorCriticPolicy):
             kwargs["optimizer_kwargs"] = opt
         super().__init__(*args, **kwargs)
         self._lean = lean_policy_supported(self)
+        self._fused: list[tuple[th.Tensor, th.Tensor, nn.Module | None]] | None = None
+
+    @contextlib.contextmanager
+    def fixed_weights(self) -> Iterator[None]:
+        """While the weights do not change (a rollout), act with one fused actor-critic network.
+
+        The actor's and the critic's layers are joined once (the first layers stacked, the
+        others block-diagonal), so each step runs one chain of products instead of two. The
+        results equal the separate networks' to float32 rounding.
+        """
+        self._fused = _fused_layers(self) if self._lean else None
+        try:
+            yield
+        finally:
+            self._fused = None
+
+    def _actor_critic(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        if self._fused is None:
+            return actor_critic(self, obs)
+        x = obs
+        for weight, bias, activation in self._fused:
+            x = F.linear(x, weight, bias)
+            if activation is not None:
+                x = activation(x)
+        d = self.action_space.shape[0]  # type: ignore[index]
+        return x[:, :d], x[:, d:]
 
     def forward(
         self, obs: th.Tensor, deterministic: bool = False
@@ -174,7 +209,7 @@ class LeanMlpPolicy(ActorCriticPolicy):
         """Action, value and log-probability of the action (see ``ActorCriticPolicy``)."""
         if not self._lean:
             return super().forward(obs, deterministic)
-        mean, values = actor_critic(self, obs.float())
+        mean, values = self._actor_critic(obs.float())
         if deterministic:
             actions = mean
         else:  # torch's Normal.rsample: loc + (standard normal draw) * scale
@@ -196,7 +231,34 @@ class LeanMlpPolicy(ActorCriticPolicy):
         """The critic's value of ``obs``, ``(batch, 1)``."""
         if not self._lean:
             return super().predict_values(obs)
+        if self._fused is not None:
+            return self._actor_critic(obs.float())[1]
         return _forward(obs.float(), _networks(self)[1])[-1]
+
+
+def _fused_layers(
+    policy: ActorCriticPolicy,
+) -> list[tuple[th.Tensor, th.Tensor, nn.Module | None]] | None:
+    """The actor and critic as one network ``[(weight, bias, activation after), ...]``.
+
+    ``None`` unless both have the same depth and the same elementwise activations.
+    """
+    actor, critic = _networks(policy)
+    if len(actor) != len(critic):
+        return None
+    layers: list[tuple[th.Tensor, th.Tensor, nn.Module | None]] = []
+    with th.no_grad():
+        for a, c in zip(actor, critic, strict=True):
+            if type(a) is nn.Linear and type(c) is nn.Linear:
+                first = not layers
+                w = th.cat([a.weight, c.weight]) if first else th.block_diag(a.weight, c.weight)
+                layers.append((w, th.cat([a.bias, c.bias]), None))
+            elif type(a) in _ELEMENTWISE and repr(a) == repr(c) and layers:
+                w, b, _ = layers[-1]
+                layers[-1] = (w, b, a)
+            else:
+                return None
+    return layers
 
 
 class LeanPPO(PPO):
@@ -212,6 +274,14 @@ class LeanPPO(PPO):
         **PPO.policy_aliases,
         "MlpPolicy": LeanMlpPolicy,
     }
+
+    def collect_rollouts(self, *args: Any, **kwargs: Any) -> bool:
+        """SB3's rollout, acting with :meth:`LeanMlpPolicy.fixed_weights` where available."""
+        fixed = getattr(self.policy, "fixed_weights", None)
+        if fixed is None:
+            return super().collect_rollouts(*args, **kwargs)
+        with fixed():
+            return super().collect_rollouts(*args, **kwargs)
 
     def train(self) -> None:
         """Update the policy on the rollout buffer (the update of ``stable_baselines3.PPO``)."""
