@@ -42,16 +42,19 @@ def test_quick_benchmark_writes_json_and_table(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_bad_cli_input_exits_2_with_one_line(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("module", "flag"), [("benchmarks.run", "--repeats"), ("benchmarks.ppo_update", "--iterations")]
+)
+def test_bad_cli_input_exits_2_with_one_line(tmp_path: Path, module: str, flag: str) -> None:
     res = subprocess.run(
-        [sys.executable, "-m", "benchmarks.run", "--repeats", "0", "--out", str(tmp_path)],
+        [sys.executable, "-m", module, flag, "0", "--out", str(tmp_path)],
         cwd=ROOT,
         capture_output=True,
         text=True,
     )
     assert res.returncode == 2
     assert len(res.stderr.strip().splitlines()) == 1
-    assert "--repeats" in res.stderr
+    assert flag in res.stderr
     assert "Traceback" not in res.stderr
 
 
@@ -70,20 +73,3 @@ def test_ppo_update_benchmark_measures_both_updates(tmp_path: Path) -> None:
         result["median"]["lean"]["steps_per_s"] / result["median"]["sb3"]["steps_per_s"]
     )
     assert "| lean |" in (tmp_path / "ppo_update.md").read_text()
-    res = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "benchmarks.ppo_update",
-            "--iterations",
-            "0",
-            "--out",
-            str(tmp_path),
-        ],
-        cwd=ROOT,
-        capture_output=True,
-        text=True,
-    )
-    assert res.returncode == 2
-    assert len(res.stderr.strip().splitlines()) == 1
-    assert "--iterations" in res.stderr
