@@ -30,21 +30,20 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
+from agents.cli.argtypes import positive_int  # noqa: E402  (after the path is set)
+
 VARIANTS = ("lean", "sb3")
 
 
 def measure(update: str, iterations: int, seed: int = 0) -> dict[str, float]:
     """Train ``iterations`` rollouts+updates of the default config with ``ppo_update``."""
-    from stable_baselines3 import PPO
-
     from agents.rl.config import default_config, resolve_env_config, resolved, sb3_kwargs
     from agents.rl.envs import make_training_venv
-    from agents.rl.lean_ppo import LeanPPO
+    from agents.rl.lean_ppo import ppo_class
 
     config = resolved(default_config().replace(ppo_update=update))
     venv, _ = make_training_venv(config, resolve_env_config(config), seed, config.n_envs)
-    algo = LeanPPO if update == "lean" else PPO
-    model = algo(config.policy, venv, seed=seed, device="cpu", **sb3_kwargs(config))
+    model = ppo_class(update)(config.policy, venv, seed=seed, device="cpu", **sb3_kwargs(config))
     per_iteration = config.n_envs * int(config.ppo.get("n_steps", 2048))
     model.learn(per_iteration)  # warm-up: compiled env step, first allocations
     spent = {"train": 0.0, "collect": 0.0}
@@ -73,16 +72,6 @@ def measure(update: str, iterations: int, seed: int = 0) -> dict[str, float]:
     }
 
 
-def _positive(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
-    return value
-
-
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # type: ignore[override]  # one line, exit 2
         self.exit(2, f"benchmarks.ppo_update: error: {message}\n")
@@ -91,9 +80,9 @@ class _Parser(argparse.ArgumentParser):
 def main(argv: list[str] | None = None) -> int:
     p = _Parser(description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
-    p.add_argument("--repeats", type=_positive, default=5)
+    p.add_argument("--repeats", type=positive_int, default=5)
     p.add_argument(
-        "--iterations", type=_positive, default=8, help="rollouts+updates per measurement"
+        "--iterations", type=positive_int, default=8, help="rollouts+updates per measurement"
     )
     p.add_argument("--quick", action="store_true", help="1 repeat of 1 iteration")
     args = p.parse_args(argv)

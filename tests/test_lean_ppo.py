@@ -274,6 +274,10 @@ def test_ppo_update_is_a_validated_config_key():
     assert config_from_dict(config.to_dict()).ppo_update == "sb3"
     with pytest.raises(ConfigError, match=r"ppo_update: expected one of \['lean', 'sb3'\]"):
         config_from_dict({"TwoLinkArm-v0": {**body, "ppo_update": "fast"}})
+    assert lp.ppo_class("lean") is lp.LeanPPO
+    assert lp.ppo_class("sb3") is PPO
+    with pytest.raises(ValueError, match="ppo_update must be 'lean' or 'sb3'"):
+        lp.ppo_class("fast")
 
 
 @pytest.mark.parametrize(

@@ -33,8 +33,8 @@ DESCRIPTION = textwrap.fill(
     "config.yml, the final agent (model.zip, vecnormalize.pkl, policy.npz, agent.json), best/ "
     "(best evaluation), checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) "
     "or use it as policy ppo:DIR/model.zip. PPO's update is the project's lean implementation "
-    "of SB3's (the same loss, its gradient written out, Adam fused; about twice as fast); the "
-    "config key ppo_update: sb3 runs SB3's own.",
+    "of SB3's (the same loss, its gradient written out, Adam fused; about 1.7x the env "
+    "steps/s); the config key ppo_update: sb3 runs SB3's own.",
     width=79,
 )
 

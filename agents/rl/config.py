@@ -614,7 +614,7 @@ class ExperimentConfig:
         policy_kwargs: SB3 ``policy_kwargs`` as plain data (activation by name).
         ppo: PPO keyword arguments as plain data (schedules as mappings).
         ppo_update: ``"lean"`` (default): PPO's update with its gradient written out and
-            Adam fused (:class:`agents.rl.lean_ppo.LeanPPO`, about twice as fast); ``"sb3"``:
+            Adam fused (:class:`agents.rl.lean_ppo.LeanPPO`, about 1.7× the env steps/s); ``"sb3"``:
             stable-baselines3's own ``PPO.train``. The same loss; the weights agree to
             rounding after an update, so runs of the two differ as runs of two seeds do.
     """

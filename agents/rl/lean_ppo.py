@@ -361,6 +361,18 @@ class LeanPPO(PPO):
             log("train/clip_range_vf", coefs.clip_range_vf)
 
 
+def ppo_class(update: str) -> type[PPO]:
+    """The PPO class of a config's ``ppo_update``.
+
+    :class:`LeanPPO` for ``"lean"``, stable-baselines3's ``PPO`` for ``"sb3"``.
+    """
+    if update == "lean":
+        return LeanPPO
+    if update == "sb3":
+        return PPO
+    raise ValueError(f"ppo_update must be 'lean' or 'sb3', got {update!r}")
+
+
 @dataclass(frozen=True)
 class LossCoefficients:
     """The settings of PPO's loss for one update (schedules evaluated at its progress)."""
@@ -502,5 +514,6 @@ __all__ = [
     "gaussian_log_prob",
     "lean_policy_supported",
     "lean_update_supported",
+    "ppo_class",
     "ppo_gradients",
 ]

@@ -346,12 +346,11 @@ def _learn(
     stop_at_competence: bool = False,
     on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> Path:
-    from stable_baselines3 import PPO
     from stable_baselines3.common.utils import set_random_seed
 
-    from agents.rl.lean_ppo import LeanPPO
+    from agents.rl.lean_ppo import ppo_class
 
-    algo = LeanPPO if config.ppo_update == "lean" else PPO
+    algo = ppo_class(config.ppo_update)
 
     _set_threads()
     env_config = resolve_env_config(config)
