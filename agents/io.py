@@ -12,6 +12,7 @@ setting, the seeds, the package version, the git commit (if any) and the library
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -19,11 +20,13 @@ import math
 import os
 import platform
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Final
@@ -60,6 +63,44 @@ def make_public(path: str | Path) -> None:
     """Give a file or folder made by ``tempfile`` (mode 0600/0700) the usual umask-based mode."""
     path = Path(path)
     os.chmod(path, (0o777 if path.is_dir() else 0o666) & ~_umask())
+
+
+@contextlib.contextmanager
+def interrupts_held() -> Iterator[None]:
+    """Hold Ctrl-C (SIGINT) and SIGTERM until the block ends, then deliver them.
+
+    For writes that must finish once started: an interrupt that lands inside a library's writer
+    can come out as another error (torch's zip writer then reports a corrupt stream instead of
+    the ``KeyboardInterrupt``), which the code that saves a checkpoint on Ctrl-C never sees. A
+    signal that arrives inside the block goes, after it, to the handler that was in place, and
+    acts then as it would have when it came. Ray's task cancellation raises its interrupt through
+    the SIGINT handler and is held the same way. Outside the main thread (where signal handlers
+    cannot be set) the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held: list[int] = []
+
+    def hold(signum: int, frame: Any) -> None:
+        held.append(signum)
+
+    previous = {
+        sig: signal.signal(sig, hold)
+        for sig in (signal.SIGINT, signal.SIGTERM)
+        if signal.getsignal(sig) is not None  # None: set outside Python, left alone
+    }
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    for signum in dict.fromkeys(held):
+        handler = previous[signal.Signals(signum)]
+        if callable(handler):  # a Python handler: Ctrl-C's raises KeyboardInterrupt
+            handler(signum, None)
+        elif handler == signal.SIG_DFL:  # the default action, e.g. SIGTERM's exit
+            signal.raise_signal(signum)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:

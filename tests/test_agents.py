@@ -485,3 +485,84 @@ def test_resume_with_the_budget_already_done_evaluates_without_learning(tiny_run
     assert card["status"] == "finished"
     assert card["evaluations"][-1]["num_timesteps"] == last["num_timesteps"]
     assert card["evaluations"][-1]["success_rate"] == last["success_rate"]
+
+
+def test_interrupts_held_deliver_ctrl_c_after_the_block():
+    import signal
+
+    from agents.io import interrupts_held
+
+    finished = []
+
+    def write():
+        with interrupts_held():
+            signal.raise_signal(signal.SIGINT)
+            signal.raise_signal(signal.SIGINT)
+            finished.append(True)  # the block runs to its end first
+
+    with pytest.raises(KeyboardInterrupt):
+        write()
+    assert finished == [True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+    calls = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: calls.append(signum))
+    try:
+        with interrupts_held():
+            signal.raise_signal(signal.SIGTERM)
+            signal.raise_signal(signal.SIGTERM)
+            assert calls == []  # held
+        assert calls == [signal.SIGTERM]  # once, to the handler that was in place
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def test_interrupts_held_do_nothing_outside_the_main_thread():
+    import threading
+
+    from agents.io import interrupts_held
+
+    errors = []
+
+    def work():
+        try:
+            with interrupts_held():
+                pass
+        except Exception as exc:  # signal.signal would raise ValueError here
+            errors.append(exc)
+
+    t = threading.Thread(target=work)
+    t.start()
+    t.join()
+    assert errors == []
+
+
+def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeypatch):
+    """An interrupt in the middle of a checkpoint write (inside torch's zip writer it comes out
+    as a corrupt-stream error) waits for the folder to be complete."""
+    import signal
+
+    from agents.rl.lean_ppo import LeanPPO
+
+    config = cfg.resolved(cfg.config_from_dict(TINY, "tiny"))
+    venv, _ = envs.make_training_venv(config, cfg.resolve_env_config(config), 0, 4, "native")
+    model = LeanPPO(config.policy, venv, seed=0, device="cpu", **cfg.sb3_kwargs(config))
+    model_bytes = saving._model_bytes
+
+    def interrupted_model_bytes(m):
+        signal.raise_signal(signal.SIGINT)  # Ctrl-C arrives while the checkpoint is written
+        return model_bytes(m)
+
+    monkeypatch.setattr(saving, "_model_bytes", interrupted_model_bytes)
+    folder = tmp_path / "checkpoints" / "step_000000064"
+    with pytest.raises(KeyboardInterrupt):
+        saving.save_agent(folder, model, venv, {"num_timesteps": 64}, "TwoLinkArm-v0: {}\n")
+    assert sorted(p.name for p in folder.iterdir()) == sorted(
+        ["model.zip", "vecnormalize.pkl", "policy.npz", "agent.json", "config.yml"]
+    )
+    assert saving.checkpoints(tmp_path) == [(64, folder)]
+    assert not [p for p in folder.parent.iterdir() if p.name.startswith(".")]
+    with pytest.raises(KeyboardInterrupt):
+        saving.save_top_level(tmp_path, model, venv, {"num_timesteps": 64})
+    for name in ("model.zip", "vecnormalize.pkl", "policy.npz", "agent.json"):
+        assert (tmp_path / name).is_file(), name

@@ -54,36 +54,44 @@ def _network_bytes(model: Any, venv: Any) -> bytes:
 
 
 def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config_text: str) -> Path:
-    """Write an agent folder atomically: built beside ``folder`` and renamed into place."""
+    """Write an agent folder atomically: built beside ``folder`` and renamed into place.
+
+    Ctrl-C waits for the folder to be written (:func:`agents.io.interrupts_held`).
+    """
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
-    aio.make_public(staging)
-    try:
-        (staging / MODEL_FILE).write_bytes(_model_bytes(model))
-        (staging / VECNORMALIZE_FILE).write_bytes(_vecnormalize_bytes(venv))
-        (staging / NETWORK_FILE).write_bytes(_network_bytes(model, venv))
-        (staging / AGENT_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-        (staging / CONFIG_FILE).write_text(config_text, encoding="utf-8")
-        old = None
-        if folder.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.old-", dir=folder.parent))
-            os.replace(folder, old / "x")
-        os.replace(staging, folder)
-        if old is not None:
-            shutil.rmtree(old, ignore_errors=True)
-    except BaseException:
-        shutil.rmtree(staging, ignore_errors=True)
-        raise
+    with aio.interrupts_held():
+        staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.partial-", dir=folder.parent))
+        aio.make_public(staging)
+        try:
+            (staging / MODEL_FILE).write_bytes(_model_bytes(model))
+            (staging / VECNORMALIZE_FILE).write_bytes(_vecnormalize_bytes(venv))
+            (staging / NETWORK_FILE).write_bytes(_network_bytes(model, venv))
+            (staging / AGENT_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+            (staging / CONFIG_FILE).write_text(config_text, encoding="utf-8")
+            old = None
+            if folder.exists():
+                old = Path(tempfile.mkdtemp(prefix=f".{folder.name}.old-", dir=folder.parent))
+                os.replace(folder, old / "x")
+            os.replace(staging, folder)
+            if old is not None:
+                shutil.rmtree(old, ignore_errors=True)
+        except BaseException:
+            shutil.rmtree(staging, ignore_errors=True)
+            raise
     return folder
 
 
 def save_top_level(run_dir: Path, model: Any, venv: Any, meta: dict[str, Any]) -> None:
-    """Write the final agent's four files at the top of a run folder (each atomically)."""
-    aio.atomic_write_bytes(run_dir / MODEL_FILE, _model_bytes(model))
-    aio.atomic_write_bytes(run_dir / VECNORMALIZE_FILE, _vecnormalize_bytes(venv))
-    aio.atomic_write_bytes(run_dir / NETWORK_FILE, _network_bytes(model, venv))
-    aio.atomic_write_json(run_dir / AGENT_FILE, meta)
+    """Write the final agent's four files at the top of a run folder (each atomically).
+
+    Ctrl-C waits for the four files to be written (:func:`agents.io.interrupts_held`).
+    """
+    with aio.interrupts_held():
+        aio.atomic_write_bytes(run_dir / MODEL_FILE, _model_bytes(model))
+        aio.atomic_write_bytes(run_dir / VECNORMALIZE_FILE, _vecnormalize_bytes(venv))
+        aio.atomic_write_bytes(run_dir / NETWORK_FILE, _network_bytes(model, venv))
+        aio.atomic_write_json(run_dir / AGENT_FILE, meta)
 
 
 def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
