@@ -6,7 +6,10 @@ Linear parametrization
 For point masses at the link ends the arm's dynamics are linear in five parameters
 (:data:`PARAMETER_NAMES`)::
 
-    a = ((m1+m2) l1², m2 l2², m2 l1 l2, (m1+m2) g l1, m2 g l2)
+    a = (m1 lc1² + I1 + m2 l1², m2 lc2² + I2, m2 l1 lc2, (m1 lc1 + m2 l1) g, m2 lc2 g)
+
+(:func:`two_link_env.dynamics.base_parameters`; for point masses at the tips, ``lc = l`` and
+``I = 0``, this is ``((m1+m2) l1², m2 l2², m2 l1 l2, (m1+m2) g l1, m2 g l2)``).
 
 With ``c2 = cos q2``, ``s2 = sin q2``, ``s1 = sin q1``, ``s12 = sin(q1+q2)``:
 
@@ -77,6 +80,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from baselines.base import Controller, FloatArray, Pair, non_negative_pair, positive_pair
+from two_link_env.dynamics import base_parameters
 from two_link_env.params import ArmParams, _finite
 
 PARAMETER_NAMES: Final = ("(m1+m2) l1²", "m2 l2²", "m2 l1 l2", "(m1+m2) g l1", "m2 g l2")
@@ -94,12 +98,7 @@ def parameters(params: ArmParams) -> FloatArray:
     Raises:
         TypeError: If ``params`` is not an :class:`~two_link_env.params.ArmParams`.
     """
-    if not isinstance(params, ArmParams):
-        raise TypeError(f"params must be ArmParams, got {type(params).__name__}")
-    m1, m2, l1, l2, g = params.m1, params.m2, params.l1, params.l2, params.g
-    return np.array(
-        [(m1 + m2) * l1 * l1, m2 * l2 * l2, m2 * l1 * l2, (m1 + m2) * g * l1, m2 * g * l2]
-    )
+    return np.array(base_parameters(params))
 
 
 def regressor(q: ArrayLike, dq: ArrayLike, dqr: ArrayLike, ddqr: ArrayLike) -> FloatArray:

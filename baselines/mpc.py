@@ -52,6 +52,7 @@ from numpy.typing import ArrayLike
 
 from baselines.base import Controller, FloatArray, Pair, non_negative_pair, positive_pair
 from two_link_env.dynamics import (
+    base_parameters,
     coriolis_elements,
     gravity_elements,
     inverse_dynamics,
@@ -94,11 +95,11 @@ def casadi_forward_dynamics(x: Any, tau: Any, params: ArmParams) -> Any:
     q1, q2, dq1, dq2 = x[0], x[1], x[2], x[3]
     s1, c1, s2, c2 = ca.sin(q1), ca.cos(q1), ca.sin(q2), ca.cos(q2)
     s12 = s1 * c2 + c1 * s2
-    m, p = params, params
-    m11, m12, m22 = mass_matrix_elements(c2, m.m1, m.m2, m.l1, m.l2)
-    cor1, cor2 = coriolis_elements(s2, dq1, dq2, m.m2, m.l1, m.l2)
-    g1, g2 = gravity_elements(s1, s12, m.m1, m.m2, m.l1, m.l2, m.g)
-    b1, b2 = p.friction
+    a1, a2, a3, a4, a5 = base_parameters(params)
+    m11, m12, m22 = mass_matrix_elements(c2, a1, a2, a3)
+    cor1, cor2 = coriolis_elements(s2, dq1, dq2, a3)
+    g1, g2 = gravity_elements(s1, s12, a4, a5)
+    b1, b2 = params.friction
     r1 = tau[0] - cor1 - g1 - b1 * dq1
     r2 = tau[1] - cor2 - g2 - b2 * dq2
     det = m11 * m22 - m12 * m12
@@ -110,11 +111,11 @@ def casadi_inverse_dynamics(q: Any, dq: Any, ddq: Any, params: ArmParams) -> Any
     ca = import_casadi()
     s1, c1, s2, c2 = ca.sin(q[0]), ca.cos(q[0]), ca.sin(q[1]), ca.cos(q[1])
     s12 = s1 * c2 + c1 * s2
-    m = params
-    m11, m12, m22 = mass_matrix_elements(c2, m.m1, m.m2, m.l1, m.l2)
-    cor1, cor2 = coriolis_elements(s2, dq[0], dq[1], m.m2, m.l1, m.l2)
-    g1, g2 = gravity_elements(s1, s12, m.m1, m.m2, m.l1, m.l2, m.g)
-    b1, b2 = m.friction
+    a1, a2, a3, a4, a5 = base_parameters(params)
+    m11, m12, m22 = mass_matrix_elements(c2, a1, a2, a3)
+    cor1, cor2 = coriolis_elements(s2, dq[0], dq[1], a3)
+    g1, g2 = gravity_elements(s1, s12, a4, a5)
+    b1, b2 = params.friction
     return ca.vertcat(
         m11 * ddq[0] + m12 * ddq[1] + cor1 + g1 + b1 * dq[0],
         m12 * ddq[0] + m22 * ddq[1] + cor2 + g2 + b2 * dq[1],

@@ -96,22 +96,34 @@ disturbances = st.one_of(
     ),
 )
 
-arm_params = st.builds(
-    ArmParams,
-    m1=positive,
-    m2=positive,
-    l1=positive,
-    l2=positive,
-    g=non_negative,
-    friction=st.tuples(non_negative, non_negative),
-)
+
+@st.composite
+def arm_params(draw: st.DrawFn) -> ArmParams:
+    """Point masses or rigid links: ``lc`` a fraction of ``l`` (or unset), inertias >= 0."""
+    l1, l2 = draw(positive), draw(positive)
+    fraction = st.one_of(st.none(), reals(0.01, 1.0))
+    f1, f2 = draw(fraction), draw(fraction)
+    return ArmParams(
+        m1=draw(positive),
+        m2=draw(positive),
+        l1=l1,
+        l2=l2,
+        g=draw(non_negative),
+        friction=draw(st.tuples(non_negative, non_negative)),
+        coulomb=draw(st.tuples(non_negative, non_negative)),
+        lc1=None if f1 is None else min(f1 * l1, l1),
+        lc2=None if f2 is None else min(f2 * l2, l2),
+        I1=draw(non_negative),
+        I2=draw(non_negative),
+    )
+
 
 plant_values = st.one_of(st.none(), positive, distributions(1e-6, 1e6))
 
 
 @st.composite
 def env_configs(draw: st.DrawFn) -> EnvConfig:
-    params = draw(arm_params)
+    params = draw(arm_params())
     friction = [st.none(), non_negative, ranges(UniformAbsolute, 0.0, 1e3)]
     if 0.0 not in params.friction:  # a scale of a zero friction is refused
         friction.append(ranges(UniformScale, 0.0, 10.0))
@@ -168,7 +180,7 @@ def test_config_from_omegaconf_data_is_the_same_config(config: EnvConfig) -> Non
 
 
 @BOUNDED
-@given(st.one_of(tasks, disturbances, arm_params, distributions()))
+@given(st.one_of(tasks, disturbances, arm_params(), distributions()))
 def test_every_config_value_round_trips_on_its_own(value: Any) -> None:
     data = yaml.safe_load(yaml.safe_dump(cd.to_data(value)))
     if isinstance(value, (SetpointTask, TrackingTask)):
@@ -201,6 +213,11 @@ def test_shapes_of_the_plain_data() -> None:
         "l1": None,
         "l2": None,
         "friction": 0.1,
+        "coulomb": None,
+        "lc1": None,
+        "lc2": None,
+        "I1": None,
+        "I2": None,
     }
     assert data["disturbance"][0]["kind"] == "sinusoid"
     assert data["disturbance"][1] == {"kind": "step", "amplitude": [1.0, 1.0], "time": [2.0, 2.0]}

@@ -243,9 +243,7 @@ def test_compiled_kernel_matches_numpy_formulas() -> None:
     fam = jit_family(*dyn.ELEMENT_FUNCTIONS)
     p = PARAMS[1]
     for x in random_states(20):
-        ours = fam.rk4_substeps_elements(
-            *x, 1.0, -2.0, p.m1, p.m2, p.l1, p.l2, p.g, 0.0, 0.0, 0.005, 2
-        )
+        ours = fam.rk4_substeps_elements(*x, 1.0, -2.0, *dyn.base_parameters(p), 0.0, 0.0, 0.005, 2)
         ref = dyn.rk4_step(x, [1.0, -2.0], 0.01, p, 2)
         np.testing.assert_allclose(ours, ref, rtol=1e-13, atol=1e-13)
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -202,6 +203,13 @@ def test_hydra_instantiates_the_env_with_plain_data_and_objects() -> None:
 # --------------------------------------------------------------------------- the project's files
 
 
+def _restricted(data: Any, like: Any) -> Any:
+    """``data`` with only the mapping keys that ``like`` has, recursively."""
+    if isinstance(data, dict) and isinstance(like, dict):
+        return {k: _restricted(data[k], like[k]) for k in like if k in data}
+    return data
+
+
 def _shipped_env_kwargs() -> list[dict]:
     config = yaml.safe_load((AGENTS / "shipped" / "ppo" / "config.yml").read_text())
     card = json.loads((AGENTS / "shipped" / "ppo" / "run_card.json").read_text())
@@ -211,7 +219,10 @@ def _shipped_env_kwargs() -> list[dict]:
 @pytest.mark.parametrize("kwargs", _shipped_env_kwargs(), ids=["config.yml", "run_card.json"])
 def test_shipped_env_kwargs_make_the_env_and_round_trip(kwargs: dict) -> None:
     env = gym.make(ENV_ID, **kwargs)
-    assert env.unwrapped.config.to_dict() == kwargs  # written by to_dict, read back exactly
+    # written by an earlier to_dict: today's writes the same values plus the fields added since,
+    # at their defaults
+    assert _restricted(env.unwrapped.config.to_dict(), kwargs) == kwargs
+    assert EnvConfig.from_dict(env.unwrapped.config.to_dict()) == env.unwrapped.config
     assert gym.make(ENV_ID, **OmegaConf.create(kwargs)).unwrapped.config == env.unwrapped.config
     u = UniformAbsolute(-math.pi, math.pi)
     assert env.unwrapped.config.task == SetpointTask(q0=(u, u), qd=(u, u))

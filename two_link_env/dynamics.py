@@ -1,18 +1,29 @@
 r"""Lagrangian dynamics of the planar two-link arm: pure, batch-ready functions.
 
-Model: point masses ``m1``, ``m2`` at the ends of massless links ``l1``, ``l2``; angles
-from the **upward vertical**, ``q2`` relative to link 1. With ``x1 = l1 sin q1``,
-``y1 = l1 cos q1``, ``x2 = x1 + l2 sin(q1+q2)``, ``y2 = y1 + l2 cos(q1+q2)``,
-``PE = g (m1 y1 + m2 y2)`` and ``KE = ½ q̇ᵀ M(q) q̇``, Euler–Lagrange gives
+Model: link ``i`` has mass ``mi``, length ``li``, its centre of mass at ``lci`` from joint ``i``
+along the link and inertia ``Ii`` about that centre (:class:`~two_link_env.params.ArmParams`;
+the default ``lc = l``, ``I = 0`` is the thesis's point mass at the tip). Angles are measured
+from the **upward vertical**, ``q2`` relative to link 1. Euler–Lagrange gives
 
-.. math::  M(q)\,\ddot q + c(q,\dot q) + G(q) = \tau + \tau_{dist} - b\,\dot q
+.. math::  M(q)\,\ddot q + c(q,\dot q) + G(q) = \tau + \tau_{dist} - b\,\dot q - \tau_{c}
 
 with
 
-* ``M11 = (m1+m2) l1² + m2 l2² + 2 m2 l1 l2 cos q2``
-* ``M12 = M21 = m2 l2² + m2 l1 l2 cos q2``,  ``M22 = m2 l2²``
-* ``h = m2 l1 l2 sin q2``,  ``c = [-h (2 q̇1 q̇2 + q̇2²), +h q̇1²]``
-* ``G = [-(m1+m2) g l1 sin q1 - m2 g l2 sin(q1+q2), -m2 g l2 sin(q1+q2)]``
+* ``M11 = m1 lc1² + I1 + m2 (l1² + lc2² + 2 l1 lc2 cos q2) + I2``
+* ``M12 = M21 = m2 (lc2² + l1 lc2 cos q2) + I2``,  ``M22 = m2 lc2² + I2``
+* ``h = m2 l1 lc2 sin q2``,  ``c = [-h (2 q̇1 q̇2 + q̇2²), +h q̇1²]``
+* ``G = [-(m1 lc1 + m2 l1) g sin q1 - m2 lc2 g sin(q1+q2), -m2 lc2 g sin(q1+q2)]``
+
+and ``τ_c`` the Coulomb friction (``c sign(q̇)`` while a joint moves; at rest whatever holds it,
+up to ``±c``; see :func:`joint_accelerations`). All of ``M``, ``c`` and ``G`` are linear in the
+five **base parameters** (:func:`base_parameters`)
+
+* ``a1 = m1 lc1² + I1 + m2 l1²``, ``a2 = m2 lc2² + I2``, ``a3 = m2 l1 lc2``,
+* ``a4 = (m1 lc1 + m2 l1) g``, ``a5 = m2 lc2 g``,
+
+so that ``M11 = a1 + a2 + 2 a3 cos q2``, ``M12 = a2 + a3 cos q2``, ``M22 = a2``,
+``h = a3 sin q2`` and ``G = [-a4 sin q1 - a5 sin(q1+q2), -a5 sin(q1+q2)]``. The formulas below
+take the base parameters; they are the same numbers the adaptive controller estimates.
 
 Errors in the thesis that are **not** copied here:
 
@@ -32,6 +43,8 @@ formulas once; they are compiled by Numba for the step kernel and broadcast by N
 
 from __future__ import annotations
 
+from typing import Final
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -46,33 +59,32 @@ FloatArray = NDArray[np.float64]
 # ---------------------------------------------------------------------------------------------
 
 
-def mass_matrix_elements(c2, m1, m2, l1, l2):
+def mass_matrix_elements(c2, a1, a2, a3):
     """Entries ``(M11, M12, M22)`` of the symmetric inertia matrix, from ``c2 = cos q2``."""
-    m22 = m2 * l2 * l2
-    m12 = m22 + m2 * l1 * l2 * c2
-    m11 = (m1 + m2) * l1 * l1 + m22 + 2.0 * m2 * l1 * l2 * c2
-    return m11, m12, m22
+    m12 = a2 + a3 * c2
+    m11 = a1 + a2 + 2.0 * a3 * c2
+    return m11, m12, a2
 
 
-def coriolis_elements(s2, dq1, dq2, m2, l1, l2):
-    """Coriolis/centrifugal vector ``c = [-h (2 q̇1 q̇2 + q̇2²), +h q̇1²]``, ``h = m2 l1 l2 s2``.
+def coriolis_elements(s2, dq1, dq2, a3):
+    """Coriolis/centrifugal vector ``c = [-h (2 q̇1 q̇2 + q̇2²), +h q̇1²]``, ``h = a3 s2``.
 
-    ``s2 = sin q2``.
+    ``s2 = sin q2`` and ``a3 = m2 l1 lc2``.
 
     The ``+h q̇1²`` of joint 2 is the Lagrangian's result; the thesis's eq. 3.26 prints
     ``-h q̇1 q̇2`` there, which is wrong (thesis error 1).
     """
-    h = m2 * l1 * l2 * s2
+    h = a3 * s2
     return -h * (2.0 * dq1 * dq2 + dq2 * dq2), h * dq1 * dq1
 
 
-def gravity_elements(s1, s12, m1, m2, l1, l2, g):
+def gravity_elements(s1, s12, a4, a5):
     """Gravity torque vector ``G(q)`` from ``s1 = sin q1`` and ``s12 = sin(q1 + q2)``.
 
-    Angles are measured from the upward vertical.
+    Angles are measured from the upward vertical; ``a4 = (m1 lc1 + m2 l1) g``, ``a5 = m2 lc2 g``.
     """
-    g2 = -m2 * g * l2 * s12
-    g1 = -(m1 + m2) * g * l1 * s1 + g2
+    g2 = -a5 * s12
+    g1 = -a4 * s1 + g2
     return g1, g2
 
 
@@ -94,65 +106,135 @@ def mass_solve_elements(m11, m12, m22, r1, r2):
     return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
 
 
-def acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2):
+def smooth_torque_elements(q1, q2, dq1, dq2, tau1, tau2, a3, a4, a5, b1, b2, s1, s2, s12):
+    """``r = τ - c - G - b q̇``: every torque on the joints except Coulomb friction."""
+    c1, c2 = coriolis_elements(s2, dq1, dq2, a3)
+    g1, g2 = gravity_elements(s1, s12, a4, a5)
+    return tau1 - c1 - g1 - b1 * dq1, tau2 - c2 - g2 - b2 * dq2
+
+
+def acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2):
     """Joint accelerations ``q̈ = M⁻¹ (τ - c - G - b q̇)`` by the closed-form 2×2 inverse."""
     s1, s2, cos2, s12 = trig_elements(q1, q2)
-    m11, m12, m22 = mass_matrix_elements(cos2, m1, m2, l1, l2)
-    c1, c2 = coriolis_elements(s2, dq1, dq2, m2, l1, l2)
-    g1, g2 = gravity_elements(s1, s12, m1, m2, l1, l2, g)
-    r1 = tau1 - c1 - g1 - b1 * dq1
-    r2 = tau2 - c2 - g2 - b2 * dq2
+    m11, m12, m22 = mass_matrix_elements(cos2, a1, a2, a3)
+    r1, r2 = smooth_torque_elements(q1, q2, dq1, dq2, tau1, tau2, a3, a4, a5, b1, b2, s1, s2, s12)
     return mass_solve_elements(m11, m12, m22, r1, r2)
 
 
-def inverse_dynamics_elements(q1, q2, dq1, dq2, ddq1, ddq2, m1, m2, l1, l2, g, b1, b2):
+def _clamp(x, lo, hi):
+    return min(max(x, lo), hi)
+
+
+def _adjugate_form(m11, m12, m22, u1, u2):
+    """``det(M) · uᵀ M⁻¹ u``: the objective of :func:`coulomb_mode_elements` up to ``2 / det``."""
+    return m22 * u1 * u1 - 2.0 * m12 * u1 * u2 + m11 * u2 * u2
+
+
+def coulomb_mode_elements(m11, m12, m22, r1, r2, dq1, dq2, cf1, cf2):
+    """Coulomb torques ``(f1, f2)`` and stick flags ``(stuck1, stuck2)`` (1.0 or 0.0).
+
+    A moving joint gets ``f = -c sign(q̇)``. For the joints at rest (``q̇`` exactly 0) ``f`` is
+    the minimizer of ``(r + f)ᵀ M⁻¹ (r + f)`` over the box ``|f_j| <= c_j`` (the moving joints'
+    ``f`` fixed): Gauss's principle of least constraint with the friction bounds. A joint at rest
+    whose ``f_j`` is strictly inside its bounds keeps ``q̈_j = 0`` (it sticks); one at a bound
+    breaks away against it. The box minimum is the unconstrained ``f = -r`` if that fits, else on
+    an edge: one coordinate at a bound and the other at its clamped optimum; the four edge
+    candidates are compared by the objective.
+
+    ``r`` is every torque but Coulomb friction (:func:`smooth_torque_elements`), ``M`` the
+    inertia matrix, ``cf`` the Coulomb levels (N·m).
+    """
+    lo1 = -cf1 if dq1 == 0.0 else (-cf1 if dq1 > 0.0 else cf1)
+    hi1 = cf1 if dq1 == 0.0 else lo1
+    lo2 = -cf2 if dq2 == 0.0 else (-cf2 if dq2 > 0.0 else cf2)
+    hi2 = cf2 if dq2 == 0.0 else lo2
+    # unconstrained: both joints held
+    f1, f2 = -r1, -r2
+    inside = (lo1 <= f1) & (f1 <= hi1) & (lo2 <= f2) & (f2 <= hi2)
+    # edges: f1 at a bound, f2 optimal given f1 (and the reverse)
+    best = np.inf
+    b1, b2 = f1, f2
+    for e in range(4):
+        if e < 2:
+            g1 = lo1 if e == 0 else hi1
+            g2 = _clamp(-r2 + m12 / m11 * (r1 + g1), lo2, hi2)
+        else:
+            g2 = lo2 if e == 2 else hi2
+            g1 = _clamp(-r1 + m12 / m22 * (r2 + g2), lo1, hi1)
+        value = _adjugate_form(m11, m12, m22, r1 + g1, r2 + g2)
+        take = value < best
+        best = value if take else best
+        b1 = g1 if take else b1
+        b2 = g2 if take else b2
+    f1 = f1 if inside else b1
+    f2 = f2 if inside else b2
+    stuck1 = 1.0 if (dq1 == 0.0) & (lo1 < f1) & (f1 < hi1) else 0.0
+    stuck2 = 1.0 if (dq2 == 0.0) & (lo2 < f2) & (f2 < hi2) else 0.0
+    return f1, f2, stuck1, stuck2
+
+
+def constrained_acceleration_elements(m11, m12, m22, r1, r2, stuck1, stuck2):
+    """``q̈`` from ``M q̈ = r`` with the stuck joints held (``q̈_j = 0``, 1.0 in ``stuck_j``).
+
+    One joint held leaves the other's own row: ``q̈_o = r_o / M_oo``; both held, ``q̈ = 0``.
+    ``r`` includes the Coulomb torque of the moving joints.
+    """
+    a1, a2 = mass_solve_elements(m11, m12, m22, r1, r2)
+    b1 = 0.0 if stuck1 != 0.0 else (r1 / m11 if stuck2 != 0.0 else a1)
+    b2 = 0.0 if stuck2 != 0.0 else (r2 / m22 if stuck1 != 0.0 else a2)
+    return b1, b2
+
+
+def inverse_dynamics_elements(q1, q2, dq1, dq2, ddq1, ddq2, a1, a2, a3, a4, a5, b1, b2):
     """Joint torques ``τ = M q̈ + c + G + b q̇`` (the inverse of :func:`acceleration_elements`)."""
     s1, s2, cos2, s12 = trig_elements(q1, q2)
-    m11, m12, m22 = mass_matrix_elements(cos2, m1, m2, l1, l2)
-    c1, c2 = coriolis_elements(s2, dq1, dq2, m2, l1, l2)
-    g1, g2 = gravity_elements(s1, s12, m1, m2, l1, l2, g)
+    m11, m12, m22 = mass_matrix_elements(cos2, a1, a2, a3)
+    c1, c2 = coriolis_elements(s2, dq1, dq2, a3)
+    g1, g2 = gravity_elements(s1, s12, a4, a5)
     tau1 = m11 * ddq1 + m12 * ddq2 + c1 + g1 + b1 * dq1
     tau2 = m12 * ddq1 + m22 * ddq2 + c2 + g2 + b2 * dq2
     return tau1, tau2
 
 
-def energy_elements(q1, q2, dq1, dq2, m1, m2, l1, l2, g):
-    """Kinetic and potential energy ``(KE, PE)`` in joules."""
-    m11, m12, m22 = mass_matrix_elements(np.cos(q2), m1, m2, l1, l2)
+def energy_elements(q1, q2, dq1, dq2, a1, a2, a3, a4, a5):
+    """Kinetic and potential energy ``(KE, PE)`` in joules.
+
+    ``PE = a4 cos q1 + a5 cos(q1 + q2)`` is ``g`` times the heights of the two centres of mass,
+    weighted by their masses (zero at joint 1's height).
+    """
+    m11, m12, m22 = mass_matrix_elements(np.cos(q2), a1, a2, a3)
     ke = 0.5 * (m11 * dq1 * dq1 + 2.0 * m12 * dq1 * dq2 + m22 * dq2 * dq2)
-    y1 = l1 * np.cos(q1)
-    y2 = y1 + l2 * np.cos(q1 + q2)
-    pe = g * (m1 * y1 + m2 * y2)
+    pe = a4 * np.cos(q1) + a5 * np.cos(q1 + q2)
     return ke, pe
 
 
-def rk4_step_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, h):
+def rk4_step_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h):
     """One classical RK4 step of size ``h`` with the torque held constant (zero-order hold)."""
     hh = 0.5 * h
-    a1, a2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
-    k1q1, k1q2, k1d1, k1d2 = dq1, dq2, a1, a2
+    a_1, a_2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
+    k1q1, k1q2, k1d1, k1d2 = dq1, dq2, a_1, a_2
     x1, x2, v1, v2 = q1 + hh * k1q1, q2 + hh * k1q2, dq1 + hh * k1d1, dq2 + hh * k1d2
-    a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
-    k2q1, k2q2, k2d1, k2d2 = v1, v2, a1, a2
+    a_1, a_2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
+    k2q1, k2q2, k2d1, k2d2 = v1, v2, a_1, a_2
     x1, x2, v1, v2 = q1 + hh * k2q1, q2 + hh * k2q2, dq1 + hh * k2d1, dq2 + hh * k2d2
-    a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
-    k3q1, k3q2, k3d1, k3d2 = v1, v2, a1, a2
+    a_1, a_2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
+    k3q1, k3q2, k3d1, k3d2 = v1, v2, a_1, a_2
     x1, x2, v1, v2 = q1 + h * k3q1, q2 + h * k3q2, dq1 + h * k3d1, dq2 + h * k3d2
-    a1, a2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, m1, m2, l1, l2, g, b1, b2)
+    a_1, a_2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
     s = h / 6.0
     return (
         q1 + s * (k1q1 + 2.0 * (k2q1 + k3q1) + v1),
         q2 + s * (k1q2 + 2.0 * (k2q2 + k3q2) + v2),
-        dq1 + s * (k1d1 + 2.0 * (k2d1 + k3d1) + a1),
-        dq2 + s * (k1d2 + 2.0 * (k2d2 + k3d2) + a2),
+        dq1 + s * (k1d1 + 2.0 * (k2d1 + k3d1) + a_1),
+        dq2 + s * (k1d2 + 2.0 * (k2d2 + k3d2) + a_2),
     )
 
 
-def rk4_substeps_elements(q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, h, n):
+def rk4_substeps_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h, n):
     """``n`` RK4 steps of size ``h`` (:func:`rk4_step_elements`) with the torque held."""
     for _ in range(n):
         q1, q2, dq1, dq2 = rk4_step_elements(
-            q1, q2, dq1, dq2, tau1, tau2, m1, m2, l1, l2, g, b1, b2, h
+            q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h
         )
     return q1, q2, dq1, dq2
 
@@ -164,6 +246,7 @@ STEP_ELEMENTS = (
     coriolis_elements,
     gravity_elements,
     mass_solve_elements,
+    smooth_torque_elements,
     acceleration_elements,
     rk4_step_elements,
 )
@@ -171,6 +254,10 @@ STEP_ELEMENTS = (
 
 ELEMENT_FUNCTIONS = (
     *STEP_ELEMENTS,
+    _clamp,
+    _adjugate_form,
+    coulomb_mode_elements,
+    constrained_acceleration_elements,
     inverse_dynamics_elements,
     energy_elements,
     rk4_substeps_elements,
@@ -183,17 +270,43 @@ ELEMENT_FUNCTIONS = (
 # ---------------------------------------------------------------------------------------------
 
 
-def _split(x: ArrayLike, n: int, name: str) -> FloatArray:
+BASE_PARAMETER_NAMES: Final = ("a1", "a2", "a3", "a4", "a5")
+"""Names of :func:`base_parameters`, in order."""
+
+
+def base_parameters(params: ArmParams) -> tuple[float, float, float, float, float]:
+    """The five base parameters ``(a1, ..., a5)`` in which ``M``, ``c`` and ``G`` are linear.
+
+    ``a1 = m1 lc1² + I1 + m2 l1²``, ``a2 = m2 lc2² + I2``, ``a3 = m2 l1 lc2``,
+    ``a4 = (m1 lc1 + m2 l1) g``, ``a5 = m2 lc2 g`` (units kg·m² for ``a1..a3``, N·m for ``a4``,
+    ``a5``). For a point mass at the tip of link 1 (``lc1 = l1``, ``I1 = 0``) ``a1`` and ``a4``
+    are computed as ``(m1 + m2) l1²`` and ``(m1 + m2) g l1``, the factored forms of the same
+    numbers with fewer roundings.
+
+    Raises:
+        TypeError: If ``params`` is not an :class:`~two_link_env.params.ArmParams`.
+    """
+    if not isinstance(params, ArmParams):
+        raise TypeError(f"params must be ArmParams, got {type(params).__name__}")
+    m1, m2, l1, g = params.m1, params.m2, params.l1, params.g
+    lc1, lc2 = params.com1, params.com2
+    if lc1 == l1 and params.I1 == 0.0:
+        a1 = (m1 + m2) * l1 * l1
+        a4 = (m1 + m2) * g * l1
+    else:
+        a1 = m1 * lc1 * lc1 + params.I1 + m2 * l1 * l1
+        a4 = (m1 * lc1 + m2 * l1) * g
+    a2 = m2 * lc2 * lc2 + params.I2
+    a3 = m2 * l1 * lc2
+    a5 = m2 * g * lc2
+    return a1, a2, a3, a4, a5
+
+
+def _shaped(x: ArrayLike, n: int, name: str) -> FloatArray:
     arr = np.asarray(x, dtype=np.float64)
     if arr.ndim < 1 or arr.shape[-1] != n:
         raise ValueError(f"{name} must have shape (..., {n}), got {arr.shape}")
     return arr
-
-
-def _p(params: ArmParams):
-    if not isinstance(params, ArmParams):
-        raise TypeError(f"params must be ArmParams, got {type(params).__name__}")
-    return params.m1, params.m2, params.l1, params.l2, params.g
 
 
 def mass_matrix(q: ArrayLike, params: ArmParams) -> FloatArray:
@@ -203,9 +316,9 @@ def mass_matrix(q: ArrayLike, params: ArmParams) -> FloatArray:
         q: Joint angles (rad), shape ``(..., 2)``.
         params: Arm parameters.
     """
-    q = _split(q, 2, "q")
-    m1, m2, l1, l2, _ = _p(params)
-    m11, m12, m22 = mass_matrix_elements(np.cos(q[..., 1]), m1, m2, l1, l2)
+    q = _shaped(q, 2, "q")
+    a1, a2, a3, _, _ = base_parameters(params)
+    m11, m12, m22 = mass_matrix_elements(np.cos(q[..., 1]), a1, a2, a3)
     m22 = np.broadcast_to(m22, m11.shape)
     return np.stack([np.stack([m11, m12], -1), np.stack([m12, m22], -1)], -2)
 
@@ -218,26 +331,25 @@ def solve_mass_matrix(q: ArrayLike, rhs: ArrayLike, params: ArmParams) -> FloatA
         rhs: Right-hand side (e.g. torques, N·m), shape ``(..., 2)``.
         params: Arm parameters.
     """
-    q, rhs = _split(q, 2, "q"), _split(rhs, 2, "rhs")
-    m1, m2, l1, l2, _ = _p(params)
-    m11, m12, m22 = mass_matrix_elements(np.cos(q[..., 1]), m1, m2, l1, l2)
+    q, rhs = _shaped(q, 2, "q"), _shaped(rhs, 2, "rhs")
+    a1, a2, a3, _, _ = base_parameters(params)
+    m11, m12, m22 = mass_matrix_elements(np.cos(q[..., 1]), a1, a2, a3)
     x1, x2 = mass_solve_elements(m11, m12, m22, rhs[..., 0], rhs[..., 1])
     return np.stack(np.broadcast_arrays(x1, x2), -1)
 
 
 def coriolis(q: ArrayLike, dq: ArrayLike, params: ArmParams) -> FloatArray:
     """Coriolis and centrifugal torques ``c(q, q̇)`` (N·m), shape ``(..., 2)``."""
-    q, dq = _split(q, 2, "q"), _split(dq, 2, "dq")
-    _, m2, l1, l2, _ = _p(params)
-    c1, c2 = coriolis_elements(np.sin(q[..., 1]), dq[..., 0], dq[..., 1], m2, l1, l2)
+    q, dq = _shaped(q, 2, "q"), _shaped(dq, 2, "dq")
+    a3 = base_parameters(params)[2]
+    c1, c2 = coriolis_elements(np.sin(q[..., 1]), dq[..., 0], dq[..., 1], a3)
     return np.stack(np.broadcast_arrays(c1, c2), -1)
 
 
 def coriolis_matrix(q: ArrayLike, dq: ArrayLike, params: ArmParams) -> FloatArray:
     """Christoffel-form ``C(q, q̇)``: ``c = C q̇`` and ``Ṁ - 2C`` skew-symmetric, ``(..., 2, 2)``."""
-    q, dq = _split(q, 2, "q"), _split(dq, 2, "dq")
-    _, m2, l1, l2, _ = _p(params)
-    h = m2 * l1 * l2 * np.sin(q[..., 1])
+    q, dq = _shaped(q, 2, "q"), _shaped(dq, 2, "dq")
+    h = base_parameters(params)[2] * np.sin(q[..., 1])
     dq1, dq2 = dq[..., 0], dq[..., 1]
     row1 = np.stack([-h * dq2, -h * (dq1 + dq2)], -1)
     row2 = np.stack([h * dq1, np.zeros_like(h * dq1)], -1)
@@ -246,61 +358,105 @@ def coriolis_matrix(q: ArrayLike, dq: ArrayLike, params: ArmParams) -> FloatArra
 
 def gravity(q: ArrayLike, params: ArmParams) -> FloatArray:
     """Gravity torques ``G(q)`` (N·m), shape ``(..., 2)``."""
-    q = _split(q, 2, "q")
-    m1, m2, l1, l2, g = _p(params)
+    q = _shaped(q, 2, "q")
+    _, _, _, a4, a5 = base_parameters(params)
     s1, _, _, s12 = trig_elements(q[..., 0], q[..., 1])
-    return np.stack(gravity_elements(s1, s12, m1, m2, l1, l2, g), -1)
+    return np.stack(np.broadcast_arrays(*gravity_elements(s1, s12, a4, a5)), -1)
 
 
 def friction_torque(dq: ArrayLike, params: ArmParams) -> FloatArray:
-    """Viscous friction torque ``-b q̇`` (N·m), shape ``(..., 2)``."""
-    dq = _split(dq, 2, "dq")
-    _p(params)
-    return -np.asarray(params.friction) * dq
+    """Friction torque of moving joints ``-b q̇ - c sign(q̇)`` (N·m), shape ``(..., 2)``.
+
+    Viscous plus Coulomb friction; a joint at rest (``q̇ = 0``) gets 0 here: there the Coulomb
+    torque is whatever holds the joint, up to ``±c`` (see :func:`joint_accelerations`).
+    """
+    dq = _shaped(dq, 2, "dq")
+    base_parameters(params)  # validates params
+    return -np.asarray(params.friction) * dq - np.asarray(params.coulomb) * np.sign(dq)
 
 
-def forward_dynamics(x: ArrayLike, tau: ArrayLike, params: ArmParams) -> FloatArray:
-    """State derivative ``ẋ = (q̇, q̈)`` for ``x = (q1, q2, q̇1, q̇2)``, shape ``(..., 4)``.
+def joint_accelerations(x: ArrayLike, tau: ArrayLike, params: ArmParams) -> FloatArray:
+    """Joint accelerations ``q̈`` with viscous and Coulomb friction, shape ``(..., 2)``.
+
+    A moving joint feels ``-c sign(q̇)``. A joint at rest (``q̇`` exactly 0) sticks while the
+    friction torque that keeps it at rest lies within ``±c``, and otherwise breaks away with
+    ``∓c``: the friction torques of the joints at rest are the minimizer of
+    ``½ (r + f)ᵀ M⁻¹ (r + f)`` over ``|f_j| <= c_j`` (Gauss's principle with the friction
+    bounds; its optimality conditions are Coulomb's law at the acceleration level), where ``r``
+    is every other torque. The step kernel decides stick and slip with the same function at the
+    start of every substep.
 
     Args:
         x: State (rad, rad/s), shape ``(..., 4)``.
         tau: Total joint torque including any disturbance (N·m), shape ``(..., 2)``.
         params: Arm parameters (friction included).
     """
-    x, tau = _split(x, 4, "x"), _split(tau, 2, "tau")
-    m1, m2, l1, l2, g = _p(params)
+    x, tau = _shaped(x, 4, "x"), _shaped(tau, 2, "tau")
+    a1, a2, a3, a4, a5 = base_parameters(params)
     b1, b2 = params.friction
-    a1, a2 = acceleration_elements(
-        x[..., 0], x[..., 1], x[..., 2], x[..., 3], tau[..., 0], tau[..., 1],
-        m1, m2, l1, l2, g, b1, b2,
-    )  # fmt: skip
+    cf1, cf2 = params.coulomb
+    q1, q2, dq1, dq2 = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+    s1, s2, cos2, s12 = trig_elements(q1, q2)
+    m11, m12, m22 = mass_matrix_elements(cos2, a1, a2, a3)
+    r1, r2 = smooth_torque_elements(
+        q1, q2, dq1, dq2, tau[..., 0], tau[..., 1], a3, a4, a5, b1, b2, s1, s2, s12
+    )
+    if cf1 == 0.0 and cf2 == 0.0:
+        acc = mass_solve_elements(m11, m12, m22, r1, r2)
+    else:
+        shape = np.broadcast_shapes(r1.shape, m11.shape, dq1.shape)
+        f = np.vectorize(coulomb_mode_elements, otypes=[float] * 4)(
+            np.broadcast_to(m11, shape), np.broadcast_to(m12, shape), m22, r1, r2,
+            np.broadcast_to(dq1, shape), np.broadcast_to(dq2, shape), cf1, cf2,
+        )  # fmt: skip
+        acc = constrained_acceleration_elements(m11, m12, m22, r1 + f[0], r2 + f[1], f[2], f[3])
+    return np.stack(np.broadcast_arrays(*acc), -1)
+
+
+def forward_dynamics(x: ArrayLike, tau: ArrayLike, params: ArmParams) -> FloatArray:
+    """State derivative ``ẋ = (q̇, q̈)`` for ``x = (q1, q2, q̇1, q̇2)``, shape ``(..., 4)``.
+
+    ``q̈`` is :func:`joint_accelerations` (viscous and Coulomb friction, stiction at rest).
+
+    Args:
+        x: State (rad, rad/s), shape ``(..., 4)``.
+        tau: Total joint torque including any disturbance (N·m), shape ``(..., 2)``.
+        params: Arm parameters (friction included).
+    """
+    x, tau = _shaped(x, 4, "x"), _shaped(tau, 2, "tau")
+    acc = joint_accelerations(x, tau, params)
     shape = np.broadcast_shapes(x.shape[:-1], tau.shape[:-1])
     out = np.empty((*shape, 4))
     out[..., 0], out[..., 1] = x[..., 2], x[..., 3]
-    out[..., 2], out[..., 3] = a1, a2
+    out[..., 2:] = acc
     return out
 
 
 def inverse_dynamics(q: ArrayLike, dq: ArrayLike, ddq: ArrayLike, params: ArmParams) -> FloatArray:
-    """Torque ``τ = M q̈ + c + G + b q̇`` that produces ``ddq`` (N·m), shape ``(..., 2)``."""
-    q, dq, ddq = _split(q, 2, "q"), _split(dq, 2, "dq"), _split(ddq, 2, "ddq")
-    m1, m2, l1, l2, g = _p(params)
+    """Torque ``τ = M q̈ + c + G + b q̇ + c_f sign(q̇)`` that produces ``ddq`` (N·m), ``(..., 2)``.
+
+    The Coulomb term is that of moving joints (0 for a joint at rest, see
+    :func:`friction_torque`).
+    """
+    q, dq, ddq = _shaped(q, 2, "q"), _shaped(dq, 2, "dq"), _shaped(ddq, 2, "ddq")
+    a1, a2, a3, a4, a5 = base_parameters(params)
     b1, b2 = params.friction
     tau1, tau2 = inverse_dynamics_elements(
         q[..., 0], q[..., 1], dq[..., 0], dq[..., 1], ddq[..., 0], ddq[..., 1],
-        m1, m2, l1, l2, g, b1, b2,
+        a1, a2, a3, a4, a5, b1, b2,
     )  # fmt: skip
     shape = np.broadcast_shapes(q.shape, dq.shape, ddq.shape)
     out = np.empty(shape)
     out[..., 0], out[..., 1] = tau1, tau2
+    if params.coulomb != (0.0, 0.0):
+        out += np.asarray(params.coulomb) * np.sign(dq)
     return out
 
 
 def energy(x: ArrayLike, params: ArmParams) -> tuple[FloatArray, FloatArray]:
     """Kinetic and potential energy (J) of state ``x``, each of shape ``x.shape[:-1]``."""
-    x = _split(x, 4, "x")
-    m1, m2, l1, l2, g = _p(params)
-    ke, pe = energy_elements(x[..., 0], x[..., 1], x[..., 2], x[..., 3], m1, m2, l1, l2, g)
+    x = _shaped(x, 4, "x")
+    ke, pe = energy_elements(x[..., 0], x[..., 1], x[..., 2], x[..., 3], *base_parameters(params))
     return np.asarray(ke), np.asarray(pe)
 
 
@@ -315,23 +471,33 @@ def rk4_step(
 ) -> FloatArray:
     """Advance the state by ``dt`` with ``substeps`` RK4 steps, torque held (zero-order hold).
 
-    This is the integrator the environment uses (same formulas, compiled there).
+    This is the integrator the environment uses (same formulas, compiled there) for an arm
+    without Coulomb friction, actuator dynamics or joint stops.
 
     Args:
         x: State, shape ``(..., 4)``.
         tau: Torque held over the interval (N·m), shape ``(..., 2)``.
         dt: Interval (s), > 0.
-        params: Arm parameters.
+        params: Arm parameters (Coulomb friction must be zero: the env's stick-slip model
+            needs its kernel).
         substeps: Number of equal RK4 steps, >= 1.
+
+    Raises:
+        ValueError: For ``dt <= 0``, ``substeps < 1``, a wrong shape, or Coulomb friction.
     """
     dt = _positive("dt", dt)
     if int(substeps) != substeps or substeps < 1:
         raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
-    x, tau = _split(x, 4, "x"), _split(tau, 2, "tau")
-    m1, m2, l1, l2, g = _p(params)
+    x, tau = _shaped(x, 4, "x"), _shaped(tau, 2, "tau")
+    a1, a2, a3, a4, a5 = base_parameters(params)
+    if params.coulomb != (0.0, 0.0):
+        raise ValueError(
+            "rk4_step integrates the smooth dynamics; with Coulomb friction step the env "
+            f"(its kernel has the stick-slip model), got coulomb={params.coulomb}"
+        )
     b1, b2 = params.friction
     q1, q2, dq1, dq2 = rk4_substeps_elements(
         x[..., 0], x[..., 1], x[..., 2], x[..., 3], tau[..., 0], tau[..., 1],
-        m1, m2, l1, l2, g, b1, b2, dt / substeps, int(substeps),
+        a1, a2, a3, a4, a5, b1, b2, dt / substeps, int(substeps),
     )  # fmt: skip
     return np.stack(np.broadcast_arrays(q1, q2, dq1, dq2), -1)

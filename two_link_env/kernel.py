@@ -4,7 +4,8 @@ Packed per-arm arrays (rows = arms):
 
 * ``x`` (N, 4) float64: true state ``(q1, q2, dq1, dq2)``; ``k`` (N,) int64: step counter,
   ``t = k * dt``.
-* ``plant`` (N, 9): ``m1, m2, l1, l2, g, b1, b2, max_torque1, max_torque2``
+* ``plant`` (N, 9): the base parameters ``a1 .. a5``
+  (:func:`~two_link_env.dynamics.base_parameters`), ``b1, b2, max_torque1, max_torque2``
   (:data:`PLANT_COLUMNS`).
 * ``terms`` (N, T, 6): disturbance terms (:mod:`two_link_env.disturbances`).
 * ``ref`` (N, 2, 6): reference table (:mod:`two_link_env.tasks`).
@@ -49,7 +50,7 @@ from two_link_env.tasks import (
 )
 from two_link_env.trig import sincos, sincos_poly
 
-PLANT_COLUMNS: Final = ("m1", "m2", "l1", "l2", "g", "b1", "b2", "max_torque1", "max_torque2")
+PLANT_COLUMNS: Final = ("a1", "a2", "a3", "a4", "a5", "b1", "b2", "max_torque1", "max_torque2")
 
 
 class OutColumns(NamedTuple):

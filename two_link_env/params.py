@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any, Final, cast
 
 import numpy as np
@@ -115,18 +115,37 @@ def pair(name: str, value: Any, check=_finite) -> tuple[float, float]:
 
 @dataclass(frozen=True, slots=True)
 class ArmParams:
-    """Physical parameters of the planar two-link arm (point masses at the link ends).
+    """Physical parameters of the planar two-link arm.
 
-    The defaults are the thesis's Tables 3.1/4.1. Make variants with :func:`dataclasses.replace`.
+    By default each link is massless with a point mass at its far end (the thesis's Tables
+    3.1/4.1). Rigid links set the centre of mass ``lc`` (from the joint, along the link) and the
+    inertia ``I`` about it; ``lc = l`` and ``I = 0`` is the point mass. Make variants with
+    :func:`dataclasses.replace`.
 
     Attributes:
-        m1: Mass at the end of link 1 (kg), > 0.
-        m2: Mass at the end of link 2 (kg), > 0.
-        l1: Length of link 1 (m), > 0.
-        l2: Length of link 2 (m), > 0.
+        m1: Mass of link 1 (kg), > 0.
+        m2: Mass of link 2 (kg), > 0.
+        l1: Length of link 1 (m), > 0 (joint 1 to joint 2).
+        l2: Length of link 2 (m), > 0 (joint 2 to the fingertip).
         g: Gravitational acceleration (m/s²), >= 0.
         friction: Viscous joint friction coefficients ``(b1, b2)`` (N·m·s/rad), >= 0; the joint
             torque ``-b * dq`` opposes the motion. The thesis has none.
+        coulomb: Coulomb (dry) joint friction ``(c1, c2)`` (N·m), >= 0: a moving joint feels
+            ``-c sign(dq)``; a joint at rest stays at rest while the torque needed to hold it
+            stays within ``±c`` (stiction, breakaway at ``c``). See the README's model section
+            for the stick-slip model.
+        lc1: Distance from joint 1 to link 1's centre of mass (m), in ``[0, l1]``; ``None``
+            (default) is ``l1``, the point mass at the tip, also when ``l1`` is changed or
+            randomized.
+        lc2: Distance from joint 2 to link 2's centre of mass (m), in ``[0, l2]``; ``None`` is
+            ``l2``.
+        I1: Inertia of link 1 about its centre of mass (kg·m²), >= 0.
+        I2: Inertia of link 2 about its centre of mass (kg·m²), >= 0.
+
+    Raises:
+        TypeError, ValueError: For a value of the wrong type or outside its range, or a mass
+            distribution whose inertia matrix is singular (link 2 with ``lc2 = 0`` and
+            ``I2 = 0``, or link 1 with ``lc1 = 0``, ``I1 = 0`` and ``I2 = 0``).
     """
 
     m1: float = 1.0
@@ -135,12 +154,51 @@ class ArmParams:
     l2: float = 1.0
     g: float = G_EARTH
     friction: tuple[float, float] = (0.0, 0.0)
+    coulomb: tuple[float, float] = (0.0, 0.0)
+    lc1: float | None = None
+    lc2: float | None = None
+    I1: float = 0.0
+    I2: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("m1", "m2", "l1", "l2"):
             object.__setattr__(self, name, _positive(name, getattr(self, name)))
         object.__setattr__(self, "g", _non_negative("g", self.g))
         object.__setattr__(self, "friction", pair("friction", self.friction, _non_negative))
+        object.__setattr__(self, "coulomb", pair("coulomb", self.coulomb, _non_negative))
+        for name, length in (("lc1", self.l1), ("lc2", self.l2)):
+            value = getattr(self, name)
+            if value is not None:
+                lc = check_range(name, value, 0.0, length, "m")
+                object.__setattr__(self, name, lc)
+        for name in ("I1", "I2"):
+            object.__setattr__(self, name, _non_negative(name, getattr(self, name)))
+        if self.m2 * self.com2 * self.com2 + self.I2 <= 0.0:
+            raise ValueError(
+                "link 2 has no inertia about joint 2 (lc2 = 0 and I2 = 0): its inertia matrix is "
+                "singular; give it lc2 > 0 or I2 > 0"
+            )
+        if self.m1 * self.com1 * self.com1 + self.I1 <= 0.0 and self.I2 <= 0.0:
+            raise ValueError(
+                "link 1 has no inertia of its own (lc1 = 0 and I1 = 0) and link 2 none about its "
+                "centre (I2 = 0): the inertia matrix is singular with the arm stretched; give "
+                "lc1 > 0, I1 > 0 or I2 > 0"
+            )
+
+    @property
+    def com1(self) -> float:
+        """Distance from joint 1 to link 1's centre of mass (m): ``lc1``, or ``l1`` if unset."""
+        return self.l1 if self.lc1 is None else self.lc1
+
+    @property
+    def com2(self) -> float:
+        """Distance from joint 2 to link 2's centre of mass (m): ``lc2``, or ``l2`` if unset."""
+        return self.l2 if self.lc2 is None else self.lc2
+
+    @property
+    def is_point_mass(self) -> bool:
+        """Whether both links are point masses at their tips (``lc = l``, ``I = 0``)."""
+        return self.com1 == self.l1 and self.com2 == self.l2 and self.I1 == 0.0 and self.I2 == 0.0
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any] | ArmParams) -> ArmParams:
@@ -162,14 +220,10 @@ class ArmParams:
         return cls(**{str(k): v for k, v in data.items()})
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain-Python dictionary (JSON/YAML friendly)."""
+        """Plain-Python dictionary (JSON/YAML friendly); pairs as lists, unset ``lc`` as None."""
         return {
-            "m1": self.m1,
-            "m2": self.m2,
-            "l1": self.l1,
-            "l2": self.l2,
-            "g": self.g,
-            "friction": list(self.friction),
+            f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
+            for f in fields(self)
         }
 
 
@@ -255,14 +309,20 @@ def check_distribution(name: str, value: Any, allow_number: bool = True) -> Any:
     )
 
 
+PER_JOINT_FIELDS: Final = ("friction", "coulomb")
+"""Fields of :class:`ArmParams` that hold a per-joint pair (the others are scalars)."""
+
+
 @dataclass(frozen=True, slots=True)
 class ParamRandomization:
     """Which plant parameters are resampled at every reset, and from what.
 
     Each field is ``None`` (keep the nominal value), a number (fixed value) or a
-    :class:`UniformScale` / :class:`UniformAbsolute`. ``friction`` applies to both joints with
-    independent draws. Draws happen in the order ``m1, m2, l1, l2, friction[0], friction[1]``,
-    one per field that is a distribution, from the env's ``np_random``.
+    :class:`UniformScale` / :class:`UniformAbsolute`. ``friction`` and ``coulomb`` apply to both
+    joints with independent draws. Draws happen in the order ``m1, m2, l1, l2, friction[0],
+    friction[1], coulomb[0], coulomb[1], lc1, lc2, I1, I2``, one per field that is a
+    distribution, from the env's ``np_random``. A ``UniformScale`` of ``lc1``/``lc2`` scales the
+    nominal centre of mass (``l`` when unset); an unset ``lc`` follows a randomized ``l``.
 
     Example: the thesis's heavy payload is ``ParamRandomization(m1=10.0, m2=10.0)``; masses
     within ±20 % are ``ParamRandomization(m1=UniformScale(0.8, 1.2), m2=UniformScale(0.8, 1.2))``.
@@ -273,6 +333,11 @@ class ParamRandomization:
     l1: float | Distribution | None = None
     l2: float | Distribution | None = None
     friction: float | Distribution | None = None
+    coulomb: float | Distribution | None = None
+    lc1: float | Distribution | None = None
+    lc2: float | Distribution | None = None
+    I1: float | Distribution | None = None
+    I2: float | Distribution | None = None
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -281,10 +346,12 @@ class ParamRandomization:
             low = spec if isinstance(spec, float) else getattr(spec, "low", None)
             if low is None:
                 continue
-            if f.name == "friction" and low < 0:
-                raise ValueError(f"friction must be >= 0 (N·m·s/rad), got low {low}")
-            if f.name != "friction" and low <= 0:
-                raise ValueError(f"{f.name} must be > 0, got {spec!r}")
+            if f.name in ("m1", "m2", "l1", "l2"):
+                if low <= 0:
+                    raise ValueError(f"{f.name} must be > 0, got {spec!r}")
+            elif low < 0:
+                unit = _UNITS[f.name]
+                raise ValueError(f"{f.name} must be >= 0 ({unit}), got low {low}")
 
     def sample(self, rng: np.random.Generator, nominal: ArmParams) -> ArmParams:
         """Draw one plant from ``nominal`` and this specification."""
@@ -293,15 +360,29 @@ class ParamRandomization:
             spec = getattr(self, name)
             if spec is not None:
                 values[name] = sample_value(spec, rng, getattr(nominal, name))
-        if self.friction is not None:
-            values["friction"] = tuple(
-                sample_value(self.friction, rng, nominal.friction[j]) for j in range(2)
-            )
+        for name in PER_JOINT_FIELDS:
+            spec = getattr(self, name)
+            if spec is not None:
+                base = getattr(nominal, name)
+                values[name] = tuple(sample_value(spec, rng, base[j]) for j in range(2))
+        for name, base in (("lc1", nominal.com1), ("lc2", nominal.com2), ("I1", nominal.I1),
+                           ("I2", nominal.I2)):  # fmt: skip
+            spec = getattr(self, name)
+            if spec is not None:
+                values[name] = sample_value(spec, rng, base)
         if not values:
             return nominal
-        from dataclasses import replace
-
         return replace(nominal, **values)
+
+
+_UNITS: Final = {
+    "friction": "N·m·s/rad",
+    "coulomb": "N·m",
+    "lc1": "m",
+    "lc2": "m",
+    "I1": "kg·m²",
+    "I2": "kg·m²",
+}
 
 
 def sampled_pair(name: str, value: Any) -> tuple[float | Distribution, float | Distribution]:

@@ -15,7 +15,7 @@ from typing import Any, Final, cast
 import numpy as np
 from numpy.typing import NDArray
 
-from two_link_env import _jit, kernel
+from two_link_env import _jit, dynamics, kernel
 from two_link_env.config_data import (
     disturbances_from_data,
     params_from_data,
@@ -337,6 +337,11 @@ def params_info(params: ArmParams) -> dict[str, Any]:
     }
 
 
+def plant_row(params: ArmParams, max_torque: tuple[float, float]) -> tuple[float, ...]:
+    """An arm's row of the kernel's ``plant`` array (:data:`~two_link_env.kernel.PLANT_COLUMNS`)."""
+    return (*dynamics.base_parameters(params), *params.friction, *max_torque)
+
+
 def episode_is_fixed(config: EnvConfig) -> bool:
     """Whether :func:`sample_episode` draws nothing from its generator for ``config``.
 
@@ -469,7 +474,7 @@ class ArmBatch:
             p = ep.params
             for i in rows.tolist():
                 self.params[i] = p
-            self.plant[rows] = (p.m1, p.m2, p.l1, p.l2, p.g, *p.friction, *self.config.max_torque)
+            self.plant[rows] = plant_row(p, self.config.max_torque)
             self.x[rows] = ep.x0
             self.ref[rows] = ep.ref
             self.terms[rows] = ep.terms
@@ -479,11 +484,7 @@ class ArmBatch:
             mt = self.config.max_torque
             for i, ep in zip(rows.tolist(), episodes, strict=True):
                 self.params[i] = ep.params
-            self.plant[rows] = [
-                (e.params.m1, e.params.m2, e.params.l1, e.params.l2, e.params.g,
-                 *e.params.friction, *mt)
-                for e in episodes
-            ]  # fmt: skip
+            self.plant[rows] = [plant_row(e.params, mt) for e in episodes]
             self.x[rows] = [e.x0 for e in episodes]
             self.ref[rows] = [e.ref for e in episodes]
             if self.terms.shape[1]:

@@ -551,14 +551,13 @@ class TwoLinkArmVectorEnv(
             mask = np.zeros(n, dtype=bool)
             mask[reset_rows] = True
             params: dict[str, Any] = {}
-            scalars = np.zeros((5, n))  # one fresh row per key
-            scalars[:, reset_rows] = b.plant[reset_rows, :5].T
-            for c, key in enumerate(PARAM_KEYS[:5]):
-                params[key] = scalars[c]
+            rows = reset_rows.tolist()
+            for key in PARAM_KEYS:
+                column_values = [getattr(b.params[i], key) for i in rows]
+                column = np.zeros((n, 2)) if key == "friction" else np.zeros(n)
+                column[reset_rows] = column_values
+                params[key] = column
                 params[f"_{key}"] = mask.copy()
-            params["friction"] = np.zeros((n, 2))
-            params["friction"][reset_rows] = b.plant[reset_rows, 5:7]
-            params["_friction"] = mask.copy()
             info["params"], info["_params"] = params, mask
         return info
 
