@@ -7,7 +7,13 @@ import inspect
 import re
 from pathlib import Path
 
+from two_link_env.actuators import Actuator
 from two_link_env.env import TwoLinkArmEnv
+from two_link_env.params import ArmParams
+from two_link_env.sensors import Sensor
+from two_link_env.simulation import ENV_KEYS, EnvConfig
+from two_link_env.tasks import SetpointTask
+from two_link_env.vector import TwoLinkArmVectorEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -22,20 +28,45 @@ def _arguments_table(doc: str) -> dict[str, str]:
     return rows
 
 
-def test_env_docstring_defaults_equal_the_signature() -> None:
+def _config_defaults() -> dict[str, object]:
+    """The env keywords' defaults: EnvConfig's fields (by their keyword) and render_mode."""
+    defaults = {key: getattr(EnvConfig(), attr) for key, attr in ENV_KEYS.items()}
+    defaults["render_mode"] = (
+        inspect.signature(TwoLinkArmEnv.__init__).parameters["render_mode"].default
+    )
+    return defaults
+
+
+def test_env_docstring_defaults_equal_the_config() -> None:
     table = _arguments_table(TwoLinkArmEnv.__doc__)
-    sig = inspect.signature(TwoLinkArmEnv.__init__)
-    params = {k: v for k, v in sig.parameters.items() if k != "self"}
-    assert set(table) == set(params)
+    defaults = _config_defaults()
+    assert set(table) == set(defaults)
+    objects = {
+        "params": ArmParams(),
+        "actuator": Actuator(),
+        "sensor": Sensor(),
+        "task": SetpointTask(),
+        "disturbance": (),
+    }
     for name, documented in table.items():
-        default = params[name].default
-        if name == "params":
-            assert documented == "ArmParams()"
-            assert default is None  # None means ArmParams()
-        elif name == "task":
-            assert ast.literal_eval(documented) == default
+        if name in objects:
+            assert defaults[name] == objects[name], name
+            expected = {"task": '"thesis"', "disturbance": "None"}.get(name)
+            assert documented == (expected or f"{type(objects[name]).__name__}()"), name
         else:
-            assert ast.literal_eval(documented) == default, name
+            assert ast.literal_eval(documented) == defaults[name], name
+
+
+def test_both_envs_take_the_config_keywords() -> None:
+    from typing import get_type_hints
+
+    from two_link_env.simulation import EnvKwargs
+
+    assert set(get_type_hints(EnvKwargs)) == set(ENV_KEYS)
+    for cls in (TwoLinkArmEnv, TwoLinkArmVectorEnv):
+        kwargs = inspect.signature(cls.__init__).parameters["kwargs"]
+        assert kwargs.kind is inspect.Parameter.VAR_KEYWORD
+        assert kwargs.annotation == "Unpack[EnvKwargs]"
 
 
 def test_env_docstring_example_runs() -> None:
@@ -76,8 +107,6 @@ def test_readme_python_examples_run() -> None:
 
 
 def test_vector_env_keywords_and_defaults_equal_the_single_envs() -> None:
-    from two_link_env.vector import TwoLinkArmVectorEnv
-
     single = inspect.signature(TwoLinkArmEnv.__init__).parameters
     vector = inspect.signature(TwoLinkArmVectorEnv.__init__).parameters
     for name, param in single.items():

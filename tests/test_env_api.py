@@ -27,8 +27,9 @@ from two_link_env.env import TwoLinkArmEnv
 from two_link_env.observation import OBS_DIM
 
 INFO_KEYS = {
-    "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist",
-    "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "diverged",
+    "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_cmd", "tau_dist",
+    "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "reward_limit",
+    "diverged", "contact",
 }  # fmt: skip
 
 RANDOM_KWARGS = {

@@ -29,7 +29,9 @@ from collections.abc import Mapping
 from dataclasses import fields
 from typing import Any, Final, TypeAlias
 
+from two_link_env.actuators import Actuator
 from two_link_env.disturbances import BandLimitedNoise, Disturbance, Impulse, Sinusoid, Step
+from two_link_env.joint_limits import JointLimits
 from two_link_env.params import (
     ArmParams,
     Distribution,
@@ -38,6 +40,7 @@ from two_link_env.params import (
     UniformScale,
     as_items,
 )
+from two_link_env.sensors import Sensor
 from two_link_env.tasks import TASKS, SetpointTask, Task, TrackingTask, random_targets
 
 DISTRIBUTION_KINDS: Final[dict[str, type[Distribution]]] = {
@@ -98,7 +101,7 @@ def to_data(value: Any) -> Any:
         return {kind: [value.low, value.high]}
     if type(value) in _KIND_OF:
         return {"kind": _KIND_OF[type(value)], **_fields_to_data(value)}
-    if isinstance(value, ParamRandomization):
+    if isinstance(value, (ParamRandomization, Actuator, Sensor, JointLimits)):
         return _fields_to_data(value)
     if isinstance(value, (tuple, list)):
         return [to_data(v) for v in value]
@@ -170,12 +173,14 @@ def _fields_from_data(data: Mapping, cls: type, where: str, skip: tuple[str, ...
 
 
 def params_from_data(value: Any, where: str = "params") -> ArmParams:
-    """The arm's parameters from an ``ArmParams`` or a mapping of its fields.
+    """The arm's parameters from an ``ArmParams``, a mapping of its fields or ``None`` (defaults).
 
     Raises:
         TypeError: For another type, or a field of the wrong type.
         ValueError: For unknown keys or invalid values (the message starts with ``where``).
     """
+    if value is None:
+        return ArmParams()
     if isinstance(value, ArmParams):
         return value
     if not isinstance(value, Mapping):
@@ -297,16 +302,76 @@ def disturbances_from_data(value: Any, where: str = "disturbance") -> tuple[Dist
     return tuple(disturbance_from_data(d, f"{where}[{i}]") for i, d in enumerate(items))
 
 
+def _spec_from_data(value: Any, cls: type, where: str) -> Any:
+    """``None`` (the default ``cls()``), a ``cls`` or a mapping of its fields."""
+    if value is None:
+        return cls()
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, Mapping):
+        raise TypeError(
+            f"{where} must be None, a {cls.__name__} or a mapping of its fields, got "
+            f"{type(value).__name__}"
+        )
+    return _fields_from_data(value, cls, where)
+
+
+def actuator_from_data(value: Any, where: str = "actuator") -> Actuator:
+    """``None`` (the ideal actuator), an :class:`~two_link_env.actuators.Actuator` or a mapping.
+
+    Raises:
+        TypeError, ValueError: For another type, an unknown key or an invalid value (the message
+            starts with ``where``).
+    """
+    return _spec_from_data(value, Actuator, where)
+
+
+def sensor_from_data(value: Any, where: str = "sensor") -> Sensor:
+    """``None`` (the ideal sensor), a :class:`~two_link_env.sensors.Sensor` or a mapping.
+
+    Raises:
+        TypeError, ValueError: For another type, an unknown key or an invalid value.
+    """
+    return _spec_from_data(value, Sensor, where)
+
+
+def joint_limits_from_data(value: Any, where: str = "joint_limits") -> JointLimits | None:
+    """Joint limits from ``None`` (no stops), a ``JointLimits``, its mapping, or the bounds.
+
+    The bounds alone are ``((lo1, hi1), (lo2, hi2))`` (rad); see
+    :class:`~two_link_env.joint_limits.JointLimits`.
+
+    Raises:
+        TypeError, ValueError: For another type, an unknown key or an invalid value.
+    """
+    if value is None or isinstance(value, JointLimits):
+        return value
+    if isinstance(value, Mapping):
+        return _fields_from_data(value, JointLimits, where)
+    if as_items(value) is None:
+        raise TypeError(
+            f"{where} must be None, ((lo1, hi1), (lo2, hi2)) in rad, a JointLimits or a mapping "
+            f"of its fields, got {type(value).__name__}"
+        )
+    try:
+        return JointLimits(bounds=value_from_data(value, where))
+    except (TypeError, ValueError) as exc:
+        raise located("", exc) from None
+
+
 __all__ = [
     "DISTRIBUTION_KINDS",
     "DISTURBANCE_KINDS",
     "TASK_KINDS",
     "DisturbanceData",
+    "actuator_from_data",
     "distribution_from_data",
     "disturbance_from_data",
     "disturbances_from_data",
+    "joint_limits_from_data",
     "params_from_data",
     "randomization_from_data",
+    "sensor_from_data",
     "task_from_data",
     "to_data",
     "value_from_data",

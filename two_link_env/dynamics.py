@@ -208,12 +208,15 @@ def energy_elements(q1, q2, dq1, dq2, a1, a2, a3, a4, a5):
     return ke, pe
 
 
-def rk4_step_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h):
-    """One classical RK4 step of size ``h`` with the torque held constant (zero-order hold)."""
+def rk4_stages_elements(q1, q2, dq1, dq2, k1d1, k1d2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h):
+    """Stages 2-4 of a classical RK4 step of size ``h`` from the first stage's ``q̈``.
+
+    Returns the new state and the fourth stage's slope ``(v1, v2, q̈1, q̈2)``; with the
+    derivative at the new state (the next step's first stage, when the torque is the same) the
+    pair gives the step's embedded error estimate (see :func:`rk4_error_elements`).
+    """
     hh = 0.5 * h
-    a_1, a_2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
-    k1q1, k1q2, k1d1, k1d2 = dq1, dq2, a_1, a_2
-    x1, x2, v1, v2 = q1 + hh * k1q1, q2 + hh * k1q2, dq1 + hh * k1d1, dq2 + hh * k1d2
+    x1, x2, v1, v2 = q1 + hh * dq1, q2 + hh * dq2, dq1 + hh * k1d1, dq2 + hh * k1d2
     a_1, a_2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
     k2q1, k2q2, k2d1, k2d2 = v1, v2, a_1, a_2
     x1, x2, v1, v2 = q1 + hh * k2q1, q2 + hh * k2q2, dq1 + hh * k2d1, dq2 + hh * k2d2
@@ -223,11 +226,36 @@ def rk4_step_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, 
     a_1, a_2 = acceleration_elements(x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
     s = h / 6.0
     return (
-        q1 + s * (k1q1 + 2.0 * (k2q1 + k3q1) + v1),
-        q2 + s * (k1q2 + 2.0 * (k2q2 + k3q2) + v2),
+        q1 + s * (dq1 + 2.0 * (k2q1 + k3q1) + v1),
+        q2 + s * (dq2 + 2.0 * (k2q2 + k3q2) + v2),
         dq1 + s * (k1d1 + 2.0 * (k2d1 + k3d1) + a_1),
         dq2 + s * (k1d2 + 2.0 * (k2d2 + k3d2) + a_2),
+        v1,
+        v2,
+        a_1,
+        a_2,
     )
+
+
+def rk4_step_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h):
+    """One classical RK4 step of size ``h`` with the torque held constant (zero-order hold)."""
+    k1d1, k1d2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
+    y = rk4_stages_elements(q1, q2, dq1, dq2, k1d1, k1d2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h)
+    return y[0], y[1], y[2], y[3]
+
+
+def rk4_error_elements(h, v1, v2, a_1, a_2, dq1, dq2, k1d1, k1d2):
+    """The embedded error estimate of an RK4 step: ``(h/6) |k4 - f(y_new)|``, per kind.
+
+    The third-order solution ``y + h (k1 + 2 k2 + 2 k3 + f(y_new)) / 6`` (its order conditions
+    hold with ``c = (0, ½, ½, 1, 1)``) differs from RK4's by ``h (k4 - f(y_new)) / 6``, so that
+    difference estimates the local error of the third-order companion, an upper estimate of
+    RK4's own. ``f(y_new)`` is the derivative at the step's end, which the next step computes
+    anyway as its first stage (first same as last): the estimate costs no evaluation of the
+    model. Returns ``(angle error (rad), velocity error (rad/s))``, the larger joint of each.
+    """
+    s = h / 6.0
+    return s * max(abs(v1 - dq1), abs(v2 - dq2)), s * max(abs(a_1 - k1d1), abs(a_2 - k1d2))
 
 
 def rk4_substeps_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h, n):
@@ -248,16 +276,18 @@ STEP_ELEMENTS = (
     mass_solve_elements,
     smooth_torque_elements,
     acceleration_elements,
+    rk4_stages_elements,
     rk4_step_elements,
+    rk4_error_elements,
 )
 """The formulas of one RK4 step, callees first: what the step kernel compiles (inlined)."""
 
+PLANT_ELEMENTS = (_clamp, _adjugate_form, coulomb_mode_elements, constrained_acceleration_elements)
+"""The stick-slip formulas, callees first: compiled for the kernel's full path."""
+
 ELEMENT_FUNCTIONS = (
     *STEP_ELEMENTS,
-    _clamp,
-    _adjugate_form,
-    coulomb_mode_elements,
-    constrained_acceleration_elements,
+    *PLANT_ELEMENTS,
     inverse_dynamics_elements,
     energy_elements,
     rk4_substeps_elements,

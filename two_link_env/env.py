@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import gymnasium as gym
@@ -11,7 +10,6 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from two_link_env.actions import as_actions
-from two_link_env.config_data import DisturbanceData
 from two_link_env.kernel import (
     OUT,
     OUT_DDQD,
@@ -20,21 +18,24 @@ from two_link_env.kernel import (
     OUT_Q,
     OUT_QD,
     OUT_TAU,
+    OUT_TAU_CMD,
     OUT_TAU_DIST,
 )
 from two_link_env.observation import OBS_DIM
-from two_link_env.params import ArmParams, ParamRandomization
+from two_link_env.params import ArmParams
 from two_link_env.simulation import (
     ArmBatch,
     EnvConfig,
+    EnvKwargs,
     check_seed,
     params_info,
     parse_options,
     sample_episode,
 )
-from two_link_env.tasks import Task
 
 if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
     from two_link_env.rendering import ArmRenderer
 
 RENDER_MODES = ("human", "rgb_array")
@@ -71,12 +72,15 @@ def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
         "dqd": out[OUT_DQD],
         "ddqd": out[OUT_DDQD],
         "tau": out[OUT_TAU],
+        "tau_cmd": out[OUT_TAU_CMD],
         "tau_dist": out[OUT_TAU_DIST],
         "reward_tracking": out[OUT.reward_tracking],
         "reward_velocity": out[OUT.reward_velocity],
         "reward_control": out[OUT.reward_control],
         "reward_divergence": out[OUT.reward_divergence],
+        "reward_limit": out[OUT.reward_limit],
         "diverged": np.array(batch.diverged[i]),
+        "contact": np.array(out[OUT.contact] != 0.0),
     }
 
 
@@ -106,19 +110,31 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
 
     ## Description
 
-    Two massless links of lengths ``l1``, ``l2`` with point masses ``m1``, ``m2`` at their ends
-    move under gravity in a vertical plane. Angles are measured from the **upward vertical**,
-    ``q2`` relative to link 1; they are **unwrapped** (never reduced to [-π, π)). The dynamics are
-    the Euler–Lagrange equations ``M(q) q̈ + c(q, q̇) + G(q) = τ + τ_dist - b q̇`` of
+    Two links of lengths ``l1``, ``l2`` and masses ``m1``, ``m2`` move under gravity in a vertical
+    plane: point masses at the link ends by default (the thesis's arm), or rigid links with their
+    centres of mass at ``lc1``, ``lc2`` and inertias ``I1``, ``I2``. Angles are measured from the
+    **upward vertical**, ``q2`` relative to link 1; they are **unwrapped** (never reduced to
+    [-π, π)). The dynamics are the Euler–Lagrange equations
+    ``M(q) q̈ + c(q, q̇) + G(q) = τ + τ_dist - b q̇ - τ_coulomb`` of
     :mod:`two_link_env.dynamics` (with the thesis's Coriolis misprint corrected), integrated with
-    fixed-step RK4, ``substeps`` steps per control period ``dt``, the torque held constant over
-    the period. The default task is the thesis's move from ``q0 = (-π/2, π/2)`` to
-    ``qd = (π/2, -π/2)``, exactly π on each joint.
+    RK4, ``substeps`` steps per control period ``dt`` (or ``"auto"``: chosen per arm and period
+    from an embedded error estimate). The default task is the thesis's move from
+    ``q0 = (-π/2, π/2)`` to ``qd = (π/2, -π/2)``, exactly π on each joint.
+
+    By default the plant is ideal: the commanded torque is applied at once, exactly, and held
+    over the period; ``q`` and ``dq`` are measured exactly. Each of these can be made real
+    (all off by default): Coulomb friction with stiction (``params.coulomb``), an ``actuator``
+    (transport delay, motor lag, torque-rate limit; :mod:`two_link_env.actuators`), a ``sensor``
+    (encoder quantization, velocity by filtered difference, measurement delay;
+    :mod:`two_link_env.sensors`) and ``joint_limits`` (stiff, damped stops;
+    :mod:`two_link_env.joint_limits`). Controllers and agents see the sensor; rewards and
+    ``info`` report the true state.
 
     ## Action Space
 
-    ``Box(-1, 1, (2,), float32)``: normalized joint torques. The applied torque is
-    ``clip(a, -1, 1) * max_torque`` (see :func:`two_link_env.actions.action_to_torque`);
+    ``Box(-1, 1, (2,), float32)``: normalized joint torques. The commanded torque is
+    ``clip(a, -1, 1) * max_torque`` (see :func:`two_link_env.actions.action_to_torque`), which
+    the actuator applies at the joint (the ideal actuator: at once and exactly);
     out-of-range finite actions are clipped, NaN or infinite actions raise ``ValueError``, and
     arrays that are not of a float or int dtype (strings, complex, bool, object) ``TypeError``.
 
@@ -130,8 +146,9 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     ## Observation Space
 
     ``Box(OBS_DIM=16,)`` float32 (:mod:`two_link_env.observation`); "Inf" below means the largest
-    float32 (the bound is finite, the values are always finite). Measurement noise, if any, is
-    added to ``q`` and ``dq`` before the other features are computed.
+    float32 (the bound is finite, the values are always finite). ``q`` and ``dq`` are what the
+    sensor reports (measurement noise, encoder steps, a difference velocity, a delay), and the
+    other features are computed from them.
 
     | Num   | Observation                         | Min  | Max | Unit   |
     |-------|-------------------------------------|------|-----|--------|
@@ -149,15 +166,20 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     Computed on the post-step state ``s_{t+1}`` (true, noise-free state); each term is reported
     in ``info`` with its weight and sign applied:
 
-    | Term (info key)     | Formula                                        | Unit of the norm |
-    |---------------------|------------------------------------------------|------------------|
-    | reward_tracking     | -reward_tracking_weight * ‖q - qd‖             | rad              |
-    | reward_velocity     | -reward_velocity_weight * ‖dq - dqd‖²          | (rad/s)²         |
-    | reward_control      | -reward_control_weight * ‖clip(a, -1, 1)‖²     | -                |
-    | reward_divergence   | -divergence_penalty on a diverged step, else 0 | -                |
+    | Term (info key)   | Formula                                           | Unit of the norm |
+    |-------------------|---------------------------------------------------|------------------|
+    | reward_tracking   | -reward_tracking_weight * ‖q - qd‖                | rad              |
+    | reward_velocity   | -reward_velocity_weight * ‖dq - dqd‖²             | (rad/s)²         |
+    | reward_control    | -reward_control_weight * ‖clip(a, -1, 1)‖²        | -                |
+    | reward_divergence | -divergence_penalty on a diverged step, else 0    | -                |
+    | reward_limit      | -joint_limits.penalty on a terminating contact    | -                |
 
-    ``info`` values are NumPy values with a ``dtype``: ``t`` and the reward terms ``np.float64``
-    scalars, the pairs (``q``, ``tau``, ...) float64 arrays, ``diverged`` a 0-d bool array.
+    ``info`` also holds the true state (``q``, ``dq``), the reference (``qd``, ``dqd``,
+    ``ddqd``), the time ``t``, the torque at the joint at the end of the step ``tau``, the
+    command ``tau_cmd`` and the disturbance ``tau_dist`` (N·m), ``diverged``, and ``contact``
+    (a joint touched a stop during the step). Values are NumPy values with a ``dtype``: ``t``
+    and the reward terms ``np.float64`` scalars, the pairs float64 arrays, the flags 0-d bool
+    arrays.
 
     ## Starting State
 
@@ -166,13 +188,16 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     sinusoidal reference. ``reset(options=...)`` overrides any of it exactly:
     ``{"q0": (q1, q2), "dq0": (dq1, dq2), "qd": (q1d, q2d), "params": ArmParams or dict}``
     (angles within ±1e6 rad, :data:`~two_link_env.tasks.MAX_ANGLE`; velocities within ±1e6 rad/s,
-    :data:`~two_link_env.tasks.MAX_SPEED`). ``seed`` is ``None`` or an int >= 0.
+    :data:`~two_link_env.tasks.MAX_SPEED`; with joint limits, starts inside them). ``seed`` is
+    ``None`` or an int >= 0. The actuator starts at zero torque with no command in its delay,
+    the sensor with no earlier sample (a difference velocity reads 0 at first).
 
     ## Episode End
 
     * Termination: numerical divergence (non-finite state, ``|dq| > max_speed`` or
       ``|q| > 1e8`` rad); the previous state is kept (observations stay finite) and
-      ``info["diverged"]`` is ``True``.
+      ``info["diverged"]`` is ``True``. With ``joint_limits.terminate``, also the first contact
+      with a stop.
     * Truncation: after ``max_episode_steps = 1000`` steps (10 s at the default ``dt``), added by
       ``gym.make``'s ``TimeLimit``; the env itself always returns ``truncated=False``.
 
@@ -184,7 +209,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     | Argument               | Default        | Unit       | Meaning (range)                       |
     |------------------------|----------------|------------|---------------------------------------|
     | dt                     | 0.01           | s          | control period, in [1e-6, 1]          |
-    | substeps               | 2              | -          | RK4 steps per period, 1 to 1000       |
+    | substeps               | 2              | -          | RK4 steps per period, 1-1000, "auto"  |
     | params                 | ArmParams()    | -          | nominal plant (1 kg, 1 m, g = 9.8)    |
     | max_torque             | (200.0, 200.0) | N·m        | torque limit per joint, > 0           |
     | task                   | "thesis"       | -          | "thesis", "random", "tracking", obj   |
@@ -196,6 +221,9 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     | reward_control_weight  | 0.01           | -          | weight of ‖a‖², in [0, 1e6]           |
     | divergence_penalty     | 100.0          | -          | lost on a diverged step, [0, 1e6]     |
     | max_speed              | 100.0          | rad/s      | speed counted as divergence, (0, 1e6] |
+    | actuator               | Actuator()     | -          | delay, motor lag, rate limit (ideal)  |
+    | sensor                 | Sensor()       | -          | encoder, velocity, delay (ideal)      |
+    | joint_limits           | None           | rad        | ((lo1, hi1), (lo2, hi2)), stops       |
     | render_mode            | None           | -          | None, "human" or "rgb_array"          |
 
     The ranges keep every observation finite in float32 and every reward finite: together with
@@ -204,8 +232,13 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     exceed about 1e14, far below float32's 3.4e38. Values outside them are refused here, with the
     range in the message.
 
+    Every keyword but ``render_mode`` is a field of :class:`~two_link_env.simulation.EnvConfig`
+    (its plain data too: ``actuator={"delay": 1, "time_constant": 0.02}``).
+
     Integration error at the defaults (``dt=0.01``, ``substeps=2``): see the README (energy
-    drift of the passive arm over 10 s, measured by ``tests/test_dynamics.py``).
+    drift of the passive arm over 10 s, measured by ``tests/test_dynamics.py``). A fixed-substep
+    run whose embedded error estimate passes 1e-4 rad in a substep warns once
+    (:class:`~two_link_env.simulation.IntegrationWarning`).
 
     ## Version History
 
@@ -231,8 +264,9 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         >>> obs.shape, info["qd"].tolist()
         ((16,), [0.5, -0.5])
         >>> obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-        >>> sorted(k for k in info if k.startswith("reward_"))
-        ['reward_control', 'reward_divergence', 'reward_tracking', 'reward_velocity']
+        >>> sorted(k for k in info if k.startswith("reward_"))  # doctest: +NORMALIZE_WHITESPACE
+        ['reward_control', 'reward_divergence', 'reward_limit', 'reward_tracking',
+         'reward_velocity']
     """
 
     # An instance attribute, as Gymnasium declares it: __init__ sets the per-env render_fps.
@@ -241,48 +275,22 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     def __init__(
         self,
         *,
-        dt: float = 0.01,
-        substeps: int = 2,
-        params: ArmParams | Mapping[str, Any] | None = None,
-        max_torque: float | Sequence[float] = (200.0, 200.0),
-        task: str | Task | Mapping[str, Any] = "thesis",
-        randomization: ParamRandomization | Mapping[str, Any] | None = None,
-        disturbance: DisturbanceData | Sequence[DisturbanceData] | None = None,
-        observation_noise: float | Sequence[float] = (0.0, 0.0),
-        reward_tracking_weight: float = 1.0,
-        reward_velocity_weight: float = 0.01,
-        reward_control_weight: float = 0.01,
-        divergence_penalty: float = 100.0,
-        max_speed: float = 100.0,
         render_mode: str | None = None,
+        **kwargs: Unpack[EnvKwargs],
     ) -> None:
         """Build the env; every keyword is documented in the class's Arguments table."""
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ValueError(
                 f"render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}"
             )
-        self.config = EnvConfig.from_dict(
-            {
-                "dt": dt,
-                "substeps": substeps,
-                "params": ArmParams() if params is None else params,
-                "max_torque": max_torque,
-                "task": task,
-                "randomization": randomization,
-                "disturbance": disturbance,
-                "observation_noise": observation_noise,
-                "reward_tracking_weight": reward_tracking_weight,
-                "reward_velocity_weight": reward_velocity_weight,
-                "reward_control_weight": reward_control_weight,
-                "divergence_penalty": divergence_penalty,
-                "max_speed": max_speed,
-            }
-        )
+        self.config = EnvConfig.from_dict(kwargs)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
         self.observation_space = observation_space()
         self.action_space = action_space()
         self._batch = ArmBatch(self.config, 1)
+        limits = self.config.joint_limits
+        self._stop_ends = limits is not None and limits.terminate
         self._renderer: ArmRenderer | None = None
         self._has_reset = False
 
@@ -332,9 +340,11 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         batch.step()
         if self.render_mode == "human":
             self.render()
-        diverged = bool(batch.diverged[0])
+        terminated = bool(batch.diverged[0]) or (
+            self._stop_ends and batch.out[0, OUT.contact] != 0.0
+        )
         reward = float(batch.out[0, OUT.reward])
-        return batch.obs[0].copy(), reward, diverged, False, step_info(batch, 0)
+        return batch.obs[0].copy(), reward, terminated, False, step_info(batch, 0)
 
     def render(self) -> NDArray[np.uint8] | None:
         """Draw the arm, the target pose and the applied torques (``rgb_array`` or ``human``)."""

@@ -4,19 +4,28 @@ Packed per-arm arrays (rows = arms):
 
 * ``x`` (N, 4) float64: true state ``(q1, q2, dq1, dq2)``; ``k`` (N,) int64: step counter,
   ``t = k * dt``.
-* ``plant`` (N, 9): the base parameters ``a1 .. a5``
-  (:func:`~two_link_env.dynamics.base_parameters`), ``b1, b2, max_torque1, max_torque2``
-  (:data:`PLANT_COLUMNS`).
+* ``plant`` (N, :data:`PLANT_COLUMNS`): the base parameters ``a1 .. a5``
+  (:func:`~two_link_env.dynamics.base_parameters`), ``b1, b2, max_torque1, max_torque2``, the
+  Coulomb levels, motor time constants and rate limits, then the arm's actuator and sensor
+  state (joint torques, last measured angles, filtered velocities) and its substep count.
+* ``history`` (N, L, 6): per arm, a ring of the last commands (columns 0-1, ``delay`` slots)
+  and of the last measurements (columns 2-5, ``sensor delay + 1`` slots).
 * ``terms`` (N, T, 6): disturbance terms (:mod:`two_link_env.disturbances`).
 * ``ref`` (N, 2, 6): reference table (:mod:`two_link_env.tasks`).
 * ``noise`` (N, 4): measurement noise added to ``(q, dq)`` for this observation.
-* ``weights`` (4,): tracking, velocity, control weights and the divergence penalty.
+* ``constants`` (:data:`CONSTANTS`): the reward weights, the divergence and limit penalties,
+  and the configuration of the actuator, sensor, joint limits and integrator.
 
 Outputs (written in place): ``obs`` (N, OBS_DIM) float32, ``out`` (N, :data:`OUT_COLUMNS`)
 float64 with the reward, its terms, the applied and disturbance torques, the reference, the
 post-step true state and the time (columns by name: :data:`OUT`, and slices such as
 :data:`OUT_Q`), and
 ``diverged`` (N,) bool.
+
+Two paths. An arm with the ideal actuator and sensor, no Coulomb friction, no joint limits and a
+fixed number of substeps takes the **fast path**, the smooth model with the torque held
+(:func:`rk4_block`); any other goes through :mod:`two_link_env.integrator`, one arm at a time
+(the **full path**); the configuration decides for all arms at once (``constants[full]``).
 
 Speed: arms are stepped :data:`BLOCK` at a time. Their states, torques and plants are gathered
 into the columns of a small scratch array, and the disturbance terms, the RK4 loop and the end of
@@ -41,8 +50,18 @@ from two_link_env import _jit, dynamics
 from two_link_env._jit import jit_family
 from two_link_env.actions import action_to_torque_elements
 from two_link_env.disturbances import disturbance_term_elements
-from two_link_env.dynamics import rk4_step_elements
+from two_link_env.dynamics import (
+    acceleration_elements,
+    rk4_error_elements,
+    rk4_stages_elements,
+)
+from two_link_env.integrator import (
+    INTEGRATOR_ELEMENTS,
+    adaptive_period_elements,
+    control_period_elements,
+)
 from two_link_env.observation import observation_elements
+from two_link_env.sensors import quantize_elements
 from two_link_env.tasks import (
     reference_elements,
     reference_setpoint_elements,
@@ -50,7 +69,73 @@ from two_link_env.tasks import (
 )
 from two_link_env.trig import sincos, sincos_poly
 
-PLANT_COLUMNS: Final = ("a1", "a2", "a3", "a4", "a5", "b1", "b2", "max_torque1", "max_torque2")
+
+class PlantColumns(NamedTuple):
+    """Index of every ``plant`` column by name: the arm's parameters, then its plant state."""
+
+    a1: int
+    a2: int
+    a3: int
+    a4: int
+    a5: int
+    b1: int
+    b2: int
+    max_torque1: int
+    max_torque2: int
+    coulomb1: int
+    coulomb2: int
+    time_constant1: int
+    time_constant2: int
+    rate_limit1: int
+    rate_limit2: int
+    tau1: int
+    tau2: int
+    measured_q1: int
+    measured_q2: int
+    filtered_dq1: int
+    filtered_dq2: int
+    substeps: int
+
+
+PLANT_COLUMNS: Final = PlantColumns._fields
+PLANT: Final = PlantColumns(*range(len(PLANT_COLUMNS)))
+"""Index of every ``plant`` column by name. Columns from ``tau1`` on are state: the actuator's
+joint torques, the sensor's last measured angles and filtered velocities, and the number of
+substeps ``substeps="auto"`` starts the next period with."""
+PLANT_STATE: Final = slice(PLANT.tau1, PLANT.substeps + 1)
+
+
+class ConstantColumns(NamedTuple):
+    """Index of every entry of the kernel's ``constants`` by name."""
+
+    tracking_weight: int
+    velocity_weight: int
+    control_weight: int
+    divergence_penalty: int
+    limit_penalty: int
+    full: int
+    auto_substeps: int
+    delay: int
+    sensor_delay: int
+    resolution: int
+    difference_velocity: int
+    filter_gain: int
+    lo1: int
+    hi1: int
+    lo2: int
+    hi2: int
+    stop_omega: int
+    terminate_on_limit: int
+    warn_angle_error: int
+
+
+CONSTANTS: Final = ConstantColumns._fields
+CONST: Final = ConstantColumns(*range(len(CONSTANTS)))
+"""Index of every ``constants`` entry: reward weights (tracking, velocity, control, the
+divergence penalty, the limit penalty), whether the full path runs, ``substeps="auto"``, the
+actuator delay, the sensor's delay, encoder resolution, velocity mode and filter gain, the joint
+limits and stop rate ``1/T``, whether a contact ends the episode, and the error estimate above
+which a fixed-substep step reports :data:`STEP_INACCURATE`."""
 
 
 class OutColumns(NamedTuple):
@@ -61,8 +146,11 @@ class OutColumns(NamedTuple):
     reward_velocity: int
     reward_control: int
     reward_divergence: int
+    reward_limit: int
     tau1: int
     tau2: int
+    tau_cmd1: int
+    tau_cmd2: int
     tau_dist1: int
     tau_dist2: int
     qd1: int
@@ -76,6 +164,10 @@ class OutColumns(NamedTuple):
     dq1: int
     dq2: int
     t: int
+    contact: int
+    error_angle: int
+    error_velocity: int
+    substeps: int
 
 
 OUT_COLUMNS: Final = OutColumns._fields
@@ -83,16 +175,21 @@ OUT_COLUMNS: Final = OutColumns._fields
 
 OUT: Final = OutColumns(*range(len(OUT_COLUMNS)))
 """Index of every ``out`` column by name (``out[i, OUT.q1]``): the only place the layout is
-written down; the compiled code reads it as constants, the envs through the slices below."""
+written down; the compiled code reads it as constants, the envs through the slices below.
+``tau`` is the torque at the joint at the end of the step, ``tau_cmd`` the command issued in it;
+``contact`` is 1 when a joint touched a stop during the step; ``error_angle`` and
+``error_velocity`` are the largest embedded error estimates of the step's substeps (rad, rad/s;
+0 where a step has no estimate) and ``substeps`` the substeps it took."""
 
 
 def _pair(first: int) -> slice:
     return slice(first, first + 2)
 
 
-OUT_REWARD: Final = slice(OUT.reward, OUT.reward_divergence + 1)
-"""The reward and its four terms."""
+OUT_REWARD: Final = slice(OUT.reward, OUT.reward_limit + 1)
+"""The reward and its five terms."""
 OUT_TAU: Final = _pair(OUT.tau1)
+OUT_TAU_CMD: Final = _pair(OUT.tau_cmd1)
 OUT_TAU_DIST: Final = _pair(OUT.tau_dist1)
 OUT_QD: Final = _pair(OUT.qd1)
 OUT_DQD: Final = _pair(OUT.dqd1)
@@ -106,6 +203,9 @@ OUT_STATE: Final = slice(OUT.q1, OUT.dq2 + 1)
 OUT_TIME: Final = OUT.t
 
 ERR_NONFINITE_ACTION: Final = -1
+"""Returned by a step that refused a NaN or infinite action (no arm was stepped)."""
+STEP_INACCURATE: Final = 1
+"""Returned by a fixed-substep step in which an arm's error estimate passed the warning bound."""
 
 MAX_STATE_ANGLE: Final = 1e8
 """An arm whose angle leaves ``±MAX_STATE_ANGLE`` rad counts as diverged, like a non-finite state
@@ -122,13 +222,23 @@ W_REF: Final = 33
 W_QD: Final = 39
 W_TRIG: Final = 45
 W_BAD: Final = 49
-SCRATCH_ROWS: Final = 50
+W_K1: Final = 50
+W_K4: Final = 52
+W_ERR: Final = 56
+W_MEAS: Final = 58
+W_TAU: Final = 62
+W_CONTACT: Final = 64
+W_NSUB: Final = 65
+W_NEXT: Final = 66
+SCRATCH_ROWS: Final = 67
 """Rows of a block's scratch: the state (0-3: before, then after the step), total torque (4-5),
-plant (6-12), applied and disturbance torques (13-16), time (17), one disturbance-table row
+plant (6-12), commanded and disturbance torques (13-16), time (17), one disturbance-table row
 (18-23), then from ``W_X_OLD``: the state before the step (4), the measurement noise (4), the
 time after the step (1), each joint's set-point row ``q_start, q_goal, move_time`` (6), the
-reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2`` (6), ``sin, cos`` of both measured angles (4)
-and the divergence flag (1)."""
+reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2`` (6), ``sin, cos`` of both measured angles (4),
+the divergence flag (1), the first stage's ``q̈`` (2), the last stage's slope (4), the error
+estimates (2), the measurement the observation reports (4), the joint torques at the step's end
+(2), the contact flag (1), the substeps taken (1) and those to start the next period with (1)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
@@ -136,16 +246,39 @@ prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 def rk4_block(w, n, h, substeps):
     """``substeps`` RK4 steps of size ``h`` of columns ``0 <= j < n`` of the scratch, in place.
 
-    Rows of ``w``: state (0-3), total torque (4-5), plant (6-12). The loop over arms is
-    innermost and branch-free, so the compiler runs it as SIMD; every lane does exactly the
-    scalar arithmetic of :func:`~two_link_env.dynamics.rk4_step_elements`.
+    Rows of ``w``: state (0-3), total torque (4-5), plant (6-12). The loops over arms are
+    innermost and branch-free, so the compiler runs them as SIMD; every lane does exactly the
+    scalar arithmetic of :func:`~two_link_env.dynamics.rk4_step_elements`. The derivative at a
+    substep's end is the next substep's first stage; with the last stage's slope it gives the
+    embedded error estimate of every substep but the last (rows ``W_ERR``).
     """
-    for _ in range(substeps):
+    for j in range(n):
+        w[W_K1, j], w[W_K1 + 1, j] = acceleration_elements(
+            w[0, j], w[1, j], w[2, j], w[3, j], w[4, j], w[5, j],
+            w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
+        )  # fmt: skip
+        w[W_ERR, j], w[W_ERR + 1, j] = 0.0, 0.0
+    for s in range(substeps):
         for j in range(n):
-            w[0, j], w[1, j], w[2, j], w[3, j] = rk4_step_elements(
-                w[0, j], w[1, j], w[2, j], w[3, j], w[4, j], w[5, j],
+            y = rk4_stages_elements(
+                w[0, j], w[1, j], w[2, j], w[3, j], w[W_K1, j], w[W_K1 + 1, j], w[4, j], w[5, j],
                 w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j], h,
             )  # fmt: skip
+            w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
+            w[W_K4, j], w[W_K4 + 1, j], w[W_K4 + 2, j], w[W_K4 + 3, j] = y[4], y[5], y[6], y[7]
+        if s < substeps - 1:
+            for j in range(n):
+                k1d1, k1d2 = acceleration_elements(
+                    w[0, j], w[1, j], w[2, j], w[3, j], w[4, j], w[5, j],
+                    w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
+                )  # fmt: skip
+                eq, ev = rk4_error_elements(
+                    h, w[W_K4, j], w[W_K4 + 1, j], w[W_K4 + 2, j], w[W_K4 + 3, j],
+                    w[2, j], w[3, j], k1d1, k1d2,
+                )  # fmt: skip
+                w[W_ERR, j] = max(w[W_ERR, j], eq)
+                w[W_ERR + 1, j] = max(w[W_ERR + 1, j], ev)
+                w[W_K1, j], w[W_K1 + 1, j] = k1d1, k1d2
 
 
 def add_term_block(w, n):
@@ -163,10 +296,11 @@ def add_term_block(w, n):
 
 
 def store_arm(i, obs, out, t, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2, sin1, cos1,
-              sin2, cos2, n1, n2, n3, n4):  # fmt: skip
+              sin2, cos2, m1, m2, m3, m4):  # fmt: skip
     """Write arm ``i``'s reference, true state and time into ``out`` and its observation.
 
-    ``sin1 .. cos2`` are those of the measured angles ``q + n``; ``n1 .. n4`` is the noise.
+    ``m1 .. m4`` is the measurement the observation reports (angles, velocities) and
+    ``sin1 .. cos2`` those of its angles.
     """
     out[i, OUT.qd1], out[i, OUT.qd2] = qd1, qd2
     out[i, OUT.dqd1], out[i, OUT.dqd2] = dqd1, dqd2
@@ -174,13 +308,51 @@ def store_arm(i, obs, out, t, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddq
     out[i, OUT.q1], out[i, OUT.q2], out[i, OUT.dq1], out[i, OUT.dq2] = q1, q2, dq1, dq2
     out[i, OUT.t] = t
     observation_elements(
-        obs, i, sin1, cos1, sin2, cos2, q1 + n1, q2 + n2, dq1 + n3, dq2 + n4,
+        obs, i, sin1, cos1, sin2, cos2, m1, m2, m3, m4,
         qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
     )  # fmt: skip
 
 
-def observe_arm(i, x, k, ref, noise, dt, obs, out):
-    """Write arm ``i``'s reference, state and time (``out``) and its observation (``obs``).
+def sense_arm(i, k_new, q1, q2, dq1, dq2, n1, n2, n3, n4, dt, plant, history, c, first):
+    """The measurement arm ``i``'s observation reports after its step ``k_new``.
+
+    Measures ``q + n`` (rounded to the encoder grid) and the velocity (``dq + n`` or the
+    filtered difference of the measured angle), updates the arm's sensor state, stores the
+    measurement in its ring and returns the one of ``k_new - delay`` (the first one until
+    then). ``first`` starts an episode: no earlier angle (velocity 0) and a ring of copies.
+    """
+    resolution = c[CONST.resolution]
+    m1 = quantize_elements(q1 + n1, resolution)
+    m2 = quantize_elements(q2 + n2, resolution)
+    if c[CONST.difference_velocity] == 0.0:
+        v1, v2 = dq1 + n3, dq2 + n4
+    elif first:
+        v1, v2 = 0.0, 0.0
+    else:
+        gain = c[CONST.filter_gain]
+        raw1 = (m1 - plant[i, PLANT.measured_q1]) / dt
+        raw2 = (m2 - plant[i, PLANT.measured_q2]) / dt
+        old1, old2 = plant[i, PLANT.filtered_dq1], plant[i, PLANT.filtered_dq2]
+        v1 = raw1 if gain == 1.0 else old1 + gain * (raw1 - old1)
+        v2 = raw2 if gain == 1.0 else old2 + gain * (raw2 - old2)
+    plant[i, PLANT.measured_q1], plant[i, PLANT.measured_q2] = m1, m2
+    plant[i, PLANT.filtered_dq1], plant[i, PLANT.filtered_dq2] = v1, v2
+    slots = int(c[CONST.sensor_delay]) + 1
+    if slots == 1:
+        return m1, m2, v1, v2
+    if first:
+        for r in range(slots):
+            history[i, r, 2], history[i, r, 3] = m1, m2
+            history[i, r, 4], history[i, r, 5] = v1, v2
+        return m1, m2, v1, v2
+    r = k_new % slots
+    history[i, r, 2], history[i, r, 3], history[i, r, 4], history[i, r, 5] = m1, m2, v1, v2
+    r = (k_new - slots + 1) % slots
+    return history[i, r, 2], history[i, r, 3], history[i, r, 4], history[i, r, 5]
+
+
+def observe_arm(i, x, k, ref, noise, dt, plant, history, c, obs, out):
+    """Start arm ``i``'s sensor and write its reference, state, time and first observation.
 
     The reset path; a step computes the same values a block at a time (:func:`step_block`).
     """
@@ -191,27 +363,28 @@ def observe_arm(i, x, k, ref, noise, dt, obs, out):
     qd2, dqd2, ddqd2 = reference_elements(
         ref[i, 1, 0], ref[i, 1, 1], ref[i, 1, 2], ref[i, 1, 3], ref[i, 1, 4], ref[i, 1, 5], t
     )
-    s1, c1 = sincos(x[i, 0] + noise[i, 0])
-    s2, c2 = sincos(x[i, 1] + noise[i, 1])
+    m1, m2, m3, m4 = sense_arm(
+        i, k[i], x[i, 0], x[i, 1], x[i, 2], x[i, 3], noise[i, 0], noise[i, 1], noise[i, 2],
+        noise[i, 3], dt, plant, history, c, True,
+    )  # fmt: skip
+    s1, c1 = sincos(m1)
+    s2, c2 = sincos(m2)
     store_arm(
         i, obs, out, t, x[i, 0], x[i, 1], x[i, 2], x[i, 3], qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
-        s1, c1, s2, c2, noise[i, 0], noise[i, 1], noise[i, 2], noise[i, 3],
+        s1, c1, s2, c2, m1, m2, m3, m4,
     )  # fmt: skip
 
 
-def observe_arms(x, k, ref, noise, dt, rows, obs, out):
+def observe_arms(x, k, ref, noise, dt, plant, history, c, rows, obs, out):
     """Write the observation and reference of arms ``rows`` without stepping (used at reset)."""
     for n in range(rows.shape[0]):
-        observe_arm(rows[n], x, k, ref, noise, dt, obs, out)
+        observe_arm(rows[n], x, k, ref, noise, dt, plant, history, c, obs, out)
 
 
-def finish_block(w, n, max_speed):
-    """The branch-free part of a step's end for ``n`` arms of the scratch (vectorizes).
+def check_block(w, n, max_speed):
+    """Keep the old state where the new one is non-finite or absurd (flag in row ``W_BAD``).
 
-    Keeps the old state where the new one is non-finite, faster than ``max_speed`` or beyond
-    ``±MAX_STATE_ANGLE`` (and flags it in row ``W_BAD``), then computes each arm's set-point
-    reference at the new time and the sin/cos of its measured angles. Sinusoidal references are
-    added per arm afterwards.
+    Absurd: faster than ``max_speed`` or beyond ``±MAX_STATE_ANGLE``. Branch-free (vectorizes).
     """
     for j in range(n):
         q1, q2, dq1, dq2 = w[0, j], w[1, j], w[2, j], w[3, j]
@@ -225,27 +398,38 @@ def finish_block(w, n, max_speed):
         w[2, j] = dq1 if ok else w[W_X_OLD + 2, j]
         w[3, j] = dq2 if ok else w[W_X_OLD + 3, j]
         w[W_BAD, j] = 0.0 if ok else 1.0
+
+
+def reference_block(w, n):
+    """Each arm's set-point reference at the new time (sinusoids are added per arm later)."""
     for c in range(2):  # the loops are kept small: few rows per loop, so that each vectorizes
         r = W_REF + 3 * c
         for j in range(n):
             w[W_QD + c, j], w[W_QD + 2 + c, j], w[W_QD + 4 + c, j] = reference_setpoint_elements(
                 w[r, j], w[r + 1, j], w[r + 2, j], w[W_T1, j]
             )
+
+
+def measure_block(w, n):
+    """The ideal sensor: the state plus the noise, and the sin/cos of its angles (vectorizes)."""
+    for c in range(4):
         for j in range(n):
-            w[W_TRIG + 2 * c, j], w[W_TRIG + 2 * c + 1, j] = sincos(w[c, j] + w[W_NOISE + c, j])
+            w[W_MEAS + c, j] = w[c, j] + w[W_NOISE + c, j]
+    trig_block(w, n)
 
 
-def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
-               max_speed, obs, out, diverged, w):  # fmt: skip
-    """Advance arms ``lo <= i < hi`` (at most :data:`BLOCK`) with ``active[i]``; ``w``: scratch.
+def trig_block(w, n):
+    """``sin, cos`` of the measured angles (rows ``W_MEAS``) into rows ``W_TRIG``."""
+    for c in range(2):
+        for j in range(n):
+            w[W_TRIG + 2 * c, j], w[W_TRIG + 2 * c + 1, j] = sincos(w[W_MEAS + c, j])
 
-    Gather each arm's state, torques, plant, reference row and noise into the columns of ``w``
-    (the disturbance term by term for all arms, so that it vectorizes too); integrate them all
-    in :func:`rk4_block`; check and observe them all in :func:`finish_block`; then, per active
-    arm, add a sinusoidal reference, compute the reward and store. Inactive arms go through the
-    branch-free passes too, but nothing of theirs is written.
+
+def gather_block(lo, n, x, k, action, plant, terms, ref, noise, dt, w):
+    """Gather arms ``lo .. lo + n``: state, plant, commanded torque, disturbance, times, reference.
+
+    The disturbance goes term by term for all arms, so that it vectorizes too.
     """
-    n = hi - lo
     for j in range(n):
         i = lo + j
         for c in range(4):
@@ -254,8 +438,8 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
             w[W_NOISE + c, j] = noise[i, c]
         for c in range(7):
             w[6 + c, j] = plant[i, c]
-        w[13, j] = action_to_torque_elements(action[i, 0], plant[i, 7])
-        w[14, j] = action_to_torque_elements(action[i, 1], plant[i, 8])
+        w[13, j] = action_to_torque_elements(action[i, 0], plant[i, PLANT.max_torque1])
+        w[14, j] = action_to_torque_elements(action[i, 1], plant[i, PLANT.max_torque2])
         w[15, j], w[16, j] = 0.0, 0.0
         w[17, j] = k[i] * dt
         w[W_T1, j] = (k[i] + 1) * dt
@@ -267,10 +451,97 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
             for c in range(6):
                 w[18 + c, j] = terms[lo + j, r, c]
         add_term_block(w, n)
+
+
+def advance_block(lo, n, k, active, plant, history, c, dt, substeps, w):
+    """The full path's step of arms ``lo .. lo + n``, one arm at a time.
+
+    Per active arm: pass the command through the delay ring, integrate the period with
+    :func:`~two_link_env.integrator.control_period_elements` (or the adaptive one), and leave
+    the new state, the joint torques at the end, the error estimates, the contact flag and the
+    substeps in the scratch.
+    """
+    delay = int(c[CONST.delay])
+    lim = (c[CONST.lo1], c[CONST.hi1], c[CONST.lo2], c[CONST.hi2], c[CONST.stop_omega])
+    auto = c[CONST.auto_substeps] != 0.0
     for j in range(n):
-        w[4, j], w[5, j] = w[13, j] + w[15, j], w[14, j] + w[16, j]
-    rk4_block(w, n, dt / substeps, substeps)
-    finish_block(w, n, max_speed)
+        i = lo + j
+        if not active[i]:
+            continue
+        u1, u2 = w[13, j], w[14, j]
+        if delay > 0:
+            r = k[i] % delay
+            u1, u2 = history[i, r, 0], history[i, r, 1]
+            history[i, r, 0], history[i, r, 1] = w[13, j], w[14, j]
+        p = (w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
+             plant[i, PLANT.coulomb1], plant[i, PLANT.coulomb2])  # fmt: skip
+        act = (
+            plant[i, PLANT.tau1], plant[i, PLANT.tau2], u1, u2,
+            plant[i, PLANT.time_constant1], plant[i, PLANT.time_constant2],
+            plant[i, PLANT.rate_limit1], plant[i, PLANT.rate_limit2],
+            plant[i, PLANT.max_torque1], plant[i, PLANT.max_torque2], w[15, j], w[16, j],
+        )  # fmt: skip
+        if auto:
+            y, used, following = adaptive_period_elements(
+                w[0, j], w[1, j], w[2, j], w[3, j], dt, int(plant[i, PLANT.substeps]), p, act,
+                lim,
+            )  # fmt: skip
+        else:
+            y = control_period_elements(w[0, j], w[1, j], w[2, j], w[3, j], dt, substeps, p,
+                                        act, lim)  # fmt: skip
+            used, following = substeps, substeps
+        w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
+        w[W_ERR, j], w[W_ERR + 1, j] = y[4], y[5]
+        w[W_CONTACT, j] = y[6]
+        w[W_TAU, j], w[W_TAU + 1, j] = y[7], y[8]
+        w[W_NSUB, j], w[W_NEXT, j] = used, following
+
+
+def sense_block(lo, n, k, active, plant, history, c, dt, w):
+    """The full path's sensor: each active arm's reported measurement, then its sin/cos."""
+    for j in range(n):
+        i = lo + j
+        if not active[i]:
+            continue
+        m = sense_arm(
+            i, k[i] + 1, w[0, j], w[1, j], w[2, j], w[3, j], w[W_NOISE, j],
+            w[W_NOISE + 1, j], w[W_NOISE + 2, j], w[W_NOISE + 3, j], dt, plant, history, c,
+            False,
+        )  # fmt: skip
+        w[W_MEAS, j], w[W_MEAS + 1, j], w[W_MEAS + 2, j], w[W_MEAS + 3, j] = m
+    trig_block(w, n)
+
+
+def step_block(lo, hi, x, k, action, active, plant, history, terms, ref, noise, dt, substeps,
+               c, max_speed, obs, out, diverged, w):  # fmt: skip
+    """Advance arms ``lo <= i < hi`` (at most :data:`BLOCK`) with ``active[i]``; ``w``: scratch.
+
+    Gather each arm's state, torques, plant, reference row and noise into the columns of ``w``;
+    integrate them all in :func:`rk4_block` (the fast path) or one by one in
+    :func:`advance_block` (the full path); check them all in :func:`check_block`, compute the
+    references, the measurements and their sin/cos; then, per active arm, add a sinusoidal
+    reference, compute the reward and store. On the fast path inactive arms go through the
+    branch-free passes too, but nothing of theirs is written.
+
+    Returns whether a fixed-substep arm's angle error estimate passed the warning bound.
+    """
+    n = hi - lo
+    full = c[CONST.full] != 0.0
+    gather_block(lo, n, x, k, action, plant, terms, ref, noise, dt, w)
+    if full:
+        advance_block(lo, n, k, active, plant, history, c, dt, substeps, w)
+    else:
+        for j in range(n):
+            w[4, j], w[5, j] = w[13, j] + w[15, j], w[14, j] + w[16, j]
+        rk4_block(w, n, dt / substeps, substeps)
+    check_block(w, n, max_speed)
+    reference_block(w, n)
+    if full:
+        sense_block(lo, n, k, active, plant, history, c, dt, w)
+    else:
+        measure_block(w, n)
+    warn = c[CONST.warn_angle_error]
+    inaccurate = False
     for j in range(n):
         i = lo + j
         if not active[i]:
@@ -294,40 +565,64 @@ def step_block(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, subst
             )
         e1, e2 = q1 - qd1, q2 - qd2
         de1, de2 = dq1 - dqd1, dq2 - dqd2
-        tau1, tau2 = w[13, j], w[14, j]
-        a1, a2 = tau1 / plant[i, 7], tau2 / plant[i, 8]
-        r_track = -weights[0] * np.sqrt(e1 * e1 + e2 * e2)
-        r_vel = -weights[1] * (de1 * de1 + de2 * de2)
-        r_ctrl = -weights[2] * (a1 * a1 + a2 * a2)
-        r_div = -weights[3] if bad else 0.0
-        out[i, OUT.reward] = r_track + r_vel + r_ctrl + r_div
+        cmd1, cmd2 = w[13, j], w[14, j]
+        a1, a2 = cmd1 / plant[i, PLANT.max_torque1], cmd2 / plant[i, PLANT.max_torque2]
+        if full:
+            if not bad:
+                plant[i, PLANT.tau1], plant[i, PLANT.tau2] = w[W_TAU, j], w[W_TAU + 1, j]
+                plant[i, PLANT.substeps] = w[W_NEXT, j]
+            tau1, tau2 = plant[i, PLANT.tau1], plant[i, PLANT.tau2]
+            contact = w[W_CONTACT, j]
+            used = w[W_NSUB, j]
+        else:
+            tau1, tau2 = cmd1, cmd2
+            contact = 0.0
+            used = substeps
+        r_track = -c[CONST.tracking_weight] * np.sqrt(e1 * e1 + e2 * e2)
+        r_vel = -c[CONST.velocity_weight] * (de1 * de1 + de2 * de2)
+        r_ctrl = -c[CONST.control_weight] * (a1 * a1 + a2 * a2)
+        r_div = -c[CONST.divergence_penalty] if bad else 0.0
+        stop = (contact != 0.0) & (c[CONST.terminate_on_limit] != 0.0)
+        r_lim = -c[CONST.limit_penalty] if stop else 0.0
+        out[i, OUT.reward] = r_track + r_vel + r_ctrl + r_div + r_lim
         out[i, OUT.reward_tracking], out[i, OUT.reward_velocity] = r_track, r_vel
         out[i, OUT.reward_control], out[i, OUT.reward_divergence] = r_ctrl, r_div
+        out[i, OUT.reward_limit] = r_lim
         out[i, OUT.tau1], out[i, OUT.tau2] = tau1, tau2
+        out[i, OUT.tau_cmd1], out[i, OUT.tau_cmd2] = cmd1, cmd2
         out[i, OUT.tau_dist1], out[i, OUT.tau_dist2] = w[15, j], w[16, j]
+        out[i, OUT.contact] = contact
+        out[i, OUT.error_angle], out[i, OUT.error_velocity] = w[W_ERR, j], w[W_ERR + 1, j]
+        out[i, OUT.substeps] = used
+        inaccurate |= w[W_ERR, j] > warn
         store_arm(
             i, obs, out, t, q1, q2, dq1, dq2, qd1, qd2, dqd1, dqd2, ddqd1, ddqd2,
             w[W_TRIG, j], w[W_TRIG + 1, j], w[W_TRIG + 2, j], w[W_TRIG + 3, j],
-            w[W_NOISE, j], w[W_NOISE + 1, j], w[W_NOISE + 2, j], w[W_NOISE + 3, j],
+            w[W_MEAS, j], w[W_MEAS + 1, j], w[W_MEAS + 2, j], w[W_MEAS + 3, j],
         )  # fmt: skip
+    return inaccurate
 
 
-def step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps, weights,
-               max_speed, obs, out, diverged):  # fmt: skip
+def step_range(lo, hi, x, k, action, active, plant, history, terms, ref, noise, dt, substeps,
+               c, max_speed, obs, out, diverged):  # fmt: skip
     """Advance arms ``lo <= i < hi`` with ``active[i]`` by one control period (no checks).
 
     Per arm: clip the action and scale it to N·m; evaluate the disturbance at the start of the
-    period; integrate ``substeps`` RK4 steps with both torques held; on a non-finite or absurd
-    result (``|dq| > max_speed`` or ``|q| > MAX_STATE_ANGLE``) keep the previous state and flag
-    ``diverged``; then compute the
-    observation, and the reward on the post-step state. Inactive arms are left untouched. The
-    arms go through :func:`step_block` :data:`BLOCK` at a time; no arm's result depends on the
-    block it is in.
+    period; integrate (the fast path: ``substeps`` RK4 steps with both torques held; the full
+    path: :mod:`two_link_env.integrator`); on a non-finite or absurd result
+    (``|dq| > max_speed`` or ``|q| > MAX_STATE_ANGLE``) keep the previous state and flag
+    ``diverged``; then compute the observation, and the reward on the post-step state.
+    Inactive arms are left untouched. The arms go through :func:`step_block` :data:`BLOCK` at a
+    time; no arm's result depends on the block it is in. Returns whether an arm's error
+    estimate passed the warning bound.
     """
     w = np.empty((SCRATCH_ROWS, min(BLOCK, hi - lo)))
+    inaccurate = False
     for b in range(lo, hi, BLOCK):
-        step_block(b, min(b + BLOCK, hi), x, k, action, active, plant, terms, ref, noise, dt,
-                   substeps, weights, max_speed, obs, out, diverged, w)  # fmt: skip
+        inaccurate |= step_block(b, min(b + BLOCK, hi), x, k, action, active, plant, history,
+                                 terms, ref, noise, dt, substeps, c, max_speed, obs, out,
+                                 diverged, w)  # fmt: skip
+    return inaccurate
 
 
 def actions_finite(action, active):
@@ -338,21 +633,22 @@ def actions_finite(action, active):
     return True
 
 
-def step_arms(x, k, action, plant, terms, ref, noise, dt, substeps, weights, max_speed,
+def step_arms(x, k, action, plant, history, terms, ref, noise, dt, substeps, c, max_speed,
               obs, out, diverged, active):  # fmt: skip
-    """Advance every arm with ``active[i]`` by one control period; 0, or -1 on a bad action.
+    """Advance every arm with ``active[i]`` by one control period.
 
-    Returns -1 (and steps no arm) if the action of an active arm is not finite. See
-    :func:`step_range` for what a step does.
+    Returns 0; :data:`STEP_INACCURATE` if an arm's error estimate passed the warning bound;
+    or :data:`ERR_NONFINITE_ACTION` (stepping no arm) if the action of an active arm is not
+    finite. See :func:`step_range` for what a step does.
     """
     if not actions_finite(action, active):
         return ERR_NONFINITE_ACTION
-    step_range(0, x.shape[0], x, k, action, active, plant, terms, ref, noise, dt, substeps,
-               weights, max_speed, obs, out, diverged)  # fmt: skip
-    return 0
+    inaccurate = step_range(0, x.shape[0], x, k, action, active, plant, history, terms, ref,
+                            noise, dt, substeps, c, max_speed, obs, out, diverged)  # fmt: skip
+    return STEP_INACCURATE if inaccurate else 0
 
 
-def step_arms_parallel(x, k, action, plant, terms, ref, noise, dt, substeps, weights,
+def step_arms_parallel(x, k, action, plant, history, terms, ref, noise, dt, substeps, c,
                        max_speed, obs, out, diverged, active, n_chunks):  # fmt: skip
     """:func:`step_arms` with the arms split into ``n_chunks`` blocks run on Numba's threads.
 
@@ -361,11 +657,12 @@ def step_arms_parallel(x, k, action, plant, terms, ref, noise, dt, substeps, wei
     if not actions_finite(action, active):
         return ERR_NONFINITE_ACTION
     n = x.shape[0]
-    for c in prange(n_chunks):
-        lo, hi = c * n // n_chunks, (c + 1) * n // n_chunks
-        step_range(lo, hi, x, k, action, active, plant, terms, ref, noise, dt, substeps,
-                   weights, max_speed, obs, out, diverged)  # fmt: skip
-    return 0
+    flags = np.zeros(n_chunks, dtype=np.bool_)
+    for ch in prange(n_chunks):
+        lo, hi = ch * n // n_chunks, (ch + 1) * n // n_chunks
+        flags[ch] = step_range(lo, hi, x, k, action, active, plant, history, terms, ref, noise,
+                               dt, substeps, c, max_speed, obs, out, diverged)  # fmt: skip
+    return STEP_INACCURATE if flags.any() else 0
 
 
 _elements = jit_family(
@@ -381,22 +678,38 @@ _scalar = jit_family(
     reference_sinusoid_elements, reference_elements, observation_elements, over=vars(_elements)
 )
 """The per-arm formulas of the scalar pass (not inlined: inlining costs compile time only)."""
+_plant = jit_family(
+    *dynamics.PLANT_ELEMENTS,
+    quantize_elements,
+    *INTEGRATOR_ELEMENTS,
+    over=vars(_elements),
+)
+"""The full path's per-arm formulas (:mod:`two_link_env.integrator`), over the model's."""
 _compiled = jit_family(
     rk4_block,
     add_term_block,
-    finish_block,
     store_arm,
+    sense_arm,
     observe_arm,
     observe_arms,
+    check_block,
+    reference_block,
+    trig_block,
+    measure_block,
+    gather_block,
+    advance_block,
+    sense_block,
     actions_finite,
     step_block,
     step_range,
     step_arms,
-    over={**vars(_elements), **vars(_scalar)},
+    over={**vars(_elements), **vars(_scalar), **vars(_plant)},
 )
 observe_arms_compiled = _compiled.observe_arms
 step_arms_compiled = _compiled.step_arms
 step_arms_parallel_compiled = jit_family(
-    step_arms_parallel, over={**vars(_elements), **vars(_scalar), **vars(_compiled)}, parallel=True
+    step_arms_parallel,
+    over={**vars(_elements), **vars(_scalar), **vars(_plant), **vars(_compiled)},
+    parallel=True,
 ).step_arms_parallel
 """Without Numba, the rebuilt function interpreted (``prange`` is then ``range``)."""

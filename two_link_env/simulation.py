@@ -8,31 +8,42 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Final, cast
+from typing import Any, Final, TypedDict, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from two_link_env import _jit, dynamics, kernel
+from two_link_env.actuators import Actuator
 from two_link_env.config_data import (
+    DisturbanceData,
+    actuator_from_data,
     disturbances_from_data,
+    joint_limits_from_data,
     params_from_data,
     randomization_from_data,
+    sensor_from_data,
     task_from_data,
     to_data,
 )
 from two_link_env.disturbances import Disturbance, sample_terms
+from two_link_env.integrator import AUTO_MIN_SUBSTEPS
+from two_link_env.joint_limits import JointLimits
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import (
     ArmParams,
+    Distribution,
     ParamRandomization,
+    UniformAbsolute,
     UniformScale,
     _positive,
     check_range,
     pair,
 )
+from two_link_env.sensors import Sensor
 from two_link_env.tasks import (
     MAX_ANGLE,
     MAX_SPEED,
@@ -61,8 +72,37 @@ ENV_KEYS: Final = {
     "reward_control_weight": "reward_control_weight",
     "divergence_penalty": "divergence_penalty",
     "max_speed": "max_speed",
+    "actuator": "actuator",
+    "sensor": "sensor",
+    "joint_limits": "joint_limits",
 }
 """The env's configuration keywords (the keys of :meth:`EnvConfig.to_dict`) -> field names."""
+
+
+class EnvKwargs(TypedDict, total=False):
+    """The configuration keywords of both envs (:data:`ENV_KEYS`), with the values they accept.
+
+    Every one is optional (its default is :class:`EnvConfig`'s); ``gym.make(id, **kwargs)`` and
+    ``gym.make_vec`` pass them through, and both envs build their :class:`EnvConfig` from them.
+    """
+
+    dt: float
+    substeps: int | str
+    params: ArmParams | Mapping[str, Any] | None
+    max_torque: float | Sequence[float]
+    task: str | Task | Mapping[str, Any]
+    randomization: ParamRandomization | Mapping[str, Any] | None
+    disturbance: DisturbanceData | Sequence[DisturbanceData] | None
+    observation_noise: float | Sequence[float]
+    reward_tracking_weight: float
+    reward_velocity_weight: float
+    reward_control_weight: float
+    divergence_penalty: float
+    max_speed: float
+    actuator: Actuator | Mapping[str, Any] | None
+    sensor: Sensor | Mapping[str, Any] | None
+    joint_limits: JointLimits | Sequence[Any] | Mapping[str, Any] | None
+
 
 PARALLEL_BLOCKS: Final = 64
 """With ``num_threads > 1`` the arms are split into this many blocks, taken by idle threads."""
@@ -77,6 +117,20 @@ DT_RANGE: Final = (1e-6, 1.0)
 representable) to a second (slower than any control loop of an arm)."""
 MAX_SUBSTEPS: Final = 1000
 """Most RK4 steps per control period (``dt / substeps`` is then at least 1 ns)."""
+AUTO: Final = "auto"
+"""``substeps="auto"``: the number of substeps is chosen per arm and period from the embedded
+error estimate (:func:`~two_link_env.integrator.adaptive_period_elements`)."""
+WARN_ANGLE_ERROR: Final = 1e-4
+"""A fixed-substep run warns once (:class:`IntegrationWarning`) when a substep's embedded angle
+error estimate passes this (rad). The built-in controllers and agents stay below 3e-5 rad on the
+built-in scenarios; the chaotic swing of a heavy arm passes it, and so do random actions at the
+full torque limit, which spin the arm at up to 100 rad/s."""
+
+
+class IntegrationWarning(UserWarning):
+    """The fixed RK4 step is too coarse for the motion: the error estimate passed its bound."""
+
+
 MAX_REWARD_WEIGHT: Final = 1e6
 """Largest reward weight and divergence penalty: with the speed and reference bounds every reward
 term stays finite in float64 (larger weights only rescale the reward)."""
@@ -114,7 +168,7 @@ class EnvConfig:
     """
 
     dt: float = 0.01
-    substeps: int = 2
+    substeps: int | str = 2
     params: ArmParams = field(default_factory=ArmParams)
     max_torque: tuple[float, float] = (200.0, 200.0)
     task: Task = field(default_factory=SetpointTask)
@@ -126,16 +180,23 @@ class EnvConfig:
     reward_control_weight: float = 0.01
     divergence_penalty: float = 100.0
     max_speed: float = 100.0
+    actuator: Actuator = field(default_factory=Actuator)
+    sensor: Sensor = field(default_factory=Sensor)
+    joint_limits: JointLimits | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "dt", check_range("dt", self.dt, *DT_RANGE, "s"))
-        if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)):
-            raise TypeError(
-                f"substeps must be an int in [1, {MAX_SUBSTEPS}], got {self.substeps!r}"
-            )
-        if not 1 <= self.substeps <= MAX_SUBSTEPS:
-            raise ValueError(f"substeps must be an int in [1, {MAX_SUBSTEPS}], got {self.substeps}")
-        object.__setattr__(self, "substeps", int(self.substeps))
+        if self.substeps != AUTO:
+            if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)):
+                raise TypeError(
+                    f"substeps must be an int in [1, {MAX_SUBSTEPS}] or 'auto', got "
+                    f"{self.substeps!r}"
+                )
+            if not 1 <= self.substeps <= MAX_SUBSTEPS:
+                raise ValueError(
+                    f"substeps must be an int in [1, {MAX_SUBSTEPS}] or 'auto', got {self.substeps}"
+                )
+            object.__setattr__(self, "substeps", int(self.substeps))
         object.__setattr__(self, "params", params_from_data(self.params))
         object.__setattr__(self, "max_torque", pair("max_torque", self.max_torque, _positive))
         object.__setattr__(self, "task", task_from_data(self.task))
@@ -165,6 +226,17 @@ class EnvConfig:
         if max_speed > MAX_SPEED:
             raise ValueError(f"max_speed must be > 0 and <= {MAX_SPEED:g} rad/s, got {max_speed:g}")
         object.__setattr__(self, "max_speed", max_speed)
+        object.__setattr__(self, "actuator", actuator_from_data(self.actuator))
+        object.__setattr__(self, "sensor", sensor_from_data(self.sensor))
+        if self.sensor.velocity == "difference" and self.observation_noise[1] != 0.0:
+            raise ValueError(
+                "observation_noise[1] is the noise of a measured velocity; with "
+                "sensor.velocity='difference' the velocity comes from the measured angle (set "
+                f"observation_noise[1] to 0), got {self.observation_noise[1]:g} rad/s"
+            )
+        object.__setattr__(self, "joint_limits", joint_limits_from_data(self.joint_limits))
+        if self.joint_limits is not None:
+            _check_starts_within(self.task, self.joint_limits)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data (YAML/JSON) keyed by the env's keywords: ``gym.make(id, **config.to_dict())``.
@@ -192,6 +264,19 @@ class EnvConfig:
         return cls(**{ENV_KEYS[key]: value for key, value in data.items()})
 
     @property
+    def full_plant(self) -> bool:
+        """Whether arms take the kernel's full path (anything beyond the smooth, ideal arm)."""
+        r = self.randomization
+        coulomb = self.params.coulomb != (0.0, 0.0) or (r is not None and r.coulomb is not None)
+        return (
+            self.substeps == AUTO
+            or coulomb
+            or not self.actuator.is_ideal
+            or not self.sensor.is_ideal
+            or self.joint_limits is not None
+        )
+
+    @property
     def n_terms(self) -> int:
         """Number of disturbance-term rows per arm (fixed by the configuration)."""
         return int(sample_terms(self.disturbances, np.random.default_rng(0)).shape[0])
@@ -201,16 +286,78 @@ class EnvConfig:
         """Whether measurement noise is enabled."""
         return self.observation_noise != (0.0, 0.0)
 
-    def weights(self) -> NDArray[np.float64]:
-        """Reward weights in kernel order."""
-        return np.array(
-            [
-                self.reward_tracking_weight,
-                self.reward_velocity_weight,
-                self.reward_control_weight,
-                self.divergence_penalty,
-            ]
+    def constants(self) -> NDArray[np.float64]:
+        """The kernel's ``constants`` (:data:`~two_link_env.kernel.CONSTANTS`)."""
+        limits = self.joint_limits
+        lo1, hi1, lo2, hi2 = (
+            (-np.inf, np.inf, -np.inf, np.inf) if limits is None else limits.limits()
         )
+        values = {
+            "tracking_weight": self.reward_tracking_weight,
+            "velocity_weight": self.reward_velocity_weight,
+            "control_weight": self.reward_control_weight,
+            "divergence_penalty": self.divergence_penalty,
+            "limit_penalty": 0.0 if limits is None else limits.penalty,
+            "full": float(self.full_plant),
+            "auto_substeps": float(self.substeps == AUTO),
+            "delay": float(self.actuator.delay),
+            "sensor_delay": float(self.sensor.delay),
+            "resolution": self.sensor.resolution,
+            "difference_velocity": float(self.sensor.velocity == "difference"),
+            "filter_gain": self.sensor.filter_gain(self.dt),
+            "lo1": lo1,
+            "hi1": hi1,
+            "lo2": lo2,
+            "hi2": hi2,
+            "stop_omega": 0.0 if limits is None else 1.0 / limits.stop_time_constant,
+            "terminate_on_limit": float(limits is not None and limits.terminate),
+            "warn_angle_error": np.inf if self.substeps == AUTO else WARN_ANGLE_ERROR,
+        }
+        return np.array([values[name] for name in kernel.CONSTANTS])
+
+    @property
+    def fixed_substeps(self) -> int:
+        """The kernel's ``substeps`` argument (for ``"auto"``: the count an episode starts with)."""
+        return AUTO_MIN_SUBSTEPS if self.substeps == AUTO else int(self.substeps)
+
+
+def _bounds(value: float | Distribution) -> tuple[float, float]:
+    if isinstance(value, (UniformAbsolute, UniformScale)):
+        return value.low, value.high
+    return value, value
+
+
+def _joint(value: Any, j: int) -> float | Distribution:
+    """Joint ``j``'s entry of a task field (a pair once the task is validated)."""
+    return cast(tuple, value)[j]
+
+
+def _check_starts_within(task: Task, limits: JointLimits) -> None:
+    """Refuse a task whose start angles can leave the joint limits.
+
+    A set point starts in ``q0``'s range; a tracking task within ``amplitude`` of its centre
+    plus the start offset.
+
+    Raises:
+        ValueError: Naming the task's field, the joint, the range and the limits.
+    """
+    for j, bound in enumerate(limits.bounds):
+        if bound is None:
+            continue
+        if isinstance(task, SetpointTask):
+            name = f"task.q0[{j}]"
+            low, high = _bounds(_joint(task.q0, j))
+        else:
+            name = f"task (center, amplitude, start_offset)[{j}]"
+            c_lo, c_hi = _bounds(_joint(task.center, j))
+            amp = max(abs(a) for a in _bounds(_joint(task.amplitude, j)))
+            o_lo, o_hi = _bounds(_joint(task.start_offset, j))
+            low, high = c_lo - amp + o_lo, c_hi + amp + o_hi
+        if low < bound[0] or high > bound[1]:
+            raise ValueError(
+                f"{name} starts within [{low:g}, {high:g}] rad, which leaves joint_limits[{j}] = "
+                f"({bound[0]:g}, {bound[1]:g}) rad; every start must lie inside the limits"
+            )
 
 
 def _check_scaled_ranges(randomization: ParamRandomization | None, params: ArmParams) -> None:
@@ -246,6 +393,8 @@ class Episode:
     ref: NDArray[np.float64]
     terms: NDArray[np.float64]
     noise_seed: int | None
+    actuator: tuple[float, float, float, float] = (0.0, 0.0, np.inf, np.inf)
+    """The episode's motor time constants and rate limits ``(T1, T2, R1, R2)``."""
 
 
 def _option_pair(options: dict, key: str) -> tuple[float, float]:
@@ -261,11 +410,14 @@ def _check_speed(name: str, value: Any) -> float:
     return check_range(name, value, -MAX_SPEED, MAX_SPEED, "rad/s")
 
 
-def parse_options(options: dict[str, Any] | None) -> dict[str, Any]:
+def parse_options(
+    options: dict[str, Any] | None, config: EnvConfig | None = None
+) -> dict[str, Any]:
     """Validate ``reset`` options; return them with pairs and params converted.
 
     Angles (``q0``, ``qd``) must lie within ``±MAX_ANGLE`` (1e6 rad), the start velocity
-    ``dq0`` within ``±MAX_SPEED`` (1e6 rad/s).
+    ``dq0`` within ``±MAX_SPEED`` (1e6 rad/s); with ``config``'s joint limits, ``q0`` inside
+    them.
 
     Raises:
         TypeError: If ``options`` is not a dict, a value is not a real number or ``params`` has
@@ -285,6 +437,8 @@ def parse_options(options: dict[str, Any] | None) -> dict[str, Any]:
             parsed[key] = _option_pair(options, key)
     if "params" in options:
         parsed["params"] = ArmParams.from_dict(options["params"])
+    if config is not None and config.joint_limits is not None and "q0" in parsed:
+        config.joint_limits.check_inside("options['q0']", parsed["q0"])
     return parsed
 
 
@@ -293,11 +447,11 @@ def sample_episode(
 ) -> Episode:
     """Draw one episode from ``config`` with ``rng``; ``options`` override parts of it exactly.
 
-    Draw order: plant parameters (unless ``options["params"]``), task, disturbances, noise seed.
-    ``options["qd"]`` sets the target (a set-point task) or the centre (a tracking task);
-    ``options["q0"]`` sets the start angles (and the start of a minimum-jerk reference).
+    Draw order: plant parameters (unless ``options["params"]``), task, disturbances, noise seed,
+    actuator. ``options["qd"]`` sets the target (a set-point task) or the centre (a tracking
+    task); ``options["q0"]`` sets the start angles (and the start of a minimum-jerk reference).
     """
-    opts = parse_options(options)
+    opts = parse_options(options, config)
     if "params" in opts:
         plant = opts["params"]
     elif config.randomization is not None:
@@ -319,7 +473,7 @@ def sample_episode(
             ref[:, 0] = opts["qd"]
     terms = sample_terms(config.disturbances, rng)
     noise_seed = int(rng.integers(2**63)) if config.has_noise else None
-    return Episode(plant, x0, ref, terms, noise_seed)
+    return Episode(plant, x0, ref, terms, noise_seed, config.actuator.sample(rng))
 
 
 def params_info(params: ArmParams) -> dict[str, Any]:
@@ -337,9 +491,18 @@ def params_info(params: ArmParams) -> dict[str, Any]:
     }
 
 
-def plant_row(params: ArmParams, max_torque: tuple[float, float]) -> tuple[float, ...]:
-    """An arm's row of the kernel's ``plant`` array (:data:`~two_link_env.kernel.PLANT_COLUMNS`)."""
-    return (*dynamics.base_parameters(params), *params.friction, *max_torque)
+def plant_row(episode: Episode, config: EnvConfig) -> tuple[float, ...]:
+    """An arm's row of the kernel's ``plant`` array at the start of ``episode``.
+
+    The parameters (:data:`~two_link_env.kernel.PLANT_COLUMNS`), then the plant's state at
+    rest: zero joint torque, no sensor history, and the substeps an adaptive run starts with.
+    """
+    p = episode.params
+    state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(config.fixed_substeps))
+    return (
+        *dynamics.base_parameters(p), *p.friction, *config.max_torque, *p.coulomb,
+        *episode.actuator, *state,
+    )  # fmt: skip
 
 
 def episode_is_fixed(config: EnvConfig) -> bool:
@@ -390,6 +553,8 @@ class ArmBatch:
         self.x = np.zeros((n, 4))
         self.k = np.zeros(n, dtype=np.int64)
         self.plant = np.zeros((n, len(kernel.PLANT_COLUMNS)))
+        slots = max(config.actuator.delay, config.sensor.delay + 1, 1)
+        self.history = np.zeros((n, slots if config.full_plant else 1, 6))
         self.terms = np.zeros((n, n_terms, 6))
         self.ref = np.zeros((n, 2, 6))
         self.noise = np.zeros((n, 4))
@@ -397,7 +562,7 @@ class ArmBatch:
         self.action = np.zeros((n, 2))
         self._obs = np.zeros((n, OBS_DIM), dtype=np.float32)
         self._out = np.zeros((n, len(kernel.OUT_COLUMNS)))
-        self._weights = config.weights()
+        self._constants = config.constants()
         self._pack()
         self.params: list[ArmParams] = [config.params] * n
         self._all = np.ones(n, dtype=bool)
@@ -423,9 +588,9 @@ class ArmBatch:
         """
         c = self.config
         self._args = (
-            self.x, self.k, self.action, self.plant, self.terms, self.ref, self.noise,
-            c.dt, c.substeps, self._weights, c.max_speed, self._obs, self._out,
-            self.diverged.view(np.uint8),
+            self.x, self.k, self.action, self.plant, self.history, self.terms, self.ref,
+            self.noise, c.dt, c.fixed_substeps, self._constants, c.max_speed, self._obs,
+            self._out, self.diverged.view(np.uint8),
         )  # fmt: skip
 
     @property
@@ -474,17 +639,16 @@ class ArmBatch:
             p = ep.params
             for i in rows.tolist():
                 self.params[i] = p
-            self.plant[rows] = plant_row(p, self.config.max_torque)
+            self.plant[rows] = plant_row(ep, self.config)
             self.x[rows] = ep.x0
             self.ref[rows] = ep.ref
             self.terms[rows] = ep.terms
         else:
             if len(episodes) != rows.size:
                 raise ValueError(f"need one episode per row, got {len(episodes)} for {rows.size}")
-            mt = self.config.max_torque
             for i, ep in zip(rows.tolist(), episodes, strict=True):
                 self.params[i] = ep.params
-            self.plant[rows] = [plant_row(e.params, mt) for e in episodes]
+            self.plant[rows] = [plant_row(e, self.config) for e in episodes]
             self.x[rows] = [e.x0 for e in episodes]
             self.ref[rows] = [e.ref for e in episodes]
             if self.terms.shape[1]:
@@ -496,10 +660,12 @@ class ArmBatch:
                 self.noise[rows] = self._noise_blocks[rows, 0]
         self.k[rows] = 0
         self.diverged[rows] = False
+        self.history[rows] = 0.0
         self.out[rows] = 0.0
         kernel.observe_arms_compiled(
-            self.x, self.k, self.ref, self.noise, self.config.dt, rows, self.obs, self.out
-        )
+            self.x, self.k, self.ref, self.noise, self.config.dt, self.plant, self.history,
+            self._constants, rows, self.obs, self.out,
+        )  # fmt: skip
 
     def _refill_noise(self, i: int) -> None:
         rng, blocks = self._noise_rngs[i], self._noise_blocks
@@ -536,6 +702,20 @@ class ArmBatch:
             code = self._step_auto(active8)
         if code == kernel.ERR_NONFINITE_ACTION:
             raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
+        if code == kernel.STEP_INACCURATE:
+            self._warn_inaccurate()
+
+    def _warn_inaccurate(self) -> None:
+        """Warn once per batch that the fixed step is too coarse (then stop looking)."""
+        worst = float(self.out[:, kernel.OUT.error_angle].max())
+        self._constants[kernel.CONST.warn_angle_error] = np.inf
+        warnings.warn(
+            f"the RK4 step dt/substeps = {self.config.dt / self.config.fixed_substeps:g} s is too "
+            f"coarse for this motion: a substep's error estimate reached {worst:.2g} rad "
+            f"(bound {WARN_ANGLE_ERROR:g} rad); raise substeps or use substeps='auto'",
+            IntegrationWarning,
+            stacklevel=4,
+        )
 
     def _step_parallel(self, active: NDArray[np.uint8]) -> int:
         nb = _jit._numba
@@ -562,6 +742,12 @@ class ArmBatch:
             code = self._step_parallel(active)
             self._use_parallel = time.perf_counter() - t0 < 0.9 * self._probe_serial
         return code
+
+    def terminated(self) -> NDArray[np.bool_]:
+        """Which arms' episodes ended in the last step: divergence, or a stop with ``terminate``."""
+        if self._constants[kernel.CONST.terminate_on_limit] == 0.0:
+            return self.diverged.copy()
+        return self.diverged | (self.out[:, kernel.OUT.contact] != 0.0)
 
     @property
     def uses_threads(self) -> bool:

@@ -11,7 +11,7 @@ actions, across autoresets (``tests/test_vector_env.py`` checks it bit for bit).
 from __future__ import annotations
 
 import secrets
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
@@ -22,7 +22,6 @@ from numpy.typing import NDArray
 
 from two_link_env import MAX_EPISODE_STEPS
 from two_link_env.actions import as_actions
-from two_link_env.config_data import DisturbanceData
 from two_link_env.env import ConfigAccessors, action_space, observation_space
 from two_link_env.kernel import (
     OUT,
@@ -32,25 +31,29 @@ from two_link_env.kernel import (
     OUT_Q,
     OUT_QD,
     OUT_TAU,
+    OUT_TAU_CMD,
     OUT_TAU_DIST,
 )
-from two_link_env.params import ArmParams, ParamRandomization
+from two_link_env.params import ArmParams
 from two_link_env.simulation import (
     RESET_OPTION_KEYS,
     ArmBatch,
     EnvConfig,
+    EnvKwargs,
     check_seed,
     parse_options,
     sample_episode,
 )
-from two_link_env.tasks import Task
 
 if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
     from two_link_env.rendering import ArmRenderer
 
 INFO_KEYS: Final = (
-    "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist",
-    "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "diverged",
+    "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_cmd", "tau_dist",
+    "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "reward_limit",
+    "diverged", "contact",
 )  # fmt: skip
 """Keys of every step's ``info`` (the single env's): arrays over arms, each with a ``_key`` mask."""
 
@@ -193,20 +196,8 @@ class TwoLinkArmVectorEnv(
         max_episode_steps: int | None = MAX_EPISODE_STEPS,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         num_threads: int | str = 1,
-        dt: float = 0.01,
-        substeps: int = 2,
-        params: ArmParams | Mapping[str, Any] | None = None,
-        max_torque: float | Sequence[float] = (200.0, 200.0),
-        task: str | Task | Mapping[str, Any] = "thesis",
-        randomization: ParamRandomization | Mapping[str, Any] | None = None,
-        disturbance: DisturbanceData | Sequence[DisturbanceData] | None = None,
-        observation_noise: float | Sequence[float] = (0.0, 0.0),
-        reward_tracking_weight: float = 1.0,
-        reward_velocity_weight: float = 0.01,
-        reward_control_weight: float = 0.01,
-        divergence_penalty: float = 100.0,
-        max_speed: float = 100.0,
         render_mode: str | None = None,
+        **kwargs: Unpack[EnvKwargs],
     ) -> None:
         """Build ``num_envs`` arms; every keyword is described in the class docstring."""
         self.num_envs = _count("num_envs", num_envs, 1)
@@ -223,23 +214,7 @@ class TwoLinkArmVectorEnv(
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.config = EnvConfig.from_dict(
-            {
-                "dt": dt,
-                "substeps": substeps,
-                "params": ArmParams() if params is None else params,
-                "max_torque": max_torque,
-                "task": task,
-                "randomization": randomization,
-                "disturbance": disturbance,
-                "observation_noise": observation_noise,
-                "reward_tracking_weight": reward_tracking_weight,
-                "reward_velocity_weight": reward_velocity_weight,
-                "reward_control_weight": reward_control_weight,
-                "divergence_penalty": divergence_penalty,
-                "max_speed": max_speed,
-            }
-        )
+        self.config = EnvConfig.from_dict(kwargs)
         self.metadata = {
             **type(self).metadata,
             "render_fps": max(1, round(1.0 / self.config.dt)),
@@ -450,7 +425,7 @@ class TwoLinkArmVectorEnv(
             b.step()
             reset_rows = np.zeros(0, dtype=np.int64)
         rewards = b.out[:, OUT.reward].copy()
-        terminated = b.diverged.copy()
+        terminated = b.terminated()
         if self.max_episode_steps is None:
             truncated = np.zeros(self.num_envs, dtype=bool)
         else:
@@ -535,12 +510,15 @@ class TwoLinkArmVectorEnv(
             out[:, OUT_DQD],
             out[:, OUT_DDQD],
             out[:, OUT_TAU],
+            out[:, OUT_TAU_CMD],
             out[:, OUT_TAU_DIST],
             out[:, OUT.reward_tracking],
             out[:, OUT.reward_velocity],
             out[:, OUT.reward_control],
             out[:, OUT.reward_divergence],
+            out[:, OUT.reward_limit],
             b.diverged.copy(),
+            out[:, OUT.contact] != 0.0,
         )  # in INFO_KEYS order
         masks = np.ones((len(INFO_KEYS), n), dtype=bool)
         info: dict[str, Any] = {}
