@@ -69,7 +69,8 @@ def test_rate_limit_bounds_the_torque_rate_and_ramps_exactly() -> None:
     actions = np.random.default_rng(1).uniform(-1, 1, (200, 2))
     r = run(make(actuator={"rate_limit": (3000.0, 800.0)}), actions)
     rate = np.abs(np.diff(r["tau"], axis=0)) / DT
-    assert (rate[:, 0] <= 3000.0 * (1 + 1e-12)).all() and (rate[:, 1] <= 800.0 * (1 + 1e-12)).all()
+    assert (rate[:, 0] <= 3000.0 * (1 + 1e-12)).all()
+    assert (rate[:, 1] <= 800.0 * (1 + 1e-12)).all()
     assert rate[:, 0].max() > 2999.0  # the limit binds
 
 
@@ -195,19 +196,23 @@ def test_a_stop_holds_a_pushed_joint_near_its_limit() -> None:
     r = run(make(joint_limits=limits, task=AT_REST_UP), [[0.3, 0.0]] * 300)
     assert r["contact"][1:].any()
     assert r["q"][:, 0].max() < 1.0 + 0.1
-    assert abs(r["q"][-1, 0] - 1.0) < 0.02 and abs(r["dq"][-1, 0]) < 1e-3  # resting on it
+    assert abs(r["q"][-1, 0] - 1.0) < 0.02  # resting on it
+    assert abs(r["dq"][-1, 0]) < 1e-3
 
 
 def test_terminate_on_contact_ends_the_episode_with_the_penalty() -> None:
     limits = {"bounds": [[-1.0, 1.0], None], "terminate": True, "penalty": 7.0}
     env = make(joint_limits=limits, task=AT_REST_UP)
     env.reset(seed=0)
-    for k in range(300):
-        _, reward, terminated, _, info = env.step(np.array([0.5, 0.0], np.float32))
-        if terminated:
-            break
-    assert terminated and bool(info["contact"]) and info["reward_limit"] == -7.0
-    assert k > 0
+    steps = 0
+    terminated = False
+    while not terminated and steps < 300:
+        _, _, terminated, _, info = env.step(np.array([0.5, 0.0], np.float32))
+        steps += 1
+    assert terminated
+    assert bool(info["contact"])
+    assert info["reward_limit"] == -7.0
+    assert steps > 1
 
 
 @pytest.mark.parametrize(
@@ -269,10 +274,13 @@ def test_auto_substeps_keep_the_heavy_swing_within_a_milliradian() -> None:
 
 def test_a_coarse_fixed_step_warns_once() -> None:
     env = make(params=HEAVY)
-    with pytest.warns(IntegrationWarning, match="too coarse") as record:
-        run(env, [[0.0, 0.0]] * 500, options=HEAVY_START)
-        run(env, [[0.0, 0.0]] * 500, options=HEAVY_START)
-    assert len([w for w in record if w.category is IntegrationWarning]) == 1
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        for _ in range(2):
+            run(env, [[0.0, 0.0]] * 500, options=HEAVY_START)
+    caught = [w for w in record if w.category is IntegrationWarning]
+    assert len(caught) == 1
+    assert "too coarse" in str(caught[0].message)
 
 
 def test_the_full_path_with_neutral_features_is_the_fast_path_bit_for_bit() -> None:
