@@ -136,7 +136,8 @@ def test_exports_carry_limits_friction_and_the_motor_lag() -> None:
     )
     model, _ = _mujoco(config)
     np.testing.assert_allclose(model.jnt_range[0], [-2.5, 2.5])
-    assert bool(model.jnt_limited[0]) and not bool(model.jnt_limited[1])
+    assert bool(model.jnt_limited[0])
+    assert not bool(model.jnt_limited[1])
     np.testing.assert_allclose(model.dof_frictionloss, [1.0, 0.5])
     np.testing.assert_allclose(model.dof_damping, [0.1, 0.2])
     assert model.actuator_dyntype[0] == mujoco.mjtDyn.mjDYN_FILTER

@@ -52,12 +52,14 @@ def _num(x: float) -> str:
 
 def _fixed_lag(config: EnvConfig) -> tuple[float, float]:
     lag = config.actuator.time_constant
-    if not all(isinstance(v, float) for v in lag):
+    values = tuple(lag) if isinstance(lag, tuple) else (lag, lag)
+    first, second = values
+    if not (isinstance(first, float) and isinstance(second, float)):
         raise ValueError(
             "actuator.time_constant is drawn per episode; export one episode's plant (a fixed "
             f"value), got {lag!r}"
         )
-    return (float(lag[0]), float(lag[1]))  # type: ignore[arg-type]
+    return first, second
 
 
 def to_urdf(arm: ArmParams | EnvConfig, name: str = "two_link_arm") -> str:
