@@ -192,11 +192,13 @@ AT_REST_UP = {"kind": "setpoint", "q0": [0.0, 0.0], "qd": [0.0, 0.0]}
 
 
 def test_a_stop_holds_a_pushed_joint_near_its_limit() -> None:
-    limits = {"bounds": [[-1.0, 1.0], [-2.0, 2.0]], "stop_time_constant": 0.01}
-    r = run(make(joint_limits=limits, task=AT_REST_UP), [[0.3, 0.0]] * 300)
-    assert r["contact"][1:].any()
+    limits = {"bounds": [[-1.0, 1.0], None], "stop_time_constant": 0.01}
+    damped = ArmParams(friction=(0.5, 2.0))  # joint 2 free, damped to rest
+    r = run(make(joint_limits=limits, task=AT_REST_UP, params=damped), [[0.3, 0.0]] * 600)
+    assert r["contact"][1:, 0].any()
+    assert not r["contact"][:, 1].any()
     assert r["q"][:, 0].max() < 1.0 + 0.1
-    assert abs(r["q"][-1, 0] - 1.0) < 0.02  # resting on it
+    assert abs(r["q"][-1, 0] - 1.0) < 0.01  # resting on it (measured: 4.5 mrad in)
     assert abs(r["dq"][-1, 0]) < 1e-3
 
 
@@ -210,7 +212,7 @@ def test_terminate_on_contact_ends_the_episode_with_the_penalty() -> None:
         _, _, terminated, _, info = env.step(np.array([0.5, 0.0], np.float32))
         steps += 1
     assert terminated
-    assert bool(info["contact"])
+    assert info["contact"].tolist() == [True, False]
     assert info["reward_limit"] == -7.0
     assert steps > 1
 

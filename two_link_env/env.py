@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from two_link_env.actions import as_actions
 from two_link_env.kernel import (
     OUT,
+    OUT_CONTACT,
     OUT_DDQD,
     OUT_DQ,
     OUT_DQD,
@@ -80,7 +81,7 @@ def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
         "reward_divergence": out[OUT.reward_divergence],
         "reward_limit": out[OUT.reward_limit],
         "diverged": np.array(batch.diverged[i]),
-        "contact": np.array(out[OUT.contact] != 0.0),
+        "contact": out[OUT_CONTACT] != 0.0,
     }
 
 
@@ -177,7 +178,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     ``info`` also holds the true state (``q``, ``dq``), the reference (``qd``, ``dqd``,
     ``ddqd``), the time ``t``, the torque at the joint at the end of the step ``tau``, the
     command ``tau_cmd`` and the disturbance ``tau_dist`` (N·m), ``diverged``, and ``contact``
-    (a joint touched a stop during the step). Values are NumPy values with a ``dtype``: ``t``
+    (per joint: it touched a stop during the step). Values are NumPy values with a ``dtype``: ``t``
     and the reward terms ``np.float64`` scalars, the pairs float64 arrays, the flags 0-d bool
     arrays.
 
@@ -283,7 +284,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
             raise ValueError(
                 f"render_mode must be None or one of {list(RENDER_MODES)}, got {render_mode!r}"
             )
-        self.config = EnvConfig.from_dict(kwargs)
+        self.config = EnvConfig.from_kwargs("TwoLinkArmEnv", kwargs)
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
         self.observation_space = observation_space()
@@ -341,7 +342,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         if self.render_mode == "human":
             self.render()
         terminated = bool(batch.diverged[0]) or (
-            self._stop_ends and batch.out[0, OUT.contact] != 0.0
+            self._stop_ends and bool((batch.out[0, OUT_CONTACT] != 0.0).any())
         )
         reward = float(batch.out[0, OUT.reward])
         return batch.obs[0].copy(), reward, terminated, False, step_info(batch, 0)

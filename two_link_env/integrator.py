@@ -60,12 +60,12 @@ AUTO_VELOCITY_TOLERANCE: Final = 1e-7
 
 def plant_acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2,
                                 stuck1, stuck2, lo1, hi1, lo2, hi2, omega):  # fmt: skip
-    """``(q̈1, q̈2, contact)`` of the full plant at one state.
+    """``(q̈1, q̈2, contact1, contact2)`` of the full plant at one state.
 
     ``tau`` is every applied torque (actuator, disturbance, the Coulomb torque of slipping
     joints); the stops' torques are added from the state, with each joint's effective inertia
     ``det M / M_oo``; stuck joints are held (:func:`constrained_acceleration_elements`).
-    ``contact`` is 1.0 when a joint is past a limit.
+    ``contact_j`` is 1.0 when joint ``j`` is past a limit.
     """
     s1, s2, cos2, s12 = trig_elements(q1, q2)
     m11, m12, m22 = mass_matrix_elements(cos2, a1, a2, a3)
@@ -73,9 +73,10 @@ def plant_acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5
     det = m11 * m22 - m12 * m12
     r1 += stop_torque_elements(q1, dq1, lo1, hi1, det / m22, omega)
     r2 += stop_torque_elements(q2, dq2, lo2, hi2, det / m11, omega)
-    contact = 1.0 if (q1 > hi1) | (q1 < lo1) | (q2 > hi2) | (q2 < lo2) else 0.0
+    contact1 = 1.0 if (q1 > hi1) | (q1 < lo1) else 0.0
+    contact2 = 1.0 if (q2 > hi2) | (q2 < lo2) else 0.0
     acc1, acc2 = constrained_acceleration_elements(m11, m12, m22, r1, r2, stuck1, stuck2)
-    return acc1, acc2, contact
+    return acc1, acc2, contact1, contact2
 
 
 def plant_modes_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, cf1, cf2,
@@ -101,23 +102,23 @@ def plant_rk4_elements(q1, q2, dq1, dq2, k1d1, k1d2, ts1, ts2, tm1, tm2, te1, te
 
     The torques are given at the step's start, middle and end (``ts``, ``tm``, ``te``), the
     modes are held. Returns the new state, the fourth stage's slope ``(v1, v2, q̈1, q̈2)`` for
-    the error estimate, and whether a stage touched a stop.
+    the error estimate, and whether a stage touched each joint's stop.
     """
     hh = 0.5 * h
     x1, x2, v1, v2 = q1 + hh * dq1, q2 + hh * dq2, dq1 + hh * k1d1, dq2 + hh * k1d2
-    acc1, acc2, c2 = plant_acceleration_elements(
+    acc1, acc2, c21, c22 = plant_acceleration_elements(
         x1, x2, v1, v2, tm1, tm2, a1, a2, a3, a4, a5, b1, b2, stuck1, stuck2,
         lo1, hi1, lo2, hi2, omega,
     )  # fmt: skip
     k2q1, k2q2, k2d1, k2d2 = v1, v2, acc1, acc2
     x1, x2, v1, v2 = q1 + hh * k2q1, q2 + hh * k2q2, dq1 + hh * k2d1, dq2 + hh * k2d2
-    acc1, acc2, c3 = plant_acceleration_elements(
+    acc1, acc2, c31, c32 = plant_acceleration_elements(
         x1, x2, v1, v2, tm1, tm2, a1, a2, a3, a4, a5, b1, b2, stuck1, stuck2,
         lo1, hi1, lo2, hi2, omega,
     )  # fmt: skip
     k3q1, k3q2, k3d1, k3d2 = v1, v2, acc1, acc2
     x1, x2, v1, v2 = q1 + h * k3q1, q2 + h * k3q2, dq1 + h * k3d1, dq2 + h * k3d2
-    acc1, acc2, c4 = plant_acceleration_elements(
+    acc1, acc2, c41, c42 = plant_acceleration_elements(
         x1, x2, v1, v2, te1, te2, a1, a2, a3, a4, a5, b1, b2, stuck1, stuck2,
         lo1, hi1, lo2, hi2, omega,
     )  # fmt: skip
@@ -131,7 +132,8 @@ def plant_rk4_elements(q1, q2, dq1, dq2, k1d1, k1d2, ts1, ts2, tm1, tm2, te1, te
         v2,
         acc1,
         acc2,
-        max(c2, max(c3, c4)),
+        max(c21, max(c31, c41)),
+        max(c22, max(c32, c42)),
     )
 
 
@@ -149,15 +151,16 @@ def substep_elements(q1, q2, dq1, dq2, t, h, p, act, lim):
     ``lim`` ``(lo1, hi1, lo2, hi2, omega)``.
 
     Returns the new state, the step's error estimate ``(angle, velocity)`` (0 for a substep
-    with an event: the estimate is of a smooth step), its contact flag and the number of
-    reversals located.
+    with an event: the estimate is of a smooth step), its contact flags (per joint) and the
+    number of reversals located.
     """
     a1, a2, a3, a4, a5, b1, b2, cf1, cf2 = p
     lo1, hi1, lo2, hi2, omega = lim
     t_end = t + h
     err_q = 0.0
     err_v = 0.0
-    contact = 0.0
+    contact1 = 0.0
+    contact2 = 0.0
     events = 0
     while True:
         step = t_end - t
@@ -213,7 +216,8 @@ def substep_elements(q1, q2, dq1, dq2, t, h, p, act, lim):
                 else:  # past the reversal: between lo_theta and theta
                     theta = lo_theta + (theta - lo_theta) * v0 / (v0 - v)
         q1, q2, dq1, dq2 = y[0], y[1], y[2], y[3]
-        contact = max(contact, max(k1[2], y[8]))
+        contact1 = max(contact1, max(k1[2], y[8]))
+        contact2 = max(contact2, max(k1[3], y[9]))
         if event_joint < 0:
             if events == 0:  # the derivative at the end, with the same modes (see rk4_error)
                 k1n = plant_acceleration_elements(
@@ -237,27 +241,32 @@ def substep_elements(q1, q2, dq1, dq2, t, h, p, act, lim):
         t = t + theta * step
         if t >= t_end:
             break
-    return q1, q2, dq1, dq2, err_q, err_v, contact, events
+    return q1, q2, dq1, dq2, err_q, err_v, contact1, contact2, events
 
 
 def control_period_elements(q1, q2, dq1, dq2, dt, n, p, act, lim):
     """``n`` substeps of :func:`substep_elements` over the control period ``dt``.
 
     Returns the new state, the largest error estimates ``(angle, velocity)`` of its substeps,
-    the contact flag and the joint torques at the period's end (the actuator state to keep).
+    the contact flags per joint and the joint torques at the period's end (the actuator state
+    to keep).
     """
     h = dt / n
     err_q = 0.0
     err_v = 0.0
-    contact = 0.0
+    contact1 = 0.0
+    contact2 = 0.0
     for s in range(n):
-        q1, q2, dq1, dq2, eq, ev, c, _ = substep_elements(q1, q2, dq1, dq2, s * h, h, p, act, lim)
+        q1, q2, dq1, dq2, eq, ev, c1, c2, _ = substep_elements(
+            q1, q2, dq1, dq2, s * h, h, p, act, lim
+        )
         err_q = max(err_q, eq)
         err_v = max(err_v, ev)
-        contact = max(contact, c)
+        contact1 = max(contact1, c1)
+        contact2 = max(contact2, c2)
     tau1 = joint_torque_elements(act[0], act[2], act[4], act[6], act[8], 0.0, dt)
     tau2 = joint_torque_elements(act[1], act[3], act[5], act[7], act[9], 0.0, dt)
-    return q1, q2, dq1, dq2, err_q, err_v, contact, tau1, tau2
+    return q1, q2, dq1, dq2, err_q, err_v, contact1, contact2, tau1, tau2
 
 
 def adaptive_period_elements(q1, q2, dq1, dq2, dt, n, p, act, lim):

@@ -164,7 +164,8 @@ class OutColumns(NamedTuple):
     dq1: int
     dq2: int
     t: int
-    contact: int
+    contact1: int
+    contact2: int
     error_angle: int
     error_velocity: int
     substeps: int
@@ -177,7 +178,7 @@ OUT: Final = OutColumns(*range(len(OUT_COLUMNS)))
 """Index of every ``out`` column by name (``out[i, OUT.q1]``): the only place the layout is
 written down; the compiled code reads it as constants, the envs through the slices below.
 ``tau`` is the torque at the joint at the end of the step, ``tau_cmd`` the command issued in it;
-``contact`` is 1 when a joint touched a stop during the step; ``error_angle`` and
+``contact1``, ``contact2`` are 1 when that joint touched a stop during the step; ``error_angle`` and
 ``error_velocity`` are the largest embedded error estimates of the step's substeps (rad, rad/s;
 0 where a step has no estimate) and ``substeps`` the substeps it took."""
 
@@ -190,6 +191,7 @@ OUT_REWARD: Final = slice(OUT.reward, OUT.reward_limit + 1)
 """The reward and its five terms."""
 OUT_TAU: Final = _pair(OUT.tau1)
 OUT_TAU_CMD: Final = _pair(OUT.tau_cmd1)
+OUT_CONTACT: Final = _pair(OUT.contact1)
 OUT_TAU_DIST: Final = _pair(OUT.tau_dist1)
 OUT_QD: Final = _pair(OUT.qd1)
 OUT_DQD: Final = _pair(OUT.dqd1)
@@ -228,9 +230,9 @@ W_ERR: Final = 56
 W_MEAS: Final = 58
 W_TAU: Final = 62
 W_CONTACT: Final = 64
-W_NSUB: Final = 65
-W_NEXT: Final = 66
-SCRATCH_ROWS: Final = 67
+W_NSUB: Final = 66
+W_NEXT: Final = 67
+SCRATCH_ROWS: Final = 68
 """Rows of a block's scratch: the state (0-3: before, then after the step), total torque (4-5),
 plant (6-12), commanded and disturbance torques (13-16), time (17), one disturbance-table row
 (18-23), then from ``W_X_OLD``: the state before the step (4), the measurement noise (4), the
@@ -238,7 +240,8 @@ time after the step (1), each joint's set-point row ``q_start, q_goal, move_time
 reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2`` (6), ``sin, cos`` of both measured angles (4),
 the divergence flag (1), the first stage's ``q̈`` (2), the last stage's slope (4), the error
 estimates (2), the measurement the observation reports (4), the joint torques at the step's end
-(2), the contact flag (1), the substeps taken (1) and those to start the next period with (1)."""
+(2), the contact flags (2), the substeps taken (1) and those to start the next period with
+(1)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
@@ -492,8 +495,8 @@ def advance_block(lo, n, k, active, plant, history, c, dt, substeps, w):
             used, following = substeps, substeps
         w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
         w[W_ERR, j], w[W_ERR + 1, j] = y[4], y[5]
-        w[W_CONTACT, j] = y[6]
-        w[W_TAU, j], w[W_TAU + 1, j] = y[7], y[8]
+        w[W_CONTACT, j], w[W_CONTACT + 1, j] = y[6], y[7]
+        w[W_TAU, j], w[W_TAU + 1, j] = y[8], y[9]
         w[W_NSUB, j], w[W_NEXT, j] = used, following
 
 
@@ -572,17 +575,17 @@ def step_block(lo, hi, x, k, action, active, plant, history, terms, ref, noise, 
                 plant[i, PLANT.tau1], plant[i, PLANT.tau2] = w[W_TAU, j], w[W_TAU + 1, j]
                 plant[i, PLANT.substeps] = w[W_NEXT, j]
             tau1, tau2 = plant[i, PLANT.tau1], plant[i, PLANT.tau2]
-            contact = w[W_CONTACT, j]
+            contact1, contact2 = w[W_CONTACT, j], w[W_CONTACT + 1, j]
             used = w[W_NSUB, j]
         else:
             tau1, tau2 = cmd1, cmd2
-            contact = 0.0
+            contact1, contact2 = 0.0, 0.0
             used = substeps
         r_track = -c[CONST.tracking_weight] * np.sqrt(e1 * e1 + e2 * e2)
         r_vel = -c[CONST.velocity_weight] * (de1 * de1 + de2 * de2)
         r_ctrl = -c[CONST.control_weight] * (a1 * a1 + a2 * a2)
         r_div = -c[CONST.divergence_penalty] if bad else 0.0
-        stop = (contact != 0.0) & (c[CONST.terminate_on_limit] != 0.0)
+        stop = ((contact1 != 0.0) | (contact2 != 0.0)) & (c[CONST.terminate_on_limit] != 0.0)
         r_lim = -c[CONST.limit_penalty] if stop else 0.0
         out[i, OUT.reward] = r_track + r_vel + r_ctrl + r_div + r_lim
         out[i, OUT.reward_tracking], out[i, OUT.reward_velocity] = r_track, r_vel
@@ -591,7 +594,7 @@ def step_block(lo, hi, x, k, action, active, plant, history, terms, ref, noise, 
         out[i, OUT.tau1], out[i, OUT.tau2] = tau1, tau2
         out[i, OUT.tau_cmd1], out[i, OUT.tau_cmd2] = cmd1, cmd2
         out[i, OUT.tau_dist1], out[i, OUT.tau_dist2] = w[15, j], w[16, j]
-        out[i, OUT.contact] = contact
+        out[i, OUT.contact1], out[i, OUT.contact2] = contact1, contact2
         out[i, OUT.error_angle], out[i, OUT.error_velocity] = w[W_ERR, j], w[W_ERR + 1, j]
         out[i, OUT.substeps] = used
         inaccurate |= w[W_ERR, j] > warn

@@ -7,6 +7,7 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 
 from __future__ import annotations
 
+import difflib
 import time
 import warnings
 from collections.abc import Mapping, Sequence
@@ -262,6 +263,26 @@ class EnvConfig:
         if unknown:
             raise ValueError(f"unknown env key(s) {unknown}; allowed: {list(ENV_KEYS)}")
         return cls(**{ENV_KEYS[key]: value for key, value in data.items()})
+
+    @classmethod
+    def from_kwargs(cls, owner: str, kwargs: Mapping[str, Any]) -> EnvConfig:
+        """The configuration an env constructor's keywords (:class:`EnvKwargs`) describe.
+
+        Raises:
+            TypeError: For a keyword that is not one of :data:`ENV_KEYS`, in Python's own words
+                (``got an unexpected keyword argument 'x'``, which clients such as torchrl
+                read), with the allowed ones; or a value of the wrong type.
+            ValueError: For an invalid value (named).
+        """
+        for key in kwargs:
+            if key not in ENV_KEYS:
+                close = difflib.get_close_matches(str(key), list(ENV_KEYS), n=1)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise TypeError(
+                    f"{owner}() got an unexpected keyword argument {key!r}{hint}; allowed: "
+                    f"{[*ENV_KEYS, 'render_mode']}"
+                )
+        return cls.from_dict(kwargs)
 
     @property
     def full_plant(self) -> bool:
@@ -747,7 +768,7 @@ class ArmBatch:
         """Which arms' episodes ended in the last step: divergence, or a stop with ``terminate``."""
         if self._constants[kernel.CONST.terminate_on_limit] == 0.0:
             return self.diverged.copy()
-        return self.diverged | (self.out[:, kernel.OUT.contact] != 0.0)
+        return self.diverged | (self.out[:, kernel.OUT_CONTACT] != 0.0).any(axis=1)
 
     @property
     def uses_threads(self) -> bool:

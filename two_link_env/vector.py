@@ -25,6 +25,7 @@ from two_link_env.actions import as_actions
 from two_link_env.env import ConfigAccessors, action_space, observation_space
 from two_link_env.kernel import (
     OUT,
+    OUT_CONTACT,
     OUT_DDQD,
     OUT_DQ,
     OUT_DQD,
@@ -214,7 +215,7 @@ class TwoLinkArmVectorEnv(
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
-        self.config = EnvConfig.from_dict(kwargs)
+        self.config = EnvConfig.from_kwargs("TwoLinkArmVectorEnv", kwargs)
         self.metadata = {
             **type(self).metadata,
             "render_fps": max(1, round(1.0 / self.config.dt)),
@@ -518,7 +519,7 @@ class TwoLinkArmVectorEnv(
             out[:, OUT.reward_divergence],
             out[:, OUT.reward_limit],
             b.diverged.copy(),
-            out[:, OUT.contact] != 0.0,
+            out[:, OUT_CONTACT] != 0.0,
         )  # in INFO_KEYS order
         masks = np.ones((len(INFO_KEYS), n), dtype=bool)
         info: dict[str, Any] = {}
