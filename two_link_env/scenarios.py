@@ -26,11 +26,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
+from two_link_env.actuators import Actuator
 from two_link_env.config_data import params_from_data
 from two_link_env.disturbances import Sinusoid, Step
+from two_link_env.joint_limits import JointLimits
 from two_link_env.params import ArmParams, ParamRandomization, UniformAbsolute, UniformScale
+from two_link_env.sensors import Sensor
 from two_link_env.simulation import ENV_KEYS, EnvConfig
-from two_link_env.tasks import TrackingTask, random_targets
+from two_link_env.tasks import SetpointTask, TrackingTask, random_targets
 
 NON_BINDING_TORQUE: Final = 1.0e4
 """Torque limit (N·m) of the thesis scenarios: the thesis has none, and this one never binds."""
@@ -263,6 +266,34 @@ def load_scenario(path: str | Path) -> Scenario:
 # --------------------------------------------------------------------------- built-ins
 
 _LIMITLESS = EnvConfig(max_torque=(NON_BINDING_TORQUE, NON_BINDING_TORQUE))
+
+HARDWARE_PARAMS: Final = ArmParams(friction=(0.1, 0.1), coulomb=(1.0, 1.0))
+"""The ``hardware`` arm: the nominal 1 kg, 1 m arm with viscous (0.1 N·m·s/rad) and Coulomb
+(1 N·m) friction on both joints."""
+HARDWARE_ACTUATOR: Final = Actuator(delay=1, time_constant=0.02, rate_limit=5000.0)
+"""One control period of transport delay, a 20 ms motor lag, 5000 N·m/s torque-rate limit."""
+HARDWARE_SENSOR: Final = Sensor(encoder_counts=4096, velocity="difference", velocity_filter=0.01)
+"""4096-count encoders (1.5 mrad), velocity by the difference of the encoder angle through a
+10 ms first-order filter."""
+HARDWARE_RANDOMIZATION: Final = ParamRandomization(
+    m1=UniformScale(0.5, 2.0),
+    m2=UniformScale(0.5, 2.0),
+    friction=UniformAbsolute(0.05, 0.2),
+    coulomb=UniformAbsolute(0.5, 2.0),
+    I1=UniformAbsolute(0.0, 0.1),
+    I2=UniformAbsolute(0.0, 0.1),
+)
+"""``hardware-random``'s plant: masses x U(0.5, 2), viscous U(0.05, 0.2) N·m·s/rad and Coulomb
+U(0.5, 2) N·m per joint, link inertias about their centres U(0, 0.1) kg·m²."""
+HARDWARE_RANDOM_ACTUATOR: Final = Actuator(
+    delay=1,
+    time_constant=UniformAbsolute(0.01, 0.04),
+    rate_limit=UniformAbsolute(2500.0, 10000.0),
+)
+"""``hardware-random``'s actuators: 1 period of delay, motor lag U(10, 40) ms and rate limit
+U(2500, 10000) N·m/s per joint."""
+LIMITS: Final = JointLimits(bounds=((-2.6, 2.6), (-2.0, 2.0)), margin=0.1)
+"""``joint-limits``: stops at ±2.6 rad (joint 1) and ±2 rad (joint 2), 0.1 rad soft margin."""
 _HEAVY = ArmParams(m1=10.0, m2=10.0)
 THESIS_DISTURBANCE: Final = Sinusoid(amplitude=2.0, frequency=1.0, phase=0.0)
 """The disturbance of ``thesis-disturbance``: the thesis gives no numbers; these are ours."""
@@ -322,6 +353,53 @@ BUILTIN_SCENARIOS: Final[dict[str, Scenario]] = {
             "Track qd = (π/4) sin(2π f t + φ) with f = (0.2, 0.3) Hz and φ ~ U(0, 2π) per joint, "
             "starting on the reference; 1 kg arm, default 200 N·m limits.",
             EnvConfig(task=TrackingTask(phase=UniformAbsolute(0.0, 2.0 * math.pi))),
+            episodes=200,
+        ),
+        Scenario(
+            "hardware",
+            "Random set points as random-targets on a real arm: 1 kg, 1 m links with viscous "
+            "(0.1 N·m·s/rad) and Coulomb (1 N·m, stiction) friction per joint; a transport delay "
+            "of one control period, a 20 ms motor lag and a 5000 N·m/s torque-rate limit before "
+            "the 200 N·m limit; 4096-count encoders and velocity by the encoder's difference "
+            "through a 10 ms filter. Controllers see the sensor and model the arm with its "
+            "friction (not the actuator or the sensor).",
+            EnvConfig(
+                params=HARDWARE_PARAMS,
+                task=random_targets(),
+                actuator=HARDWARE_ACTUATOR,
+                sensor=HARDWARE_SENSOR,
+            ),
+            episodes=200,
+        ),
+        Scenario(
+            "hardware-random",
+            "hardware with its plant drawn per episode: both masses scaled by U(0.5, 2), link "
+            "inertias about their centres U(0, 0.1) kg·m², viscous friction U(0.05, 0.2) "
+            "N·m·s/rad and Coulomb friction U(0.5, 2) N·m per joint, motor lag U(10, 40) ms and "
+            "rate limit U(2500, 10000) N·m/s per joint; delay and sensor as hardware. The "
+            "controllers' model stays the hardware arm's.",
+            EnvConfig(
+                params=HARDWARE_PARAMS,
+                task=random_targets(),
+                randomization=HARDWARE_RANDOMIZATION,
+                actuator=HARDWARE_RANDOM_ACTUATOR,
+                sensor=HARDWARE_SENSOR,
+            ),
+            episodes=200,
+        ),
+        Scenario(
+            "joint-limits",
+            "Stops at ±2.6 rad on joint 1 and ±2 rad on joint 2 (stiff, damped; 0.1 rad soft "
+            "margin). Joint 1 starts in [1.6, 2.4] rad and is sent to [-2.4, -1.6] rad: the "
+            "short way round (through ±π) crosses its stops, the allowed way is the long one "
+            "through 0; joint 2 moves between random points in [-1, 1] rad. 1 kg arm, 200 N·m.",
+            EnvConfig(
+                task=SetpointTask(
+                    q0=(UniformAbsolute(1.6, 2.4), UniformAbsolute(-1.0, 1.0)),
+                    qd=(UniformAbsolute(-2.4, -1.6), UniformAbsolute(-1.0, 1.0)),
+                ),
+                joint_limits=LIMITS,
+            ),
             episodes=200,
         ),
         Scenario(
