@@ -237,6 +237,17 @@ def rk4_stages_elements(q1, q2, dq1, dq2, k1d1, k1d2, tau1, tau2, a1, a2, a3, a4
     )
 
 
+def rk4_estimated_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h):
+    """One RK4 step: the new state and its angle error estimate (:func:`rk4_error_elements`).
+
+    The angle part of the embedded estimate needs only the step's own stages: the derivative
+    of the angle at the new state is the new velocity.
+    """
+    k1d1, k1d2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
+    y = rk4_stages_elements(q1, q2, dq1, dq2, k1d1, k1d2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h)
+    return y[0], y[1], y[2], y[3], h / 6.0 * max(abs(y[4] - y[2]), abs(y[5] - y[3]))
+
+
 def rk4_step_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h):
     """One classical RK4 step of size ``h`` with the torque held constant (zero-order hold)."""
     k1d1, k1d2 = acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2)
@@ -277,6 +288,7 @@ STEP_ELEMENTS = (
     smooth_torque_elements,
     acceleration_elements,
     rk4_stages_elements,
+    rk4_estimated_elements,
     rk4_step_elements,
     rk4_error_elements,
 )

@@ -51,9 +51,7 @@ from two_link_env._jit import jit_family
 from two_link_env.actions import action_to_torque_elements
 from two_link_env.disturbances import disturbance_term_elements
 from two_link_env.dynamics import (
-    acceleration_elements,
-    rk4_error_elements,
-    rk4_stages_elements,
+    rk4_estimated_elements,
 )
 from two_link_env.integrator import (
     INTEGRATOR_ELEMENTS,
@@ -167,7 +165,6 @@ class OutColumns(NamedTuple):
     contact1: int
     contact2: int
     error_angle: int
-    error_velocity: int
     substeps: int
 
 
@@ -178,9 +175,9 @@ OUT: Final = OutColumns(*range(len(OUT_COLUMNS)))
 """Index of every ``out`` column by name (``out[i, OUT.q1]``): the only place the layout is
 written down; the compiled code reads it as constants, the envs through the slices below.
 ``tau`` is the torque at the joint at the end of the step, ``tau_cmd`` the command issued in it;
-``contact1``, ``contact2`` are 1 when that joint touched a stop during the step; ``error_angle`` and
-``error_velocity`` are the largest embedded error estimates of the step's substeps (rad, rad/s;
-0 where a step has no estimate) and ``substeps`` the substeps it took."""
+``contact1``, ``contact2`` are 1 when that joint touched a stop during the step;
+``error_angle`` is the largest embedded estimate of the angle error of the step's substeps
+(rad; 0 for a substep with a friction event) and ``substeps`` the substeps it took."""
 
 
 def _pair(first: int) -> slice:
@@ -224,24 +221,21 @@ W_REF: Final = 33
 W_QD: Final = 39
 W_TRIG: Final = 45
 W_BAD: Final = 49
-W_K1: Final = 50
-W_K4: Final = 52
-W_ERR: Final = 56
-W_MEAS: Final = 58
-W_TAU: Final = 62
-W_CONTACT: Final = 64
-W_NSUB: Final = 66
-W_NEXT: Final = 67
-SCRATCH_ROWS: Final = 68
+W_ERR: Final = 50
+W_MEAS: Final = 52
+W_TAU: Final = 56
+W_CONTACT: Final = 58
+W_NSUB: Final = 60
+W_NEXT: Final = 61
+SCRATCH_ROWS: Final = 62
 """Rows of a block's scratch: the state (0-3: before, then after the step), total torque (4-5),
 plant (6-12), commanded and disturbance torques (13-16), time (17), one disturbance-table row
 (18-23), then from ``W_X_OLD``: the state before the step (4), the measurement noise (4), the
 time after the step (1), each joint's set-point row ``q_start, q_goal, move_time`` (6), the
 reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2`` (6), ``sin, cos`` of both measured angles (4),
-the divergence flag (1), the first stage's ``q̈`` (2), the last stage's slope (4), the error
-estimates (2), the measurement the observation reports (4), the joint torques at the step's end
-(2), the contact flags (2), the substeps taken (1) and those to start the next period with
-(1)."""
+the divergence flag (1), the error estimates of angle and velocity (2), the measurement the
+observation reports (4), the joint torques at the step's end (2), the contact flags (2), the
+substeps taken (1) and those to start the next period with (1)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
@@ -249,39 +243,20 @@ prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 def rk4_block(w, n, h, substeps):
     """``substeps`` RK4 steps of size ``h`` of columns ``0 <= j < n`` of the scratch, in place.
 
-    Rows of ``w``: state (0-3), total torque (4-5), plant (6-12). The loops over arms are
-    innermost and branch-free, so the compiler runs them as SIMD; every lane does exactly the
-    scalar arithmetic of :func:`~two_link_env.dynamics.rk4_step_elements`. The derivative at a
-    substep's end is the next substep's first stage; with the last stage's slope it gives the
-    embedded error estimate of every substep but the last (rows ``W_ERR``).
+    Rows of ``w``: state (0-3), total torque (4-5), plant (6-12). The loop over arms is
+    innermost and branch-free, so the compiler runs it as SIMD; every lane does exactly the
+    scalar arithmetic of :func:`~two_link_env.dynamics.rk4_step_elements`, and keeps the largest
+    angle error estimate of its substeps in row ``W_ERR``.
     """
     for j in range(n):
-        w[W_K1, j], w[W_K1 + 1, j] = acceleration_elements(
-            w[0, j], w[1, j], w[2, j], w[3, j], w[4, j], w[5, j],
-            w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
-        )  # fmt: skip
-        w[W_ERR, j], w[W_ERR + 1, j] = 0.0, 0.0
-    for s in range(substeps):
+        w[W_ERR, j] = 0.0
+    for _ in range(substeps):
         for j in range(n):
-            y = rk4_stages_elements(
-                w[0, j], w[1, j], w[2, j], w[3, j], w[W_K1, j], w[W_K1 + 1, j], w[4, j], w[5, j],
+            w[0, j], w[1, j], w[2, j], w[3, j], err = rk4_estimated_elements(
+                w[0, j], w[1, j], w[2, j], w[3, j], w[4, j], w[5, j],
                 w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j], h,
             )  # fmt: skip
-            w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
-            w[W_K4, j], w[W_K4 + 1, j], w[W_K4 + 2, j], w[W_K4 + 3, j] = y[4], y[5], y[6], y[7]
-        if s < substeps - 1:
-            for j in range(n):
-                k1d1, k1d2 = acceleration_elements(
-                    w[0, j], w[1, j], w[2, j], w[3, j], w[4, j], w[5, j],
-                    w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
-                )  # fmt: skip
-                eq, ev = rk4_error_elements(
-                    h, w[W_K4, j], w[W_K4 + 1, j], w[W_K4 + 2, j], w[W_K4 + 3, j],
-                    w[2, j], w[3, j], k1d1, k1d2,
-                )  # fmt: skip
-                w[W_ERR, j] = max(w[W_ERR, j], eq)
-                w[W_ERR + 1, j] = max(w[W_ERR + 1, j], ev)
-                w[W_K1, j], w[W_K1 + 1, j] = k1d1, k1d2
+            w[W_ERR, j] = max(w[W_ERR, j], err)
 
 
 def add_term_block(w, n):
@@ -595,7 +570,7 @@ def step_block(lo, hi, x, k, action, active, plant, history, terms, ref, noise, 
         out[i, OUT.tau_cmd1], out[i, OUT.tau_cmd2] = cmd1, cmd2
         out[i, OUT.tau_dist1], out[i, OUT.tau_dist2] = w[15, j], w[16, j]
         out[i, OUT.contact1], out[i, OUT.contact2] = contact1, contact2
-        out[i, OUT.error_angle], out[i, OUT.error_velocity] = w[W_ERR, j], w[W_ERR + 1, j]
+        out[i, OUT.error_angle] = w[W_ERR, j]
         out[i, OUT.substeps] = used
         inaccurate |= w[W_ERR, j] > warn
         store_arm(
