@@ -96,6 +96,62 @@ def test_torque_metrics_closed_forms():
     assert M.saturation_fraction(tau, 2.0) == 0.5
 
 
+def test_spectral_smoothness_closed_forms():
+    """CAPS's Sm = Σ A_i f_i / f_s over the one-sided amplitudes A_i (Mysore et al., 2021)."""
+    n, dt = 1000, 0.01  # f_s = 100 Hz, bins every 0.1 Hz
+    t = np.arange(n) * dt
+    # a sinusoid on a bin: amplitude times frequency in units of f_s (offset, phase: no effect)
+    tone = 3.0 * np.sin(2 * np.pi * 2.0 * t + 0.7) + 5.0
+    assert M.spectral_smoothness(tone) == pytest.approx(3.0 * 2.0 / 100.0, rel=1e-12)
+    two = np.cos(2 * np.pi * 1.0 * t) + 0.5 * np.sin(2 * np.pi * 20.0 * t)
+    assert M.spectral_smoothness(two) == pytest.approx((1.0 + 0.5 * 20.0) / 100.0, rel=1e-12)
+    alternating = np.where(np.arange(n) % 2 == 0, 2.0, -2.0)  # the Nyquist bin, counted once
+    assert M.spectral_smoothness(alternating) == pytest.approx(1.0, rel=1e-12)
+    assert M.spectral_smoothness(np.full(n, 3.0)) == 0.0
+    assert M.spectral_smoothness([4.0]) == 0.0
+    # homogeneous of degree 1, blind to offsets
+    rng = np.random.default_rng(3)
+    noise = rng.normal(size=n)
+    base = M.spectral_smoothness(noise)
+    assert base > 0
+    assert M.spectral_smoothness(-2.5 * noise + 7.0) == pytest.approx(2.5 * base, rel=1e-12)
+    # the same 1 Hz torque sampled twice as fast scores half (Sm is per unit of f_s)
+    fine = np.arange(2 * n) * dt / 2
+    assert M.spectral_smoothness(np.sin(2 * np.pi * fine)) == pytest.approx(0.005, rel=1e-12)
+
+
+@pytest.mark.parametrize("n", [999, 1000])
+def test_spectral_smoothness_matches_scipy_periodogram(n):
+    """Amplitudes from SciPy's one-sided power spectrum: A = √(2P) (√P at Nyquist), any n."""
+    from scipy.signal import periodogram
+
+    fs = 50.0
+    x = np.random.default_rng(n).normal(size=n).cumsum()  # a random walk: all frequencies
+    f, power = periodogram(x, fs=fs, detrend=False, scaling="spectrum")
+    amplitude = np.sqrt(2.0 * power)
+    if n % 2 == 0:
+        amplitude[-1] = np.sqrt(power[-1])
+    expected = np.sum(amplitude * f) / fs
+    assert M.spectral_smoothness(x) == pytest.approx(expected, rel=1e-10)
+
+
+def test_spectral_smoothness_in_the_batch_equals_one_row_at_a_time():
+    t = np.arange(400) * 0.01
+    rng = np.random.default_rng(4)
+    tau = rng.normal(size=(7, t.size)).cumsum(axis=1)
+    e = np.exp(-t) * np.ones((7, 1))
+    batch = M.batch_joint_metrics(t, e, tau)["spectral_smoothness"]
+    assert batch.shape == (7,)
+    for i in range(7):
+        assert batch[i] == M.spectral_smoothness(tau[i])
+        assert M.joint_metrics(t, e[i], tau[i])["spectral_smoothness"] == batch[i]
+    assert M.METRIC_UNITS["spectral_smoothness"] == "N·m"
+    with pytest.raises(ValueError, match="tau must be a 1-D array"):
+        M.spectral_smoothness(tau)
+    with pytest.raises(ValueError, match="tau must have at least one sample"):
+        M.spectral_smoothness([])
+
+
 def test_episode_metrics_per_joint_and_bad_input():
     t = np.linspace(0, 1, 11)
     e = np.column_stack([np.exp(-t), 2 * np.exp(-t)])

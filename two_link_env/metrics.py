@@ -18,8 +18,10 @@ Conventions, chosen so that numbers are comparable across policies and scenarios
   so tables never change type.
 * Overshoot is the largest excursion past the target, in percent of the initial error
   (``control.step_info``'s ``Overshoot`` for a step response).
-* Chattering is measured twice: the total variation of the torque per second (N·m/s), and the
-  share of the torque's power (mean removed) above a cut-off frequency.
+* Chattering is measured three ways: the total variation of the torque per second (N·m/s),
+  the share of the torque's power (mean removed) above a cut-off frequency, and the
+  frequency-weighted smoothness ``Sm`` of the torque's amplitude spectrum (N·m) that Mysore
+  et al. introduced with CAPS (:func:`spectral_smoothness`). Lower is smoother for all three.
 
 This module imports only NumPy.
 """
@@ -61,6 +63,7 @@ METRIC_NAMES: Final = (
     "control_energy",
     "torque_variation",
     "hf_power_share",
+    "spectral_smoothness",
     "saturation_fraction",
     "success",
 )
@@ -82,6 +85,7 @@ METRIC_UNITS: Final = {
     "control_energy": "N²·m²·s",
     "torque_variation": "N·m/s",
     "hf_power_share": "-",
+    "spectral_smoothness": "N·m",
     "saturation_fraction": "-",
     "success": "-",
 }
@@ -277,6 +281,55 @@ def _hf_rows(t: NDArray[np.float64], tau: NDArray[np.float64], cutoff: float) ->
         return np.where(total > 0.0, high / total, 0.0)
 
 
+def spectral_smoothness(tau: ArrayLike) -> float:
+    r"""Frequency-weighted smoothness ``Sm`` of the torque's amplitude spectrum (N·m).
+
+    The smoothness measure of CAPS (Mysore, Mabsout, Mancuso and Saenko, "Regularizing Action
+    Policies for Smooth Control with Reinforcement Learning", ICRA 2021)::
+
+        Sm = 2 / (n f_s) · Σ_i M_i f_i
+
+    over the one-sided spectrum of ``n`` uniformly spaced torque samples taken at rate ``f_s``:
+    ``M_i = |X_i|`` is the magnitude of their discrete Fourier transform ``X`` at frequency
+    ``f_i = i f_s / n``, ``i = 1 ... ⌊n/2⌋``, so that ``2 M_i / n`` is the amplitude ``A_i`` of
+    that component (the Nyquist bin of an even ``n`` has no mirror image and counts once:
+    ``A_i = M_i / n``). So ``Sm = Σ_i A_i · f_i / f_s = Σ_i A_i · i / n``: every component's
+    amplitude weighted by its frequency in units of the sampling rate (0 to ½), and ``f_s``
+    itself cancels. Hence:
+
+    * a sinusoid of amplitude ``A`` at a frequency ``f`` that fits a whole number of periods
+      in the samples scores ``A f / f_s``: at 1 Hz sampled every 0.01 s, ``A / 100``;
+    * a torque alternating ``±A`` every sample (the Nyquist frequency) scores ``A / 2``;
+    * a constant scores 0 (the mean, at ``f = 0``, has no weight), and ``Sm`` of ``c τ + b``
+      is ``|c|`` times that of ``τ``.
+
+    Compare runs of equal period and duration, as Mysore et al. compare policies on one task:
+    the same continuous torque scores less when sampled faster (its components sit at lower
+    fractions of ``f_s``), and a broadband signal scores more over more samples (its amplitude
+    spreads over more bins). Lower is smoother.
+
+    Args:
+        tau: Torque samples (N·m), uniformly spaced in time.
+
+    Returns:
+        ``Sm`` (N·m); 0 for a single sample.
+    """
+    return float(_smoothness_rows(_signal("tau", tau)[None])[0])
+
+
+def _smoothness_rows(tau: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`spectral_smoothness` of every row of ``tau``, ``Σ_i A_i i / n``."""
+    n_rows, n = tau.shape
+    if n < 2:
+        return np.zeros(n_rows)
+    x = tau - np.mean(tau, axis=1, keepdims=True)
+    amplitude = np.abs(np.fft.rfft(x, axis=1)) * (2.0 / n)
+    if n % 2 == 0:
+        amplitude[:, -1] *= 0.5  # the Nyquist bin has no mirror image
+    # f_i / f_s = i / n
+    return np.sum(amplitude * (np.arange(amplitude.shape[1]) / n), axis=1)
+
+
 def saturation_fraction(tau: ArrayLike, max_torque: float) -> float:
     """Fraction of samples where ``|tau|`` is at the limit ``max_torque`` (N·m)."""
     tau = _signal("tau", tau)
@@ -398,6 +451,7 @@ def batch_joint_metrics(
         "control_energy": np.sum(tau * tau * weights, axis=1),
         "torque_variation": _variation_rows(t, tau),
         "hf_power_share": _hf_rows(t, tau, cutoff),
+        "spectral_smoothness": _smoothness_rows(tau),
         "saturation_fraction": saturation,
         "success": np.all(tail_abs <= success_tol, axis=1),
     }

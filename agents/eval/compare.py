@@ -49,6 +49,7 @@ SHORT_NAMES: Final = {
     "control_energy": "∫τ² dt",
     "torque_variation": "TV(τ)/s",
     "hf_power_share": "HF power",
+    "spectral_smoothness": "Sm (N·m)",
     "saturation_fraction": "saturated",
     "success": "success",
 }

@@ -46,6 +46,7 @@ METRIC_TITLES: Final = {
     "control_energy": "control energy",
     "torque_variation": "torque variation",
     "hf_power_share": "high-frequency torque power share",
+    "spectral_smoothness": "frequency-weighted torque smoothness (CAPS Sm)",
     "saturation_fraction": "fraction of samples at the torque limit",
     "success": "success rate",
 }
