@@ -111,6 +111,12 @@ REGISTRY: Final[dict[str, _Entry]] = {
         "super-twisting sliding mode, u = -k1 |s|^0.5 sign(s) + v, v' = -k2 sign(s)",
         SuperTwistingGains, SUPER_TWISTING_GAINS, {}, _super_twisting,
     ),
+    "smc-st-implicit": _Entry(
+        "super-twisting sliding mode, implicit (backward-Euler) discretization: no numerical "
+        "chattering",
+        SuperTwistingGains, replace(SUPER_TWISTING_GAINS, discretization="implicit"), {},
+        _super_twisting,
+    ),
     "ctc": _Entry(
         "computed-torque PD, critically damped at 4 rad/s",
         CTCGains, CTC_GAINS, {}, _ctc,
