@@ -1,4 +1,4 @@
-r"""Slotine–Li adaptive tracking control of the point-mass arm, with parameter projection.
+r"""Slotine–Li adaptive tracking control of the point-mass arm: composite update, projection.
 
 Linear parametrization
 ----------------------
@@ -33,34 +33,84 @@ With ``e = q - qd``, ``ė = q̇ - q̇d``, ``s = ė + Λ e``, ``q̇r = q̇d - Λ 
 ``q̈r = q̈d - Λ ė`` (so ``s = q̇ - q̇r``)::
 
     τ = Y(q, q̇, q̇r, q̈r) â - K_D s + b̂ q̇
-    â̇ = -Γ Yᵀ s
+    â̇ = -Γ (χ Yᵀ s + κ Wᵀ ε / m²),    ε = W â - τ_f,    m² = 1 + tr(W Γ Wᵀ)
 
-``b̂`` is the nominal model's viscous friction (0 by default), taken as known. With
-``ã = â - a`` and an exact friction term, ``M ṡ + C s + K_D s = Y ã``, and
-``V = ½ sᵀ M s + ½ ãᵀ Γ⁻¹ ã`` has ``V̇ = -sᵀ K_D s <= 0`` (Slotine & Li, *Applied Nonlinear
-Control*, 1991, §9.2): ``s -> 0`` and hence ``e -> 0`` for any constant plant of this form,
-whatever the initial estimate, without ``â`` necessarily converging to ``a`` (that needs a
-persistently exciting motion). With ``V = ½ sᵀ M s`` a correction at torque level is sound; it
-is the thesis's ``V = ½ sᵀ s`` that needs its switching term at acceleration level.
+``b̂`` is the nominal model's viscous friction (0 by default), taken as known. The first term
+of the update is Slotine and Li's tracking-error law (*Applied Nonlinear Control*, 1991, §9.2;
+``χ = 1`` while no commanded torque is beyond its limit, below). The second is the
+torque-prediction error that makes it their *composite* law ("Composite adaptive control of
+robot manipulators", *Automatica* 25(4), 1989; ``κ`` = :attr:`AdaptiveGains.prediction_rate`):
+``τ_f`` is the applied torque passed through the filter ``λf / (p + λf)``, and ``W`` the
+regressor that predicts it, ``W a = τ_f``, built without the acceleration from Lagrange's
+equations in momentum form, ``τ = d/dt(Z a) + Q a + b̂ q̇`` (:func:`lagrangian_regressors`)::
 
-Sampled time and projection
----------------------------
+    W = λf (Z - Z_f) + Q_f,    τ_f = filter of (τ_applied - b̂ q̇)
+
+with ``Z_f``, ``Q_f`` the filtered ``Z``, ``Q`` (``Z_f`` started at ``Z(0)``, the rest at 0,
+so that ``W a = τ_f`` from the first sample on). So ``ε = W ã`` with ``ã = â - a``: zero when
+the estimate is right, whatever the tracking error. With an exact friction term,
+``M ṡ + C s + K_D s = Y ã``, and ``V = ½ sᵀ M s + ½ ãᵀ Γ⁻¹ ã`` has
+``V̇ = -sᵀ K_D s - κ |W ã|² / m² <= 0``: ``s -> 0`` and hence ``e -> 0`` for any constant
+plant of this form, whatever the initial estimate, without ``â`` necessarily converging to
+``a`` (that needs a persistently exciting motion). With ``V = ½ sᵀ M s`` a correction at torque
+level is sound; it is the thesis's ``V = ½ sᵀ s`` that needs its switching term at acceleration
+level.
+
+Why the prediction term
+-----------------------
+
+On ``random-targets``, where the model is exact, the tracking-error law alone
+(``prediction_rate=0``) fails 100 of 500 episodes (seeds 9000-9499). The cause is not the
+model but the step: at the start ``s = Λ e0`` reaches 25 rad/s, ``Yᵀ s`` drives the right
+estimates far off (the inertia ones to their bounds within a few tenths of a second), and the
+gravity estimates come back only slowly at poses that excite them little (at rest their rate
+scales with ``sin² q``), leaving 0.02-0.12 rad after 10 s. The torque limit is a part of it,
+not the root: freezing the update while saturated lifts success from 80.0 % to 87.2 % only (and 4
+episodes then diverge),
+removing the limit lowers it to 75.4 %, and with no adaptation at all it is 100 %. The
+prediction error is blind to the tracking transient and pulls the estimates back to what the
+applied torque says: 100 % with the default gains (``random-masses``: 100 % before and after).
+
+The torque limit
+----------------
+
+The torque the arm receives is the command clipped to ``max_torque``, and ``τ_f`` is built
+from it, so ``ε = W ã`` holds under saturation too: the prediction term adapts on the applied
+torque, as an estimator must see the plant's real input (Åström and Wittenmark, *Adaptive
+Control*, 2nd ed., 1995, ch. 11). The tracking-error term cannot: with the deficit
+``Δ = τ_applied - τ``, ``M ṡ + (C + K_D) s = Y ã + Δ``, and ``Yᵀ s`` integrates ``Δ`` as if it
+were parameter error, the adaptive counterpart of integrator windup. So on a step where any
+commanded torque is beyond its limit, ``χ = 0`` (:attr:`AdaptiveGains.freeze_when_saturated`):
+the update is frozen there as conditional integration freezes an integrator, and
+``d/dt (½ ãᵀ Γ⁻¹ ã) = -κ |W ã|² / m² <= 0``: the parameter error cannot grow while the torque
+is saturated. Nothing is claimed about ``s`` then (``V̇`` gains the indefinite
+``sᵀ (Y ã + Δ)``); ``V̇ <= 0`` holds again once every command is within its limit. Measured on
+500 ``random-targets`` episodes: frozen only 87.2 %, prediction only 98.8 %, both 100 %.
+
+Sampled time, projection and disturbances
+-----------------------------------------
 
 The controller runs at the env's period ``dt``: ``τ_k`` uses ``â_k``, then
-``â_{k+1} = Π(â_k - dt Γ Y_kᵀ s_k)`` (explicit Euler), where ``Π`` clips every parameter into
-its bounds (:attr:`AdaptiveGains.bounds`, by default ``bound_factors`` times the nominal value).
-A disturbance (or a torque limit that binds) breaks the ideal argument and can make the
-unprojected estimate drift without bound; the clip keeps ``â`` physical and bounded whatever
-happens. For a diagonal ``Γ`` the clip is the projection in the ``Γ⁻¹`` metric, so it never
-increases ``V`` (the ideal argument survives it); for a full ``Γ`` it still bounds ``â``.
-``â`` starts from the controller's nominal model at every episode start.
+``â_{k+1} = Π(â_k - dt Γ (χ_k Y_kᵀ s_k + κ W_kᵀ ε_k / m_k²))`` (explicit Euler). The filters
+advance over each period with the applied torque held (exactly) and ``Z``, ``Q`` and the
+friction torque by the trapezoid, so ``W_k a - τ_f,k`` is of second order in ``dt``. The
+prediction step is the normalized gradient step (Ioannou and Sun, *Robust Adaptive Control*,
+1996, ch. 4), which contracts ``ε`` for ``κ dt < 2`` (checked when the controller is built).
+``Π`` clips every parameter into its bounds (:attr:`AdaptiveGains.bounds`, by default
+``bound_factors`` times the nominal value). A disturbance breaks the ideal argument: ``τ_f``
+does not contain it, so ``ε = W ã - filter(τ_dist)`` and both terms fit it with the
+parameters; the clip keeps ``â`` physical and bounded whatever happens. For a diagonal ``Γ`` the
+clip is the projection in the ``Γ⁻¹`` metric, so it never increases ``V`` (the ideal argument
+survives it); for a full ``Γ`` it still bounds ``â``. ``â`` starts from the controller's
+nominal model at every episode start.
 
 Reading the estimates
 ---------------------
 
 The memory of each arm (the ``state`` that :meth:`~baselines.base.Controller.predict`
-returns, one row per arm) is the estimate's offset from the nominal parameters,
-``â - a(nominal)``, so a zero memory (an episode start) is the nominal model. Use
+returns, one row per arm; columns in :data:`MEMORY_LAYOUT`) starts with the estimate's offset
+from the nominal parameters, ``â - a(nominal)``, followed by the prediction term's filters; a
+zero memory (an episode start) is the nominal model with fresh filters. Use
 :meth:`AdaptiveController.estimates` to turn a state into ``â`` (columns in
 :data:`PARAMETER_NAMES` order) and :func:`parameters` for the true values of a plant::
 
@@ -70,14 +120,23 @@ returns, one row per arm) is the estimate's offset from the nominal parameters,
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, ClassVar, Final
 
 import numpy as np
 from numpy.typing import ArrayLike
 
-from baselines.base import Controller, FloatArray, Pair, non_negative_pair, positive_pair
-from two_link_env.params import ArmParams, _finite
+from baselines.base import (
+    Controller,
+    FloatArray,
+    Pair,
+    non_negative_pair,
+    positive_number,
+    positive_pair,
+)
+from two_link_env.observation import unpack
+from two_link_env.params import ArmParams, _finite, _non_negative
 
 PARAMETER_NAMES: Final = ("(m1+m2) l1²", "m2 l2²", "m2 l1 l2", "(m1+m2) g l1", "m2 g l2")
 """The five dynamic parameters, in the regressor's column order."""
@@ -134,6 +193,45 @@ def regressor(q: ArrayLike, dq: ArrayLike, dqr: ArrayLike, ddqr: ArrayLike) -> F
     return y
 
 
+def lagrangian_regressors(q: ArrayLike, dq: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """The regressors ``Z``, ``Q`` with ``Z a = M(q) q̇`` and ``Q a = G(q) - ∂T/∂q``.
+
+    Lagrange's equations in momentum form, ``τ = d/dt(M q̇) - ∂T/∂q + G`` with the kinetic
+    energy ``T = ½ q̇ᵀ M q̇``, are linear in ``a`` without the acceleration::
+
+        Z = [[q̇1, q̇1 + q̇2, c2 (2 q̇1 + q̇2), 0, 0],     Q = [[0, 0, 0,                  -s1, -s12],
+             [0,   q̇1 + q̇2, c2 q̇1,          0, 0]]          [0, 0, s2 q̇1 (q̇1 + q̇2), 0,   -s12]]
+
+    (``-∂T/∂q2 = a3 s2 q̇1 (q̇1 + q̇2)``, ``∂T/∂q1 = 0``), so that ``τ = d/dt(Z a) + Q a``: filtered
+    by a stable first-order filter, the torque needs only ``q`` and ``q̇`` (Slotine & Li 1989).
+
+    Args:
+        q: Joint angles (rad), shape ``(..., 2)``.
+        dq: Joint velocities (rad/s), shape ``(..., 2)``.
+
+    Returns:
+        ``(Z, Q)``, each of shape ``(..., 2, 5)``.
+    """
+    q, dq = (np.asarray(x, dtype=np.float64) for x in (q, dq))
+    s1 = np.sin(q[..., 0])
+    s2, c2 = np.sin(q[..., 1]), np.cos(q[..., 1])
+    s12 = np.sin(q[..., 0] + q[..., 1])
+    dq1, dq2 = dq[..., 0], dq[..., 1]
+    shape = np.broadcast_shapes(q.shape, dq.shape)[:-1]
+    z = np.zeros((*shape, 2, N_PARAMETERS))
+    z[..., 0, 0] = dq1
+    z[..., 0, 1] = dq1 + dq2
+    z[..., 0, 2] = c2 * (2.0 * dq1 + dq2)
+    z[..., 1, 1] = dq1 + dq2
+    z[..., 1, 2] = c2 * dq1
+    lq = np.zeros((*shape, 2, N_PARAMETERS))
+    lq[..., 0, 3] = -s1
+    lq[..., 0, 4] = -s12
+    lq[..., 1, 2] = s2 * dq1 * (dq1 + dq2)
+    lq[..., 1, 4] = -s12
+    return z, lq
+
+
 def _gamma_matrix(value: Any) -> FloatArray:
     arr = np.asarray(value, dtype=np.float64) if _is_numeric(value) else None
     if arr is None:
@@ -181,6 +279,12 @@ class AdaptiveGains:
         bounds: Absolute ``(low, high)`` per parameter (five pairs, :data:`PARAMETER_NAMES`
             order) or ``None``; they must contain the nominal parameters (checked when the
             controller is built).
+        prediction_rate: Weight ``κ`` (1/s) of the torque-prediction term of the composite
+            update, >= 0, with ``κ dt < 2``; 0 leaves the tracking-error update alone.
+        filter_bandwidth: Bandwidth ``λf`` (rad/s) of the first-order filter that the
+            prediction term applies to the torque and the regressors, > 0.
+        freeze_when_saturated: Whether the tracking-error term stops while a commanded torque
+            is beyond the limit (the prediction term, which uses the applied torque, goes on).
     """
 
     lam: Pair = (4.0, 4.0)
@@ -188,6 +292,9 @@ class AdaptiveGains:
     gamma: Any = (2.0, 1.0, 1.0, 20.0, 10.0)
     bound_factors: Pair = (0.1, 20.0)
     bounds: tuple[Pair, ...] | None = None
+    prediction_rate: float = 10.0
+    filter_bandwidth: float = 1.0
+    freeze_when_saturated: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "lam", positive_pair("lam", self.lam))
@@ -215,6 +322,18 @@ class AdaptiveGains:
                     raise ValueError(f"bounds[{i}] must have low <= high, got {row!r}")
                 checked.append((lo, hi))
             object.__setattr__(self, "bounds", tuple(checked))
+        object.__setattr__(
+            self, "prediction_rate", _non_negative("prediction_rate", self.prediction_rate)
+        )
+        object.__setattr__(
+            self, "filter_bandwidth", positive_number("filter_bandwidth", self.filter_bandwidth)
+        )
+        if not isinstance(self.freeze_when_saturated, (bool, np.bool_)):
+            raise TypeError(
+                "freeze_when_saturated must be a bool, got "
+                f"{type(self.freeze_when_saturated).__name__}"
+            )
+        object.__setattr__(self, "freeze_when_saturated", bool(self.freeze_when_saturated))
 
     def resolved_bounds(self, nominal: ArmParams) -> FloatArray:
         """The projection bounds ``(5, 2)`` for a nominal model (``bounds`` or the factors).
@@ -250,13 +369,44 @@ with the nominal arm's diagonal inertia at ``q2 = ±π/2`` (3 and 1 kg·m²): wi
 ``s`` then decays about twice as fast as the surface ``ė = -Λ e`` it feeds (an inner loop
 faster than the outer one). With ``K_D = Λ M̂_ii = (12, 4)`` instead, the 10 kg plant is still
 0.03 rad off the target after 10 s. ``Γ`` moves the gravity parameters (tens of N·m) ten times
-faster than the inertia ones (a few kg·m²)."""
+faster than the inertia ones (a few kg·m²).
+
+``κ = 10`` /s, ``λf = 1`` rad/s and the freeze trade how fast the estimates are repaired against
+how much they chase a disturbance that neither the model nor the applied torque contains.
+Measured at ``dt = 0.01`` s, 500 episodes (seeds 9000-9499) per random scenario, and the
+largest ``|e|`` over the last second of ``thesis-disturbance`` under 200 N·m (0.02 rad to
+succeed), as ``random-targets`` / ``random-disturbance`` / tail: ``κ, λf = 10, 1`` (default):
+100 % / 61.2 % / 0.0193 rad; ``10, 2``: 100 % / 61.8 % / 0.0218; ``20, 1``: 100 % / 63.0 % /
+0.0202; ``5, 1``: 99.4 % / 57.4 % / 0.0184; ``10, 1`` without the freeze: 98.8 % / 61.4 % /
+0.0135; the tracking-error law alone (``κ = 0``, no freeze): 80.0 % / 39.6 % / 0.0112.
+``random-masses`` is at 100 % in all. On fresh seeds (50000-50499, 70000-70499) the default
+gives 99.8 % on ``random-targets`` and 100 % on ``random-masses`` (the law alone: 80.8 %,
+77.8 %; 100 %); at ``dt = 0.02`` s 98.6 % and 94.0 % (the law alone: 54.6 %, 72.0 %)."""
+
+
+MEMORY_LAYOUT: Final = {
+    "estimate_offset": slice(0, 5),
+    "momentum_filtered": slice(5, 15),
+    "lagrangian_filtered": slice(15, 25),
+    "torque_filtered": slice(25, 27),
+    "q_previous": slice(27, 29),
+    "dq_previous": slice(29, 31),
+    "torque_previous": slice(31, 33),
+    "started": slice(33, 34),
+}
+"""Columns of an :class:`AdaptiveController`'s memory (one row per arm).
+
+``estimate_offset`` is ``â - a(nominal)``; the others belong to the prediction term: the
+filtered regressors ``Z_f``, ``Q_f`` (each ``2×5``, row-major) and the filtered rigid-body
+torque, the previous sample's ``q``, ``q̇`` and applied torque, and 1 once the filters are
+started (0 at an episode start, when the memory is zero)."""
 
 
 class AdaptiveController(Controller):
     """Slotine–Li adaptive tracking controller; see the module docstring.
 
-    Memory per arm: ``â - a(nominal)`` (5 values, :data:`PARAMETER_NAMES` order).
+    Memory per arm: :data:`MEMORY_LAYOUT` (34 values); the first five are ``â - a(nominal)``
+    (:data:`PARAMETER_NAMES` order), read with :meth:`estimates`.
 
     Attributes:
         gains: The gains.
@@ -264,7 +414,7 @@ class AdaptiveController(Controller):
         nominal_parameters: ``a`` of the nominal model, where every estimate starts.
     """
 
-    memory_size: ClassVar[int] = N_PARAMETERS
+    memory_size: ClassVar[int] = MEMORY_LAYOUT["started"].stop
 
     def __init__(
         self,
@@ -278,17 +428,26 @@ class AdaptiveController(Controller):
 
         Args:
             dt: Control period (s), > 0: the adaptation is integrated at it.
-            max_torque: Per-joint torque limit (N·m), > 0.
+            max_torque: Per-joint torque limit (N·m), > 0: the applied torque is the command
+                clipped to it.
             nominal: The controller's model: the initial estimate and the friction ``b̂``.
-            gains: ``Λ``, ``K_D``, ``Γ`` and the projection bounds.
+            gains: ``Λ``, ``K_D``, ``Γ``, the projection bounds and the composite terms.
 
         Raises:
             TypeError: If ``gains`` is not :class:`AdaptiveGains`.
-            ValueError: If the bounds exclude the nominal parameters.
+            ValueError: If the bounds exclude the nominal parameters, or if
+                ``prediction_rate * dt >= 2`` (the normalized step would not contract).
         """
         super().__init__(dt=dt, max_torque=max_torque, nominal=nominal)
         if not isinstance(gains, AdaptiveGains):
             raise TypeError(f"gains must be AdaptiveGains, got {type(gains).__name__}")
+        if gains.prediction_rate * self.dt >= 2.0:
+            raise ValueError(
+                f"prediction_rate * dt must be < 2 for the normalized prediction step to "
+                f"contract, got {gains.prediction_rate} * {self.dt} = "
+                f"{gains.prediction_rate * self.dt:.6g}; lower prediction_rate below "
+                f"{2.0 / self.dt:.6g} 1/s"
+            )
         self.gains = gains
         self.nominal_parameters = parameters(nominal)
         self.bounds = gains.resolved_bounds(nominal)
@@ -297,39 +456,117 @@ class AdaptiveController(Controller):
         self._gamma = np.array(gains.gamma)
         self._friction = np.array(nominal.friction)
         self._offset_bounds = self.bounds - self.nominal_parameters[:, None]
+        self._decay = math.exp(-gains.filter_bandwidth * self.dt)
 
     def estimates(self, state: ArrayLike | None = None) -> FloatArray:
         """Parameter estimates ``â`` from a ``state`` (default: the stored memory).
 
         Args:
-            state: Memory as returned by ``predict``: ``(5,)`` or ``(N, 5)``; ``None`` uses the
-                controller's stored memory (the nominal parameters before the first call).
+            state: Memory as returned by ``predict`` (``(34,)`` or ``(N, 34)``), or its first
+                five columns; ``None`` uses the controller's stored memory (the nominal
+                parameters before the first call).
 
         Returns:
-            ``â`` with the shape of ``state`` (``(5,)`` per arm), :data:`PARAMETER_NAMES` order.
+            ``â``, shape ``(5,)`` per arm (``(..., 5)``), :data:`PARAMETER_NAMES` order.
+
+        Raises:
+            ValueError: If the last axis of ``state`` is neither 5 nor 34 long.
         """
         if state is None:
             if self._memory is None:
                 return self.nominal_parameters.copy()
             state = self._memory
-        offset = np.asarray(state, dtype=np.float64)
-        if offset.shape[-1:] != (N_PARAMETERS,):
-            raise ValueError(f"state must have shape (..., {N_PARAMETERS}), got {offset.shape}")
+        memory = np.asarray(state, dtype=np.float64)
+        if memory.shape[-1:] not in ((N_PARAMETERS,), (self.memory_size,)):
+            raise ValueError(
+                f"state must have shape (..., {self.memory_size}) or (..., {N_PARAMETERS}), "
+                f"got {memory.shape}"
+            )
+        offset = memory[..., :N_PARAMETERS]
         # The clip only removes the rounding of ``a0 + (bound - a0)``: the memory is projected.
         return np.clip(self.nominal_parameters + offset, self.bounds[:, 0], self.bounds[:, 1])
 
+    def filtered_regression(
+        self, state: ArrayLike, observation: ArrayLike
+    ) -> tuple[FloatArray, FloatArray]:
+        """The prediction term's ``W`` and ``τ_f`` at the sample after ``state``.
+
+        ``W a = τ_f`` for the plant's parameters ``a`` (up to the sampling, when the plant has
+        the model's structure and no disturbance acts), and the next step's prediction error is
+        ``ε = W â - τ_f``.
+
+        Args:
+            state: Memory returned by a ``predict`` call (``(34,)`` or ``(N, 34)``).
+            observation: The observation that follows it, ``(16,)`` or ``(N, 16)``.
+
+        Returns:
+            ``(W, τ_f)``, of shapes ``(2, 5)`` and ``(2,)`` (or with a leading ``N``).
+        """
+        memory = np.array(state, dtype=np.float64)  # a copy: the filters advance in it
+        single = memory.ndim == 1
+        memory = memory.reshape(-1, self.memory_size)
+        obs = unpack(np.asarray(observation).reshape(memory.shape[0], -1))
+        w, torque = self._filtered(obs["q"], obs["dq"], memory)
+        return (w[0], torque[0]) if single else (w, torque)
+
+    def _filtered(
+        self, q: FloatArray, dq: FloatArray, memory: FloatArray
+    ) -> tuple[FloatArray, FloatArray]:
+        """``W_k`` and ``τ_f,k``, the filters advanced over the last period.
+
+        The filter columns of ``memory`` (``Z_f``, ``Q_f``, ``τ_f``) are updated in place.
+        """
+        n = memory.shape[0]
+        lay = MEMORY_LAYOUT
+        z, lq = lagrangian_regressors(q, dq)
+        zf = memory[:, lay["momentum_filtered"]].reshape(n, 2, N_PARAMETERS)
+        qf = memory[:, lay["lagrangian_filtered"]].reshape(n, 2, N_PARAMETERS)
+        torque_f = memory[:, lay["torque_filtered"]]
+        started = memory[:, lay["started"]][:, 0] > 0.0
+        # Over the last period: the applied torque was held (its filter is exact), Z, Q and
+        # the friction torque moved (trapezoid between the two samples).
+        q_prev, dq_prev = memory[:, lay["q_previous"]], memory[:, lay["dq_previous"]]
+        z_prev, lq_prev = lagrangian_regressors(q_prev, dq_prev)
+        a = self._decay
+        friction = 0.5 * self._friction * (dq_prev + dq)
+        held = memory[:, lay["torque_previous"]] - friction
+        zf = np.where(started[:, None, None], a * zf + (1.0 - a) * 0.5 * (z_prev + z), z)
+        qf = np.where(started[:, None, None], a * qf + (1.0 - a) * 0.5 * (lq_prev + lq), 0.0)
+        torque_f = np.where(started[:, None], a * torque_f + (1.0 - a) * held, 0.0)
+        memory[:, lay["momentum_filtered"]] = zf.reshape(n, -1)
+        memory[:, lay["lagrangian_filtered"]] = qf.reshape(n, -1)
+        memory[:, lay["torque_filtered"]] = torque_f
+        return self.gains.filter_bandwidth * (z - zf) + qf, torque_f
+
     def _law(self, obs: dict[str, FloatArray], memory: FloatArray) -> tuple[FloatArray, FloatArray]:
+        lay = MEMORY_LAYOUT
         q, dq, e = obs["q"], obs["dq"], obs["e"]
         de = dq - obs["dqd"]
         s = de + self._lam * e
         dqr = obs["dqd"] - self._lam * e
         ddqr = obs["ddqd"] - self._lam * de
         y = regressor(q, dq, dqr, ddqr)
-        a_hat = self.nominal_parameters + memory
+        memory = memory.copy()
+        offset = memory[:, lay["estimate_offset"]]
+        a_hat = self.nominal_parameters + offset
         tau = np.einsum("nij,nj->ni", y, a_hat) - self._kd * s + self._friction * dq
         ys = np.einsum("nij,ni->nj", y, s)  # Yᵀ s
         step = -self.dt * ys @ self._gamma.T
-        memory = np.clip(memory + step, self._offset_bounds[:, 0], self._offset_bounds[:, 1])
+        if self.gains.freeze_when_saturated:
+            step[np.any(np.abs(tau) > self._max_torque, axis=1)] = 0.0
+        if self.gains.prediction_rate > 0.0:
+            w, torque_f = self._filtered(q, dq, memory)
+            eps = np.einsum("nij,nj->ni", w, a_hat) - torque_f
+            norm = 1.0 + np.einsum("nij,jk,nik->n", w, self._gamma, w)  # 1 + tr(W Γ Wᵀ)
+            we = np.einsum("nij,ni->nj", w, eps) / norm[:, None]  # Wᵀ ε / m²
+            step -= self.dt * self.gains.prediction_rate * we @ self._gamma.T
+            memory[:, lay["q_previous"]] = q
+            memory[:, lay["dq_previous"]] = dq
+            memory[:, lay["torque_previous"]] = np.clip(tau, -self._max_torque, self._max_torque)
+            memory[:, lay["started"]] = 1.0
+        memory[:, lay["estimate_offset"]] = np.clip(
+            offset + step, self._offset_bounds[:, 0], self._offset_bounds[:, 1]
+        )
         return tau, memory
 
     def __repr__(self) -> str:

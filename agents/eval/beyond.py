@@ -158,7 +158,7 @@ def plot_estimates(result: EvalResult, path: Path) -> Path:
     """The adaptive controller's five parameter estimates over the episode, against the plant's."""
     from matplotlib.figure import Figure
 
-    from baselines.adaptive import PARAMETER_NAMES, parameters
+    from baselines.adaptive import N_PARAMETERS, PARAMETER_NAMES, parameters
 
     tr = result.trajectory(0)
     policy_state = tr.policy_state
@@ -168,7 +168,8 @@ def plot_estimates(result: EvalResult, path: Path) -> Path:
         raise ValueError("the scenario has no nominal model")
     nominal = parameters(result.scenario.nominal)
     truth = parameters(tr.params)
-    estimates = nominal + policy_state  # the memory is the offset from the nominal model
+    # the memory's first columns are the estimates' offset from the nominal model
+    estimates = nominal + policy_state[:, :N_PARAMETERS]
     fig = Figure(figsize=(12, 5.4))
     axes = fig.subplots(2, 3).ravel()
     fig.subplots_adjust(left=0.07, right=0.98, top=0.88, bottom=0.1, wspace=0.3, hspace=0.4)
