@@ -65,11 +65,11 @@ model but the step: at the start ``s = Λ e0`` reaches 25 rad/s, ``Yᵀ s`` driv
 estimates far off (the inertia ones to their bounds within a few tenths of a second), and the
 gravity estimates come back only slowly at poses that excite them little (at rest their rate
 scales with ``sin² q``), leaving 0.02-0.12 rad after 10 s. The torque limit is a part of it,
-not the root: freezing the update while saturated lifts success from 80.0 % to 87.2 % only (and 4
-episodes then diverge),
-removing the limit lowers it to 75.4 %, and with no adaptation at all it is 100 %. The
-prediction error is blind to the tracking transient and pulls the estimates back to what the
-applied torque says: 100 % with the default gains (``random-masses``: 100 % before and after).
+not the root: freezing the update while saturated lifts success from 80.0 % to 87.2 % only (4
+episodes then diverge), removing the limit lowers it to 75.4 %, and with no adaptation at all
+it is 100 %. The prediction error is blind to the tracking transient and pulls the estimates
+back to what the applied torque says: 100 % with the default gains (``random-masses``: 100 %
+before and after).
 
 The torque limit
 ----------------
@@ -81,9 +81,9 @@ Control*, 2nd ed., 1995, ch. 11). The tracking-error term cannot: with the defic
 ``Δ = τ_applied - τ``, ``M ṡ + (C + K_D) s = Y ã + Δ``, and ``Yᵀ s`` integrates ``Δ`` as if it
 were parameter error, the adaptive counterpart of integrator windup. So on a step where any
 commanded torque is beyond its limit, ``χ = 0`` (:attr:`AdaptiveGains.freeze_when_saturated`):
-the update is frozen there as conditional integration freezes an integrator, and
-``d/dt (½ ãᵀ Γ⁻¹ ã) = -κ |W ã|² / m² <= 0``: the parameter error cannot grow while the torque
-is saturated. Nothing is claimed about ``s`` then (``V̇`` gains the indefinite
+the update is frozen there as conditional integration freezes an integrator, and (in continuous
+time) ``d/dt (½ ãᵀ Γ⁻¹ ã) = -κ |W ã|² / m² <= 0``: the parameter error cannot grow while the
+torque is saturated. Nothing is claimed about ``s`` then (``V̇`` gains the indefinite
 ``sᵀ (Y ã + Δ)``); ``V̇ <= 0`` holds again once every command is within its limit. Measured on
 500 ``random-targets`` episodes: frozen only 87.2 %, prediction only 98.8 %, both 100 %.
 
