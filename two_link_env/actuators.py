@@ -119,11 +119,20 @@ class Actuator:
 def actuator_torque_elements(tau0, u, time_constant, rate_limit, t):
     """Joint torque ``t`` seconds after ``tau0`` under the held command ``u``.
 
-    The exact solution of ``τ̇ = clip((u - τ) / T, -R, R)``, ``τ(0) = tau0``: with ``d = u - tau0``
-    and ``|d| > R T`` a ramp ``tau0 + sign(d) R t`` until ``|u - τ| = R T`` (at
-    ``t_s = (|d| - R T) / R``), then ``u - sign(d) R T e^(-(t - t_s)/T)``; with ``|d| <= R T`` the
-    exponential ``u - d e^(-t/T)`` from the start. ``T = 0`` (no lag) is the ramp
-    ``tau0 + clip(d, -R t, R t)``, and with ``R = inf`` as well the command itself.
+    The exact solution of ``τ̇ = clip((u - τ) / T, -R, R)``, ``τ(0) = tau0``
+    (:func:`lagged_torque_elements` with ``e^(-t/T)``).
+    """
+    decay = np.exp(-t / time_constant) if time_constant > 0.0 else 0.0
+    return lagged_torque_elements(tau0, u, time_constant, rate_limit, t, decay)
+
+
+def lagged_torque_elements(tau0, u, time_constant, rate_limit, t, decay):
+    """:func:`actuator_torque_elements` given ``decay = e^(-t/T)`` (the kernel keeps it).
+
+    With ``d = u - tau0`` and ``|d| > R T`` a ramp ``tau0 + sign(d) R t`` until
+    ``|u - τ| = R T`` (at ``t_s = (|d| - R T) / R``), then ``u - sign(d) R T e^(-(t - t_s)/T)``;
+    with ``|d| <= R T`` the exponential ``u - d e^(-t/T)`` from the start. ``T = 0`` (no lag)
+    is the ramp ``tau0 + clip(d, -R t, R t)``, and with ``R = inf`` as well the command itself.
     """
     d = u - tau0
     s = 1.0 if d >= 0.0 else -1.0
@@ -134,11 +143,17 @@ def actuator_torque_elements(tau0, u, time_constant, rate_limit, t):
         return tau0 + s * min(ad, rate_limit * t)
     band = rate_limit * time_constant  # inf without a rate limit
     if ad <= band:
-        return u - d * np.exp(-t / time_constant)
+        return u - d * decay
     t_switch = (ad - band) / rate_limit
     if t <= t_switch:
         return tau0 + s * rate_limit * t
     return u - s * band * np.exp(-(t - t_switch) / time_constant)
 
 
-__all__ = ["MAX_DELAY", "Actuator", "actuator_torque_elements", "check_steps"]
+__all__ = [
+    "MAX_DELAY",
+    "Actuator",
+    "actuator_torque_elements",
+    "check_steps",
+    "lagged_torque_elements",
+]

@@ -35,7 +35,7 @@ from typing import Final
 
 import numpy as np
 
-from two_link_env.actuators import actuator_torque_elements
+from two_link_env.actuators import actuator_torque_elements, lagged_torque_elements
 from two_link_env.dynamics import (
     constrained_acceleration_elements,
     coulomb_mode_elements,
@@ -45,6 +45,7 @@ from two_link_env.dynamics import (
     trig_elements,
 )
 from two_link_env.joint_limits import stop_torque_elements
+from two_link_env.sensors import quantize_elements
 
 MAX_EVENTS: Final = 4
 """Velocity reversals located per substep (both joints, and again after a re-decision)."""
@@ -137,10 +138,34 @@ def plant_rk4_elements(q1, q2, dq1, dq2, k1d1, k1d2, ts1, ts2, tm1, tm2, te1, te
     )
 
 
+def reversed_elements(stuck, f, dq):
+    """Whether a slipping joint's velocity now points along its Coulomb torque: it reversed."""
+    return (stuck == 0.0) & (f != 0.0) & (dq * f > 0.0)
+
+
 def joint_torque_elements(tau0, u, time_constant, rate_limit, max_torque, dist, t):
     """The torque on a joint at time ``t`` of the period: actuator (limited) plus disturbance."""
     tau = actuator_torque_elements(tau0, u, time_constant, rate_limit, t)
     return min(max(tau, -max_torque), max_torque) + dist
+
+
+def decayed_torque_elements(tau0, u, time_constant, rate_limit, max_torque, dist, t, decay):
+    """:func:`joint_torque_elements` given ``decay = e^(-t/T)``."""
+    tau = lagged_torque_elements(tau0, u, time_constant, rate_limit, t, decay)
+    return min(max(tau, -max_torque), max_torque) + dist
+
+
+def measure_elements(q, dq, n_q, n_v, last_q, last_v, resolution, difference, gain, dt):
+    """One joint's measurement ``(angle, velocity)`` after a step (:mod:`two_link_env.sensors`).
+
+    The angle is ``q + n_q`` on the encoder's grid; the velocity ``dq + n_v`` (measured) or the
+    difference of the angle to ``last_q`` over ``dt``, filtered with ``gain`` from ``last_v``.
+    Branch-free.
+    """
+    m = quantize_elements(q + n_q, resolution)
+    raw = (m - last_q) / dt
+    filtered = raw if gain == 1.0 else last_v + gain * (raw - last_v)
+    return m, (filtered if difference else dq + n_v)
 
 
 def substep_elements(q1, q2, dq1, dq2, t, h, p, act, lim):
@@ -163,7 +188,7 @@ def substep_elements(q1, q2, dq1, dq2, t, h, p, act, lim):
     contact2 = 0.0
     events = 0
     while True:
-        step = t_end - t
+        step = h if events == 0 else t_end - t  # the whole substep first: h itself
         ts1 = joint_torque_elements(act[0], act[2], act[4], act[6], act[8], act[10], t)
         ts2 = joint_torque_elements(act[1], act[3], act[5], act[7], act[9], act[11], t)
         f1, f2, stuck1, stuck2 = plant_modes_elements(
@@ -192,9 +217,8 @@ def substep_elements(q1, q2, dq1, dq2, t, h, p, act, lim):
                 lo1, hi1, lo2, hi2, omega, hh,
             )  # fmt: skip
             if attempt == 0:
-                # a slipping joint whose velocity now points along its friction has reversed
-                rev1 = (stuck1 == 0.0) & (f1 != 0.0) & (y[2] * f1 > 0.0)
-                rev2 = (stuck2 == 0.0) & (f2 != 0.0) & (y[3] * f2 > 0.0)
+                rev1 = reversed_elements(stuck1, f1, y[2])
+                rev2 = reversed_elements(stuck2, f2, y[3])
                 if not (rev1 | rev2) or events >= MAX_EVENTS:
                     break
                 th1 = y0[2] / (y0[2] - y[2]) if rev1 and y0[2] != 0.0 else 2.0
@@ -286,15 +310,25 @@ def adaptive_period_elements(q1, q2, dq1, dq2, dt, n, p, act, lim):
     return y, n, max(following, AUTO_MIN_SUBSTEPS)
 
 
-INTEGRATOR_ELEMENTS = (
-    actuator_torque_elements,
+STAGE_ELEMENTS = (
+    quantize_elements,
     stop_torque_elements,
     plant_acceleration_elements,
     plant_modes_elements,
     plant_rk4_elements,
+    reversed_elements,
+    measure_elements,
+)
+"""The full plant's branch-free formulas, callees first: what its loops over arms inline."""
+
+PERIOD_ELEMENTS = (
+    lagged_torque_elements,
+    actuator_torque_elements,
     joint_torque_elements,
+    decayed_torque_elements,
     substep_elements,
     control_period_elements,
     adaptive_period_elements,
 )
-"""The full plant's per-arm formulas, callees first (compiled over the model's elements)."""
+"""The full plant's per-arm integration (actuator, reversals, adaptive substeps), callees
+first, compiled over :data:`STAGE_ELEMENTS`."""

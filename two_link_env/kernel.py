@@ -54,9 +54,16 @@ from two_link_env.dynamics import (
     rk4_estimated_elements,
 )
 from two_link_env.integrator import (
-    INTEGRATOR_ELEMENTS,
+    PERIOD_ELEMENTS,
+    STAGE_ELEMENTS,
     adaptive_period_elements,
-    control_period_elements,
+    decayed_torque_elements,
+    measure_elements,
+    plant_acceleration_elements,
+    plant_modes_elements,
+    plant_rk4_elements,
+    reversed_elements,
+    substep_elements,
 )
 from two_link_env.observation import observation_elements
 from two_link_env.sensors import quantize_elements
@@ -112,6 +119,8 @@ class ConstantColumns(NamedTuple):
     divergence_penalty: int
     limit_penalty: int
     full: int
+    coulomb: int
+    ideal_sensor: int
     auto_substeps: int
     delay: int
     sensor_delay: int
@@ -130,7 +139,8 @@ class ConstantColumns(NamedTuple):
 CONSTANTS: Final = ConstantColumns._fields
 CONST: Final = ConstantColumns(*range(len(CONSTANTS)))
 """Index of every ``constants`` entry: reward weights (tracking, velocity, control, the
-divergence penalty, the limit penalty), whether the full path runs, ``substeps="auto"``, the
+divergence penalty, the limit penalty), whether the full path runs, whether an arm can have
+Coulomb friction, whether the sensor is ideal, ``substeps="auto"``, the
 actuator delay, the sensor's delay, encoder resolution, velocity mode and filter gain, the joint
 limits and stop rate ``1/T``, whether a contact ends the episode, and the error estimate above
 which a fixed-substep step reports :data:`STEP_INACCURATE`."""
@@ -227,7 +237,18 @@ W_TAU: Final = 56
 W_CONTACT: Final = 58
 W_NSUB: Final = 60
 W_NEXT: Final = 61
-SCRATCH_ROWS: Final = 62
+W_U: Final = 62
+W_CF: Final = 64
+W_TS: Final = 66
+W_TM: Final = 68
+W_TE: Final = 70
+W_F: Final = 72
+W_STUCK: Final = 74
+W_K1: Final = 76
+W_SUB0: Final = 78
+W_DECAY: Final = 82
+W_E1: Final = 84
+SCRATCH_ROWS: Final = 86
 """Rows of a block's scratch: the state (0-3: before, then after the step), total torque (4-5),
 plant (6-12), commanded and disturbance torques (13-16), time (17), one disturbance-table row
 (18-23), then from ``W_X_OLD``: the state before the step (4), the measurement noise (4), the
@@ -235,7 +256,11 @@ time after the step (1), each joint's set-point row ``q_start, q_goal, move_time
 reference ``qd1, qd2, dqd1, dqd2, ddqd1, ddqd2`` (6), ``sin, cos`` of both measured angles (4),
 the divergence flag (1), the error estimates of angle and velocity (2), the measurement the
 observation reports (4), the joint torques at the step's end (2), the contact flags (2), the
-substeps taken (1) and those to start the next period with (1)."""
+substeps taken (1) and those to start the next period with (1); then the full path's: the
+delayed command (2), the Coulomb levels (2), the torques at a substep's start, middle and end
+(6), the Coulomb torques and stick flags (4), the first stage's ``q̈`` (2), the state at the
+substep's start (4), and per joint the motor lag's ``e^(-t/T)`` and its factor per half
+substep (4)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
@@ -431,43 +456,201 @@ def gather_block(lo, n, x, k, action, plant, terms, ref, noise, dt, w):
         add_term_block(w, n)
 
 
-def advance_block(lo, n, k, active, plant, history, c, dt, substeps, w):
-    """The full path's step of arms ``lo .. lo + n``, one arm at a time.
-
-    Per active arm: pass the command through the delay ring, integrate the period with
-    :func:`~two_link_env.integrator.control_period_elements` (or the adaptive one), and leave
-    the new state, the joint torques at the end, the error estimates, the contact flag and the
-    substeps in the scratch.
-    """
+def delay_block(lo, n, k, active, history, c, w):
+    """The command each arm's actuator acts on (rows ``W_U``): the issued one ``delay`` ago."""
     delay = int(c[CONST.delay])
+    for j in range(n):
+        i = lo + j
+        w[W_U, j], w[W_U + 1, j] = w[13, j], w[14, j]
+        if delay > 0 and active[i]:
+            r = k[i] % delay
+            w[W_U, j], w[W_U + 1, j] = history[i, r, 0], history[i, r, 1]
+            history[i, r, 0], history[i, r, 1] = w[13, j], w[14, j]
+
+
+def actuator_args(i, j, plant, w):
+    """``act`` of :func:`~two_link_env.integrator.substep_elements` for arm ``i`` (column ``j``)."""
+    return (
+        plant[i, PLANT.tau1], plant[i, PLANT.tau2], w[W_U, j], w[W_U + 1, j],
+        plant[i, PLANT.time_constant1], plant[i, PLANT.time_constant2],
+        plant[i, PLANT.rate_limit1], plant[i, PLANT.rate_limit2],
+        plant[i, PLANT.max_torque1], plant[i, PLANT.max_torque2], w[15, j], w[16, j],
+    )  # fmt: skip
+
+
+def torque_block(lo, n, plant, w, row, t):
+    """Each arm's joint torques (actuator plus disturbance) at time ``t`` into rows ``row``.
+
+    The motor lag's ``e^(-t/T)`` (rows ``W_DECAY``) is advanced by one factor ``W_E1`` per half
+    substep instead of evaluated anew (one ``exp`` per joint and period).
+    """
+    for j in range(n):
+        i = lo + j
+        w[W_DECAY, j] *= w[W_E1, j]
+        w[W_DECAY + 1, j] *= w[W_E1 + 1, j]
+        w[row, j] = decayed_torque_elements(
+            plant[i, PLANT.tau1], w[W_U, j], plant[i, PLANT.time_constant1],
+            plant[i, PLANT.rate_limit1], plant[i, PLANT.max_torque1], w[15, j], t, w[W_DECAY, j],
+        )  # fmt: skip
+        w[row + 1, j] = decayed_torque_elements(
+            plant[i, PLANT.tau2], w[W_U + 1, j], plant[i, PLANT.time_constant2],
+            plant[i, PLANT.rate_limit2], plant[i, PLANT.max_torque2], w[16, j], t,
+            w[W_DECAY + 1, j],
+        )  # fmt: skip
+
+
+def start_torques(lo, n, plant, w, h):
+    """The torques at a period's start (rows ``W_TE``) and the lag's factors per half substep."""
+    for j in range(n):
+        i = lo + j
+        for c in range(2):
+            lag = plant[i, PLANT.time_constant1 + c]
+            w[W_E1 + c, j] = np.exp(-0.5 * h / lag) if lag > 0.0 else 0.0
+            w[W_DECAY + c, j] = 1.0
+        w[W_TE, j] = decayed_torque_elements(
+            plant[i, PLANT.tau1], w[W_U, j], plant[i, PLANT.time_constant1],
+            plant[i, PLANT.rate_limit1], plant[i, PLANT.max_torque1], w[15, j], 0.0, 1.0,
+        )  # fmt: skip
+        w[W_TE + 1, j] = decayed_torque_elements(
+            plant[i, PLANT.tau2], w[W_U + 1, j], plant[i, PLANT.time_constant2],
+            plant[i, PLANT.rate_limit2], plant[i, PLANT.max_torque2], w[16, j], 0.0, 1.0,
+        )  # fmt: skip
+
+
+def modes_block(n, c, w):
+    """Each arm's Coulomb torques and stick flags (rows ``W_F``, ``W_STUCK``) for a substep.
+
+    The box problem of :func:`~two_link_env.dynamics.coulomb_mode_elements` only matters for
+    a joint at rest; when no arm of the block has one, ``f = -c sign(q̇)`` and nothing sticks,
+    which is what the problem gives for moving joints.
+    """
+    rest = False
+    for j in range(n):
+        rest |= (w[2, j] == 0.0) | (w[3, j] == 0.0)
+    if not rest:
+        for j in range(n):
+            w[W_F, j] = -w[W_CF, j] if w[2, j] > 0.0 else w[W_CF, j]
+            w[W_F + 1, j] = -w[W_CF + 1, j] if w[3, j] > 0.0 else w[W_CF + 1, j]
+            w[W_STUCK, j], w[W_STUCK + 1, j] = 0.0, 0.0
+        return
+    for j in range(n):
+        w[W_F, j], w[W_F + 1, j], w[W_STUCK, j], w[W_STUCK + 1, j] = plant_modes_elements(
+            w[0, j], w[1, j], w[2, j], w[3, j], w[W_TS, j], w[W_TS + 1, j],
+            w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
+            w[W_CF, j], w[W_CF + 1, j], c[CONST.lo1], c[CONST.hi1], c[CONST.lo2], c[CONST.hi2],
+            c[CONST.stop_omega],
+        )  # fmt: skip
+
+
+def plant_block(lo, n, k, active, plant, c, dt, substeps, w):
+    """The full path with fixed substeps, a substep at a time for all arms of the block.
+
+    The modes, the first stage and the RK4 stages run as branch-free loops over the arms (SIMD),
+    the actuator torques per arm; an arm whose slipping joint reversed in a substep does that
+    substep again alone with :func:`~two_link_env.integrator.substep_elements`, which locates
+    the reversal.
+    """
+    lo1, hi1, lo2, hi2 = c[CONST.lo1], c[CONST.hi1], c[CONST.lo2], c[CONST.hi2]
+    omega = c[CONST.stop_omega]
+    lim = (lo1, hi1, lo2, hi2, omega)
+    coulomb = c[CONST.coulomb] != 0.0
+    h = dt / substeps
+    for j in range(n):
+        i = lo + j
+        w[W_CF, j], w[W_CF + 1, j] = plant[i, PLANT.coulomb1], plant[i, PLANT.coulomb2]
+        w[W_ERR, j], w[W_ERR + 1, j] = 0.0, 0.0
+        w[W_CONTACT, j], w[W_CONTACT + 1, j] = 0.0, 0.0
+        w[W_F, j], w[W_F + 1, j] = 0.0, 0.0
+        w[W_STUCK, j], w[W_STUCK + 1, j] = 0.0, 0.0
+    start_torques(lo, n, plant, w, h)
+    for s in range(substeps):
+        t0 = s * h
+        for r in range(2):
+            for j in range(n):
+                w[W_TS + r, j] = w[W_TE + r, j]  # this substep starts where the last one ended
+        torque_block(lo, n, plant, w, W_TM, t0 + 0.5 * h)
+        torque_block(lo, n, plant, w, W_TE, t0 + h)
+        for r in range(4):
+            for j in range(n):
+                w[W_SUB0 + r, j] = w[r, j]
+        if coulomb:
+            modes_block(n, c, w)
+        for j in range(n):
+            acc1, acc2, c1, c2 = plant_acceleration_elements(
+                w[0, j], w[1, j], w[2, j], w[3, j], w[W_TS, j] + w[W_F, j],
+                w[W_TS + 1, j] + w[W_F + 1, j], w[6, j], w[7, j], w[8, j], w[9, j], w[10, j],
+                w[11, j], w[12, j], w[W_STUCK, j], w[W_STUCK + 1, j], lo1, hi1, lo2, hi2, omega,
+            )  # fmt: skip
+            w[W_K1, j], w[W_K1 + 1, j] = acc1, acc2
+            w[W_CONTACT, j] = max(w[W_CONTACT, j], c1)
+            w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], c2)
+        for j in range(n):
+            f1, f2 = w[W_F, j], w[W_F + 1, j]
+            y = plant_rk4_elements(
+                w[0, j], w[1, j], w[2, j], w[3, j], w[W_K1, j], w[W_K1 + 1, j],
+                w[W_TS, j] + f1, w[W_TS + 1, j] + f2, w[W_TM, j] + f1, w[W_TM + 1, j] + f2,
+                w[W_TE, j] + f1, w[W_TE + 1, j] + f2, w[6, j], w[7, j], w[8, j], w[9, j],
+                w[10, j], w[11, j], w[12, j], w[W_STUCK, j], w[W_STUCK + 1, j],
+                lo1, hi1, lo2, hi2, omega, h,
+            )  # fmt: skip
+            w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
+            w[W_ERR, j] = max(w[W_ERR, j], h / 6.0 * max(abs(y[4] - y[2]), abs(y[5] - y[3])))
+            w[W_CONTACT, j] = max(w[W_CONTACT, j], y[8])
+            w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], y[9])
+        if coulomb:
+            for j in range(n):
+                i = lo + j
+                rev = reversed_elements(w[W_STUCK, j], w[W_F, j], w[2, j]) | reversed_elements(
+                    w[W_STUCK + 1, j], w[W_F + 1, j], w[3, j]
+                )
+                if not (rev and active[i]):
+                    continue
+                p = (w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
+                     w[W_CF, j], w[W_CF + 1, j])  # fmt: skip
+                y = substep_elements(
+                    w[W_SUB0, j], w[W_SUB0 + 1, j], w[W_SUB0 + 2, j], w[W_SUB0 + 3, j], t0, h,
+                    p, actuator_args(i, j, plant, w), lim,
+                )  # fmt: skip
+                w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
+                w[W_CONTACT, j] = max(w[W_CONTACT, j], y[6])
+                w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], y[7])
+    for j in range(n):  # the actuator's torques at the end (without the disturbance)
+        i = lo + j
+        w[W_TAU, j] = decayed_torque_elements(
+            plant[i, PLANT.tau1], w[W_U, j], plant[i, PLANT.time_constant1],
+            plant[i, PLANT.rate_limit1], plant[i, PLANT.max_torque1], 0.0, dt, w[W_DECAY, j],
+        )  # fmt: skip
+        w[W_TAU + 1, j] = decayed_torque_elements(
+            plant[i, PLANT.tau2], w[W_U + 1, j], plant[i, PLANT.time_constant2],
+            plant[i, PLANT.rate_limit2], plant[i, PLANT.max_torque2], 0.0, dt,
+            w[W_DECAY + 1, j],
+        )  # fmt: skip
+        w[W_NSUB, j], w[W_NEXT, j] = substeps, substeps
+
+
+def advance_block(lo, n, k, active, plant, history, c, dt, substeps, w):
+    """The full path's step of arms ``lo .. lo + n``.
+
+    Pass the commands through the delay ring (:func:`delay_block`), then integrate the period:
+    with fixed substeps in :func:`plant_block`; with ``substeps="auto"`` one arm at a time with
+    :func:`~two_link_env.integrator.adaptive_period_elements`. Leaves the new state, the joint
+    torques at the end, the error estimates, the contact flags and the substeps in the scratch.
+    """
+    delay_block(lo, n, k, active, history, c, w)
+    if c[CONST.auto_substeps] == 0.0:
+        plant_block(lo, n, k, active, plant, c, dt, substeps, w)
+        return
     lim = (c[CONST.lo1], c[CONST.hi1], c[CONST.lo2], c[CONST.hi2], c[CONST.stop_omega])
-    auto = c[CONST.auto_substeps] != 0.0
     for j in range(n):
         i = lo + j
         if not active[i]:
             continue
-        u1, u2 = w[13, j], w[14, j]
-        if delay > 0:
-            r = k[i] % delay
-            u1, u2 = history[i, r, 0], history[i, r, 1]
-            history[i, r, 0], history[i, r, 1] = w[13, j], w[14, j]
         p = (w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
              plant[i, PLANT.coulomb1], plant[i, PLANT.coulomb2])  # fmt: skip
-        act = (
-            plant[i, PLANT.tau1], plant[i, PLANT.tau2], u1, u2,
-            plant[i, PLANT.time_constant1], plant[i, PLANT.time_constant2],
-            plant[i, PLANT.rate_limit1], plant[i, PLANT.rate_limit2],
-            plant[i, PLANT.max_torque1], plant[i, PLANT.max_torque2], w[15, j], w[16, j],
+        y, used, following = adaptive_period_elements(
+            w[0, j], w[1, j], w[2, j], w[3, j], dt, int(plant[i, PLANT.substeps]), p,
+            actuator_args(i, j, plant, w), lim,
         )  # fmt: skip
-        if auto:
-            y, used, following = adaptive_period_elements(
-                w[0, j], w[1, j], w[2, j], w[3, j], dt, int(plant[i, PLANT.substeps]), p, act,
-                lim,
-            )  # fmt: skip
-        else:
-            y = control_period_elements(w[0, j], w[1, j], w[2, j], w[3, j], dt, substeps, p,
-                                        act, lim)  # fmt: skip
-            used, following = substeps, substeps
         w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
         w[W_ERR, j], w[W_ERR + 1, j] = y[4], y[5]
         w[W_CONTACT, j], w[W_CONTACT + 1, j] = y[6], y[7]
@@ -476,17 +659,45 @@ def advance_block(lo, n, k, active, plant, history, c, dt, substeps, w):
 
 
 def sense_block(lo, n, k, active, plant, history, c, dt, w):
-    """The full path's sensor: each active arm's reported measurement, then its sin/cos."""
+    """The full path's sensor: each active arm's reported measurement, then its sin/cos.
+
+    The measurement (:func:`~two_link_env.integrator.measure_elements`) runs branch-free over
+    the arms (an inactive arm's sensor state is kept); a measurement delay then goes through
+    each arm's ring, as :func:`sense_arm` does at a reset.
+    """
+    resolution = c[CONST.resolution]
+    difference = c[CONST.difference_velocity] != 0.0
+    gain = c[CONST.filter_gain]
     for j in range(n):
         i = lo + j
-        if not active[i]:
-            continue
-        m = sense_arm(
-            i, k[i] + 1, w[0, j], w[1, j], w[2, j], w[3, j], w[W_NOISE, j],
-            w[W_NOISE + 1, j], w[W_NOISE + 2, j], w[W_NOISE + 3, j], dt, plant, history, c,
-            False,
+        last_q1, last_q2 = plant[i, PLANT.measured_q1], plant[i, PLANT.measured_q2]
+        last_v1, last_v2 = plant[i, PLANT.filtered_dq1], plant[i, PLANT.filtered_dq2]
+        m1, v1 = measure_elements(
+            w[0, j], w[2, j], w[W_NOISE, j], w[W_NOISE + 2, j], last_q1, last_v1, resolution,
+            difference, gain, dt,
         )  # fmt: skip
-        w[W_MEAS, j], w[W_MEAS + 1, j], w[W_MEAS + 2, j], w[W_MEAS + 3, j] = m
+        m2, v2 = measure_elements(
+            w[1, j], w[3, j], w[W_NOISE + 1, j], w[W_NOISE + 3, j], last_q2, last_v2, resolution,
+            difference, gain, dt,
+        )  # fmt: skip
+        keep = active[i] != 0
+        plant[i, PLANT.measured_q1] = m1 if keep else last_q1
+        plant[i, PLANT.measured_q2] = m2 if keep else last_q2
+        plant[i, PLANT.filtered_dq1] = v1 if keep else last_v1
+        plant[i, PLANT.filtered_dq2] = v2 if keep else last_v2
+        w[W_MEAS, j], w[W_MEAS + 1, j], w[W_MEAS + 2, j], w[W_MEAS + 3, j] = m1, m2, v1, v2
+    slots = int(c[CONST.sensor_delay]) + 1
+    if slots > 1:
+        for j in range(n):
+            i = lo + j
+            if not active[i]:
+                continue
+            r = (k[i] + 1) % slots
+            for col in range(4):
+                history[i, r, 2 + col] = w[W_MEAS + col, j]
+            r = (k[i] + 2) % slots  # the measurement of step k + 1 - delay
+            for col in range(4):
+                w[W_MEAS + col, j] = history[i, r, 2 + col]
     trig_block(w, n)
 
 
@@ -514,7 +725,7 @@ def step_block(lo, hi, x, k, action, active, plant, history, terms, ref, noise, 
         rk4_block(w, n, dt / substeps, substeps)
     check_block(w, n, max_speed)
     reference_block(w, n)
-    if full:
+    if full and c[CONST.ideal_sensor] == 0.0:
         sense_block(lo, n, k, active, plant, history, c, dt, w)
     else:
         measure_block(w, n)
@@ -656,13 +867,10 @@ _scalar = jit_family(
     reference_sinusoid_elements, reference_elements, observation_elements, over=vars(_elements)
 )
 """The per-arm formulas of the scalar pass (not inlined: inlining costs compile time only)."""
-_plant = jit_family(
-    *dynamics.PLANT_ELEMENTS,
-    quantize_elements,
-    *INTEGRATOR_ELEMENTS,
-    over=vars(_elements),
-)
-"""The full path's per-arm formulas (:mod:`two_link_env.integrator`), over the model's."""
+_stages = jit_family(*dynamics.PLANT_ELEMENTS, *STAGE_ELEMENTS, over=vars(_elements), inline=True)
+"""The full path's branch-free formulas, inlined into its loops over arms (which vectorize)."""
+_plant = jit_family(*PERIOD_ELEMENTS, over={**vars(_elements), **vars(_stages)})
+"""The full path's per-arm integration (:mod:`two_link_env.integrator`)."""
 _compiled = jit_family(
     rk4_block,
     add_term_block,
@@ -675,19 +883,25 @@ _compiled = jit_family(
     trig_block,
     measure_block,
     gather_block,
+    delay_block,
+    actuator_args,
+    torque_block,
+    start_torques,
+    modes_block,
+    plant_block,
     advance_block,
     sense_block,
     actions_finite,
     step_block,
     step_range,
     step_arms,
-    over={**vars(_elements), **vars(_scalar), **vars(_plant)},
+    over={**vars(_elements), **vars(_scalar), **vars(_stages), **vars(_plant)},
 )
 observe_arms_compiled = _compiled.observe_arms
 step_arms_compiled = _compiled.step_arms
 step_arms_parallel_compiled = jit_family(
     step_arms_parallel,
-    over={**vars(_elements), **vars(_scalar), **vars(_plant), **vars(_compiled)},
+    over={**vars(_elements), **vars(_scalar), **vars(_stages), **vars(_plant), **vars(_compiled)},
     parallel=True,
 ).step_arms_parallel
 """Without Numba, the rebuilt function interpreted (``prange`` is then ``range``)."""

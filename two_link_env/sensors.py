@@ -106,10 +106,13 @@ class Sensor:
 
 
 def quantize_elements(q, resolution):
-    """``q`` rounded to the nearest multiple of ``resolution`` (``q`` itself for 0)."""
-    if resolution == 0.0:
-        return q
-    return resolution * np.floor(q / resolution + 0.5)
+    """``q`` rounded to the nearest multiple of ``resolution`` (``q`` itself for 0).
+
+    Branch-free (the kernel measures many arms at once): the rounded value of a zero
+    resolution is computed and dropped.
+    """
+    rounded = resolution * np.floor(q / resolution + 0.5)
+    return q if resolution == 0.0 else rounded
 
 
 __all__ = ["VELOCITY_MODES", "Sensor", "quantize_elements"]

@@ -285,13 +285,17 @@ class EnvConfig:
         return cls.from_dict(kwargs)
 
     @property
+    def has_coulomb(self) -> bool:
+        """Whether an arm can have Coulomb friction (nominal or drawn)."""
+        r = self.randomization
+        return self.params.coulomb != (0.0, 0.0) or (r is not None and r.coulomb is not None)
+
+    @property
     def full_plant(self) -> bool:
         """Whether arms take the kernel's full path (anything beyond the smooth, ideal arm)."""
-        r = self.randomization
-        coulomb = self.params.coulomb != (0.0, 0.0) or (r is not None and r.coulomb is not None)
         return (
             self.substeps == AUTO
-            or coulomb
+            or self.has_coulomb
             or not self.actuator.is_ideal
             or not self.sensor.is_ideal
             or self.joint_limits is not None
@@ -320,6 +324,8 @@ class EnvConfig:
             "divergence_penalty": self.divergence_penalty,
             "limit_penalty": 0.0 if limits is None else limits.penalty,
             "full": float(self.full_plant),
+            "coulomb": float(self.has_coulomb),
+            "ideal_sensor": float(self.sensor.is_ideal),
             "auto_substeps": float(self.substeps == AUTO),
             "delay": float(self.actuator.delay),
             "sensor_delay": float(self.sensor.delay),
