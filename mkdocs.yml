@@ -18,6 +18,7 @@ nav:
   - Getting started: getting-started.md
   - Environment:
       - Guide: environment.md
+      - The model: model.md
       - "API: environments": api/env.md
       - "API: tasks, disturbances, parameters": api/config.md
       - "API: physics and metrics": api/physics.md

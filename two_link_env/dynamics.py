@@ -179,9 +179,14 @@ def constrained_acceleration_elements(m11, m12, m22, r1, r2, stuck1, stuck2):
     One joint held leaves the other's own row: ``q̈_o = r_o / M_oo``; both held, ``q̈ = 0``.
     ``r`` includes the Coulomb torque of the moving joints.
     """
+    return held_acceleration_elements(m11, m12, m22, r1, r2, stuck1, stuck2, 1.0 / m11, 1.0 / m22)
+
+
+def held_acceleration_elements(m11, m12, m22, r1, r2, stuck1, stuck2, inv_m11, inv_m22):
+    """:func:`constrained_acceleration_elements` given ``1 / M11`` and ``1 / M22``."""
     a1, a2 = mass_solve_elements(m11, m12, m22, r1, r2)
-    b1 = 0.0 if stuck1 != 0.0 else (r1 / m11 if stuck2 != 0.0 else a1)
-    b2 = 0.0 if stuck2 != 0.0 else (r2 / m22 if stuck1 != 0.0 else a2)
+    b1 = 0.0 if stuck1 != 0.0 else (r1 * inv_m11 if stuck2 != 0.0 else a1)
+    b2 = 0.0 if stuck2 != 0.0 else (r2 * inv_m22 if stuck1 != 0.0 else a2)
     return b1, b2
 
 
@@ -294,7 +299,13 @@ STEP_ELEMENTS = (
 )
 """The formulas of one RK4 step, callees first: what the step kernel compiles (inlined)."""
 
-PLANT_ELEMENTS = (_clamp, _adjugate_form, coulomb_mode_elements, constrained_acceleration_elements)
+PLANT_ELEMENTS = (
+    _clamp,
+    _adjugate_form,
+    coulomb_mode_elements,
+    held_acceleration_elements,
+    constrained_acceleration_elements,
+)
 """The stick-slip formulas, callees first: compiled for the kernel's full path."""
 
 ELEMENT_FUNCTIONS = (

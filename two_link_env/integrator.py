@@ -37,8 +37,8 @@ import numpy as np
 
 from two_link_env.actuators import actuator_torque_elements, lagged_torque_elements
 from two_link_env.dynamics import (
-    constrained_acceleration_elements,
     coulomb_mode_elements,
+    held_acceleration_elements,
     mass_matrix_elements,
     rk4_error_elements,
     smooth_torque_elements,
@@ -72,11 +72,15 @@ def plant_acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5
     m11, m12, m22 = mass_matrix_elements(cos2, a1, a2, a3)
     r1, r2 = smooth_torque_elements(q1, q2, dq1, dq2, tau1, tau2, a3, a4, a5, b1, b2, s1, s2, s12)
     det = m11 * m22 - m12 * m12
-    r1 += stop_torque_elements(q1, dq1, lo1, hi1, det / m22, omega)
-    r2 += stop_torque_elements(q2, dq2, lo2, hi2, det / m11, omega)
+    inv_m11 = 1.0 / m11
+    inv_m22 = 1.0 / m22
+    r1 += stop_torque_elements(q1, dq1, lo1, hi1, det * inv_m22, omega)
+    r2 += stop_torque_elements(q2, dq2, lo2, hi2, det * inv_m11, omega)
     contact1 = 1.0 if (q1 > hi1) | (q1 < lo1) else 0.0
     contact2 = 1.0 if (q2 > hi2) | (q2 < lo2) else 0.0
-    acc1, acc2 = constrained_acceleration_elements(m11, m12, m22, r1, r2, stuck1, stuck2)
+    acc1, acc2 = held_acceleration_elements(
+        m11, m12, m22, r1, r2, stuck1, stuck2, inv_m11, inv_m22
+    )
     return acc1, acc2, contact1, contact2
 
 
