@@ -150,10 +150,35 @@ def lagged_torque_elements(tau0, u, time_constant, rate_limit, t, decay):
     return u - s * band * np.exp(-(t - t_switch) / time_constant)
 
 
+def lag_select_elements(tau0, u, time_constant, rate_limit, t, decay, after):
+    """:func:`lagged_torque_elements`, branch-free, with the ramp's end as a state.
+
+    ``decay = e^(-t/T)``; ``after = e^(-(t - t_s)/T)`` once past the ramp's end ``t_s``, and 0
+    before its first value is known. Returns ``(torque, need)``: ``need`` is 1.0 when ``t`` is
+    the first time past ``t_s``, where ``after`` must be evaluated (``exp``) and the torque
+    recomputed with it; the kernel does that per arm, and every other value here for many arms
+    at once.
+    """
+    d = u - tau0
+    s = 1.0 if d >= 0.0 else -1.0
+    ad = abs(d)
+    band = rate_limit * time_constant
+    ramp = tau0 + s * min(ad, rate_limit * t)
+    t_switch = (ad - band) / rate_limit
+    ramping = (time_constant > 0.0) & (ad > band)
+    past = ramping & (t > t_switch)
+    lagged = (
+        u - s * band * after if past else (tau0 + s * rate_limit * t if ramping else u - d * decay)
+    )
+    tau = (u if rate_limit == np.inf else ramp) if time_constant == 0.0 else lagged
+    return tau, (1.0 if past & (after == 0.0) else 0.0)
+
+
 __all__ = [
     "MAX_DELAY",
     "Actuator",
     "actuator_torque_elements",
     "check_steps",
+    "lag_select_elements",
     "lagged_torque_elements",
 ]

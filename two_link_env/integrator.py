@@ -78,9 +78,7 @@ def plant_acceleration_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5
     r2 += stop_torque_elements(q2, dq2, lo2, hi2, det * inv_m11, omega)
     contact1 = 1.0 if (q1 > hi1) | (q1 < lo1) else 0.0
     contact2 = 1.0 if (q2 > hi2) | (q2 < lo2) else 0.0
-    acc1, acc2 = held_acceleration_elements(
-        m11, m12, m22, r1, r2, stuck1, stuck2, inv_m11, inv_m22
-    )
+    acc1, acc2 = held_acceleration_elements(m11, m12, m22, r1, r2, stuck1, stuck2, inv_m11, inv_m22)
     return acc1, acc2, contact1, contact2
 
 

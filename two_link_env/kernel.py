@@ -49,6 +49,7 @@ import numpy as np
 from two_link_env import _jit, dynamics
 from two_link_env._jit import jit_family
 from two_link_env.actions import action_to_torque_elements
+from two_link_env.actuators import lag_select_elements
 from two_link_env.disturbances import disturbance_term_elements
 from two_link_env.dynamics import (
     rk4_estimated_elements,
@@ -57,7 +58,6 @@ from two_link_env.integrator import (
     PERIOD_ELEMENTS,
     STAGE_ELEMENTS,
     adaptive_period_elements,
-    decayed_torque_elements,
     measure_elements,
     plant_acceleration_elements,
     plant_modes_elements,
@@ -93,6 +93,8 @@ class PlantColumns(NamedTuple):
     time_constant2: int
     rate_limit1: int
     rate_limit2: int
+    lag_factor1: int
+    lag_factor2: int
     tau1: int
     tau2: int
     measured_q1: int
@@ -248,7 +250,14 @@ W_K1: Final = 76
 W_SUB0: Final = 78
 W_DECAY: Final = 82
 W_E1: Final = 84
-SCRATCH_ROWS: Final = 86
+W_G: Final = 86
+W_A0: Final = 92
+W_AT: Final = 94
+W_AR: Final = 96
+W_MT: Final = 98
+W_POST: Final = 100
+W_NEED: Final = 102
+SCRATCH_ROWS: Final = 104
 """Rows of a block's scratch: the state (0-3: before, then after the step), total torque (4-5),
 plant (6-12), commanded and disturbance torques (13-16), time (17), one disturbance-table row
 (18-23), then from ``W_X_OLD``: the state before the step (4), the measurement noise (4), the
@@ -259,8 +268,11 @@ observation reports (4), the joint torques at the step's end (2), the contact fl
 substeps taken (1) and those to start the next period with (1); then the full path's: the
 delayed command (2), the Coulomb levels (2), the torques at a substep's start, middle and end
 (6), the Coulomb torques and stick flags (4), the first stage's ``q̈`` (2), the state at the
-substep's start (4), and per joint the motor lag's ``e^(-t/T)`` and its factor per half
-substep (4)."""
+substep's start (4), per joint the motor lag's ``e^(-t/T)`` and its factor per half
+substep (4), the torques with the Coulomb torques added at the substep's start, middle and
+end (6), and per joint the actuator's torque at the period's start, time constant, rate limit,
+torque limit, ``e^(-(t - t_s)/T)`` past the ramp's end and whether it must be evaluated
+(12)."""
 
 prange = _jit._numba.prange if _jit.HAVE_NUMBA else range
 
@@ -478,43 +490,64 @@ def actuator_args(i, j, plant, w):
     )  # fmt: skip
 
 
-def torque_block(lo, n, plant, w, row, t):
+def torque_block(w, n, row, t, advance):
     """Each arm's joint torques (actuator plus disturbance) at time ``t`` into rows ``row``.
 
-    The motor lag's ``e^(-t/T)`` (rows ``W_DECAY``) is advanced by one factor ``W_E1`` per half
-    substep instead of evaluated anew (one ``exp`` per joint and period).
+    Branch-free over the arms (:func:`~two_link_env.actuators.lag_select_elements`): the motor
+    lag's ``e^(-t/T)`` (rows ``W_DECAY``) and ``e^(-(t - t_s)/T)`` (``W_POST``) are advanced by
+    the factor of a half substep when ``advance``; an arm whose rate-limited ramp ended since the
+    last call gets its ``exp`` evaluated alone. The actuator's torques themselves (limited, no
+    disturbance) are left in rows ``W_TAU``.
+    """
+    need_any = False
+    for j in range(n):
+        for c in range(2):
+            e1 = w[W_E1 + c, j] if advance else 1.0
+            w[W_DECAY + c, j] *= e1
+            w[W_POST + c, j] *= e1
+            tau, need = lag_select_elements(
+                w[W_A0 + c, j], w[W_U + c, j], w[W_AT + c, j], w[W_AR + c, j], t,
+                w[W_DECAY + c, j], w[W_POST + c, j],
+            )  # fmt: skip
+            w[W_NEED + c, j] = need
+            limit = w[W_MT + c, j]
+            w[W_TAU + c, j] = min(max(tau, -limit), limit)
+            need_any |= need != 0.0
+    if need_any:
+        for j in range(n):
+            for c in range(2):
+                if w[W_NEED + c, j] == 0.0:
+                    continue
+                tau0, u, lag, rate = w[W_A0 + c, j], w[W_U + c, j], w[W_AT + c, j], w[W_AR + c, j]
+                d = u - tau0
+                band = rate * lag
+                after = np.exp(-(t - (abs(d) - band) / rate) / lag)
+                w[W_POST + c, j] = after
+                tau = u - (1.0 if d >= 0.0 else -1.0) * band * after
+                limit = w[W_MT + c, j]
+                w[W_TAU + c, j] = min(max(tau, -limit), limit)
+    for c in range(2):
+        for j in range(n):
+            w[row + c, j] = w[W_TAU + c, j] + w[15 + c, j]
+
+
+def start_torques(lo, n, plant, w):
+    """Gather each arm's actuator into the scratch and write its torques at the period's start.
+
+    Rows ``W_TE`` (the torque a first substep starts with), with ``e^(-t/T) = 1`` and no ramp
+    end passed yet.
     """
     for j in range(n):
         i = lo + j
-        w[W_DECAY, j] *= w[W_E1, j]
-        w[W_DECAY + 1, j] *= w[W_E1 + 1, j]
-        w[row, j] = decayed_torque_elements(
-            plant[i, PLANT.tau1], w[W_U, j], plant[i, PLANT.time_constant1],
-            plant[i, PLANT.rate_limit1], plant[i, PLANT.max_torque1], w[15, j], t, w[W_DECAY, j],
-        )  # fmt: skip
-        w[row + 1, j] = decayed_torque_elements(
-            plant[i, PLANT.tau2], w[W_U + 1, j], plant[i, PLANT.time_constant2],
-            plant[i, PLANT.rate_limit2], plant[i, PLANT.max_torque2], w[16, j], t,
-            w[W_DECAY + 1, j],
-        )  # fmt: skip
-
-
-def start_torques(lo, n, plant, w, h):
-    """The torques at a period's start (rows ``W_TE``) and the lag's factors per half substep."""
-    for j in range(n):
-        i = lo + j
         for c in range(2):
-            lag = plant[i, PLANT.time_constant1 + c]
-            w[W_E1 + c, j] = np.exp(-0.5 * h / lag) if lag > 0.0 else 0.0
+            w[W_A0 + c, j] = plant[i, PLANT.tau1 + c]
+            w[W_AT + c, j] = plant[i, PLANT.time_constant1 + c]
+            w[W_AR + c, j] = plant[i, PLANT.rate_limit1 + c]
+            w[W_MT + c, j] = plant[i, PLANT.max_torque1 + c]
+            w[W_E1 + c, j] = plant[i, PLANT.lag_factor1 + c]
             w[W_DECAY + c, j] = 1.0
-        w[W_TE, j] = decayed_torque_elements(
-            plant[i, PLANT.tau1], w[W_U, j], plant[i, PLANT.time_constant1],
-            plant[i, PLANT.rate_limit1], plant[i, PLANT.max_torque1], w[15, j], 0.0, 1.0,
-        )  # fmt: skip
-        w[W_TE + 1, j] = decayed_torque_elements(
-            plant[i, PLANT.tau2], w[W_U + 1, j], plant[i, PLANT.time_constant2],
-            plant[i, PLANT.rate_limit2], plant[i, PLANT.max_torque2], w[16, j], 0.0, 1.0,
-        )  # fmt: skip
+            w[W_POST + c, j] = 0.0
+    torque_block(w, n, W_TE, 0.0, False)
 
 
 def modes_block(n, c, w):
@@ -542,6 +575,41 @@ def modes_block(n, c, w):
         )  # fmt: skip
 
 
+def first_stage_block(w, n, lo1, hi1, lo2, hi2, omega):
+    """Each arm's ``q̈`` at the substep's start (rows ``W_K1``) and its contact flags.
+
+    The torques are the rows ``W_G`` (with the Coulomb torques added).
+    """
+    for j in range(n):
+        acc1, acc2, c1, c2 = plant_acceleration_elements(
+            w[0, j], w[1, j], w[2, j], w[3, j], w[W_G, j], w[W_G + 1, j],
+            w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
+            w[W_STUCK, j], w[W_STUCK + 1, j], lo1, hi1, lo2, hi2, omega,
+        )  # fmt: skip
+        w[W_K1, j], w[W_K1 + 1, j] = acc1, acc2
+        w[W_CONTACT, j] = max(w[W_CONTACT, j], c1)
+        w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], c2)
+
+
+def plant_rk4_block(w, n, lo1, hi1, lo2, hi2, omega, h):
+    """One RK4 substep of the full plant for every arm, modes and torques held.
+
+    The torques are the rows ``W_G``, the Coulomb torques already added: the compiler
+    vectorizes this loop only when it reads them so (adding them here keeps it scalar).
+    """
+    for j in range(n):
+        y = plant_rk4_elements(
+            w[0, j], w[1, j], w[2, j], w[3, j], w[W_K1, j], w[W_K1 + 1, j],
+            w[W_G, j], w[W_G + 1, j], w[W_G + 2, j], w[W_G + 3, j], w[W_G + 4, j],
+            w[W_G + 5, j], w[6, j], w[7, j], w[8, j], w[9, j], w[10, j], w[11, j], w[12, j],
+            w[W_STUCK, j], w[W_STUCK + 1, j], lo1, hi1, lo2, hi2, omega, h,
+        )  # fmt: skip
+        w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
+        w[W_ERR, j] = max(w[W_ERR, j], h / 6.0 * max(abs(y[4] - y[2]), abs(y[5] - y[3])))
+        w[W_CONTACT, j] = max(w[W_CONTACT, j], y[8])
+        w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], y[9])
+
+
 def plant_block(lo, n, k, active, plant, c, dt, substeps, w):
     """The full path with fixed substeps, a substep at a time for all arms of the block.
 
@@ -562,41 +630,27 @@ def plant_block(lo, n, k, active, plant, c, dt, substeps, w):
         w[W_CONTACT, j], w[W_CONTACT + 1, j] = 0.0, 0.0
         w[W_F, j], w[W_F + 1, j] = 0.0, 0.0
         w[W_STUCK, j], w[W_STUCK + 1, j] = 0.0, 0.0
-    start_torques(lo, n, plant, w, h)
+    start_torques(lo, n, plant, w)
     for s in range(substeps):
         t0 = s * h
         for r in range(2):
             for j in range(n):
                 w[W_TS + r, j] = w[W_TE + r, j]  # this substep starts where the last one ended
-        torque_block(lo, n, plant, w, W_TM, t0 + 0.5 * h)
-        torque_block(lo, n, plant, w, W_TE, t0 + h)
+        torque_block(w, n, W_TM, t0 + 0.5 * h, True)
+        torque_block(w, n, W_TE, t0 + h, True)
         for r in range(4):
             for j in range(n):
                 w[W_SUB0 + r, j] = w[r, j]
         if coulomb:
             modes_block(n, c, w)
-        for j in range(n):
-            acc1, acc2, c1, c2 = plant_acceleration_elements(
-                w[0, j], w[1, j], w[2, j], w[3, j], w[W_TS, j] + w[W_F, j],
-                w[W_TS + 1, j] + w[W_F + 1, j], w[6, j], w[7, j], w[8, j], w[9, j], w[10, j],
-                w[11, j], w[12, j], w[W_STUCK, j], w[W_STUCK + 1, j], lo1, hi1, lo2, hi2, omega,
-            )  # fmt: skip
-            w[W_K1, j], w[W_K1 + 1, j] = acc1, acc2
-            w[W_CONTACT, j] = max(w[W_CONTACT, j], c1)
-            w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], c2)
-        for j in range(n):
-            f1, f2 = w[W_F, j], w[W_F + 1, j]
-            y = plant_rk4_elements(
-                w[0, j], w[1, j], w[2, j], w[3, j], w[W_K1, j], w[W_K1 + 1, j],
-                w[W_TS, j] + f1, w[W_TS + 1, j] + f2, w[W_TM, j] + f1, w[W_TM + 1, j] + f2,
-                w[W_TE, j] + f1, w[W_TE + 1, j] + f2, w[6, j], w[7, j], w[8, j], w[9, j],
-                w[10, j], w[11, j], w[12, j], w[W_STUCK, j], w[W_STUCK + 1, j],
-                lo1, hi1, lo2, hi2, omega, h,
-            )  # fmt: skip
-            w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
-            w[W_ERR, j] = max(w[W_ERR, j], h / 6.0 * max(abs(y[4] - y[2]), abs(y[5] - y[3])))
-            w[W_CONTACT, j] = max(w[W_CONTACT, j], y[8])
-            w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], y[9])
+        for r in range(2):  # the stages' torques, with the Coulomb torques
+            for j in range(n):
+                f = w[W_F + r, j]
+                w[W_G + r, j] = w[W_TS + r, j] + f
+                w[W_G + 2 + r, j] = w[W_TM + r, j] + f
+                w[W_G + 4 + r, j] = w[W_TE + r, j] + f
+        first_stage_block(w, n, lo1, hi1, lo2, hi2, omega)
+        plant_rk4_block(w, n, lo1, hi1, lo2, hi2, omega, h)
         if coulomb:
             for j in range(n):
                 i = lo + j
@@ -614,17 +668,7 @@ def plant_block(lo, n, k, active, plant, c, dt, substeps, w):
                 w[0, j], w[1, j], w[2, j], w[3, j] = y[0], y[1], y[2], y[3]
                 w[W_CONTACT, j] = max(w[W_CONTACT, j], y[6])
                 w[W_CONTACT + 1, j] = max(w[W_CONTACT + 1, j], y[7])
-    for j in range(n):  # the actuator's torques at the end (without the disturbance)
-        i = lo + j
-        w[W_TAU, j] = decayed_torque_elements(
-            plant[i, PLANT.tau1], w[W_U, j], plant[i, PLANT.time_constant1],
-            plant[i, PLANT.rate_limit1], plant[i, PLANT.max_torque1], 0.0, dt, w[W_DECAY, j],
-        )  # fmt: skip
-        w[W_TAU + 1, j] = decayed_torque_elements(
-            plant[i, PLANT.tau2], w[W_U + 1, j], plant[i, PLANT.time_constant2],
-            plant[i, PLANT.rate_limit2], plant[i, PLANT.max_torque2], 0.0, dt,
-            w[W_DECAY + 1, j],
-        )  # fmt: skip
+    for j in range(n):  # the actuator's torques at the end stay in rows W_TAU
         w[W_NSUB, j], w[W_NEXT, j] = substeps, substeps
 
 
@@ -661,31 +705,37 @@ def advance_block(lo, n, k, active, plant, history, c, dt, substeps, w):
 def sense_block(lo, n, k, active, plant, history, c, dt, w):
     """The full path's sensor: each active arm's reported measurement, then its sin/cos.
 
-    The measurement (:func:`~two_link_env.integrator.measure_elements`) runs branch-free over
-    the arms (an inactive arm's sensor state is kept); a measurement delay then goes through
-    each arm's ring, as :func:`sense_arm` does at a reset.
+    The arms' sensor state is gathered into the scratch (rows ``W_TS`` hold it here, free
+    after the integration), measured branch-free (:func:`~two_link_env.integrator.measure_elements`,
+    vectorized) and scattered back for the active arms; a measurement delay then goes through each
+    arm's ring, as :func:`sense_arm` does at a reset.
     """
     resolution = c[CONST.resolution]
     difference = c[CONST.difference_velocity] != 0.0
     gain = c[CONST.filter_gain]
     for j in range(n):
         i = lo + j
-        last_q1, last_q2 = plant[i, PLANT.measured_q1], plant[i, PLANT.measured_q2]
-        last_v1, last_v2 = plant[i, PLANT.filtered_dq1], plant[i, PLANT.filtered_dq2]
+        w[W_TS, j], w[W_TS + 1, j] = plant[i, PLANT.measured_q1], plant[i, PLANT.measured_q2]
+        w[W_TS + 2, j], w[W_TS + 3, j] = plant[i, PLANT.filtered_dq1], plant[i, PLANT.filtered_dq2]
+    for j in range(n):
         m1, v1 = measure_elements(
-            w[0, j], w[2, j], w[W_NOISE, j], w[W_NOISE + 2, j], last_q1, last_v1, resolution,
-            difference, gain, dt,
+            w[0, j], w[2, j], w[W_NOISE, j], w[W_NOISE + 2, j], w[W_TS, j], w[W_TS + 2, j],
+            resolution, difference, gain, dt,
         )  # fmt: skip
         m2, v2 = measure_elements(
-            w[1, j], w[3, j], w[W_NOISE + 1, j], w[W_NOISE + 3, j], last_q2, last_v2, resolution,
-            difference, gain, dt,
+            w[1, j], w[3, j], w[W_NOISE + 1, j], w[W_NOISE + 3, j], w[W_TS + 1, j],
+            w[W_TS + 3, j], resolution, difference, gain, dt,
         )  # fmt: skip
-        keep = active[i] != 0
-        plant[i, PLANT.measured_q1] = m1 if keep else last_q1
-        plant[i, PLANT.measured_q2] = m2 if keep else last_q2
-        plant[i, PLANT.filtered_dq1] = v1 if keep else last_v1
-        plant[i, PLANT.filtered_dq2] = v2 if keep else last_v2
         w[W_MEAS, j], w[W_MEAS + 1, j], w[W_MEAS + 2, j], w[W_MEAS + 3, j] = m1, m2, v1, v2
+    for j in range(n):
+        i = lo + j
+        if active[i]:
+            plant[i, PLANT.measured_q1], plant[i, PLANT.measured_q2] = (
+                w[W_MEAS, j],
+                w[W_MEAS + 1, j],
+            )
+            plant[i, PLANT.filtered_dq1] = w[W_MEAS + 2, j]
+            plant[i, PLANT.filtered_dq2] = w[W_MEAS + 3, j]
     slots = int(c[CONST.sensor_delay]) + 1
     if slots > 1:
         for j in range(n):
@@ -867,7 +917,13 @@ _scalar = jit_family(
     reference_sinusoid_elements, reference_elements, observation_elements, over=vars(_elements)
 )
 """The per-arm formulas of the scalar pass (not inlined: inlining costs compile time only)."""
-_stages = jit_family(*dynamics.PLANT_ELEMENTS, *STAGE_ELEMENTS, over=vars(_elements), inline=True)
+_stages = jit_family(
+    *dynamics.PLANT_ELEMENTS,
+    *STAGE_ELEMENTS,
+    lag_select_elements,
+    over=vars(_elements),
+    inline=True,
+)
 """The full path's branch-free formulas, inlined into its loops over arms (which vectorize)."""
 _plant = jit_family(*PERIOD_ELEMENTS, over={**vars(_elements), **vars(_stages)})
 """The full path's per-arm integration (:mod:`two_link_env.integrator`)."""
@@ -888,6 +944,8 @@ _compiled = jit_family(
     torque_block,
     start_torques,
     modes_block,
+    first_stage_block,
+    plant_rk4_block,
     plant_block,
     advance_block,
     sense_block,

@@ -8,6 +8,7 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 from __future__ import annotations
 
 import difflib
+import math
 import time
 import warnings
 from collections.abc import Mapping, Sequence
@@ -521,14 +522,18 @@ def params_info(params: ArmParams) -> dict[str, Any]:
 def plant_row(episode: Episode, config: EnvConfig) -> tuple[float, ...]:
     """An arm's row of the kernel's ``plant`` array at the start of ``episode``.
 
-    The parameters (:data:`~two_link_env.kernel.PLANT_COLUMNS`), then the plant's state at
-    rest: zero joint torque, no sensor history, and the substeps an adaptive run starts with.
+    The parameters (:data:`~two_link_env.kernel.PLANT_COLUMNS`; the motor lag's factor per half
+    substep ``e^(-h/2T)``), then the plant's state at rest: zero joint torque, no sensor
+    history, and the substeps an adaptive run starts with.
     """
     p = episode.params
     state = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(config.fixed_substeps))
+    half_substep = 0.5 * config.dt / config.fixed_substeps
+    lag_factors = tuple(math.exp(-half_substep / lag) if lag > 0.0 else 0.0
+                        for lag in episode.actuator[:2])  # fmt: skip
     return (
         *dynamics.base_parameters(p), *p.friction, *config.max_torque, *p.coulomb,
-        *episode.actuator, *state,
+        *episode.actuator, *lag_factors, *state,
     )  # fmt: skip
 
 
