@@ -501,3 +501,286 @@ def rk4_step(
         a1, a2, a3, a4, a5, b1, b2, dt / substeps, int(substeps),
     )  # fmt: skip
     return np.stack(np.broadcast_arrays(q1, q2, dq1, dq2), -1)
+
+
+# ---------------------------------------------------------------------------------------------
+# Linearization: analytic Jacobians of the continuous dynamics and of the RK4 step.
+# ---------------------------------------------------------------------------------------------
+#
+# A Jacobian row is a 6-tuple of partial derivatives with respect to ``z = (q1, q2, q̇1, q̇2,
+# τ1, τ2)``; the step's Jacobian is four such rows, one per state component. The values (``q̈``,
+# the next state) come out of the same arithmetic as :func:`acceleration_elements` and
+# :func:`rk4_step_elements`, to the bit.
+
+
+def _solve_scaled(m11, m12, m22, r1, r2, inv_det):
+    """``M⁻¹ r`` with ``inv_det = 1 / det M`` given: :func:`mass_solve_elements`'s arithmetic."""
+    return (m22 * r1 - m12 * r2) * inv_det, (m11 * r2 - m12 * r1) * inv_det
+
+
+def acceleration_jacobian_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2):
+    """``(q̈1, q̈2, row1, row2)``: the accelerations and their partial derivatives.
+
+    ``row_i = ∂q̈_i/∂(q1, q2, q̇1, q̇2, τ1, τ2)`` of ``q̈ = M⁻¹ r``, ``r = τ - c - G - b q̇``
+    (no Coulomb friction): differentiating ``M q̈ = r`` gives ``∂q̈/∂z = M⁻¹ (∂r/∂z - (∂M/∂z) q̈)``,
+    where only ``q2`` moves ``M`` (``∂M11/∂q2 = -2h``, ``∂M12/∂q2 = -h``, ``h = a3 sin q2``).
+    ``q̈`` equals :func:`acceleration_elements`'s to the bit.
+    """
+    s1, c1 = sincos(q1)
+    s2, c2 = sincos(q2)
+    s12 = s1 * c2 + c1 * s2
+    c12 = c1 * c2 - s1 * s2
+    m11, m12, m22 = mass_matrix_elements(c2, a1, a2, a3)
+    r1, r2 = smooth_torque_elements(q1, q2, dq1, dq2, tau1, tau2, a3, a4, a5, b1, b2, s1, s2, s12)
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    ddq1, ddq2 = _solve_scaled(m11, m12, m22, r1, r2, inv_det)
+    h = a3 * s2
+    g12 = a5 * c12
+    # columns of ∂r/∂z - (∂M/∂z) q̈
+    j1q1, j2q1 = _solve_scaled(m11, m12, m22, a4 * c1 + g12, g12, inv_det)
+    j1q2, j2q2 = _solve_scaled(
+        m11, m12, m22,
+        a3 * c2 * (2.0 * dq1 * dq2 + dq2 * dq2) + g12 + h * (2.0 * ddq1 + ddq2),
+        g12 - a3 * c2 * dq1 * dq1 + h * ddq1,
+        inv_det,
+    )  # fmt: skip
+    j1v1, j2v1 = _solve_scaled(m11, m12, m22, 2.0 * h * dq2 - b1, -2.0 * h * dq1, inv_det)
+    j1v2, j2v2 = _solve_scaled(m11, m12, m22, 2.0 * h * (dq1 + dq2), -b2, inv_det)
+    n11, n12, n22 = m22 * inv_det, -m12 * inv_det, m11 * inv_det  # M⁻¹: the τ columns
+    return (
+        ddq1,
+        ddq2,
+        (j1q1, j1q2, j1v1, j1v2, n11, n12),
+        (j2q1, j2q2, j2v1, j2v2, n12, n22),
+    )
+
+
+def _row_combination(j, p0, p1, p2, p3):
+    """``Σ_m j[m] p_m + (0, 0, 0, 0, j[4], j[5])``: a row of a Jacobian chained with rows ``p``.
+
+    ``j`` is a row with respect to ``(x, τ)`` and ``p_m`` the rows of ``∂x/∂z`` (the torque
+    passes through unchanged).
+    """
+    j0, j1, j2, j3 = j[0], j[1], j[2], j[3]
+    return (
+        j0 * p0[0] + j1 * p1[0] + j2 * p2[0] + j3 * p3[0],
+        j0 * p0[1] + j1 * p1[1] + j2 * p2[1] + j3 * p3[1],
+        j0 * p0[2] + j1 * p1[2] + j2 * p2[2] + j3 * p3[2],
+        j0 * p0[3] + j1 * p1[3] + j2 * p2[3] + j3 * p3[3],
+        j0 * p0[4] + j1 * p1[4] + j2 * p2[4] + j3 * p3[4] + j[4],
+        j0 * p0[5] + j1 * p1[5] + j2 * p2[5] + j3 * p3[5] + j[5],
+    )
+
+
+def _row_axpy(e, c, d):
+    """``e + c d`` for rows ``e``, ``d`` and a number ``c``."""
+    return (
+        e[0] + c * d[0], e[1] + c * d[1], e[2] + c * d[2],
+        e[3] + c * d[3], e[4] + c * d[4], e[5] + c * d[5],
+    )  # fmt: skip
+
+
+def _row_rk4(e, s, d1, d2, d3, d4):
+    """``e + s (d1 + 2 (d2 + d3) + d4)``: the RK4 update of a row, in the value's order."""
+    return (
+        e[0] + s * (d1[0] + 2.0 * (d2[0] + d3[0]) + d4[0]),
+        e[1] + s * (d1[1] + 2.0 * (d2[1] + d3[1]) + d4[1]),
+        e[2] + s * (d1[2] + 2.0 * (d2[2] + d3[2]) + d4[2]),
+        e[3] + s * (d1[3] + 2.0 * (d2[3] + d3[3]) + d4[3]),
+        e[4] + s * (d1[4] + 2.0 * (d2[4] + d3[4]) + d4[4]),
+        e[5] + s * (d1[5] + 2.0 * (d2[5] + d3[5]) + d4[5]),
+    )
+
+
+_E0: Final = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+_E1: Final = (0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+_E2: Final = (0.0, 0.0, 1.0, 0.0, 0.0, 0.0)
+_E3: Final = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+
+
+def rk4_step_jacobian_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h):
+    """One RK4 step (:func:`rk4_step_elements`, same bits) and its Jacobian.
+
+    Returns ``(q1', q2', q̇1', q̇2', rows)`` with ``rows[i] = ∂x'_i/∂(q1, q2, q̇1, q̇2, τ1, τ2)``:
+    forward-mode differentiation through the four stages. Stage ``k`` is evaluated at
+    ``p_k = x + c_k h k_{k-1}``, so ``∂p_k/∂z = [I 0] + c_k h ∂k_{k-1}/∂z``; the velocity rows
+    of ``∂k_k/∂z`` are those of ``∂p_k/∂z`` and the acceleration rows are
+    :func:`acceleration_jacobian_elements`'s rows chained with ``∂p_k/∂z``.
+    """
+    hh = 0.5 * h
+    a_1, a_2, j1, j2 = acceleration_jacobian_elements(
+        q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2
+    )
+    k1q1, k1q2, k1d1, k1d2 = dq1, dq2, a_1, a_2
+    d1 = (_E2, _E3, _row_combination(j1, _E0, _E1, _E2, _E3),
+          _row_combination(j2, _E0, _E1, _E2, _E3))  # fmt: skip
+    x1, x2, v1, v2 = q1 + hh * k1q1, q2 + hh * k1q2, dq1 + hh * k1d1, dq2 + hh * k1d2
+    p = (_row_axpy(_E0, hh, d1[0]), _row_axpy(_E1, hh, d1[1]),
+         _row_axpy(_E2, hh, d1[2]), _row_axpy(_E3, hh, d1[3]))  # fmt: skip
+    a_1, a_2, j1, j2 = acceleration_jacobian_elements(
+        x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2
+    )
+    k2q1, k2q2, k2d1, k2d2 = v1, v2, a_1, a_2
+    d2 = (p[2], p[3], _row_combination(j1, p[0], p[1], p[2], p[3]),
+          _row_combination(j2, p[0], p[1], p[2], p[3]))  # fmt: skip
+    x1, x2, v1, v2 = q1 + hh * k2q1, q2 + hh * k2q2, dq1 + hh * k2d1, dq2 + hh * k2d2
+    p = (_row_axpy(_E0, hh, d2[0]), _row_axpy(_E1, hh, d2[1]),
+         _row_axpy(_E2, hh, d2[2]), _row_axpy(_E3, hh, d2[3]))  # fmt: skip
+    a_1, a_2, j1, j2 = acceleration_jacobian_elements(
+        x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2
+    )
+    k3q1, k3q2, k3d1, k3d2 = v1, v2, a_1, a_2
+    d3 = (p[2], p[3], _row_combination(j1, p[0], p[1], p[2], p[3]),
+          _row_combination(j2, p[0], p[1], p[2], p[3]))  # fmt: skip
+    x1, x2, v1, v2 = q1 + h * k3q1, q2 + h * k3q2, dq1 + h * k3d1, dq2 + h * k3d2
+    p = (_row_axpy(_E0, h, d3[0]), _row_axpy(_E1, h, d3[1]),
+         _row_axpy(_E2, h, d3[2]), _row_axpy(_E3, h, d3[3]))  # fmt: skip
+    a_1, a_2, j1, j2 = acceleration_jacobian_elements(
+        x1, x2, v1, v2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2
+    )
+    d4 = (p[2], p[3], _row_combination(j1, p[0], p[1], p[2], p[3]),
+          _row_combination(j2, p[0], p[1], p[2], p[3]))  # fmt: skip
+    s = h / 6.0
+    rows = (
+        _row_rk4(_E0, s, d1[0], d2[0], d3[0], d4[0]),
+        _row_rk4(_E1, s, d1[1], d2[1], d3[1], d4[1]),
+        _row_rk4(_E2, s, d1[2], d2[2], d3[2], d4[2]),
+        _row_rk4(_E3, s, d1[3], d2[3], d3[3], d4[3]),
+    )
+    return (
+        q1 + s * (k1q1 + 2.0 * (k2q1 + k3q1) + v1),
+        q2 + s * (k1q2 + 2.0 * (k2q2 + k3q2) + v2),
+        dq1 + s * (k1d1 + 2.0 * (k2d1 + k3d1) + a_1),
+        dq2 + s * (k1d2 + 2.0 * (k2d2 + k3d2) + a_2),
+        rows,
+    )
+
+
+def rk4_substeps_jacobian_elements(q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h, n):
+    """``n`` RK4 steps (:func:`rk4_substeps_elements`, same bits) and their Jacobian.
+
+    The chain rule over the substeps with the torque held: ``∂x_n/∂z = J_n [∂x_{n-1}/∂z; 0 I]``.
+    ``n >= 1``. Returns ``(q1, q2, q̇1, q̇2, rows)`` as :func:`rk4_step_jacobian_elements`.
+    """
+    q1, q2, dq1, dq2, rows = rk4_step_jacobian_elements(
+        q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h
+    )
+    for _ in range(n - 1):
+        q1, q2, dq1, dq2, j = rk4_step_jacobian_elements(
+            q1, q2, dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2, h
+        )
+        p0, p1, p2, p3 = rows
+        rows = (
+            _row_combination(j[0], p0, p1, p2, p3),
+            _row_combination(j[1], p0, p1, p2, p3),
+            _row_combination(j[2], p0, p1, p2, p3),
+            _row_combination(j[3], p0, p1, p2, p3),
+        )
+    return q1, q2, dq1, dq2, rows
+
+
+LINEARIZE_ELEMENTS = (
+    _solve_scaled,
+    acceleration_jacobian_elements,
+    _row_combination,
+    _row_axpy,
+    _row_rk4,
+    rk4_step_jacobian_elements,
+    rk4_substeps_jacobian_elements,
+)
+"""The Jacobian formulas, callees first; they call :data:`STEP_ELEMENTS`, so compile them
+after those (``jit_family(*STEP_ELEMENTS, *LINEARIZE_ELEMENTS)``)."""
+
+
+def _rows_to_matrices(rows, shape: tuple[int, ...]) -> tuple[FloatArray, FloatArray]:
+    """``(A, B)`` of shapes ``(*shape, n, 4)``, ``(*shape, n, 2)`` from ``n`` Jacobian rows."""
+    jac = np.empty((*shape, len(rows), 6))
+    for i, row in enumerate(rows):
+        for k in range(6):
+            jac[..., i, k] = row[k]
+    return jac[..., :4].copy(), jac[..., 4:].copy()
+
+
+def linearize(
+    q: ArrayLike, dq: ArrayLike, tau: ArrayLike, params: ArmParams
+) -> tuple[FloatArray, FloatArray]:
+    """Jacobians ``(A, B) = (∂f/∂x, ∂f/∂τ)`` of the continuous dynamics ``ẋ = f(x, τ)``.
+
+    The state is ``x = (q1, q2, q̇1, q̇2)``, so ``A = [[0, I], [∂q̈/∂q, ∂q̈/∂q̇]]`` and
+    ``B = [[0], [M⁻¹]]``, evaluated analytically (see :func:`acceleration_jacobian_elements`)
+    for rigid links and viscous friction.
+
+    Coulomb friction is nonsmooth. Here it is the torque ``-c sign(q̇)`` of a *moving* joint,
+    constant in ``x`` and ``τ``: it shifts the point at which ``A`` is evaluated (through ``q̈``
+    in ``∂M/∂q q̈``) and adds nothing to the derivatives, which is exact wherever ``q̇_j ≠ 0``.
+    A joint exactly at rest (``q̇_j = 0``) gets no Coulomb torque here (``sign 0 = 0``); its
+    stick-slip set (see :func:`joint_accelerations`) has no derivative and is not linearized.
+
+    Args:
+        q: Joint angles (rad), shape ``(..., 2)``.
+        dq: Joint velocities (rad/s), shape ``(..., 2)``.
+        tau: Joint torque (N·m), shape ``(..., 2)``.
+        params: Arm parameters.
+
+    Returns:
+        ``A`` of shape ``(..., 4, 4)`` and ``B`` of shape ``(..., 4, 2)`` (the broadcast batch
+        shape of the three inputs).
+
+    Raises:
+        ValueError: For a wrong shape.
+        TypeError: If ``params`` is not :class:`~two_link_env.params.ArmParams`.
+    """
+    q, dq, tau = _shaped(q, 2, "q"), _shaped(dq, 2, "dq"), _shaped(tau, 2, "tau")
+    a1, a2, a3, a4, a5 = base_parameters(params)
+    b1, b2 = params.friction
+    cf1, cf2 = params.coulomb
+    shape = np.broadcast_shapes(q.shape[:-1], dq.shape[:-1], tau.shape[:-1])
+    dq1, dq2 = dq[..., 0], dq[..., 1]
+    tau1 = tau[..., 0] - cf1 * np.sign(dq1) if cf1 != 0.0 else tau[..., 0]
+    tau2 = tau[..., 1] - cf2 * np.sign(dq2) if cf2 != 0.0 else tau[..., 1]
+    _, _, row1, row2 = acceleration_jacobian_elements(
+        q[..., 0], q[..., 1], dq1, dq2, tau1, tau2, a1, a2, a3, a4, a5, b1, b2
+    )
+    return _rows_to_matrices((_E2, _E3, row1, row2), shape)
+
+
+def linearize_step(
+    x: ArrayLike, tau: ArrayLike, dt: float, params: ArmParams, substeps: int = 1
+) -> tuple[FloatArray, FloatArray]:
+    """Jacobians ``(A_d, B_d)`` of the discrete step :func:`rk4_step` with respect to ``(x, τ)``.
+
+    ``x_{k+1} = F(x_k, τ_k)`` is ``substeps`` RK4 steps of ``dt / substeps`` with the torque held
+    (the env's zero-order hold); its Jacobians are exact derivatives of that arithmetic (forward
+    mode through every stage, :func:`rk4_substeps_jacobian_elements`), not of the continuous
+    flow. Ready for discrete LQR, iLQR or MPC.
+
+    Args:
+        x: State (rad, rad/s), shape ``(..., 4)``.
+        tau: Torque held over the interval (N·m), shape ``(..., 2)``.
+        dt: Interval (s), > 0.
+        params: Arm parameters (no Coulomb friction, as :func:`rk4_step`).
+        substeps: Number of equal RK4 steps, >= 1.
+
+    Returns:
+        ``A_d`` ``(..., 4, 4)`` and ``B_d`` ``(..., 4, 2)``.
+
+    Raises:
+        ValueError: For ``dt <= 0``, ``substeps < 1``, a wrong shape, or Coulomb friction.
+    """
+    dt = _positive("dt", dt)
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError(f"substeps must be an integer >= 1, got {substeps}")
+    x, tau = _shaped(x, 4, "x"), _shaped(tau, 2, "tau")
+    a1, a2, a3, a4, a5 = base_parameters(params)
+    if params.coulomb != (0.0, 0.0):
+        raise ValueError(
+            "linearize_step differentiates the smooth RK4 step; with Coulomb friction use "
+            f"linearize (the sliding model), got coulomb={params.coulomb}"
+        )
+    b1, b2 = params.friction
+    shape = np.broadcast_shapes(x.shape[:-1], tau.shape[:-1])
+    *_, rows = rk4_substeps_jacobian_elements(
+        x[..., 0], x[..., 1], x[..., 2], x[..., 3], tau[..., 0], tau[..., 1],
+        a1, a2, a3, a4, a5, b1, b2, dt / substeps, int(substeps),
+    )  # fmt: skip
+    return _rows_to_matrices(rows, shape)
