@@ -98,6 +98,9 @@ from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.factory import available, describe, env_config, make, register
 from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
+from baselines.mpc_cost import MPCCost
+from baselines.mpc_ipopt import IPOPT_MPC_GAINS, IpoptMPC, IpoptMPCGains
+from baselines.mpc_offset_free import OFFSET_FREE_MPC_GAINS, OffsetFreeMPC, OffsetFreeMPCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import (
     BOUNDARY_LAYER_RATIO,
@@ -121,7 +124,9 @@ __all__ = [
     "ADAPTIVE_GAINS",
     "BOUNDARY_LAYER_RATIO",
     "CTC_GAINS",
+    "IPOPT_MPC_GAINS",
     "MPC_GAINS",
+    "OFFSET_FREE_MPC_GAINS",
     "PARAMETER_NAMES",
     "PID",
     "SUPER_TWISTING_GAINS",
@@ -135,8 +140,13 @@ __all__ = [
     "ComputedTorque",
     "Controller",
     "DiscreteTimeWarning",
+    "IpoptMPC",
+    "IpoptMPCGains",
+    "MPCCost",
     "MPCGains",
     "ModelPredictiveController",
+    "OffsetFreeMPC",
+    "OffsetFreeMPCGains",
     "PIDGains",
     "SMCGains",
     "SlidingDesign",

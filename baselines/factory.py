@@ -10,6 +10,8 @@ from baselines.adaptive import ADAPTIVE_GAINS, AdaptiveController, AdaptiveGains
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
+from baselines.mpc_ipopt import IPOPT_MPC_GAINS, IpoptMPC, IpoptMPCGains
+from baselines.mpc_offset_free import OFFSET_FREE_MPC_GAINS, OffsetFreeMPC, OffsetFreeMPCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import SlidingModeController, SMCGains
 from baselines.supertwisting import (
@@ -82,6 +84,16 @@ def _mpc(config: EnvConfig, nominal: ArmParams, gains: MPCGains) -> ModelPredict
     )
 
 
+def _mpc_offset_free(
+    config: EnvConfig, nominal: ArmParams, gains: OffsetFreeMPCGains
+) -> OffsetFreeMPC:
+    return OffsetFreeMPC(dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains)
+
+
+def _mpc_ipopt(config: EnvConfig, nominal: ArmParams, gains: IpoptMPCGains) -> IpoptMPC:
+    return IpoptMPC(dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains)
+
+
 _SMC_DEFAULT = SMCGains()  # thesis λ, K; Φ = 2 K dt at the env's dt (see baselines.smc)
 
 REGISTRY: Final[dict[str, _Entry]] = {
@@ -116,8 +128,16 @@ REGISTRY: Final[dict[str, _Entry]] = {
         CTCGains, CTC_GAINS, {}, _ctc,
     ),
     "mpc": _Entry(
-        "nonlinear MPC on the nominal model (CasADi/IPOPT, multiple shooting, hard torque limits)",
+        "nonlinear MPC on the nominal model, batched (control-limited iLQR, hard torque limits)",
         MPCGains, MPC_GAINS, {}, _mpc,
+    ),
+    "mpc-of": _Entry(
+        "offset-free MPC: mpc planning with an observed input disturbance (removes offsets)",
+        OffsetFreeMPCGains, OFFSET_FREE_MPC_GAINS, {}, _mpc_offset_free,
+    ),
+    "mpc-ipopt": _Entry(
+        "the reference nonlinear MPC: the same problem by multiple shooting in CasADi/IPOPT",
+        IpoptMPCGains, IPOPT_MPC_GAINS, {}, _mpc_ipopt,
     ),
     "adaptive": _Entry(
         "Slotine-Li adaptive control, tau = Y a_hat - K_D s, a_hat' = -Gamma Y^T s, projected",

@@ -31,8 +31,8 @@ from two_link_env.dynamics import mass_matrix
 from two_link_env.observation import OBS_DIM
 
 NAMES = baselines.available()
-PARAMS = [  # mpc solves a nonlinear program per step: its runs are in the slow set
-    pytest.param(n, marks=pytest.mark.slow) if n == "mpc" else n for n in NAMES
+PARAMS = [  # mpc-ipopt solves a nonlinear program per step: its runs are in the slow set
+    pytest.param(n, marks=pytest.mark.slow) if n == "mpc-ipopt" else n for n in NAMES
 ]
 
 

@@ -104,9 +104,10 @@ def nominal_runs():
     return _Runs()
 
 
-def _names():  # mpc solves a program per step: its 10 s move is in the slow set
+def _names():  # mpc-ipopt solves a program per step: its 10 s move is in the slow set
     return [
-        pytest.param(n, marks=pytest.mark.slow) if n == "mpc" else n for n in baselines.available()
+        pytest.param(n, marks=pytest.mark.slow) if n == "mpc-ipopt" else n
+        for n in baselines.available()
     ]
 
 

@@ -52,7 +52,7 @@ def sequential(policy_name: str, scenario, episodes: int):
 def policies():
     import baselines
 
-    names = [n for n in baselines.available() if n != "mpc"]  # mpc: its own slow test
+    names = [n for n in baselines.available() if n != "mpc-ipopt"]  # mpc-ipopt: its own slow test
     return [*names, "ppo"]
 
 

@@ -1,6 +1,6 @@
-"""The nonlinear MPC: its CasADi model, constraints, warm start, failures and claims (issue 14).
+"""The reference MPC (``mpc-ipopt``): its CasADi model, constraints, warm start, failures, claims.
 
-MPC solves one optimal control problem per arm and step (a few ms each), so the claim tests run
+IPOPT solves one optimal control problem per arm and step (a few ms each), so the claim tests run
 a few 4 s episodes: every controller compared here settles within 2.1 s on these scenarios
 (measured), so the 3 s runs hold the whole transient and a settled tail. The full scenarios
 (10 episodes of 10 s) are marked slow.
@@ -18,11 +18,11 @@ import pytest
 
 import baselines
 import two_link_env  # noqa: F401  (registers TwoLinkArm-v0)
-from baselines.mpc import (
+from baselines.mpc_ipopt import (
     INSTALL_HINT,
     MEMORY_FIELDS,
-    ModelPredictiveController,
-    MPCGains,
+    IpoptMPC,
+    IpoptMPCGains,
     casadi_forward_dynamics,
     casadi_inverse_dynamics,
 )
@@ -113,22 +113,22 @@ def test_casadi_model_equals_the_env_dynamics_on_random_states():
 )
 def test_settings_are_validated(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        MPCGains(**kwargs)
+        IpoptMPCGains(**kwargs)
 
 
 def test_horizon_shorter_than_one_period_is_rejected():
     env = gym.make("TwoLinkArm-v0", dt=0.02)
     with pytest.raises(ValueError, match=r"horizon must be at least one control period dt=0.02"):
-        baselines.make("mpc", env, horizon=0.01, intervals=1)
-    with pytest.raises(TypeError, match="gains must be MPCGains"):
-        ModelPredictiveController(dt=0.01, max_torque=1.0, nominal=ArmParams(), gains=object())
+        baselines.make("mpc-ipopt", env, horizon=0.01, intervals=1)
+    with pytest.raises(TypeError, match="gains must be IpoptMPCGains"):
+        IpoptMPC(dt=0.01, max_torque=1.0, nominal=ArmParams(), gains=object())
 
 
 def test_missing_casadi_is_a_one_line_install_hint(monkeypatch):
     monkeypatch.setitem(sys.modules, "casadi", None)  # makes `import casadi` fail
     env = gym.make("TwoLinkArm-v0")
     with pytest.raises(ImportError, match=r'pip install "two-link-arm\[mpc\]"') as info:
-        baselines.make("mpc", env)
+        baselines.make("mpc-ipopt", env)
     assert "\n" not in str(info.value)
     assert str(info.value) == INSTALL_HINT
 
@@ -150,7 +150,7 @@ def _start_observation():
 
 def test_plan_respects_the_hard_torque_limit_and_is_stored():
     env, obs = _start_observation()
-    policy = baselines.make("mpc", env)
+    policy = baselines.make("mpc-ipopt", env)
     tau, state = policy.torque(obs), policy._memory[0]
     n = policy.gains.intervals
     plan = state[len(MEMORY_FIELDS) + 4 * (n + 1) :].reshape(n, 2)
@@ -165,11 +165,11 @@ def test_solver_failure_falls_back_to_the_previous_plan_and_is_counted():
     """A solver that cannot converge (1 iteration, tol 1e-14) fails every step; the arm then
     follows the last good plan at the current time and counts the failures; nothing raises."""
     env, obs = _start_observation()
-    good = baselines.make("mpc", env)
+    good = baselines.make("mpc-ipopt", env)
     _, state = good.predict(obs)
     n, h = good.gains.intervals, good.interval
     plan = state[len(MEMORY_FIELDS) + 4 * (n + 1) :].reshape(n, 2)
-    failing = baselines.make("mpc", env, max_iter=1, tol=1e-14)
+    failing = baselines.make("mpc-ipopt", env, max_iter=1, tol=1e-14)
     env.step(good.predict(obs, state=state)[0])  # any next observation
     for age in (1, 2, 3, 4):
         obs, *_ = env.step(np.zeros(2, dtype=np.float32))
@@ -178,14 +178,14 @@ def test_solver_failure_falls_back_to_the_previous_plan_and_is_counted():
         k = int(age * env.unwrapped.dt / h + 1e-9)
         np.testing.assert_allclose(tau, plan[k], err_msg=f"age {age}")
         assert failing.solver_counts(state)["failures"] == age
-    cold = baselines.make("mpc", env, max_iter=1, tol=1e-14)
+    cold = baselines.make("mpc-ipopt", env, max_iter=1, tol=1e-14)
     np.testing.assert_array_equal(cold.torque(obs), 0.0)  # no plan yet: zero torque
     assert cold.solver_counts()["failures"].tolist() == [1.0]
 
 
 def test_reset_and_episode_start_clear_plan_and_counts():
     env, obs = _start_observation()
-    policy = baselines.make("mpc", env)
+    policy = baselines.make("mpc-ipopt", env)
     fresh, _ = policy.predict(obs)
     for _ in range(3):
         _, state = policy.predict(obs)
@@ -207,7 +207,7 @@ def test_thesis_nominal_under_200_nm_succeeds_with_less_iae_than_ctc():
     """thesis-nominal with 200 N·m limits, 3 s: MPC succeeds with no solver failure and its IAE
     is below ctc's on both joints (measured 0.58, 0.35 vs 1.55, 1.54 rad·s)."""
     mpc, policy, state = run_scenario(
-        "thesis-nominal", "mpc", episodes=1, duration=3.0, max_torque=LIMIT
+        "thesis-nominal", "mpc-ipopt", episodes=1, duration=3.0, max_torque=LIMIT
     )
     ctc, _, _ = run_scenario("thesis-nominal", "ctc", episodes=1, duration=3.0, max_torque=LIMIT)
     assert joint(mpc, "success").all()
@@ -222,7 +222,7 @@ def test_random_targets_succeed_with_no_more_iae_than_ctc_per_episode():
     IAE (both joints) is at most ctc's. Joint by joint it does not always hold: in episode 1
     joint 2 barely moves (ctc 0.007 rad·s) and MPC, which moves joint 1 at the torque limit,
     disturbs it more (0.012 rad·s)."""
-    mpc, policy, state = run_scenario("random-targets", "mpc", episodes=2, duration=3.0)
+    mpc, policy, state = run_scenario("random-targets", "mpc-ipopt", episodes=2, duration=3.0)
     ctc, _, _ = run_scenario("random-targets", "ctc", episodes=2, duration=3.0)
     assert joint(mpc, "success").all()
     assert np.all(policy.solver_counts(state)["failures"] == 0)
@@ -234,7 +234,7 @@ def test_random_targets_succeed_with_no_more_iae_than_ctc_per_episode():
 @pytest.mark.slow
 def test_random_targets_full_scenario():
     """All 10 episodes of 10 s: success, no failure, per-episode IAE at most ctc's."""
-    mpc, policy, state = run_scenario("random-targets", "mpc", episodes=10, duration=10.0)
+    mpc, policy, state = run_scenario("random-targets", "mpc-ipopt", episodes=10, duration=10.0)
     ctc, _, _ = run_scenario("random-targets", "ctc", episodes=10, duration=10.0)
     assert joint(mpc, "success").all()
     assert np.all(policy.solver_counts(state)["failures"] == 0)

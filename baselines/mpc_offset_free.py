@@ -1,0 +1,147 @@
+r"""Offset-free nonlinear MPC (``mpc-of``): ``mpc`` with an input-disturbance observer.
+
+A model that is wrong (a heavier payload, friction it does not know) or a constant torque
+acting on the arm leaves plain MPC with a steady-state error: its plan holds the *model* on
+the target, not the arm. The practitioner's remedy (Muske & Badgwell 2002; Pannocchia &
+Rawlings 2003) is to add a disturbance to the model that an observer estimates from what the
+model failed to predict, and to plan with it.
+
+The model here is the nominal arm with a constant torque ``d`` added to the input,
+``x_{k+1} = F(x_k, τ_k + d)``. Every control period the observer compares the measured joint
+velocities with those the model predicted over the last period from the last measurement and
+the torque applied, ``v - v̂``, and updates
+
+.. code-block:: text
+
+    d ← d + L · B_v⁻¹ (v - v̂),    L = 1 - exp(-dt / T_o)
+
+where ``B_v = ∂v̂/∂τ`` is the velocity block of the step's input Jacobian
+(:func:`~two_link_env.dynamics.linearize_step`): ``B_v⁻¹ (v - v̂)`` is the constant torque that
+would have explained the whole prediction error, and ``L`` spreads the correction over the
+observer's time constant ``T_o``. The MPC then plans with ``d`` in the model and in the
+reference torque (``τr = ID(ref) - d``, the command that holds the disturbed model on the
+target).
+
+Why the offset goes: at a steady state the prediction error is zero, so the disturbed model
+holds the arm where it is with the torque applied; the plan from a state at rest off the target
+would move it, so the applied torque would change — hence a steady state with a constant torque
+can only sit on the target. The hard torque limits apply to the command ``τ``; while they bind,
+no controller removes an offset.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Final
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from baselines.base import FloatArray
+from baselines.mpc import ModelPredictiveController, MPCGains
+from two_link_env.dynamics import linearize_step, rk4_step
+from two_link_env.params import ArmParams, _positive
+
+OBSERVER_FIELDS: Final = ("has_previous", "d1", "d2", "q1", "q2", "dq1", "dq2", "tau1", "tau2")
+"""The observer's part of each arm's memory, after the MPC's: the estimate ``d`` (N·m) and the
+previous measurement and torque."""
+
+
+@dataclass(frozen=True, slots=True)
+class OffsetFreeMPCGains(MPCGains):
+    """:class:`~baselines.mpc.MPCGains` and the observer's time constant (validated).
+
+    Attributes:
+        observer_time_constant: ``T_o`` (s), > 0: how fast the disturbance estimate follows
+            the prediction error (``L = 1 - exp(-dt / T_o)`` per control period).
+    """
+
+    observer_time_constant: float = 0.05
+
+    def __post_init__(self) -> None:
+        MPCGains.__post_init__(self)
+        value = _positive("observer_time_constant", self.observer_time_constant)
+        object.__setattr__(self, "observer_time_constant", value)
+
+
+OFFSET_FREE_MPC_GAINS = OffsetFreeMPCGains()
+"""Default settings: ``mpc``'s, and an observer time constant of 50 ms."""
+
+
+class OffsetFreeMPC(ModelPredictiveController):
+    """``mpc`` planning with an estimated input disturbance; see the module docstring.
+
+    Memory per arm: the MPC's (:data:`baselines.mpc.MEMORY_FIELDS`, the plan), then
+    :data:`OBSERVER_FIELDS`. :meth:`disturbance_estimate` reads ``d``.
+    """
+
+    def __init__(
+        self,
+        *,
+        dt: float,
+        max_torque: ArrayLike,
+        nominal: ArmParams,
+        gains: OffsetFreeMPCGains = OFFSET_FREE_MPC_GAINS,
+    ) -> None:
+        """Validate the settings and prepare the solver's arrays.
+
+        Args:
+            dt: Control period (s), > 0.
+            max_torque: Per-joint torque limit (N·m), > 0: the hard bound of the plan.
+            nominal: The controller's model: the plan's and the observer's dynamics.
+            gains: Horizon, weights, iteration budget and observer time constant.
+
+        Raises:
+            TypeError: If ``gains`` is not :class:`OffsetFreeMPCGains`.
+            ValueError: If the horizon is shorter than one control period.
+        """
+        if not isinstance(gains, OffsetFreeMPCGains):
+            raise TypeError(f"gains must be OffsetFreeMPCGains, got {type(gains).__name__}")
+        super().__init__(dt=dt, max_torque=max_torque, nominal=nominal, gains=gains)
+        self._observer_start = self.memory_size
+        self.memory_size = self._observer_start + len(OBSERVER_FIELDS)  # type: ignore[misc]
+        self._gain = 1.0 - math.exp(-self.dt / gains.observer_time_constant)
+        step = self.interval / gains.rk4_steps
+        self._observer_substeps = max(1, math.ceil(self.dt / step - 1e-9))
+        self._smooth = replace(nominal, coulomb=(0.0, 0.0))
+
+    def _model_torque(self, x: FloatArray, memory: FloatArray) -> FloatArray:
+        o = self._observer_start
+        d = memory[:, o + 1 : o + 3]
+        seen = memory[:, o] != 0.0
+        if seen.any():
+            x_prev = memory[seen, o + 3 : o + 7]
+            # the torque the model applies: command, estimate, the moving joints' Coulomb
+            applied = (
+                memory[seen, o + 7 : o + 9]
+                + d[seen]
+                - np.asarray(self.nominal.coulomb) * np.sign(x_prev[:, 2:])
+            )
+            predicted = rk4_step(x_prev, applied, self.dt, self._smooth, self._observer_substeps)
+            _, b = linearize_step(x_prev, applied, self.dt, self._smooth, self._observer_substeps)
+            error = x[seen, 2:] - predicted[:, 2:]
+            correction = np.linalg.solve(b[:, 2:, :], error[..., None])[..., 0]
+            fine = np.all(np.isfinite(correction), axis=1)
+            d[np.flatnonzero(seen)[fine]] += self._gain * correction[fine]
+        return d.copy()
+
+    def _after_solve(self, x: FloatArray, tau: FloatArray, memory: FloatArray) -> None:
+        o = self._observer_start
+        memory[:, o] = 1.0
+        memory[:, o + 3 : o + 7] = x
+        memory[:, o + 7 : o + 9] = tau
+
+    def disturbance_estimate(self, state: ArrayLike | None = None) -> FloatArray:
+        """The observer's estimate ``d`` (N·m), ``(..., 2)``, from ``state`` or the memory.
+
+        Raises:
+            ValueError: Before the first call, or for a state of the wrong size.
+        """
+        memory = self._memory if state is None else np.asarray(state, dtype=np.float64)
+        if memory is None:
+            raise ValueError("no estimate yet: call predict first")
+        if memory.shape[-1] != self.memory_size:
+            raise ValueError(f"state must have shape (..., {self.memory_size}), got {memory.shape}")
+        o = self._observer_start
+        return memory[..., o + 1 : o + 3].copy()
