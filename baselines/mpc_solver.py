@@ -21,8 +21,10 @@ Hessian (the cost is quadratic, so only the dynamics' second derivatives are dro
 each stage's box-constrained QP for the feedforward step exactly (:func:`box_qp`; a 2-D box
 QP's minimum is the unconstrained one or lies on one of four edges), give the clamped inputs no
 feedback, then a forward pass with the feedback ``u = clamp(ū + α k + K (x - x̄))`` for
-``α = 1, ½, ¼, ...`` until the cost decreases. It stops when the predicted decrease is below
-``tol · (1 + J)`` (converged) or after the budget.
+``α = 1, ½, ¼, ...`` until the cost decreases. Where an input of the plan sits on a bound and the
+feedback pushes it against the bound, the clamp cuts the linear prediction and no ``α`` may
+help; the same line search then runs without the feedback (``u = clamp(ū + α k)``). It stops
+when the predicted decrease is below ``tol · (1 + J)`` (converged) or after the budget.
 
 **Bit-for-bit batching.** Every arm runs the same scalar code on its own rows and the scratch
 of one arm never meets another's, so a batch gives each arm exactly the actions it gets alone.

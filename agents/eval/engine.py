@@ -51,7 +51,7 @@ TRAJECTORY_COLUMNS: Final = (
 )  # fmt: skip
 """Columns of a trajectory file, in order (-, s, rad, rad/s, rad, N·m, N·m)."""
 
-EPISODE_COLUMNS: Final = ("episode", "seed", "joint", "diverged", "steps", "return")
+EPISODE_COLUMNS: Final = ("episode", "seed", "joint", "diverged", "steps", "return", "fallbacks")
 """Per-episode columns that precede the metrics in a metrics table."""
 
 TRAJECTORY_CHOICES: Final = ("none", "first", "all")
@@ -136,6 +136,9 @@ class EvalResult:
         metrics: ``{name: (n_episodes, 2)}`` for every name of
             :data:`~two_link_env.metrics.METRIC_NAMES` (joint 1 in column 0). A diverged
             episode never counts as a success.
+        fallbacks: Control steps of each episode on which the policy fell back (an MPC whose
+            solver had no usable plan, see :func:`policy_fallbacks`); 0 for every policy
+            without a fallback.
         max_torque: The torque limit the policy acted under (N·m).
         metric_options: The options the metrics were computed with (bands, tail, ...).
         trajectories: The kept episodes, by episode index (see ``trajectories=`` of
@@ -149,6 +152,7 @@ class EvalResult:
     returns: NDArray[np.float64]
     diverged: NDArray[np.bool_]
     metrics: dict[str, NDArray[Any]]
+    fallbacks: NDArray[np.int64]
     max_torque: tuple[float, float]
     metric_options: dict[str, float] = field(default_factory=dict)
     trajectories: dict[int, Trajectory] = field(default_factory=dict)
@@ -200,7 +204,10 @@ class EvalResult:
         out = []
         for i in range(self.episodes):
             head = [i, int(self.seeds[i])]
-            tail = [bool(self.diverged[i]), int(self.steps[i]), float(self.returns[i])]
+            tail = [
+                bool(self.diverged[i]), int(self.steps[i]), float(self.returns[i]),
+                int(self.fallbacks[i]),
+            ]  # fmt: skip
             for j in range(2):
                 out.append([*head, j + 1, *tail, *(c[i, j].item() for c in columns)])
         return out
@@ -246,6 +253,20 @@ def _build_policy(policy: PolicySpec, env: Any, scenario: Scenario) -> tuple[Any
     )
 
 
+def policy_fallbacks(policy: Any, state: Any, n_arms: int) -> NDArray[np.int64]:
+    """Fallbacks so far of each arm, from a policy's ``solver_counts(state)["fallbacks"]``.
+
+    A policy (or the policy a :class:`~agents.eval.policies.TorqueRescaled` wraps) that has no
+    ``solver_counts`` never falls back: zeros.
+    """
+    inner = getattr(policy, "policy", policy)
+    counts = getattr(inner, "solver_counts", None)
+    if counts is None or state is None:
+        return np.zeros(n_arms, dtype=np.int64)
+    values = np.asarray(counts(state).get("fallbacks", np.zeros(n_arms)))
+    return values.reshape(n_arms).astype(np.int64)
+
+
 def _check_mode(trajectories: str) -> None:
     if trajectories not in TRAJECTORY_CHOICES:
         raise ValueError(
@@ -279,6 +300,7 @@ class _Block:
     steps: NDArray[np.int64]
     returns: NDArray[np.float64]
     diverged: NDArray[np.bool_]
+    fallbacks: NDArray[np.int64]
     trajectories: dict[int, Trajectory]
 
 
@@ -316,6 +338,7 @@ def _run_block(
     zero = np.zeros((n_arms, 2), dtype=np.float32)
     any_dead = False
     states = None
+    fallbacks = np.zeros(n_arms, dtype=np.int64)
     for k in range(steps):
         c = k % chunk
         q, qd = info["q"], info["qd"]
@@ -342,6 +365,7 @@ def _run_block(
         if terminated.any():
             ended = terminated & alive
             length[ended] = k + 1
+            fallbacks[ended] = policy_fallbacks(policy, state, n_arms)[ended]
             alive &= ~terminated
             any_dead = True
         if c == chunk - 1 or k == steps - 1:
@@ -349,6 +373,7 @@ def _run_block(
             e_rows[:, :, k0 : k + 1] = e_buf[: c + 1].transpose(2, 1, 0)
             tau_rows[:, :, k0 : k + 1] = tau_buf[: c + 1].transpose(2, 1, 0)
     diverged = ~alive  # also an arm that diverged on its very last step
+    fallbacks[alive] = policy_fallbacks(policy, state, n_arms)[alive]
     t = np.arange(steps) * venv.config.dt
     kept = {}
     for j, i in enumerate(keep):
@@ -359,7 +384,7 @@ def _run_block(
             int(seeds[i]), plants[i], float(returns[i]), bool(diverged[i]),
             None if states is None else states[:n, j].copy(),
         )  # fmt: skip
-    return _Block(e_rows, tau_rows, length, returns, diverged, kept)
+    return _Block(e_rows, tau_rows, length, returns, diverged, fallbacks, kept)
 
 
 def _block_metrics(
@@ -565,6 +590,7 @@ class _Collector:
         self.steps = np.zeros(n, dtype=np.int64)
         self.returns = np.zeros(n)
         self.diverged = np.zeros(n, dtype=bool)
+        self.fallbacks = np.zeros(n, dtype=np.int64)
         self.metrics = {
             name: np.zeros((n, 2), dtype=bool if name in _BOOLEAN else np.float64)
             for name in METRIC_NAMES
@@ -575,13 +601,15 @@ class _Collector:
         self.steps[i] = block.steps[k]
         self.returns[i] = block.returns[k]
         self.diverged[i] = block.diverged[k]
+        self.fallbacks[i] = block.fallbacks[k]
         for name in METRIC_NAMES:
             self.metrics[name][i] = metrics[name][k]
 
     def result(self, name: str, limit: tuple[float, float], options: dict) -> EvalResult:
         return EvalResult(
             name, self.scenario, self.seeds, self.steps, self.returns, self.diverged,
-            self.metrics, limit, dict(options), dict(sorted(self.trajectories.items())),
+            self.metrics, self.fallbacks, limit, dict(options),
+            dict(sorted(self.trajectories.items())),
         )  # fmt: skip
 
 
@@ -696,7 +724,8 @@ def merge_results(parts: Sequence[EvalResult], scenario: Scenario) -> EvalResult
         np.concatenate([p.returns for p in parts]),
         np.concatenate([p.diverged for p in parts]),
         {name: np.concatenate([p.metrics[name] for p in parts]) for name in first.metrics},
-        first.max_torque, dict(first.metric_options), dict(sorted(trajectories.items())),
+        np.concatenate([p.fallbacks for p in parts]), first.max_torque,
+        dict(first.metric_options), dict(sorted(trajectories.items())),
     )  # fmt: skip
 
 

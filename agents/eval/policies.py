@@ -80,9 +80,10 @@ def baseline_names() -> list[str]:
     return list(baselines.available())
 
 
-NOT_BY_DEFAULT: Final = ("mpc",)
-"""Policies ``compare`` leaves out unless named: ``mpc`` solves a nonlinear program per arm and
-step (about 6-14 ms each here), minutes for the default comparison's thousands of episodes."""
+NOT_BY_DEFAULT: Final = ("mpc-ipopt",)
+"""Policies ``compare`` leaves out unless named: ``mpc-ipopt``, the reference MPC, runs IPOPT
+per arm and step (about 6-14 ms each here), minutes for the default comparison's thousands of
+episodes; the batched ``mpc`` and ``mpc-of`` solve the same problem in microseconds."""
 
 
 def available() -> list[str]:

@@ -57,7 +57,8 @@ def summarize(result: EvalResult) -> dict[str, Any]:
     """The aggregate view of one policy on one scenario (plain data, JSON-ready).
 
     Returns:
-        ``policy``, ``scenario``, ``episodes``, ``diverged``, ``max_torque`` (the limit the policy
+        ``policy``, ``scenario``, ``episodes``, ``diverged``, ``fallbacks`` (control steps on
+        which the policy fell back, summed over the episodes), ``max_torque`` (the limit the policy
         acted under), ``peak_torque`` (largest ``|τ|`` over episodes and joints), ``success``
         (rate with its Wilson interval and the count), and for each episode score its
         ``mean`` and ``median`` with bootstrap intervals, plus the ``per_joint`` view and how the
@@ -79,6 +80,7 @@ def summarize(result: EvalResult) -> dict[str, Any]:
         "episodes": n,
         "first_seed": int(result.seeds[0]),
         "diverged": int(np.sum(result.diverged)),
+        "fallbacks": int(np.sum(result.fallbacks)),
         "max_torque": list(result.max_torque),
         "peak_torque": float(np.max(result.metrics["peak_torque"])),
         "success": {"count": k, **wilson(k, n).to_dict()},
