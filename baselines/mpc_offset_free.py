@@ -15,8 +15,9 @@ the torque applied, ``v - v̂``, and updates
 
     d ← d + L · B_v⁻¹ (v - v̂),    L = 1 - exp(-dt / T_o)
 
-where ``B_v = ∂v̂/∂τ`` is the velocity block of the step's input Jacobian
-(:func:`~two_link_env.dynamics.linearize_step`): ``B_v⁻¹ (v - v̂)`` is the constant torque that
+where ``B_v = ∂v̂/∂τ`` is the velocity block of the step's input Jacobian (the element
+functions of :func:`~two_link_env.dynamics.linearize_step`, compiled in
+:func:`baselines.mpc_solver.update_disturbances`): ``B_v⁻¹ (v - v̂)`` is the constant torque that
 would have explained the whole prediction error, and ``L`` spreads the correction over the
 observer's time constant ``T_o``. The MPC then plans with ``d`` in the model and in the
 reference torque (``τr = ID(ref) - d``, the command that holds the disturbed model on the
@@ -27,12 +28,21 @@ holds the arm where it is with the torque applied; the plan from a state at rest
 would move it, so the applied torque would change — hence a steady state with a constant torque
 can only sit on the target. The hard torque limits apply to the command ``τ``; while they bind,
 no controller removes an offset.
+
+The observer's speed is a robustness choice. A model error that is not a constant torque makes
+``d`` follow the motion: with the plant ten times heavier than the model (``thesis-heavy``) the
+estimate cancels about 90 % of every command, a step later, and a fast observer turns that into
+an oscillation. Measured on the default comparison's scenarios (one episode of the thesis
+scenarios, 50 of the random ones): ``T_o = 0.05 s`` fails ``thesis-heavy`` with a torque
+variation of 2·10⁴ N·m/s, ``T_o = 0.5 s`` (the default) settles it (IAE 3.9 rad·s against
+plain ``mpc``'s 5.8, which does not settle) at the price of 2-3 % more IAE on ``random-masses``
+and ``random-disturbance`` and a slower removal of offsets (seconds, not tenths).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
@@ -40,7 +50,7 @@ from numpy.typing import ArrayLike
 
 from baselines.base import FloatArray
 from baselines.mpc import ModelPredictiveController, MPCGains
-from two_link_env.dynamics import linearize_step, rk4_step
+from baselines.mpc_solver import update_disturbances_compiled
 from two_link_env.params import ArmParams, _positive
 
 OBSERVER_FIELDS: Final = ("has_previous", "d1", "d2", "q1", "q2", "dq1", "dq2", "tau1", "tau2")
@@ -57,7 +67,7 @@ class OffsetFreeMPCGains(MPCGains):
             the prediction error (``L = 1 - exp(-dt / T_o)`` per control period).
     """
 
-    observer_time_constant: float = 0.05
+    observer_time_constant: float = 0.5
 
     def __post_init__(self) -> None:
         MPCGains.__post_init__(self)
@@ -66,7 +76,8 @@ class OffsetFreeMPCGains(MPCGains):
 
 
 OFFSET_FREE_MPC_GAINS = OffsetFreeMPCGains()
-"""Default settings: ``mpc``'s, and an observer time constant of 50 ms."""
+"""Default settings: ``mpc``'s, and an observer time constant of 0.5 s (see the module docstring
+for why not faster)."""
 
 
 class OffsetFreeMPC(ModelPredictiveController):
@@ -104,27 +115,13 @@ class OffsetFreeMPC(ModelPredictiveController):
         self._gain = 1.0 - math.exp(-self.dt / gains.observer_time_constant)
         step = self.interval / gains.rk4_steps
         self._observer_substeps = max(1, math.ceil(self.dt / step - 1e-9))
-        self._smooth = replace(nominal, coulomb=(0.0, 0.0))
 
     def _model_torque(self, x: FloatArray, memory: FloatArray) -> FloatArray:
         o = self._observer_start
-        d = memory[:, o + 1 : o + 3]
-        seen = memory[:, o] != 0.0
-        if seen.any():
-            x_prev = memory[seen, o + 3 : o + 7]
-            # the torque the model applies: command, estimate, the moving joints' Coulomb
-            applied = (
-                memory[seen, o + 7 : o + 9]
-                + d[seen]
-                - np.asarray(self.nominal.coulomb) * np.sign(x_prev[:, 2:])
-            )
-            predicted = rk4_step(x_prev, applied, self.dt, self._smooth, self._observer_substeps)
-            _, b = linearize_step(x_prev, applied, self.dt, self._smooth, self._observer_substeps)
-            error = x[seen, 2:] - predicted[:, 2:]
-            correction = np.linalg.solve(b[:, 2:, :], error[..., None])[..., 0]
-            fine = np.all(np.isfinite(correction), axis=1)
-            d[np.flatnonzero(seen)[fine]] += self._gain * correction[fine]
-        return d.copy()
+        update_disturbances_compiled(
+            memory, o, x, self._model, self.dt, self._observer_substeps, self._gain
+        )
+        return memory[:, o + 1 : o + 3].copy()
 
     def _after_solve(self, x: FloatArray, tau: FloatArray, memory: FloatArray) -> None:
         o = self._observer_start

@@ -419,6 +419,36 @@ def solve_arms(x0s, refs, dists, plans, has_plan, model, h, n, w, r, wt, lo, hi,
         tau[i, 0], tau[i, 1] = t1, t2
 
 
+def update_disturbances(memory, start, x, model, dt, n, gain):
+    """The input-disturbance observer of offset-free MPC, for every arm (rows of ``memory``).
+
+    ``memory[i, start:]`` holds ``(has_previous, d1, d2, x_prev (4), u_prev (2))``. Where there
+    is a previous step: predict the velocity over it, ``v̂ = F_dt(x_prev, u_prev + d)`` (``n``
+    RK4 steps of ``dt / n`` with the model's Coulomb torque as in :func:`model_torque`), and
+    move ``d`` by ``gain · B_v⁻¹ (v - v̂)`` with ``B_v = ∂v̂/∂u`` (from the same step's Jacobian).
+    A non-finite correction leaves ``d`` as it is.
+    """
+    for i in range(x.shape[0]):
+        if memory[i, start] == 0.0:
+            continue
+        o = start + 3
+        d1, d2 = memory[i, start + 1], memory[i, start + 2]
+        t1, t2 = model_torque(memory[i, o + 4], memory[i, o + 5], memory[i, o + 2],
+                              memory[i, o + 3], d1, d2, model[7], model[8])  # fmt: skip
+        _, _, v1, v2, rows = rk4_substeps_jacobian_elements(
+            memory[i, o], memory[i, o + 1], memory[i, o + 2], memory[i, o + 3], t1, t2,
+            model[0], model[1], model[2], model[3], model[4], model[5], model[6], dt / n, n,
+        )  # fmt: skip
+        b11, b12, b21, b22 = rows[2][4], rows[2][5], rows[3][4], rows[3][5]
+        e1, e2 = x[i, 2] - v1, x[i, 3] - v2
+        det = b11 * b22 - b12 * b21
+        c1 = (b22 * e1 - b12 * e2) / det
+        c2 = (b11 * e2 - b21 * e1) / det
+        if np.isfinite(c1) and np.isfinite(c2):
+            memory[i, start + 1] = d1 + gain * c1
+            memory[i, start + 2] = d2 + gain * c2
+
+
 SOLVER_FUNCTIONS: Final = (
     model_torque,
     interval_next,
@@ -434,6 +464,7 @@ SOLVER_FUNCTIONS: Final = (
     make_work,
     shift_plan,
     solve_arms,
+    update_disturbances,
 )
 """The solver, callees first (compiled over the model's element functions)."""
 
@@ -446,3 +477,5 @@ _elements = jit_family(
 _solver = jit_family(*SOLVER_FUNCTIONS, over=vars(_elements))
 solve_arms_compiled = _solver.solve_arms
 """:func:`solve_arms` compiled (interpreted without Numba)."""
+update_disturbances_compiled = _solver.update_disturbances
+""":func:`update_disturbances` compiled."""

@@ -313,7 +313,7 @@ def test_fallbacks_are_counted_per_episode_by_the_engine():
 # -- offset-free MPC -----------------------------------------------------------------------------
 
 
-def settle(name, *, seconds=6.0, **env_kwargs):
+def settle(name, *, seconds=8.0, **env_kwargs):
     """The final tracking error and its largest value over the last second (rad)."""
     env = gym.make("TwoLinkArm-v0", max_torque=LIMIT, **env_kwargs)
     policy = baselines.make(name, env, nominal=ArmParams())
@@ -335,10 +335,9 @@ def settle(name, *, seconds=6.0, **env_kwargs):
     ],
 )
 def test_offset_free_mpc_removes_the_offset_that_mpc_keeps(plant):
-    """Thesis move, model at the nominal 1 kg arm: under a constant torque switched on at 1 s or
-    a payload twice the model's, mpc settles off the target (> 1 mrad on some joint; measured
-    5-18 mrad) while mpc-of's error over the last second stays under 1e-5 rad (measured 4e-7,
-    the float32 observation's resolution)."""
+    """Thesis move, model at the nominal 1 kg arm, 8 s: under a constant torque switched on at
+    1 s or a payload twice the model's, mpc settles off the target (> 1 mrad on some joint;
+    measured 5-18 mrad) while mpc-of's error over the last second stays under 1e-5 rad."""
     mpc_tail, _ = settle("mpc", **plant)
     of_tail, policy = settle("mpc-of", **plant)
     assert mpc_tail.max() > 1e-3, mpc_tail
