@@ -78,16 +78,20 @@ def _super_twisting(
     )
 
 
-def _mpc(config: EnvConfig, nominal: ArmParams, gains: MPCGains) -> ModelPredictiveController:
+def _mpc(
+    config: EnvConfig, nominal: ArmParams, gains: MPCGains, delay: int
+) -> ModelPredictiveController:
     return ModelPredictiveController(
-        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains, delay=delay
     )
 
 
 def _mpc_offset_free(
-    config: EnvConfig, nominal: ArmParams, gains: OffsetFreeMPCGains
+    config: EnvConfig, nominal: ArmParams, gains: OffsetFreeMPCGains, delay: int
 ) -> OffsetFreeMPC:
-    return OffsetFreeMPC(dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains)
+    return OffsetFreeMPC(
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains, delay=delay
+    )
 
 
 def _mpc_ipopt(config: EnvConfig, nominal: ArmParams, gains: IpoptMPCGains) -> IpoptMPC:
@@ -129,11 +133,11 @@ REGISTRY: Final[dict[str, _Entry]] = {
     ),
     "mpc": _Entry(
         "nonlinear MPC on the nominal model, batched (control-limited iLQR, hard torque limits)",
-        MPCGains, MPC_GAINS, {}, _mpc,
+        MPCGains, MPC_GAINS, {"delay": 0}, _mpc,
     ),
     "mpc-of": _Entry(
         "offset-free MPC: mpc planning with an observed input disturbance (removes offsets)",
-        OffsetFreeMPCGains, OFFSET_FREE_MPC_GAINS, {}, _mpc_offset_free,
+        OffsetFreeMPCGains, OFFSET_FREE_MPC_GAINS, {"delay": 0}, _mpc_offset_free,
     ),
     "mpc-ipopt": _Entry(
         "the reference nonlinear MPC: the same problem by multiple shooting in CasADi/IPOPT",

@@ -30,11 +30,25 @@ current time; at a cold start the reference's holding torque, clipped) and keeps
 fallback is counted in the arm's memory (``fallbacks``, read by :meth:`solver_counts`; the
 evaluation engine reports it per episode). The torque is always finite and within the limits.
 
-Memory per arm (the policy's ``state``): :data:`MEMORY_FIELDS`, then the plan ``N × 2``.
+Transport delay
+---------------
+
+A command that reaches the joints ``delay`` control periods after it is sent (a known transport
+delay) is planned for the state the arm will be in then: the controller keeps the commands it
+has sent but the joints have not yet received, predicts the arm's state through them with its
+nominal model from the measurement, and plans from that state and the reference at that time.
+An episode starts with no command in flight (the joints get zero torque until the first one
+arrives). A first-order actuator lag ``T τ̇ = τ_cmd - τ`` is the next step of the same design:
+the joint torques join the state (``x = (q, q̇, τ)``), the interval's RK4 sees the torque's
+exact exponential at its stages, and the command is the bounded input.
+
+Memory per arm (the policy's ``state``): :data:`MEMORY_FIELDS`, then the plan ``N × 2``, then
+the commands in flight ``delay × 2`` (oldest first).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar, Final
 
@@ -43,7 +57,12 @@ from numpy.typing import ArrayLike
 
 from baselines.base import Controller, FloatArray
 from baselines.mpc_cost import MPCCost, positive_int
-from baselines.mpc_solver import MODEL_SIZE, STATUS_FALLBACK, solve_arms_compiled
+from baselines.mpc_solver import (
+    MODEL_SIZE,
+    STATUS_FALLBACK,
+    predict_through_delay_compiled,
+    solve_arms_compiled,
+)
 from two_link_env.dynamics import base_parameters
 from two_link_env.params import ArmParams, _positive
 
@@ -106,6 +125,7 @@ class ModelPredictiveController(Controller):
         max_torque: ArrayLike,
         nominal: ArmParams,
         gains: MPCGains = MPC_GAINS,
+        delay: int = 0,
     ) -> None:
         """Validate the settings and prepare the solver's arrays.
 
@@ -114,22 +134,30 @@ class ModelPredictiveController(Controller):
             max_torque: Per-joint torque limit (N·m), > 0: the hard bound of the plan.
             nominal: The controller's model: the plan's dynamics.
             gains: Horizon, weights and iteration budget.
+            delay: Known transport delay between a command and the joint, in whole control
+                periods, >= 0 (see "Transport delay" in the module docstring).
 
         Raises:
             TypeError: If ``gains`` is not :class:`MPCGains`.
-            ValueError: If the horizon is shorter than one control period.
+            ValueError: If the horizon is shorter than one control period, or ``delay`` is not
+                an int >= 0.
         """
         super().__init__(dt=dt, max_torque=max_torque, nominal=nominal)
         if not isinstance(gains, MPCGains):
             raise TypeError(f"gains must be MPCGains, got {type(gains).__name__}")
         gains.check_period(self.dt)
         self.gains = gains
+        self.delay = positive_int("delay", delay, 0)
         self.interval = gains.interval
         self._model = model_row(nominal)
         self._weights = np.array([*gains.position_weight, *gains.velocity_weight])
         self._torque_weights = np.array(gains.torque_weight)
         self._plan_start = len(MEMORY_FIELDS)
-        self.memory_size = self._plan_start + 2 * gains.intervals  # type: ignore[misc]
+        self._pending_start = self._plan_start + 2 * gains.intervals
+        self.memory_size = self._pending_start + 2 * self.delay  # type: ignore[misc]
+        step = self.interval / gains.rk4_steps
+        self._period_substeps = max(1, math.ceil(self.dt / step - 1e-9))
+        """RK4 steps per control period when the model predicts over one (at most ``h``'s)."""
 
     # -- what a subclass changes ---------------------------------------------------------------
 
@@ -142,8 +170,12 @@ class ModelPredictiveController(Controller):
         del memory
         return np.zeros((x.shape[0], 2))
 
-    def _after_solve(self, x: FloatArray, tau: FloatArray, memory: FloatArray) -> None:
-        """Called with the measured states and the torques to apply (nothing here)."""
+    def _after_solve(self, x: FloatArray, applied: FloatArray, memory: FloatArray) -> None:
+        """Called after the solve with the measured states and the joints' coming torques.
+
+        ``applied`` is what the joints get over the coming period: the command sent now, or with
+        a delay the one sent ``delay`` periods ago. Nothing here.
+        """
 
     # -- the law -------------------------------------------------------------------------------
 
@@ -153,25 +185,37 @@ class ModelPredictiveController(Controller):
         x0 = np.ascontiguousarray(np.concatenate([obs["q"], obs["dq"]], axis=1))
         refs = np.ascontiguousarray(np.concatenate([obs["qd"], obs["dqd"], obs["ddqd"]], axis=1))
         dist = np.ascontiguousarray(self._model_torque(x0, memory), dtype=np.float64)
-        end = self._plan_start + 2 * n
-        plans = memory[:, self._plan_start : end].reshape(rows, n, 2).copy()
+        queue_end = self._pending_start + 2 * self.delay
+        pending = memory[:, self._pending_start : queue_end].reshape(rows, self.delay, 2).copy()
+        start = x0
+        if self.delay:
+            start = np.empty_like(x0)
+            predict_through_delay_compiled(
+                x0, pending, dist, self._model, self.dt, self._period_substeps, start
+            )
+        plans = memory[:, self._plan_start : self._pending_start].reshape(rows, n, 2).copy()
         has_plan = memory[:, 0].copy()
         tau = np.empty((rows, 2))
         status = np.empty(rows, dtype=np.int64)
         iters = np.empty(rows, dtype=np.int64)
         g = self.gains
         solve_arms_compiled(
-            x0, refs, dist, plans, has_plan, self._model, self.interval, g.rk4_steps,
-            self._weights, self._torque_weights, g.terminal_weight, -self._max_torque,
-            self._max_torque, self.dt / self.interval, g.iterations, g.cold_iterations,
-            g.line_search, g.tol, tau, status, iters,
+            start, refs, self.delay * self.dt, dist, plans, has_plan, self._model, self.interval,
+            g.rk4_steps, self._weights, self._torque_weights, g.terminal_weight,
+            -self._max_torque, self._max_torque, self.dt / self.interval, g.iterations,
+            g.cold_iterations, g.line_search, g.tol, tau, status, iters,
         )  # fmt: skip
-        memory[:, self._plan_start : end] = plans.reshape(rows, 2 * n)
+        memory[:, self._plan_start : self._pending_start] = plans.reshape(rows, 2 * n)
         memory[:, 0] = has_plan
         memory[:, 1] += 1.0
         memory[:, 2] += status == STATUS_FALLBACK
         memory[:, 3] += iters
-        self._after_solve(x0, tau, memory)
+        applied = tau
+        if self.delay:  # the oldest command reaches the joint now; the new one joins the queue
+            applied = pending[:, 0].copy()
+            queue = np.concatenate([pending[:, 1:], tau[:, None]], axis=1)
+            memory[:, self._pending_start : queue_end] = queue.reshape(rows, 2 * self.delay)
+        self._after_solve(x0, applied, memory)
         return tau, memory
 
     # -- memory --------------------------------------------------------------------------------
@@ -203,7 +247,7 @@ class ModelPredictiveController(Controller):
         if memory is None:
             raise ValueError("no plan yet: call predict first")
         n = self.gains.intervals
-        plans = memory[..., self._plan_start : self._plan_start + 2 * n]
+        plans = memory[..., self._plan_start : self._pending_start]
         return plans.reshape(*plans.shape[:-1], n, 2).copy()
 
     def __repr__(self) -> str:

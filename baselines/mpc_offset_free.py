@@ -94,6 +94,7 @@ class OffsetFreeMPC(ModelPredictiveController):
         max_torque: ArrayLike,
         nominal: ArmParams,
         gains: OffsetFreeMPCGains = OFFSET_FREE_MPC_GAINS,
+        delay: int = 0,
     ) -> None:
         """Validate the settings and prepare the solver's arrays.
 
@@ -102,6 +103,9 @@ class OffsetFreeMPC(ModelPredictiveController):
             max_torque: Per-joint torque limit (N·m), > 0: the hard bound of the plan.
             nominal: The controller's model: the plan's and the observer's dynamics.
             gains: Horizon, weights, iteration budget and observer time constant.
+            delay: Known transport delay in control periods, >= 0 (as for ``mpc``; the
+                observer then compares with the prediction under the command that reached the
+                joints).
 
         Raises:
             TypeError: If ``gains`` is not :class:`OffsetFreeMPCGains`.
@@ -109,25 +113,23 @@ class OffsetFreeMPC(ModelPredictiveController):
         """
         if not isinstance(gains, OffsetFreeMPCGains):
             raise TypeError(f"gains must be OffsetFreeMPCGains, got {type(gains).__name__}")
-        super().__init__(dt=dt, max_torque=max_torque, nominal=nominal, gains=gains)
+        super().__init__(dt=dt, max_torque=max_torque, nominal=nominal, gains=gains, delay=delay)
         self._observer_start = self.memory_size
         self.memory_size = self._observer_start + len(OBSERVER_FIELDS)  # type: ignore[misc]
         self._gain = 1.0 - math.exp(-self.dt / gains.observer_time_constant)
-        step = self.interval / gains.rk4_steps
-        self._observer_substeps = max(1, math.ceil(self.dt / step - 1e-9))
 
     def _model_torque(self, x: FloatArray, memory: FloatArray) -> FloatArray:
         o = self._observer_start
         update_disturbances_compiled(
-            memory, o, x, self._model, self.dt, self._observer_substeps, self._gain
+            memory, o, x, self._model, self.dt, self._period_substeps, self._gain
         )
         return memory[:, o + 1 : o + 3].copy()
 
-    def _after_solve(self, x: FloatArray, tau: FloatArray, memory: FloatArray) -> None:
+    def _after_solve(self, x: FloatArray, applied: FloatArray, memory: FloatArray) -> None:
         o = self._observer_start
         memory[:, o] = 1.0
         memory[:, o + 3 : o + 7] = x
-        memory[:, o + 7 : o + 9] = tau
+        memory[:, o + 7 : o + 9] = applied
 
     def disturbance_estimate(self, state: ArrayLike | None = None) -> FloatArray:
         """The observer's estimate ``d`` (N·m), ``(..., 2)``, from ``state`` or the memory.

@@ -360,13 +360,14 @@ def shift_plan(us, shift, out):
             out[k, 1] = us[j, 1] + (us[j + 1, 1] - us[j, 1]) * f
 
 
-def solve_arms(x0s, refs, dists, plans, has_plan, model, h, n, w, r, wt, lo, hi, shift,
+def solve_arms(x0s, refs, t0, dists, plans, has_plan, model, h, n, w, r, wt, lo, hi, shift,
                iterations, cold_iterations, line_search, tol, tau, status, iters):  # fmt: skip
     """Solve the MPC problem of every arm; write the first input of each plan into ``tau``.
 
     Args:
         x0s: Measured states (A, 4).
         refs: References ``(qd, q̇d, q̈d)`` at the measurement (A, 6).
+        t0: Time from the measurement to the plan's first node (s): the transport delay.
         dists: Torques ``d`` the model adds to the input (A, 2).
         plans: Each arm's plan (A, N, 2): the previous one on entry (used where ``has_plan``),
             the new one on return.
@@ -396,7 +397,7 @@ def solve_arms(x0s, refs, dists, plans, has_plan, model, h, n, w, r, wt, lo, hi,
     us = np.empty((steps, NU))
     warm = np.empty((steps, NU))
     for i in range(arms):
-        reference_plan(refs[i], 0.0, dists[i], model, h, xr, ur)
+        reference_plan(refs[i], t0, dists[i], model, h, xr, ur)
         if has_plan[i] != 0.0:
             shift_plan(plans[i], shift, warm)
             budget = iterations
@@ -417,6 +418,21 @@ def solve_arms(x0s, refs, dists, plans, has_plan, model, h, n, w, r, wt, lo, hi,
         if not (np.isfinite(t1) and np.isfinite(t2)):
             t1, t2 = 0.0, 0.0
         tau[i, 0], tau[i, 1] = t1, t2
+
+
+def predict_through_delay(x0s, pending, dists, model, dt, n, out):
+    """The states ``out`` (A, 4) the commands already sent will have brought the arms to.
+
+    ``pending`` (A, k, 2) holds each arm's ``k`` commands sent but not yet applied, oldest
+    first; each is applied over one control period ``dt`` (``n`` RK4 steps of the model with
+    ``d`` added, as in :func:`interval_next`, which reads its state before writing) from the
+    measured ``x0s``.
+    """
+    for i in range(x0s.shape[0]):
+        for j in range(NX):
+            out[i, j] = x0s[i, j]
+        for c in range(pending.shape[1]):
+            interval_next(out[i], pending[i, c], dists[i], model, dt / n, n, out[i])
 
 
 def update_disturbances(memory, start, x, model, dt, n, gain):
@@ -464,6 +480,7 @@ SOLVER_FUNCTIONS: Final = (
     make_work,
     shift_plan,
     solve_arms,
+    predict_through_delay,
     update_disturbances,
 )
 """The solver, callees first (compiled over the model's element functions)."""
@@ -477,5 +494,7 @@ _elements = jit_family(
 _solver = jit_family(*SOLVER_FUNCTIONS, over=vars(_elements))
 solve_arms_compiled = _solver.solve_arms
 """:func:`solve_arms` compiled (interpreted without Numba)."""
+predict_through_delay_compiled = _solver.predict_through_delay
+""":func:`predict_through_delay` compiled."""
 update_disturbances_compiled = _solver.update_disturbances
 """:func:`update_disturbances` compiled."""

@@ -361,3 +361,78 @@ def test_observation_layout_is_the_envs():
     rebuilt = observation(obs[4:6], obs[6:8], obs[8:10], obs[10:12], obs[12:14])
     assert rebuilt.shape == (OBS_DIM,)
     np.testing.assert_allclose(rebuilt, obs, atol=1e-6)
+
+
+# -- transport delay -----------------------------------------------------------------------------
+
+
+class DelayedActions(gym.Wrapper):
+    """Applies each action ``k`` steps after it is given (zero torque for the first ``k``)."""
+
+    def __init__(self, env, k):
+        super().__init__(env)
+        self.k = k
+        self.queue: list[np.ndarray] = []
+
+    def reset(self, **kwargs):
+        self.queue = [np.zeros(2, dtype=np.float32)] * self.k
+        return self.env.reset(**kwargs)
+
+    def step(self, action):
+        self.queue.append(np.asarray(action, dtype=np.float32))
+        return self.env.step(self.queue.pop(0))
+
+
+def delayed_iae(k, delay, episodes=4, steps=300):
+    """Summed IAE (rad·s) of mpc on random set points behind a k-step action delay, per episode."""
+    out = []
+    for seed in range(episodes):
+        env = DelayedActions(gym.make("TwoLinkArm-v0", task="random", max_torque=LIMIT), k)
+        policy = baselines.make("mpc", env.unwrapped, delay=delay)
+        obs, _ = env.reset(seed=seed)
+        errors = [obs[14:16]]
+        for _ in range(steps):
+            obs, *_ = env.step(policy.predict(obs)[0])
+            errors.append(obs[14:16])
+        out.append(np.abs(np.array(errors, dtype=np.float64)).sum() * env.unwrapped.dt)
+    return np.array(out)
+
+
+def test_a_known_transport_delay_is_planned_through():
+    """Behind a 50 ms (5-step) delay, mpc told the delay stays within 1.5x its undelayed IAE
+    (measured 1.18-1.36x; the first 5 steps get no torque at all), while mpc unaware of it
+    loses more than a factor 2 (measured 4.1-6.5x)."""
+    plain = delayed_iae(0, 0)
+    known = delayed_iae(5, 5)
+    unaware = delayed_iae(5, 0)
+    assert np.all(known <= 1.5 * plain), known / plain
+    assert np.all(unaware >= 2.0 * plain), unaware / plain
+
+
+def test_the_commands_in_flight_are_kept_in_the_memory_oldest_first():
+    env = gym.make("TwoLinkArm-v0", max_torque=LIMIT)
+    obs, _ = env.reset(seed=0)
+    policy = baselines.make("mpc", env, delay=2)
+    sent = [policy.torque(obs) for _ in range(3)]
+    memory = policy._memory[0]
+    start = len(MEMORY_FIELDS) + 2 * policy.gains.intervals
+    assert memory.size == start + 4
+    np.testing.assert_array_equal(memory[start:].reshape(2, 2), sent[1:])
+    with pytest.raises(ValueError, match="delay must be an int >= 0"):
+        baselines.make("mpc", env, delay=-1)
+    with pytest.raises(ValueError, match="delay must be an int >= 0"):
+        baselines.make("mpc-of", env, delay=1.5)
+
+
+def test_offset_free_mpc_behind_a_known_delay_still_removes_the_offset():
+    """The observer compares with the command that reached the joints, not the one just sent."""
+    step = Step(amplitude=(5.0, -3.0), time=1.0)
+    env = DelayedActions(gym.make("TwoLinkArm-v0", max_torque=LIMIT, disturbance=step), 3)
+    policy = baselines.make("mpc-of", env.unwrapped, delay=3)
+    obs, _ = env.reset(seed=0)
+    errors = []
+    for _ in range(800):
+        obs, *_ = env.step(policy.predict(obs)[0])
+        errors.append(obs[14:16])
+    assert np.abs(np.array(errors[-100:])).max() < 1e-5
+    np.testing.assert_allclose(policy.disturbance_estimate()[0], (5.0, -3.0), atol=1e-3)
