@@ -15,12 +15,13 @@ Measured in one run, one core (``OMP_NUM_THREADS=1``, torch one thread):
 * the wall time of ``two-link-arm evaluate --policy ppo --scenario random-targets --episodes 500
   --trajectories none`` as a fresh process (target < 5 s);
 * the wall time of ``two-link-arm sweep`` over 11 mass scales x 11 amplitudes x 32 seeds for
-  every baseline but ``mpc`` and the shipped agent, in one process (``--workers 1``; target
-  < 2 min);
-* the wall time of the default ``two-link-arm compare`` (every default policy on the thesis's
-  scenarios, the random ones with 200 episodes, and their 200 N·m readings; figures included)
-  as a fresh process, with its default ``--workers auto`` (one worker process per CPU) and with
-  ``--workers 1`` (target < 30 s);
+  every default policy but the MPCs (``mpc``, ``mpc-of``: over ten times the others' time per arm
+  and step, they would dominate the grid; ``benchmarks/mpc_solve_time.py`` measures them), in
+  one process (``--workers 1``; target < 2 min);
+* the wall time of the default ``two-link-arm compare`` (every default policy, ``mpc`` and
+  ``mpc-of`` included, on the thesis's scenarios, the random ones with 200 episodes, and their
+  200 N·m readings; figures included) as a fresh process, with its default ``--workers auto``
+  (one worker process per idle CPU) and with ``--workers 1`` (target < 60 s, moonshot < 30 s);
 * the peak resident memory of a 10 000-episode ``evaluate --trajectories none`` (target
   < 500 MB).
 
@@ -140,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         )  # fmt: skip
         if rc != 0:
             raise RuntimeError(f"evaluate failed: {err}")
-        policies = default_policies()
+        policies = [p for p in default_policies() if p not in ("mpc", "mpc-of")]
         seeds = "2" if args.quick else "32"
         scales = SWEEP_SCALES[:3] if args.quick else SWEEP_SCALES
         amps = SWEEP_AMPLITUDES[:3] if args.quick else SWEEP_AMPLITUDES
@@ -205,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     for workers, c in compare.items():
         lines.append(
             f"| default `compare --workers {workers}` ({c['workers_used']} process(es), "
-            f"figures included; fresh process) | {c['wall_s']:.1f} s | | | < 30 s |"
+            f"figures included; fresh process) | {c['wall_s']:.1f} s | | | < 60 s |"
         )
     n_mem = 1000 if args.quick else 10_000
     lines.append(

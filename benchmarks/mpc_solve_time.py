@@ -24,7 +24,6 @@ repeats (min–max given). Writes ``mpc_solve_time.json`` and ``mpc_solve_time.m
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import statistics
@@ -41,6 +40,7 @@ import numpy as np
 import baselines
 import two_link_env  # noqa: F401  (registers TwoLinkArm-v0)
 from agents.cli.argtypes import positive_int
+from agents.io import atomic_write_json, atomic_write_text
 from two_link_env.scenarios import get_scenario
 
 RANDOM_SCENARIOS = ("random-targets", "random-masses", "tracking", "random-disturbance")
@@ -93,8 +93,14 @@ def summary(values: list[float]) -> dict[str, float]:
     return {"median": statistics.median(values), "min": min(values), "max": max(values)}
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]  # one line, exit 2
+        self.exit(2, f"benchmarks.mpc_solve_time: error: {message}\n")
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = _Parser(prog="python -m benchmarks.mpc_solve_time",
+                     description=__doc__.splitlines()[0])  # fmt: skip
     parser.add_argument("--out", type=Path, default=Path("benchmarks/results"))
     parser.add_argument("--quick", action="store_true", help="tiny sizes (smoke run)")
     parser.add_argument("--repeats", type=positive_int, default=None, help="default 3 (quick 1)")
@@ -135,7 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         "rows": rows,
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "mpc_solve_time.json").write_text(json.dumps(report, indent=2) + "\n")
+    atomic_write_json(args.out / "mpc_solve_time.json", report)
     lines = [
         "| policy | scenario | arms | µs per arm and step (median, min–max) | iLQR iterations "
         "per step | fallbacks | `mpc-ipopt` / this | target |",
@@ -157,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
             f"{target} |"
         )
     table = "\n".join(lines) + "\n"
-    (args.out / "mpc_solve_time.md").write_text(table)
+    atomic_write_text(args.out / "mpc_solve_time.md", table)
     print(table)
     return 0
 

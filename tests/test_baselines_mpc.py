@@ -9,7 +9,11 @@ slow. Costs are evaluated here by an independent rollout of the plan with
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
+import subprocess
+import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -436,3 +440,34 @@ def test_offset_free_mpc_behind_a_known_delay_still_removes_the_offset():
         errors.append(obs[14:16])
     assert np.abs(np.array(errors[-100:])).max() < 1e-5
     np.testing.assert_allclose(policy.disturbance_estimate()[0], (5.0, -3.0), atol=1e-3)
+
+
+# -- the benchmark ---------------------------------------------------------------------------------
+
+
+def test_quick_mpc_benchmark_writes_json_and_table(tmp_path):
+    pytest.importorskip("casadi")
+    from benchmarks.mpc_solve_time import main
+
+    assert main(["--quick", "--out", str(tmp_path)]) == 0
+    result = json.loads((tmp_path / "mpc_solve_time.json").read_text())
+    policies = {r["policy"] for r in result["rows"]}
+    assert policies == {"mpc", "mpc-of", "mpc-ipopt"}
+    for row in result["rows"]:
+        t = row["us_per_arm_step"]
+        assert 0 < t["min"] <= t["median"] <= t["max"]
+        assert row["fallbacks"] == 0
+    table = (tmp_path / "mpc_solve_time.md").read_text()
+    assert "| `mpc` | `random-targets` |" in table
+    assert not list(tmp_path.glob(".*"))  # atomic writes leave no temporary files
+
+
+def test_mpc_benchmark_refuses_bad_input_with_one_line(tmp_path):
+    res = subprocess.run(
+        [sys.executable, "-m", "benchmarks.mpc_solve_time", "--repeats", "0", "--out",
+         str(tmp_path)],
+        cwd=Path(__file__).resolve().parents[1], capture_output=True, text=True,
+    )  # fmt: skip
+    assert res.returncode == 2
+    assert len(res.stderr.strip().splitlines()) == 1
+    assert "--repeats" in res.stderr

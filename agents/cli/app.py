@@ -621,7 +621,7 @@ examples:
   {PROG} list                                   # policies and scenarios
   {PROG} evaluate --policy smc-bl --scenario thesis-nominal --out runs/smc
   {PROG} evaluate --policy ppo:runs/ppo/model.zip --scenario random-targets --out runs/ev
-  {PROG} compare                                # every policy but mpc, every built-in scenario
+  {PROG} compare                                # every policy but mpc-ipopt, every scenario
   {PROG} compare --policies pid smc --scenarios thesis-heavy my_scenario.yaml --out runs/cmp
   {PROG} sweep --policies pid smc-bl --mass-scales 1 2 5 --amplitudes 0 5 --out runs/sweep
   {PROG} reproduce --out report/                # the thesis report (under a minute)
@@ -744,8 +744,8 @@ def build_parser() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="POLICY",
-        help="policies (default: every baseline except mpc, which is slow, plus the shipped PPO "
-        "agent)",
+        help="policies (default: every baseline except mpc-ipopt, the slow reference MPC, plus "
+        "the shipped PPO agents)",
     )
     p.add_argument(
         "--scenarios",
