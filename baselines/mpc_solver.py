@@ -103,7 +103,14 @@ def reference_plan(ref, t0, d, model, h, xr, ur):
     minus ``d``: the input that holds the model on the reference, so tracking costs no effort.
     """
     n = ur.shape[0]
+    fixed = ref[2] == 0.0 and ref[3] == 0.0 and ref[4] == 0.0 and ref[5] == 0.0
     for k in range(n + 1):
+        if fixed and k > 0:  # a set point: every node is the first (the same arithmetic)
+            for j in range(NX):
+                xr[k, j] = xr[0, j]
+            if k < n:
+                ur[k, 0], ur[k, 1] = ur[0, 0], ur[0, 1]
+            continue
         t = t0 + k * h
         for j in range(2):
             xr[k, j] = ref[j] + ref[2 + j] * t + 0.5 * ref[4 + j] * t * t
@@ -135,15 +142,19 @@ def input_cost(u, ur, r, h):
     return h * total
 
 
-def rollout(x0, us, d, model, h, n, xr, ur, w, r, wt, xs):
-    """Simulate the plan ``us`` from ``x0`` into ``xs`` (N+1, 4); return its cost."""
+def rollout_linearized(x0, us, d, model, h, n, xr, ur, w, r, wt, xs, a, b):
+    """Simulate the plan ``us`` from ``x0`` into ``xs`` (N+1, 4) and return its cost.
+
+    Each interval is linearized on the way (``a``, ``b``: the Jacobians of
+    :func:`interval_linearized`, whose states are :func:`interval_next`'s to the bit).
+    """
     steps = us.shape[0]
     for j in range(NX):
         xs[0, j] = x0[j]
     cost = 0.0
     for k in range(steps):
         cost += stage_cost(xs[k], xr[k], w, h) + input_cost(us[k], ur[k], r, h)
-        interval_next(xs[k], us[k], d, model, h / n, n, xs[k + 1])
+        interval_linearized(xs[k], us[k], d, model, h / n, n, xs[k + 1], a[k], b[k])
     return cost + stage_cost(xs[steps], xr[steps], w, wt)
 
 
@@ -296,14 +307,15 @@ def ilqr(x0, us, d, model, h, n, xr, ur, w, r, wt, lo, hi, iterations, line_sear
     or :data:`STATUS_FALLBACK`). On a fallback ``us`` holds the plan it was given.
     """
     xs, new_xs, new_us, a, b, kff, kfb, vx, vxx, va, vb, qux, tmp = work
-    cost = rollout(x0, us, d, model, h, n, xr, ur, w, r, wt, xs)
+    cost = rollout_linearized(x0, us, d, model, h, n, xr, ur, w, r, wt, xs, a, b)
     if not np.isfinite(cost):
         return STATUS_FALLBACK, 0, cost
     steps = us.shape[0]
     accepted = False
     for it in range(iterations):
-        for k in range(steps):
-            interval_linearized(xs[k], us[k], d, model, h / n, n, new_xs[k + 1], a[k], b[k])
+        if it > 0:  # the first linearization came with the rollout
+            for k in range(steps):
+                interval_linearized(xs[k], us[k], d, model, h / n, n, new_xs[k + 1], a[k], b[k])
         dv1, dv2 = backward_pass(xs, us, xr, ur, a, b, w, r, wt, h, lo, hi, kff, kfb, vx, vxx,
                                  va, vb, qux, tmp)  # fmt: skip
         if not (np.isfinite(dv1) and np.isfinite(dv2)):
@@ -472,7 +484,7 @@ SOLVER_FUNCTIONS: Final = (
     reference_plan,
     stage_cost,
     input_cost,
-    rollout,
+    rollout_linearized,
     box_qp,
     backward_pass,
     forward_pass,
