@@ -19,9 +19,12 @@ discrete-time default ``Φ = 2 K dt``), ``smc-tanh``, ``ctc`` (computed-torque P
 ``adaptive`` (Slotine–Li adaptive control of the five inertial and gravity parameters; the
 estimates are the policy's state, :meth:`AdaptiveController.estimates` reads them) and
 ``smc-st`` (super-twisting sliding mode: continuous torque, gains from a bound on the
-perturbation's rate) and ``mpc`` (nonlinear MPC on the nominal model with hard torque limits;
-needs CasADi, ``pip install "two-link-arm[mpc]"``, imported only when ``mpc`` is built; a few
-ms per arm and step). Overrides
+perturbation's rate), ``mpc`` (nonlinear MPC on the nominal model with hard torque limits,
+every arm of a batch in one compiled call: control-limited iLQR, one iteration per step,
+microseconds per arm and step), ``mpc-of`` (offset-free MPC: ``mpc`` with an input-disturbance
+observer) and ``mpc-ipopt`` (the reference: the same problem solved by IPOPT to convergence on
+every step; needs CasADi, ``pip install "two-link-arm[mpc]"``, imported only when it is built;
+milliseconds per arm and step). Overrides
 by keyword: ``nominal=ArmParams(m1=10, m2=10)``, ``gains=...``, single gain fields (``k=``,
 ``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``, ``gravity_compensation=``. Controllers read
 only the observation, their nominal model and ``dt``; they import no ML framework.
@@ -98,6 +101,9 @@ from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
 from baselines.factory import available, describe, env_config, make, register
 from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
+from baselines.mpc_cost import MPCCost
+from baselines.mpc_ipopt import IPOPT_MPC_GAINS, IpoptMPC, IpoptMPCGains
+from baselines.mpc_offset_free import OFFSET_FREE_MPC_GAINS, OffsetFreeMPC, OffsetFreeMPCGains
 from baselines.pid import PID, THESIS_PID_GAINS, TORQUE_PID_GAINS, PIDGains
 from baselines.smc import (
     BOUNDARY_LAYER_RATIO,
@@ -121,7 +127,9 @@ __all__ = [
     "ADAPTIVE_GAINS",
     "BOUNDARY_LAYER_RATIO",
     "CTC_GAINS",
+    "IPOPT_MPC_GAINS",
     "MPC_GAINS",
+    "OFFSET_FREE_MPC_GAINS",
     "PARAMETER_NAMES",
     "PID",
     "SUPER_TWISTING_GAINS",
@@ -135,8 +143,13 @@ __all__ = [
     "ComputedTorque",
     "Controller",
     "DiscreteTimeWarning",
+    "IpoptMPC",
+    "IpoptMPCGains",
+    "MPCCost",
     "MPCGains",
     "ModelPredictiveController",
+    "OffsetFreeMPC",
+    "OffsetFreeMPCGains",
     "PIDGains",
     "SMCGains",
     "SlidingDesign",
