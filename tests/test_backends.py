@@ -337,7 +337,7 @@ def test_the_shipped_search_space_applies_to_the_shipped_config():
     assert "policy_kwargs.net_arch" in {d.key for d in space.dimensions}
     [point] = space.initial
     config = tune.apply_settings(default_config(), point)
-    assert config.policy_kwargs["net_arch"] == [64, 64]
+    assert config.policy_kwargs.net_arch == [64, 64]
     assert config.shaping.precision_weight == 0.5
     assert space.decode(space.initial_points()[0]) == point
 

@@ -52,7 +52,7 @@ def test_zoo_file_holds_the_default_configs_env_features_shaping_and_ppo_keyword
     wrapped = TrainingEnvWrapper(gym.make(ENV_ID, **body["env_kwargs"]), **wrapper_kwargs(body))
     assert wrapped.features == default.features
     assert wrapped.shaping == default.shaping
-    assert cfg.NormalizeConfig.from_dict(body["normalize"], "zoo") == default.normalize
+    assert cfg.NormalizeConfig.model_validate(body["normalize"]) == default.normalize
     assert {k: v for k, v in body.items() if k in cfg.PPO_KWARGS} == default.ppo
 
 
@@ -77,7 +77,7 @@ def test_single_env_wrapper_matches_the_training_venv_on_the_same_seed(shaping) 
     config = cfg.default_config()
     if shaping is not None:
         kwargs["shaping"] = shaping
-        config = config.replace(shaping=cfg.ShapingConfig.from_dict(shaping, "test"))
+        config = config.replace(shaping=cfg.ShapingConfig.model_validate(shaping))
     n, seed = 2, 7
     # The training path of `two-link-arm train`, without its normalization (VecNormalize.venv).
     train_venv, backend = envs.make_training_venv(
@@ -199,7 +199,7 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
 
         vecnormalize = pickle.load(fh)
     assert vecnormalize.obs_rms.mean.shape == (n_obs,)
-    assert (vecnormalize.clip_obs, vecnormalize.gamma) == (10.0, default.gamma)
+    assert (vecnormalize.clip_obs, vecnormalize.gamma) == (10.0, default.discount)
 
     enjoy = _zoo(
         "rl_zoo3.enjoy", "-f", str(logs), "--no-render", "--deterministic", "-n", "1010",
@@ -218,7 +218,7 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
     assert agent.max_torque == (200.0, 200.0)
     env = gym.make(ENV_ID, **zoo_body()["env_kwargs"])
     obs, _ = env.reset(seed=5)
-    features = cfg.FeatureConfig.from_dict(wrapper_kwargs(zoo_body())["features"], "zoo")
+    features = cfg.FeatureConfig.model_validate(wrapper_kwargs(zoo_body())["features"])
     expected, _ = model.predict(
         vecnormalize.normalize_obs(features.apply(obs)[None]), deterministic=True
     )

@@ -338,7 +338,8 @@ def _network_from_sb3_files(
     from agents.rl.config import FeatureConfig
 
     features = FeatureConfig(
-        tuple(meta["features"]["error_scales"]), tuple(meta["features"]["velocity_scales"])
+        error_scales=tuple(meta["features"]["error_scales"]),
+        velocity_scales=tuple(meta["features"]["velocity_scales"]),
     )
     dim = OBS_DIM + features.n_extra
     obs_shape = getattr(model.observation_space, "shape", None)

@@ -22,69 +22,52 @@ stable-baselines3's ``PPO`` keyword arguments **one to one**::
 This is the project's own format, not rl-baselines3-zoo's, although both are keyed by the env
 id: ``scenario``, ``env_mixture``, ``features``, ``shaping``, ``eval``, ``checkpoint_freq`` and
 ``ppo_update`` are this trainer's keys, and schedules and ``policy_kwargs`` are structured data
-(never strings passed to ``eval``). rl-zoo3 reads its own file, ``agents/configs/zoo/ppo.yml``
-(:mod:`agents.rl.zoo`). Every key is checked and an unknown key is an error naming the file and
-the key; numbers written as strings (PyYAML reads ``3e-4`` as a string) are rejected with a
-hint. This module imports neither torch nor stable-baselines3; the
-conversion to SB3 objects (:func:`sb3_kwargs`) imports torch lazily.
+(never strings passed to ``eval``). A file in rl-zoo3's own format (``agents/configs/zoo/ppo.yml``)
+is read too (:mod:`agents.rl.zoo_format`). The format is the pydantic model
+:class:`ExperimentFile` (``two-link-arm schema experiment`` writes its JSON Schema): every key is
+checked, an unknown key is an error naming the file, the key and the closest valid one, and
+numbers written as strings (PyYAML reads ``3e-4`` as a string) are refused with a hint.
+
+This module imports neither torch nor stable-baselines3; the conversion to SB3 objects
+(:func:`sb3_kwargs`) imports torch lazily.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import math
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import Annotated, Any, Final, Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
+from agents.schema import (
+    Count,
+    Flag,
+    Integer,
+    Name,
+    NoneIsEmpty,
+    NonNegative,
+    NonNegativeCount,
+    Number,
+    Positive,
+    SchemaError,
+    StrictModel,
+    UnitFraction,
+    fail,
+    validate,
+)
 from two_link_env.observation import DQ, DQD, ERROR
 
 ENV_ID: Final = "TwoLinkArm-v0"
 ALGOS: Final = ("ppo",)
 
-PPO_KWARGS: Final = (
-    "learning_rate",
-    "n_steps",
-    "batch_size",
-    "n_epochs",
-    "gamma",
-    "gae_lambda",
-    "clip_range",
-    "clip_range_vf",
-    "normalize_advantage",
-    "ent_coef",
-    "vf_coef",
-    "max_grad_norm",
-    "use_sde",
-    "sde_sample_freq",
-    "target_kl",
-    "stats_window_size",
-)
-"""Keyword arguments of ``stable_baselines3.PPO`` accepted in a config (one to one).
 
-``policy_kwargs`` is handled separately (:data:`POLICY_KWARGS`); ``env``, ``seed``, ``device``,
-``verbose`` and ``tensorboard_log`` are set by the trainer.
-"""
+class ConfigError(SchemaError):
+    """An invalid experiment config; the message names the source and the key."""
 
-SCHEDULE_KWARGS: Final = ("learning_rate", "clip_range", "clip_range_vf")
-"""PPO arguments that accept a schedule (``{kind: linear, ...}`` or ``{kind: constant, ...}``)."""
-
-POLICY_KWARGS: Final = (
-    "net_arch",
-    "activation_fn",
-    "ortho_init",
-    "log_std_init",
-    "full_std",
-    "use_expln",
-    "squash_output",
-    "share_features_extractor",
-    "optimizer_kwargs",
-)
-"""Keys accepted in ``policy_kwargs`` (those of SB3's ``ActorCriticPolicy``)."""
 
 ACTIVATIONS: Final = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
 """Activation names accepted by ``policy_kwargs.activation_fn`` (``torch.nn`` classes)."""
@@ -98,12 +81,14 @@ _TORCH_ACTIVATIONS: Final = {
     "silu": "SiLU",
 }
 
-NORMALIZE_KEYS: Final = ("norm_obs", "norm_reward", "clip_obs", "clip_reward", "epsilon")
-"""Keys of ``normalize`` (``VecNormalize`` arguments; its ``gamma`` is PPO's ``gamma``)."""
+
+def unset() -> Any:
+    """A key that may be left out (then stable-baselines3's default applies)."""
+    return Field(default=None, json_schema_extra=_no_default)
 
 
-class ConfigError(ValueError):
-    """An invalid experiment config; the message names the source and the key."""
+def _no_default(schema: dict[str, Any]) -> None:
+    schema.pop("default", None)
 
 
 # --------------------------------------------------------------------------- schedules
@@ -114,7 +99,7 @@ class Schedule:
     """A value that varies with SB3's ``progress_remaining`` (1 at the start, 0 at the end).
 
     ``kind="constant"`` returns ``start``; ``kind="linear"`` interpolates from ``start`` to
-    ``end``. Instances are picklable (SB3 stores schedules in the model file).
+    ``end``. SB3 pickles it into every ``model.zip`` by this module's path, so it stays here.
 
     Attributes:
         kind: ``"constant"`` or ``"linear"``.
@@ -125,17 +110,6 @@ class Schedule:
     kind: str
     start: float
     end: float = 0.0
-
-    def __post_init__(self) -> None:
-        if self.kind not in ("constant", "linear"):
-            raise ConfigError(f"schedule kind must be 'constant' or 'linear', got {self.kind!r}")
-        for name in ("start", "end"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ConfigError(f"schedule {name} must be a number, got {value!r}")
-            if not math.isfinite(value) or value < 0:
-                raise ConfigError(f"schedule {name} must be finite and >= 0, got {value}")
-            object.__setattr__(self, name, float(value))
 
     def __call__(self, progress_remaining: float) -> float:
         """Value at ``progress_remaining`` in [0, 1]."""
@@ -151,91 +125,63 @@ class Schedule:
         return {"kind": "linear", "start": self.start, "end": self.end}
 
 
+class ConstantSchedule(StrictModel):
+    """``{kind: constant, value: x}``: ``x`` throughout training."""
+
+    kind: Literal["constant"]
+    value: NonNegative
+
+    def schedule(self) -> Schedule:
+        """The callable SB3 receives."""
+        return Schedule("constant", self.value)
+
+
+class LinearSchedule(StrictModel):
+    """``{kind: linear, start: x, end: y}``: from ``x`` at the start to ``y`` (default 0)."""
+
+    kind: Literal["linear"]
+    start: NonNegative
+    end: NonNegative = 0.0
+
+    def schedule(self) -> Schedule:
+        """The callable SB3 receives."""
+        return Schedule("linear", self.start, self.end)
+
+
+def _number_or_schedule(value: Any) -> str:
+    return "schedule" if isinstance(value, Mapping | StrictModel) else "number"
+
+
+ScheduleModel = Annotated[ConstantSchedule | LinearSchedule, Field(discriminator="kind")]
+NumberOrSchedule = Annotated[
+    Annotated[NonNegative, Tag("number")] | Annotated[ScheduleModel, Tag("schedule")],
+    Discriminator(_number_or_schedule),
+]
+"""A number >= 0, or a schedule mapping."""
+
+
 def parse_schedule(value: Any, where: str) -> float | Schedule:
     """A number or a schedule mapping -> a float or a :class:`Schedule`.
 
     Accepted mappings: ``{kind: constant, value: x}`` and ``{kind: linear, start: x, end: y}``
     (``end`` defaults to 0).
+
+    Raises:
+        ConfigError: Naming ``where``.
     """
-    if isinstance(value, Mapping):
-        data = dict(value)
-        kind = data.pop("kind", None)
-        allowed = {"constant": {"value"}, "linear": {"start", "end"}}
-        if kind not in allowed:
-            raise ConfigError(
-                f"{where}: a schedule needs kind 'constant' or 'linear', got {value!r}"
-            )
-        unknown = sorted(set(data) - allowed[kind])
-        if unknown:
-            raise ConfigError(
-                f"{where}: unknown schedule key(s) {unknown}; allowed: {sorted(allowed[kind])}"
-            )
-        try:
-            if kind == "constant":
-                if "value" not in data:
-                    raise ConfigError("a constant schedule needs 'value'")
-                return Schedule("constant", _number(data["value"], where))
-            if "start" not in data:
-                raise ConfigError("a linear schedule needs 'start'")
-            return Schedule(
-                "linear",
-                _number(data["start"], where),
-                _number(data.get("end", 0.0), where),
-            )
-        except ConfigError as exc:
-            raise ConfigError(f"{where}: {exc}") from None
-    return _number(value, where)
+    parsed = validate(_ScheduleValue, {"value": value}, where, error=ConfigError).value
+    return parsed if isinstance(parsed, float) else parsed.schedule()
+
+
+class _ScheduleValue(StrictModel):
+    value: NumberOrSchedule
 
 
 # --------------------------------------------------------------------------- sections
 
 
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, str):
-        raise ConfigError(
-            f"{where}: expected a number, got the string {value!r} (YAML reads 3e-4 as a string; "
-            "write 3.0e-4)"
-        )
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where}: expected a number, got {value!r}")
-    if not math.isfinite(value):
-        raise ConfigError(f"{where}: expected a finite number, got {value}")
-    return float(value)
-
-
-def _int(value: Any, where: str, minimum: int) -> int:
-    if isinstance(value, str):
-        raise ConfigError(
-            f"{where}: expected an integer >= {minimum}, got the string {value!r} (YAML reads "
-            "1e6 as a string; write 1000000 or 1.0e+6)"
-        )
-    if isinstance(value, float) and value.is_integer():
-        value = int(value)  # 2.0e6 in YAML
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ConfigError(f"{where}: expected an integer >= {minimum}, got {value!r}")
-    if value < minimum:
-        raise ConfigError(f"{where}: expected an integer >= {minimum}, got {value}")
-    return int(value)
-
-
-def _bool(value: Any, where: str) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"{where}: expected true or false, got {value!r}")
-    return value
-
-
-def _check_keys(data: Any, allowed: tuple[str, ...] | set[str], where: str) -> dict[str, Any]:
-    if not isinstance(data, Mapping):
-        raise ConfigError(f"{where}: expected a mapping, got {data!r}")
-    unknown = sorted(set(data) - set(allowed))
-    if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {unknown}; allowed: {sorted(allowed)}")
-    return dict(data)
-
-
-@dataclass(frozen=True, slots=True)
-class NormalizeConfig:
-    """``VecNormalize`` settings (its discount is PPO's ``gamma``).
+class NormalizeConfig(StrictModel):
+    """``VecNormalize`` settings (its discount is PPO's ``gamma``); ``true``/``false`` sets both.
 
     Attributes:
         norm_obs: Normalize observations with running mean/std.
@@ -245,32 +191,27 @@ class NormalizeConfig:
         epsilon: Added to the variance before the square root.
     """
 
-    norm_obs: bool = True
-    norm_reward: bool = True
-    clip_obs: float = 10.0
-    clip_reward: float = 10.0
-    epsilon: float = 1.0e-8
+    norm_obs: Flag = True
+    norm_reward: Flag = True
+    clip_obs: Positive = 10.0
+    clip_reward: Positive = 10.0
+    epsilon: Positive = 1.0e-8
 
+    @model_validator(mode="before")
     @classmethod
-    def from_dict(cls, data: Any, where: str) -> NormalizeConfig:
-        """Validate a ``normalize`` mapping."""
-        if isinstance(data, bool):  # ``normalize: true``: both on
-            return cls(norm_obs=data, norm_reward=data)
-        d = _check_keys(data, NORMALIZE_KEYS, where)
-        kw: dict[str, Any] = {}
-        for k in ("norm_obs", "norm_reward"):
-            if k in d:
-                kw[k] = _bool(d[k], f"{where}.{k}")
-        for k in ("clip_obs", "clip_reward", "epsilon"):
-            if k in d:
-                kw[k] = _number(d[k], f"{where}.{k}")
-                if kw[k] <= 0:
-                    raise ConfigError(f"{where}.{k}: must be > 0, got {kw[k]}")
-        return cls(**kw)
+    def _both(cls, data: Any) -> Any:
+        """``normalize: true`` (or ``false``): observations and rewards alike."""
+        return {"norm_obs": data, "norm_reward": data} if isinstance(data, bool) else data
 
 
-@dataclass(frozen=True, slots=True)
-class FeatureConfig:
+def _or_boolean(schema: dict[str, Any]) -> None:
+    """A section that also takes ``true``/``false`` (``normalize``)."""
+    ref = schema.pop("$ref", None)
+    if ref is not None:
+        schema["anyOf"] = [{"$ref": ref}, {"type": "boolean"}]
+
+
+class FeatureConfig(StrictModel):
     """Extra observation features computed from the env's observation (policy input only).
 
     Normalized angle errors of 0.02 rad are tiny next to errors of several radians, so a policy
@@ -281,22 +222,8 @@ class FeatureConfig:
         velocity_scales: Scales (rad/s) of the ``tanh((dq - dqd) / s)`` features.
     """
 
-    error_scales: tuple[float, ...] = ()
-    velocity_scales: tuple[float, ...] = ()
-
-    @classmethod
-    def from_dict(cls, data: Any, where: str) -> FeatureConfig:
-        """Validate a ``features`` mapping."""
-        d = _check_keys(data, ("error_scales", "velocity_scales"), where)
-        kw = {}
-        for k, v in d.items():
-            if not isinstance(v, (list, tuple)):
-                raise ConfigError(f"{where}.{k}: expected a list of scales > 0, got {v!r}")
-            scales = tuple(_number(s, f"{where}.{k}") for s in v)
-            if any(s <= 0 for s in scales):
-                raise ConfigError(f"{where}.{k}: scales must be > 0, got {list(scales)}")
-            kw[k] = scales
-        return cls(**kw)
+    error_scales: tuple[Positive, ...] = Field(default=(), strict=False)
+    velocity_scales: tuple[Positive, ...] = Field(default=(), strict=False)
 
     @property
     def n_extra(self) -> int:
@@ -315,8 +242,7 @@ class FeatureConfig:
         return np.concatenate([obs, *(x.astype(np.float32) for x in extra)], axis=-1)
 
 
-@dataclass(frozen=True, slots=True)
-class ShapingConfig:
+class ShapingConfig(StrictModel):
     """Training-only reward shaping and action scaling (the env's reward is never changed).
 
     Attributes:
@@ -330,26 +256,10 @@ class ShapingConfig:
             torque chattering.
     """
 
-    precision_weight: float = 0.0
-    precision_scale: float = 0.05
-    action_scale: float = 1.0
-    action_rate_weight: float = 0.0
-
-    @classmethod
-    def from_dict(cls, data: Any, where: str) -> ShapingConfig:
-        """Validate a ``shaping`` mapping."""
-        keys = ("precision_weight", "precision_scale", "action_scale", "action_rate_weight")
-        d = _check_keys(data, keys, where)
-        kw = {k: _number(v, f"{where}.{k}") for k, v in d.items()}
-        if kw.get("precision_weight", 0.0) < 0:
-            raise ConfigError(f"{where}.precision_weight: must be >= 0")
-        if kw.get("action_rate_weight", 0.0) < 0:
-            raise ConfigError(f"{where}.action_rate_weight: must be >= 0")
-        if kw.get("precision_scale", 1.0) <= 0:
-            raise ConfigError(f"{where}.precision_scale: must be > 0")
-        if not 0 < kw.get("action_scale", 1.0) <= 1:
-            raise ConfigError(f"{where}.action_scale: must be in (0, 1]")
-        return cls(**kw)
+    precision_weight: NonNegative = 0.0
+    precision_scale: Positive = 0.05
+    action_scale: UnitFraction = 1.0
+    action_rate_weight: NonNegative = 0.0
 
     def env_action(self, action: Any) -> NDArray[np.float64]:
         """The env action for policy output(s) ``(..., 2)``: clipped to [-1, 1], scaled."""
@@ -387,8 +297,7 @@ class ShapingConfig:
         return out
 
 
-@dataclass(frozen=True, slots=True)
-class EvalConfig:
+class EvalConfig(StrictModel):
     """Periodic evaluation during training (deterministic actions, fixed seeds).
 
     Attributes:
@@ -400,111 +309,58 @@ class EvalConfig:
         success_threshold: Success rate counted as competence (time-to-competence).
     """
 
-    freq: int = 100_000
-    episodes: int = 20
-    seed: int = 1_000_000
-    scenario: str = "random-targets"
-    success_threshold: float = 0.9
-
-    @classmethod
-    def from_dict(cls, data: Any, where: str) -> EvalConfig:
-        """Validate an ``eval`` mapping."""
-        d = _check_keys(data, ("freq", "episodes", "seed", "scenario", "success_threshold"), where)
-        kw: dict[str, Any] = {}
-        if "freq" in d:
-            kw["freq"] = _int(d["freq"], f"{where}.freq", 0)
-        if "episodes" in d:
-            kw["episodes"] = _int(d["episodes"], f"{where}.episodes", 1)
-        if "seed" in d:
-            kw["seed"] = _int(d["seed"], f"{where}.seed", 0)
-        if "scenario" in d:
-            if not isinstance(d["scenario"], str) or not d["scenario"]:
-                raise ConfigError(f"{where}.scenario: expected a scenario name or path")
-            kw["scenario"] = d["scenario"]
-        if "success_threshold" in d:
-            kw["success_threshold"] = _number(d["success_threshold"], f"{where}.success_threshold")
-            if not 0 < kw["success_threshold"] <= 1:
-                raise ConfigError(f"{where}.success_threshold: must be in (0, 1]")
-        return cls(**kw)
+    freq: NonNegativeCount = 100_000
+    episodes: Count = 20
+    seed: NonNegativeCount = 1_000_000
+    scenario: Name = "random-targets"
+    success_threshold: UnitFraction = 0.9
 
 
-def _policy_kwargs(data: Any, where: str) -> dict[str, Any]:
-    d = _check_keys(data, POLICY_KWARGS, where)
-    out: dict[str, Any] = {}
-    for k, v in d.items():
-        w = f"{where}.{k}"
-        if k == "net_arch":
-            out[k] = _net_arch(v, w)
-        elif k == "activation_fn":
-            if v not in ACTIVATIONS:
-                raise ConfigError(f"{w}: expected one of {list(ACTIVATIONS)}, got {v!r}")
-            out[k] = v
-        elif k == "log_std_init":
-            out[k] = _number(v, w)
-        elif k == "optimizer_kwargs":
-            opt = _check_keys(v, ("eps", "weight_decay", "betas", "amsgrad"), w)
-            out[k] = {
-                ok: (
-                    [_number(b, f"{w}.betas") for b in ov]
-                    if ok == "betas"
-                    else _bool(ov, f"{w}.{ok}")
-                    if ok == "amsgrad"
-                    else _number(ov, f"{w}.{ok}")
-                )
-                for ok, ov in opt.items()
-            }
-        else:
-            out[k] = _bool(v, w)
-    return out
+Layers = Annotated[list[Count], Field(strict=False)]
 
 
-def _layers(value: Any, where: str) -> list[int]:
-    if not isinstance(value, (list, tuple)):
-        raise ConfigError(f"{where}: expected a list of layer sizes, got {value!r}")
-    return [_int(n, where, 1) for n in value]
+class SeparateLayers(StrictModel):
+    """``net_arch: {pi: [...], vf: [...]}``: the actor's and the critic's hidden layers."""
+
+    pi: Layers = unset()
+    vf: Layers = unset()
 
 
-def _net_arch(value: Any, where: str) -> list[int] | dict[str, list[int]]:
-    if isinstance(value, Mapping):
-        d = _check_keys(value, ("pi", "vf"), where)
-        return {k: _layers(v, f"{where}.{k}") for k, v in d.items()}
-    return _layers(value, where)
+def _layers_or_separate(value: Any) -> str:
+    return "separate" if isinstance(value, Mapping | StrictModel) else "layers"
 
 
-def _ppo_kwargs(data: dict[str, Any], where: str) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    ints = {"n_steps": 1, "batch_size": 1, "n_epochs": 1, "stats_window_size": 1}
-    bools = {"normalize_advantage", "use_sde"}
-    for k, v in data.items():
-        w = f"{where}.{k}"
-        if k in SCHEDULE_KWARGS:
-            if k == "clip_range_vf" and v is None:
-                out[k] = None
-                continue
-            s = parse_schedule(v, w)
-            out[k] = s.to_dict() if isinstance(s, Schedule) else s
-        elif k in ints:
-            out[k] = _int(v, w, ints[k])
-        elif k in bools:
-            out[k] = _bool(v, w)
-        elif k == "sde_sample_freq":
-            out[k] = _int(v, w, -1)
-        elif k == "target_kl":
-            out[k] = None if v is None else _number(v, w)
-        else:
-            out[k] = _number(v, w)
-    for k in ("gamma", "gae_lambda"):
-        if k in out and not 0 < out[k] <= 1:
-            raise ConfigError(f"{where}.{k}: must be in (0, 1], got {out[k]}")
-    return out
+class OptimizerKwargs(StrictModel):
+    """Adam's keywords (``policy_kwargs.optimizer_kwargs``)."""
+
+    eps: Number = unset()
+    weight_decay: Number = unset()
+    betas: Annotated[list[Number], Field(strict=False)] = unset()
+    amsgrad: Flag = unset()
 
 
-MIXTURE_GROUP_KEYS: Final = ("name", "n_envs", "scenario", "env_kwargs")
-"""Keys of one ``env_mixture`` group."""
+class PolicyKwargs(StrictModel):
+    """SB3's ``policy_kwargs`` (of ``ActorCriticPolicy``); a key left out keeps SB3's default."""
+
+    net_arch: Annotated[
+        Annotated[Layers, Tag("layers")] | Annotated[SeparateLayers, Tag("separate")],
+        Discriminator(_layers_or_separate),
+    ] = unset()
+    activation_fn: Literal["tanh", "relu", "elu", "leaky_relu", "gelu", "silu"] = unset()
+    ortho_init: Flag = unset()
+    log_std_init: Number = unset()
+    full_std: Flag = unset()
+    use_expln: Flag = unset()
+    squash_output: Flag = unset()
+    share_features_extractor: Flag = unset()
+    optimizer_kwargs: OptimizerKwargs = unset()
+
+    def to_dict(self) -> dict[str, Any]:
+        """The keys that were given, as plain data."""
+        return self.model_dump(exclude_unset=True)
 
 
-@dataclass(frozen=True, slots=True)
-class MixtureGroup:
+class MixtureGroup(StrictModel):
     """One group of training arms of a task mixture (``env_mixture``).
 
     The group's env is its ``scenario`` (default: the experiment's ``scenario``), then the
@@ -518,54 +374,18 @@ class MixtureGroup:
         env_kwargs: Env keywords (scenario ``env`` format) of this group.
     """
 
-    n_envs: int
-    name: str = ""
-    scenario: str | None = None
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-
-    @classmethod
-    def from_dict(cls, data: Any, where: str, index: int) -> MixtureGroup:
-        """Validate one ``env_mixture`` entry."""
-        d = _check_keys(data, MIXTURE_GROUP_KEYS, where)
-        if "n_envs" not in d:
-            raise ConfigError(f"{where}: a mixture group needs n_envs (its number of arms)")
-        name = d.get("name", f"group{index}")
-        if not isinstance(name, str) or not name:
-            raise ConfigError(f"{where}.name: expected a non-empty string, got {name!r}")
-        scenario = d.get("scenario")
-        if scenario is not None and (not isinstance(scenario, str) or not scenario):
-            raise ConfigError(f"{where}.scenario: expected a scenario name, a path or null")
-        ek = d.get("env_kwargs") or {}
-        if not isinstance(ek, Mapping):
-            raise ConfigError(f"{where}.env_kwargs: expected a mapping, got {ek!r}")
-        return cls(
-            n_envs=_int(d["n_envs"], f"{where}.n_envs", 1),
-            name=name,
-            scenario=scenario,
-            env_kwargs=dict(ek),
-        )
+    n_envs: Count
+    name: Name = ""
+    scenario: Name | None = None
+    env_kwargs: Annotated[dict[str, Any], NoneIsEmpty] = Field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain data, accepted back by :meth:`from_dict`."""
+        """Plain data, accepted back as an ``env_mixture`` entry."""
         out: dict[str, Any] = {"name": self.name, "n_envs": self.n_envs}
         if self.scenario is not None:
             out["scenario"] = self.scenario
         out["env_kwargs"] = self.env_kwargs
         return out
-
-
-def _mixture(data: Any, where: str) -> tuple[MixtureGroup, ...]:
-    if not isinstance(data, (list, tuple)) or not data:
-        raise ConfigError(
-            f"{where}: expected a non-empty list of groups {{n_envs, env_kwargs, ...}}, "
-            f"got {data!r}"
-        )
-    groups = tuple(MixtureGroup.from_dict(g, f"{where}[{i}]", i) for i, g in enumerate(data))
-    names = [g.name for g in groups]
-    dupes = sorted({n for n in names if names.count(n) > 1})
-    if dupes:
-        raise ConfigError(f"{where}: group names must be unique, repeated: {dupes}")
-    return groups
 
 
 # --------------------------------------------------------------------------- the experiment
@@ -587,22 +407,69 @@ EXPERIMENT_KEYS: Final = (
 )
 """Settings of an experiment other than PPO's keyword arguments."""
 
+PPO_KWARGS: Final = (
+    "learning_rate",
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "clip_range_vf",
+    "normalize_advantage",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+    "use_sde",
+    "sde_sample_freq",
+    "target_kl",
+    "stats_window_size",
+)
+"""Keyword arguments of ``stable_baselines3.PPO`` accepted in a config (one to one).
+
+``policy_kwargs`` is handled separately (:class:`PolicyKwargs`); ``env``, ``seed``, ``device``,
+``verbose`` and ``tensorboard_log`` are set by the trainer.
+"""
+
+SCHEDULE_KWARGS: Final = ("learning_rate", "clip_range", "clip_range_vf")
+"""PPO arguments that accept a schedule (``{kind: linear, ...}`` or ``{kind: constant, ...}``)."""
+
+POLICY_KWARGS: Final = tuple(PolicyKwargs.model_fields)
+"""Keys accepted in ``policy_kwargs`` (those of SB3's ``ActorCriticPolicy``)."""
+
+NORMALIZE_KEYS: Final = tuple(NormalizeConfig.model_fields)
+"""Keys of ``normalize`` (``VecNormalize`` arguments; its ``gamma`` is PPO's ``gamma``)."""
+
 PPO_UPDATES: Final = ("lean", "sb3")
 """Implementations of PPO's update (``ppo_update``): :mod:`agents.rl.lean_ppo`'s or SB3's own."""
 
+SB3_DEFAULT_N_STEPS: Final = 2048
+SB3_DEFAULT_BATCH_SIZE: Final = 64
 
-@dataclass(frozen=True, slots=True)
-class ExperimentConfig:
-    """One PPO experiment on ``TwoLinkArm-v0`` (see the module docstring for the YAML form).
+
+def _mixture_groups(data: Any) -> Any:
+    """A non-empty list of groups (``null``: no mixture); ``group<i>`` names those unnamed."""
+    if data is None:
+        return ()
+    if not isinstance(data, list | tuple) or not data:
+        raise fail(f"expected a non-empty list of groups {{n_envs, env_kwargs, ...}}, got {data!r}")
+    return [
+        {"name": f"group{i}", **g} if isinstance(g, Mapping) and "name" not in g else g
+        for i, g in enumerate(data)
+    ]
+
+
+class ExperimentConfig(StrictModel):
+    """One PPO experiment on ``TwoLinkArm-v0``: the body of a config file under its env id.
 
     Attributes:
-        env_id: Always :data:`ENV_ID`.
-        n_envs: Number of parallel training arms.
+        n_envs: Number of parallel training arms (with ``env_mixture``: the groups' sum).
         n_timesteps: Total environment steps.
         policy: SB3 policy name (``MlpPolicy``).
         scenario: Scenario whose env settings are the base of training (``None``: the env's
             defaults).
-        env_kwargs: Env keywords (scenario ``env`` format) applied on top of the scenario.
+        env_kwargs: Env keywords (scenario ``env`` format) applied on top of the scenario,
+            checked by the env (:meth:`two_link_env.simulation.EnvConfig.from_dict`).
         env_mixture: Groups of arms with their own env settings, trained at once (a task
             mixture; empty: every arm uses ``scenario`` + ``env_kwargs``). ``n_envs`` is then
             the sum of the groups' arms; arm ``i`` of the whole gets seed ``seed + i``.
@@ -611,29 +478,105 @@ class ExperimentConfig:
         shaping: Training-only reward shaping and action scaling.
         eval: Periodic evaluation.
         checkpoint_freq: Save a checkpoint every this many steps (0: only at the end).
-        policy_kwargs: SB3 ``policy_kwargs`` as plain data (activation by name).
-        ppo: PPO keyword arguments as plain data (schedules as mappings).
-        ppo_update: ``"lean"`` (default): PPO's update with its gradient written out and
-            Adam fused (:class:`agents.rl.lean_ppo.LeanPPO`, about 1.7× the env steps/s); ``"sb3"``:
+        policy_kwargs: SB3 ``policy_kwargs`` (activation by name).
+        ppo_update: ``"lean"`` (default): PPO's update with its gradient written out
+            (:class:`agents.rl.lean_ppo.LeanPPO`, about 1.7× the env steps/s); ``"sb3"``:
             stable-baselines3's own ``PPO.train``. The same loss; the weights agree to
             rounding after an update, so runs of the two differ as runs of two seeds do.
+        learning_rate, n_steps, ...: stable-baselines3's ``PPO`` keywords
+            (:data:`PPO_KWARGS`); one left out keeps SB3's default (:attr:`ppo` holds the
+            given ones).
     """
 
-    env_id: str = ENV_ID
-    n_envs: int = 16
-    n_timesteps: int = 1_000_000
-    policy: str = "MlpPolicy"
-    scenario: str | None = "random-targets"
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    env_mixture: tuple[MixtureGroup, ...] = ()
-    normalize: NormalizeConfig = field(default_factory=NormalizeConfig)
-    features: FeatureConfig = field(default_factory=FeatureConfig)
-    shaping: ShapingConfig = field(default_factory=ShapingConfig)
-    eval: EvalConfig = field(default_factory=EvalConfig)
-    checkpoint_freq: int = 100_000
-    policy_kwargs: dict[str, Any] = field(default_factory=dict)
-    ppo: dict[str, Any] = field(default_factory=dict)
-    ppo_update: str = "lean"
+    n_envs: Count = 16
+    n_timesteps: Count = 1_000_000
+    policy: Literal["MlpPolicy"] = "MlpPolicy"
+    scenario: Name | None = "random-targets"
+    env_kwargs: Annotated[dict[str, Any], NoneIsEmpty] = Field(default_factory=dict)
+    env_mixture: Annotated[
+        tuple[MixtureGroup, ...],
+        BeforeValidator(_mixture_groups),
+        Field(strict=False),
+    ] = ()
+    normalize: Annotated[NormalizeConfig, NoneIsEmpty] = Field(
+        default_factory=NormalizeConfig, json_schema_extra=_or_boolean
+    )
+    features: Annotated[FeatureConfig, NoneIsEmpty] = Field(default_factory=FeatureConfig)
+    shaping: Annotated[ShapingConfig, NoneIsEmpty] = Field(default_factory=ShapingConfig)
+    eval: Annotated[EvalConfig, NoneIsEmpty] = Field(default_factory=EvalConfig)
+    checkpoint_freq: NonNegativeCount = 100_000
+    policy_kwargs: Annotated[PolicyKwargs, NoneIsEmpty] = Field(default_factory=PolicyKwargs)
+    ppo_update: Literal["lean", "sb3"] = "lean"
+    # stable-baselines3's PPO keywords, one to one (PPO_KWARGS)
+    learning_rate: NumberOrSchedule = unset()
+    n_steps: Count = unset()
+    batch_size: Count = unset()
+    n_epochs: Count = unset()
+    gamma: UnitFraction = unset()
+    gae_lambda: UnitFraction = unset()
+    clip_range: NumberOrSchedule = unset()
+    clip_range_vf: NumberOrSchedule | None = unset()
+    normalize_advantage: Flag = unset()
+    ent_coef: Number = unset()
+    vf_coef: Number = unset()
+    max_grad_norm: Number = unset()
+    use_sde: Flag = unset()
+    sde_sample_freq: Annotated[int, Integer(-1)] = unset()
+    target_kl: Number | None = unset()
+    stats_window_size: Count = unset()
+
+    @model_validator(mode="after")
+    def _check_mixture(self) -> ExperimentConfig:
+        if not self.env_mixture:
+            return self
+        names = [g.name for g in self.env_mixture]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise ValueError(f"env_mixture: group names must be unique, repeated: {repeated}")
+        total = sum(g.n_envs for g in self.env_mixture)
+        if "n_envs" in self.model_fields_set and self.n_envs != total:
+            raise ValueError(
+                f"n_envs: {self.n_envs} differs from the sum of the env_mixture groups' n_envs "
+                f"({total}); leave n_envs out or set it to {total}"
+            )
+        return self if self.n_envs == total else self.model_copy(update={"n_envs": total})
+
+    @model_validator(mode="after")
+    def _check_rollout(self) -> ExperimentConfig:
+        """The sizes stable-baselines3 asserts on, refused before anything is written."""
+        n_steps = SB3_DEFAULT_N_STEPS if self.n_steps is None else self.n_steps
+        if n_steps * self.n_envs < 2:
+            raise ValueError(
+                f"n_steps * n_envs must be > 1 (PPO's rollout buffer), got {n_steps} * "
+                f"{self.n_envs}"
+            )
+        batch = SB3_DEFAULT_BATCH_SIZE if self.batch_size is None else self.batch_size
+        if batch < 2:
+            raise ValueError(f"batch_size must be > 1, got {batch}")
+        return self
+
+    @property
+    def env_id(self) -> str:
+        """Always :data:`ENV_ID`."""
+        return ENV_ID
+
+    @property
+    def ppo(self) -> dict[str, Any]:
+        """The PPO keywords given, as plain data (schedules as mappings).
+
+        In :data:`PPO_KWARGS` order.
+        """
+        out: dict[str, Any] = {}
+        for key in PPO_KWARGS:
+            if key in self.model_fields_set:
+                value = getattr(self, key)
+                out[key] = value.model_dump() if isinstance(value, StrictModel) else value
+        return out
+
+    @property
+    def discount(self) -> float:
+        """PPO's discount (SB3's default 0.99 if unset)."""
+        return 0.99 if self.gamma is None else float(self.gamma)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data ``{env_id: {...}}``, accepted back by :func:`config_from_dict`."""
@@ -643,32 +586,49 @@ class ExperimentConfig:
             "policy": self.policy,
             "scenario": self.scenario,
             "env_kwargs": self.env_kwargs,
-            **self._mixture_dict(),
-            "normalize": dataclasses.asdict(self.normalize),
-            "features": {k: list(v) for k, v in dataclasses.asdict(self.features).items()},
-            "shaping": dataclasses.asdict(self.shaping),
-            "eval": dataclasses.asdict(self.eval),
-            "checkpoint_freq": self.checkpoint_freq,
-            "policy_kwargs": self.policy_kwargs,
-            "ppo_update": self.ppo_update,
-            **self.ppo,
         }
-        return {self.env_id: body}
-
-    def _mixture_dict(self) -> dict[str, Any]:
-        if not self.env_mixture:
-            return {}
-        return {"env_mixture": [g.to_dict() for g in self.env_mixture]}
+        if self.env_mixture:
+            body["env_mixture"] = [g.to_dict() for g in self.env_mixture]
+        body.update(
+            normalize=self.normalize.model_dump(),
+            features={k: list(v) for k, v in self.features.model_dump().items()},
+            shaping=self.shaping.model_dump(),
+            eval=self.eval.model_dump(),
+            checkpoint_freq=self.checkpoint_freq,
+            policy_kwargs=self.policy_kwargs.to_dict(),
+            ppo_update=self.ppo_update,
+            **self.ppo,
+        )
+        return {ENV_ID: body}
 
     def replace(self, **changes: Any) -> ExperimentConfig:
         """A copy with some fields changed (validated like a loaded config)."""
-        data = dataclasses.replace(self, **changes).to_dict()
-        return config_from_dict(data, "<replace>")
+        return config_from_dict(self.model_copy(update=changes).to_dict(), "<replace>")
 
-    @property
-    def gamma(self) -> float:
-        """PPO's discount (SB3's default 0.99 if unset)."""
-        return float(self.ppo.get("gamma", 0.99))
+
+class ExperimentFile(StrictModel):
+    """A config file: the experiment under its env id, the only top-level key."""
+
+    experiment: ExperimentConfig = Field(alias=ENV_ID)
+
+
+def parse_config(data: Any, source: str = "<config>") -> ExperimentConfig:
+    """Validate config data ``{env_id: {...}}`` against the format (the env is not built).
+
+    A body in rl-zoo3's hyperparameter format is read as the project's first
+    (:func:`agents.rl.zoo_format.project_body`).
+
+    Raises:
+        ConfigError: For a wrong env id, an unknown key or an invalid value (source and key named).
+    """
+    from agents.rl import zoo
+
+    if isinstance(data, Mapping) and zoo.is_zoo_body(data.get(ENV_ID)):
+        try:
+            data = {**data, ENV_ID: zoo.project_body(data[ENV_ID], f"{source}: {ENV_ID}")}
+        except ValueError as exc:
+            raise ConfigError(str(exc)) from None
+    return validate(ExperimentFile, data, source, error=ConfigError).experiment
 
 
 def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
@@ -677,75 +637,7 @@ def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
     Raises:
         ConfigError: For a wrong env id, an unknown key or an invalid value (source and key named).
     """
-    if not isinstance(data, Mapping) or len(data) != 1:
-        raise ConfigError(
-            f"{source}: a config is a mapping with one key, the env id {ENV_ID!r}, got "
-            f"{type(data).__name__ if not isinstance(data, Mapping) else sorted(data)}"
-        )
-    env_id, body = next(iter(data.items()))
-    if env_id != ENV_ID:
-        raise ConfigError(f"{source}: unknown env id {env_id!r}; this trainer supports {ENV_ID!r}")
-    where = f"{source}: {ENV_ID}"
-    from agents.rl import zoo
-
-    if zoo.is_zoo_body(body):  # rl-zoo3's hyperparameter format (agents/configs/zoo/ppo.yml)
-        try:
-            body = zoo.project_body(body, where)
-        except ValueError as exc:
-            raise ConfigError(str(exc)) from None
-    body = _check_keys(body, (*EXPERIMENT_KEYS, *PPO_KWARGS), where)
-    kw: dict[str, Any] = {}
-    if "n_envs" in body:
-        kw["n_envs"] = _int(body["n_envs"], f"{where}.n_envs", 1)
-    if "n_timesteps" in body:
-        kw["n_timesteps"] = _int(body["n_timesteps"], f"{where}.n_timesteps", 1)
-    if "policy" in body:
-        if body["policy"] != "MlpPolicy":
-            raise ConfigError(
-                f"{where}.policy: only 'MlpPolicy' is supported, got {body['policy']!r}"
-            )
-        kw["policy"] = "MlpPolicy"
-    if "scenario" in body:
-        s = body["scenario"]
-        if s is not None and (not isinstance(s, str) or not s):
-            raise ConfigError(f"{where}.scenario: expected a scenario name, a path or null")
-        kw["scenario"] = s
-    if "env_kwargs" in body:
-        ek = body["env_kwargs"] or {}
-        if not isinstance(ek, Mapping):
-            raise ConfigError(f"{where}.env_kwargs: expected a mapping, got {ek!r}")
-        kw["env_kwargs"] = dict(ek)
-    if body.get("env_mixture") is not None:
-        groups = _mixture(body["env_mixture"], f"{where}.env_mixture")
-        total = sum(g.n_envs for g in groups)
-        if "n_envs" in kw and kw["n_envs"] != total:
-            raise ConfigError(
-                f"{where}.n_envs: {kw['n_envs']} differs from the sum of the env_mixture "
-                f"groups' n_envs ({total}); leave n_envs out or set it to {total}"
-            )
-        kw["env_mixture"] = groups
-        kw["n_envs"] = total
-    if "normalize" in body:
-        kw["normalize"] = NormalizeConfig.from_dict(body["normalize"], f"{where}.normalize")
-    if "features" in body:
-        kw["features"] = FeatureConfig.from_dict(body["features"] or {}, f"{where}.features")
-    if "shaping" in body:
-        kw["shaping"] = ShapingConfig.from_dict(body["shaping"] or {}, f"{where}.shaping")
-    if "eval" in body:
-        kw["eval"] = EvalConfig.from_dict(body["eval"] or {}, f"{where}.eval")
-    if "checkpoint_freq" in body:
-        kw["checkpoint_freq"] = _int(body["checkpoint_freq"], f"{where}.checkpoint_freq", 0)
-    if "policy_kwargs" in body:
-        kw["policy_kwargs"] = _policy_kwargs(body["policy_kwargs"] or {}, f"{where}.policy_kwargs")
-    if "ppo_update" in body:
-        if body["ppo_update"] not in PPO_UPDATES:
-            raise ConfigError(
-                f"{where}.ppo_update: expected one of {list(PPO_UPDATES)}, got "
-                f"{body['ppo_update']!r}"
-            )
-        kw["ppo_update"] = body["ppo_update"]
-    kw["ppo"] = _ppo_kwargs({k: v for k, v in body.items() if k in PPO_KWARGS}, where)
-    config = ExperimentConfig(**kw)
+    config = parse_config(data, source)
     # The env section is validated now (not at the first reset), with the file named.
     resolve_env_config(config, source)
     return config
@@ -868,12 +760,12 @@ def resolved(config: ExperimentConfig) -> ExperimentConfig:
 
     if not config.env_mixture:
         env = scenarios.config_to_dict(resolve_env_config(config))
-        return dataclasses.replace(config, scenario=None, env_kwargs=env)
+        return config.model_copy(update={"scenario": None, "env_kwargs": env})
     groups = tuple(
-        dataclasses.replace(g, scenario=None, env_kwargs=scenarios.config_to_dict(env))
+        g.model_copy(update={"scenario": None, "env_kwargs": scenarios.config_to_dict(env)})
         for g, (_, env) in zip(config.env_mixture, resolve_mixture(config), strict=True)
     )
-    return dataclasses.replace(config, scenario=None, env_kwargs={}, env_mixture=groups)
+    return config.model_copy(update={"scenario": None, "env_kwargs": {}, "env_mixture": groups})
 
 
 def sb3_kwargs(config: ExperimentConfig) -> dict[str, Any]:
@@ -881,9 +773,11 @@ def sb3_kwargs(config: ExperimentConfig) -> dict[str, Any]:
     import torch
 
     kw: dict[str, Any] = {}
-    for k, v in config.ppo.items():
-        kw[k] = parse_schedule(v, k) if k in SCHEDULE_KWARGS and v is not None else v
-    pk = dict(config.policy_kwargs)
+    for k in PPO_KWARGS:
+        if k in config.model_fields_set:
+            v = getattr(config, k)
+            kw[k] = v.schedule() if isinstance(v, ConstantSchedule | LinearSchedule) else v
+    pk = config.policy_kwargs.to_dict()
     if "activation_fn" in pk:
         pk["activation_fn"] = getattr(torch.nn, _TORCH_ACTIVATIONS[pk["activation_fn"]])
     if "optimizer_kwargs" in pk and "betas" in pk["optimizer_kwargs"]:
@@ -905,9 +799,11 @@ __all__ = [
     "ConfigError",
     "EvalConfig",
     "ExperimentConfig",
+    "ExperimentFile",
     "FeatureConfig",
     "MixtureGroup",
     "NormalizeConfig",
+    "PolicyKwargs",
     "Schedule",
     "ShapingConfig",
     "config_from_dict",
@@ -915,6 +811,7 @@ __all__ = [
     "default_config_path",
     "dump_config",
     "load_config",
+    "parse_config",
     "parse_schedule",
     "resolve_env_config",
     "resolve_mixture",

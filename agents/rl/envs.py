@@ -325,7 +325,7 @@ def make_training_venv(
             norm_reward=n.norm_reward,
             clip_obs=n.clip_obs,
             clip_reward=n.clip_reward,
-            gamma=config.gamma,
+            gamma=config.discount,
             epsilon=n.epsilon,
         )
     return venv, name

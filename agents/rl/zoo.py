@@ -17,7 +17,6 @@ Importing this module imports neither torch nor stable-baselines3 (the export do
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Mapping
 from importlib.resources import files
 from pathlib import Path
@@ -28,7 +27,8 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from agents.rl.config import FeatureConfig, ShapingConfig
+from agents.rl.config import ConfigError, FeatureConfig, ShapingConfig
+from agents.schema import validate
 from two_link_env.observation import ERROR, OBS_DIM
 
 ZOO_CONFIG: Final = Path(str(files("agents") / "configs" / "zoo" / "ppo.yml"))
@@ -47,7 +47,7 @@ def _section(cls: Any, value: Any, name: str) -> Any:
     if isinstance(value, cls):
         return value
     if isinstance(value, Mapping):
-        return cls.from_dict(value, f"{WRAPPER_NAME}: {name}")
+        return validate(cls, value, WRAPPER_NAME, prefix=name, error=ConfigError)
     raise TypeError(
         f"{WRAPPER_NAME}: {name} must be a mapping, a {cls.__name__} or None, "
         f"got {type(value).__name__}"
@@ -279,8 +279,8 @@ def project_body(body: Mapping[str, Any], where: str) -> dict[str, Any]:
             )
     features, shaping = _wrapper_sections(body.get("env_wrapper"), where)
     # the plain-data forms of ExperimentConfig.to_dict
-    out["features"] = {k: list(v) for k, v in dataclasses.asdict(features).items()}
-    out["shaping"] = dataclasses.asdict(shaping)
+    out["features"] = {k: list(v) for k, v in features.model_dump().items()}
+    out["shaping"] = shaping.model_dump()
     if isinstance(body.get("policy_kwargs"), str):
         out["policy_kwargs"] = parse_policy_kwargs(body["policy_kwargs"], f"{where}.policy_kwargs")
     normalize = body.get("normalize")
