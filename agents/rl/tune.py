@@ -1,7 +1,8 @@
 """PPO hyperparameter search with Ray Tune: ``two-link-arm tune --space SPACE.yaml --out DIR``.
 
-The search space file (format and example: ``agents/configs/search_spaces/ppo.yaml``) names the
-settings searched and their distributions; every other setting is the base config's. Optuna's
+The search space file (:mod:`agents.rl.search_space`; an example:
+``agents/configs/search_spaces/ppo.yaml``) names the settings searched and their distributions;
+every other setting is the base config's. Optuna's
 TPE sampler (through Ray Tune's ``OptunaSearch``) proposes the trials, each trains PPO
 (:func:`agents.rl.training.train`, one CPU) for the per-trial budget and reports every periodic
 evaluation's success rate through the training run's evaluation hook; ASHA stops the weak
@@ -43,9 +44,14 @@ from agents.rl.config import (
     dump_config,
     load_config,
 )
-
-DISTRIBUTIONS: Final = ("uniform", "loguniform", "int", "choice")
-"""Distribution names of a search space entry."""
+from agents.rl.search_space import (
+    DISTRIBUTIONS,
+    Dimension,
+    SearchSpace,
+    SearchSpaceError,
+    load_space,
+    space_from_dict,
+)
 
 METRIC: Final = "success_rate"
 """What the search maximizes: the periodic evaluation's success rate."""
@@ -54,161 +60,6 @@ BEST_CONFIG: Final = "best_config.yml"
 TRIALS_CSV: Final = "trials.csv"
 TRIALS_MD: Final = "trials.md"
 TRIALS_DIR: Final = "trials"
-
-
-class SearchSpaceError(ValueError):
-    """An invalid search space file (the file and the key are named)."""
-
-
-@dataclass(frozen=True)
-class Dimension:
-    """One searched setting.
-
-    Attributes:
-        key: Config key or dotted path (``policy_kwargs.net_arch``).
-        kind: One of :data:`DISTRIBUTIONS`.
-        args: ``(low, high)`` or, for ``choice``, the values.
-    """
-
-    key: str
-    kind: str
-    args: tuple[Any, ...]
-
-    def tune_domain(self) -> Any:
-        """The Ray Tune domain (a ``choice`` samples the index of its value)."""
-        from ray import tune
-
-        if self.kind == "uniform":
-            return tune.uniform(*self.args)
-        if self.kind == "loguniform":
-            return tune.loguniform(*self.args)
-        if self.kind == "int":
-            return tune.randint(self.args[0], self.args[1] + 1)
-        return tune.choice(list(range(len(self.args))))
-
-    def decode(self, sampled: Any) -> Any:
-        """The setting's value for a sampled one (a ``choice`` index becomes its value)."""
-        if self.kind == "choice":
-            return self.args[int(sampled)]
-        if self.kind == "int":
-            return int(sampled)
-        return float(sampled)
-
-    def encode(self, value: Any) -> Any:
-        """The sampled value for a setting's value (for ``initial`` points)."""
-        if self.kind == "choice":
-            for index, option in enumerate(self.args):
-                if option == value:
-                    return index
-            raise SearchSpaceError(f"initial: {self.key}: {value!r} is not one of {self.args}")
-        return value
-
-
-@dataclass(frozen=True)
-class SearchSpace:
-    """A parsed search space file: the dimensions and the points tried first."""
-
-    dimensions: tuple[Dimension, ...]
-    initial: tuple[dict[str, Any], ...] = ()
-
-    def param_space(self) -> dict[str, Any]:
-        """Ray Tune's ``param_space``."""
-        return {d.key: d.tune_domain() for d in self.dimensions}
-
-    def decode(self, sampled: Mapping[str, Any]) -> dict[str, Any]:
-        """``{key: value}`` of a trial's sampled parameters."""
-        return {d.key: d.decode(sampled[d.key]) for d in self.dimensions if d.key in sampled}
-
-    def initial_points(self) -> list[dict[str, Any]]:
-        """The ``initial`` points in sampled form (for ``points_to_evaluate``)."""
-        by_key = {d.key: d for d in self.dimensions}
-        return [{k: by_key[k].encode(v) for k, v in point.items()} for point in self.initial]
-
-
-def _pair(value: Any, where: str, positive: bool = False) -> tuple[float, float]:
-    if (
-        not isinstance(value, list)
-        or len(value) != 2
-        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-    ):
-        raise SearchSpaceError(f"{where}: expected [LOW, HIGH], got {value!r}")
-    low, high = value
-    if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise SearchSpaceError(f"{where}: expected finite LOW < HIGH, got {value!r}")
-    if positive and low <= 0:
-        raise SearchSpaceError(f"{where}: loguniform needs LOW > 0, got {low!r}")
-    return low, high
-
-
-def space_from_dict(data: Any, source: str = "<space>") -> SearchSpace:
-    """Validate search-space data (see ``agents/configs/search_spaces/ppo.yaml``).
-
-    Raises:
-        SearchSpaceError: For an unknown top-level key, an entry without exactly one known
-            distribution, bad bounds, or an initial point naming an unknown key.
-    """
-    if not isinstance(data, Mapping) or "space" not in data:
-        raise SearchSpaceError(f"{source}: expected a mapping with a 'space' key")
-    unknown = sorted(set(data) - {"space", "initial"})
-    if unknown:
-        raise SearchSpaceError(f"{source}: unknown key(s) {unknown}; expected space, initial")
-    space = data["space"]
-    if not isinstance(space, Mapping) or not space:
-        raise SearchSpaceError(f"{source}: space: expected a non-empty mapping of settings")
-    dims = []
-    for key, entry in space.items():
-        where = f"{source}: space.{key}"
-        if not isinstance(entry, Mapping) or len(entry) != 1:
-            raise SearchSpaceError(
-                f"{where}: expected one of {{{', '.join(DISTRIBUTIONS)}: ...}}, got {entry!r}"
-            )
-        kind, value = next(iter(entry.items()))
-        if kind not in DISTRIBUTIONS:
-            raise SearchSpaceError(
-                f"{where}: unknown distribution {kind!r}; known: {', '.join(DISTRIBUTIONS)}"
-            )
-        if kind == "choice":
-            if not isinstance(value, list) or not value:
-                raise SearchSpaceError(f"{where}: choice needs a non-empty list, got {value!r}")
-            args: tuple[Any, ...] = tuple(value)
-        elif kind == "int":
-            low, high = _pair(value, where)
-            if not (float(low).is_integer() and float(high).is_integer()):
-                raise SearchSpaceError(f"{where}: int needs integer bounds, got {value!r}")
-            args = (int(low), int(high))
-        else:
-            args = _pair(value, where, positive=kind == "loguniform")
-        dims.append(Dimension(str(key), kind, args))
-    initial = data.get("initial") or []
-    if not isinstance(initial, list) or not all(isinstance(p, Mapping) for p in initial):
-        raise SearchSpaceError(f"{source}: initial: expected a list of mappings")
-    keys = {d.key for d in dims}
-    for point in initial:
-        extra = sorted(set(point) - keys)
-        if extra:
-            raise SearchSpaceError(f"{source}: initial: {extra} not in space")
-    parsed = SearchSpace(tuple(dims), tuple(dict(p) for p in initial))
-    parsed.initial_points()  # checks every choice value
-    return parsed
-
-
-def load_space(path: str | Path) -> SearchSpace:
-    """Read a search space YAML file.
-
-    Raises:
-        FileNotFoundError: If ``path`` does not exist.
-        SearchSpaceError: If it is not valid YAML or not a valid space.
-    """
-    import yaml
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"search space file not found: {str(path)!r}")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError:
-        raise SearchSpaceError(f"{path}: malformed YAML") from None
-    return space_from_dict(data, str(path))
 
 
 def apply_settings(config: ExperimentConfig, settings: Mapping[str, Any]) -> ExperimentConfig:
