@@ -14,11 +14,11 @@ __all__ = ["load", "shipped_agent_path", "train"]
 
 
 def __getattr__(name: str) -> Any:
-    """Lazy ``load``, ``shipped_agent_path`` (:mod:`agents.rl.agent`), ``train``."""
+    """Lazy ``load``, ``shipped_agent_path`` (:mod:`agents.policy`), ``train``."""
     if name in ("load", "shipped_agent_path"):
-        from agents.rl import agent as ppo
+        import agents.policy
 
-        return getattr(ppo, name)
+        return getattr(agents.policy, name)
     if name == "train":
         from agents.rl.training import train
 

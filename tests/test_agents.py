@@ -19,8 +19,8 @@ from agents.rl import config as cfg
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
 
+from agents import policy as ppo
 from agents.cli import train as train_cli
-from agents.rl import agent as ppo
 from agents.rl import envs, saving
 from agents.rl import training as tr
 
@@ -335,7 +335,7 @@ def test_mismatched_agent_raises_value_error(tiny_run, tmp_path):
 def test_importing_agents_does_not_import_torch():
     code = textwrap.dedent(
         """
-        import sys, agents, agents.rl.agent, agents.rl.config
+        import sys, agents, agents.policy, agents.rl.config
         import agents.eval, agents.eval.compare, agents.eval.sweep, agents.eval.report
         import agents.eval.aggregate, agents.eval.outputs, agents.cli.app
         from agents.eval import evaluate
@@ -451,16 +451,17 @@ def test_force_keeps_the_old_run_when_the_new_one_fails_to_start(tmp_path, monke
 @pytest.mark.parametrize(
     ("key", "value", "match"),
     [
-        ("features", {}, "'features' must map"),
-        ("max_torque", [1.0], "'max_torque' must be 2 numbers"),
-        ("epsilon", "x", "'epsilon' must be a finite number"),
+        ("features", {"error_scale": [0.1]}, r"features: unknown key\(s\) \['error_scale'\]"),
+        ("max_torque", [1.0], r"max_torque: expected 2 numbers > 0 \(N·m, per joint\)"),
+        ("epsilon", "x", "epsilon: expected a number, got the string 'x'"),
+        ("action_scale", 1.5, r"action_scale: must be in \(0, 1\], got 1.5"),
     ],
 )
 def test_a_parseable_but_wrong_agent_file_errors_cleanly(tmp_path, key, value, match) -> None:
     import json
     import shutil
 
-    from agents.rl.agent import load, shipped_agent_path
+    from agents.policy import load, shipped_agent_path
 
     folder = tmp_path / "agent"
     shutil.copytree(shipped_agent_path().parent, folder)
@@ -544,8 +545,19 @@ def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeyp
 
     from agents.rl.lean_ppo import LeanPPO
 
+    from agents.policy.agent_file import agent_file
+
     config = cfg.resolved(cfg.config_from_dict(TINY, "tiny"))
-    venv, _ = envs.make_training_venv(config, cfg.resolve_env_config(config), 0, 4, "native")
+    env_config = cfg.resolve_env_config(config)
+    venv, _ = envs.make_training_venv(config, env_config, 0, 4, "native")
+    meta = agent_file(
+        env_config=env_config,
+        features=config.features,
+        action_scale=1.0,
+        normalize=config.normalize,
+        num_timesteps=64,
+        seed=0,
+    )
     model = LeanPPO(config.policy, venv, seed=0, device="cpu", **cfg.sb3_kwargs(config))
     model_bytes = saving._model_bytes
 
@@ -556,13 +568,13 @@ def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeyp
     monkeypatch.setattr(saving, "_model_bytes", interrupted_model_bytes)
     folder = tmp_path / "checkpoints" / "step_000000064"
     with pytest.raises(KeyboardInterrupt):
-        saving.save_agent(folder, model, venv, {"num_timesteps": 64}, "TwoLinkArm-v0: {}\n")
+        saving.save_agent(folder, model, venv, meta, "TwoLinkArm-v0: {}\n")
     assert sorted(p.name for p in folder.iterdir()) == sorted(
         ["model.zip", "vecnormalize.pkl", "policy.npz", "agent.json", "config.yml"]
     )
     assert saving.checkpoints(tmp_path) == [(64, folder)]
     assert not [p for p in folder.parent.iterdir() if p.name.startswith(".")]
     with pytest.raises(KeyboardInterrupt):
-        saving.save_top_level(tmp_path, model, venv, {"num_timesteps": 64})
+        saving.save_top_level(tmp_path, model, venv, meta)
     for name in ("model.zip", "vecnormalize.pkl", "policy.npz", "agent.json"):
         assert (tmp_path / name).is_file(), name

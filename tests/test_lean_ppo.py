@@ -286,7 +286,8 @@ def test_ppo_update_is_a_validated_config_key():
 def test_train_runs_the_update_its_config_names_and_resumes_with_it(tmp_path, update, policy):
     import json
 
-    from agents.rl import agent, training
+    import agents
+    from agents.rl import training
     from agents.rl.config import config_from_dict
 
     config = config_from_dict({"TwoLinkArm-v0": {**_TRAIN["TwoLinkArm-v0"], "ppo_update": update}})
@@ -297,7 +298,7 @@ def test_train_runs_the_update_its_config_names_and_resumes_with_it(tmp_path, up
     assert card["settings"]["TwoLinkArm-v0"]["ppo_update"] == update
     training.resume(run, timesteps=768, log=lambda _: None)
     assert type(PPO.load(run / "model.zip", device="cpu").policy).__name__ == policy
-    assert agent.load(run).meta["num_timesteps"] == 768
+    assert agents.load(run).meta.num_timesteps == 768
 
 
 @pytest.mark.slow

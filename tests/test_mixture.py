@@ -143,7 +143,7 @@ def test_mixture_groups_keep_their_own_settings():
 
 @pytest.mark.slow
 def test_tiny_mixture_training_run(tmp_path):
-    from agents.rl.agent import load
+    from agents.policy import load
 
     out = tmp_path / "run"
     tr.train(cfg.config_from_dict(MIXED, "mixed"), out, seed=3, log=lambda _m: None)

@@ -1,4 +1,4 @@
-"""The NumPy action network (agents.rl.network): SB3's actions, any batch size, no torch."""
+"""The NumPy action network (agents.policy.network): SB3's actions, any batch size, no torch."""
 
 from __future__ import annotations
 
@@ -10,8 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.rl import network as nw
-from agents.rl.agent import NETWORK_FILE, export_network, load
+from agents.policy import load
+from agents.policy import network as nw
+from agents.policy.network import NETWORK_FILE
+from agents.policy.sb3 import export_network, network_from_sb3
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -22,7 +24,7 @@ def _sb3_policy(activation: str, net_arch):
     from gymnasium import spaces
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    from agents.rl.config import _TORCH_ACTIVATIONS
+    from agents.policy.activations import ACTIVATIONS
 
     torch.manual_seed(0)
     return ActorCriticPolicy(
@@ -30,7 +32,7 @@ def _sb3_policy(activation: str, net_arch):
         spaces.Box(-1.0, 1.0, (2,), np.float32),
         lambda _: 1e-3,
         net_arch=net_arch,
-        activation_fn=getattr(torch.nn, _TORCH_ACTIVATIONS[activation]),
+        activation_fn=getattr(torch.nn, ACTIVATIONS[activation].torch_class),
     )
 
 
@@ -42,7 +44,7 @@ def test_network_gives_the_sb3_policys_deterministic_action(activation):
     with torch.no_grad():  # larger weights than at init, so the activations' tails matter
         for p in policy.parameters():
             p.mul_(3.0)
-    net = nw.network_from_sb3(policy)
+    net = network_from_sb3(policy)
     assert net.activation == activation
     assert [w.shape for w in net.weights] == [(32, 7), (16, 32), (2, 16)]
     x = np.random.default_rng(1).normal(0, 2, (1000, 7)).astype(np.float32)
@@ -52,7 +54,7 @@ def test_network_gives_the_sb3_policys_deterministic_action(activation):
 
 
 def test_an_action_does_not_depend_on_the_rest_of_the_batch():
-    net = nw.network_from_sb3(_sb3_policy("tanh", [64, 64]))
+    net = network_from_sb3(_sb3_policy("tanh", [64, 64]))
     x = np.random.default_rng(2).normal(0, 1, (777, 7)).astype(np.float32)
     batch = net(x)
     one_by_one = np.concatenate([net(x[i : i + 1]) for i in range(len(x))])
@@ -70,7 +72,7 @@ def test_compiled_product_rounds_like_the_numpy_one():
 
 
 def test_network_file_round_trip_and_errors(tmp_path):
-    net = nw.network_from_sb3(_sb3_policy("relu", [8]))
+    net = network_from_sb3(_sb3_policy("relu", [8]))
     mean, var = np.arange(7.0), np.full(7, 2.0)
     path = tmp_path / NETWORK_FILE
     path.write_bytes(nw.network_bytes(net, mean, var))

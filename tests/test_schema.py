@@ -45,9 +45,7 @@ class Outer(StrictModel):
     items: tuple[Inner, ...] = Field(default=(), strict=False)
     lr: Annotated[
         Annotated[NonNegative, Tag("number")]
-        | Annotated[
-            Annotated[Linear | Constant, Field(discriminator="kind")], Tag("schedule")
-        ],
+        | Annotated[Annotated[Linear | Constant, Field(discriminator="kind")], Tag("schedule")],
         Discriminator(_kind),
     ] = 0.1
 

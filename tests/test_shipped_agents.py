@@ -13,16 +13,16 @@ pytest.importorskip("torch")
 import agents
 from agents.eval import policies
 from agents.eval.engine import evaluate
-from agents.rl import agent as ppo
+from agents.policy import shipped
 from agents.rl import config as cfg
 from two_link_env.scenarios import BUILTIN_SCENARIOS, get_scenario
 
 FILES = ("model.zip", "vecnormalize.pkl", "agent.json", "config.yml", "run_card.json", "README.md")
 
 
-@pytest.mark.parametrize("name", ppo.SHIPPED_AGENTS)
+@pytest.mark.parametrize("name", shipped.SHIPPED_AGENTS)
 def test_shipped_agent_files_load_by_name(name):
-    path = ppo.shipped_agent_path(name)
+    path = shipped.shipped_agent_path(name)
     assert path is not None, f"agents/shipped/{name}/model.zip is missing"
     for f in FILES:
         assert (path.parent / f).is_file(), f
@@ -37,18 +37,18 @@ def test_shipped_agent_files_load_by_name(name):
 
 
 def test_shipped_names_are_policy_names():
-    assert set(ppo.SHIPPED_AGENTS) <= set(policies.available())
+    assert set(shipped.SHIPPED_AGENTS) <= set(policies.available())
     assert "ppo-robust" in policies.describe_valid()
-    for name in ppo.SHIPPED_AGENTS:
+    for name in shipped.SHIPPED_AGENTS:
         policies.check_name(name)
     with pytest.raises(ValueError, match="shipped agents"):
-        ppo.shipped_agent_path("ppo-nope")
+        shipped.shipped_agent_path("ppo-nope")
     with pytest.raises(policies.UnknownPolicyError, match="ppo-nope"):
         policies.check_name("ppo-nope")
 
 
 def test_robust_agent_was_trained_on_the_committed_mixture():
-    path = ppo.shipped_agent_path("ppo-robust")
+    path = shipped.shipped_agent_path("ppo-robust")
     trained = cfg.load_config(path.parent / "config.yml")
     committed = cfg.resolved(
         cfg.load_config(cfg.default_config_path().parent / "ppo_two_link_arm_robust.yaml")

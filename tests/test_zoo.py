@@ -214,7 +214,7 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
     # The zoo run as a project agent: the same actions as the zoo's model on the same input.
     agent = agents.load(export_zoo_agent(run, tmp_path / "agent"))
     assert (tmp_path / "agent" / "policy.npz").is_file()  # acts in NumPy, without torch
-    assert agent.meta["num_timesteps"] == 2048
+    assert agent.meta.num_timesteps == 2048
     assert agent.max_torque == (200.0, 200.0)
     env = gym.make(ENV_ID, **zoo_body()["env_kwargs"])
     obs, _ = env.reset(seed=5)

@@ -29,6 +29,8 @@ from agents.eval import policies as policy_names
 from agents.eval.backends import BackendUnavailableError
 from agents.eval.sweep import DEFAULT_AMPLITUDES, DEFAULT_MASS_SCALES, DEFAULT_METRICS
 from agents.io import OutputDir, OutputExistsError
+from agents.policy.shipped import SHIPPED_AGENTS, shipped_agent_path
+from agents.schema import did_you_mean
 from two_link_env.scenarios import (
     BUILTIN_SCENARIOS,
     Scenario,
@@ -433,7 +435,7 @@ def _video_policies(args: argparse.Namespace, names: Sequence[str]) -> list[str]
         if p not in names:
             raise UsageError(
                 f"--video {p!r} is not among the compared policies ({', '.join(names)})"
-                f"{policy_names.did_you_mean(p, list(names))}"
+                f"{did_you_mean(p, list(names))}"
             )
     return chosen
 
@@ -598,14 +600,9 @@ def cmd_list(args: argparse.Namespace) -> int:
     except ModuleNotFoundError as exc:
         if exc.name != "baselines":
             raise
-    what = {
-        "ppo": "the shipped PPO agent for set points (random targets, 1 kg arm)",
-        "ppo-robust": "the shipped PPO agent for the whole job (set points, moving references, "
-        "masses 0.5-2x, disturbances)",
-    }
-    for name in policy_names.SHIPPED_NAMES:
-        here = policy_names.shipped_agent_path(name) is not None
-        print(f"  {name:12s} {what.get(name, 'a shipped agent')}" + ("" if here else " (absent)"))
+    for name, what in SHIPPED_AGENTS.items():
+        here = shipped_agent_path(name) is not None
+        print(f"  {name:12s} {what}" + ("" if here else " (absent)"))
     print(f"  {'ppo:PATH':12s} a trained agent saved by `{PROG} train`")
     print("scenarios:")
     for name, s in BUILTIN_SCENARIOS.items():

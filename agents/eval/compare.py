@@ -10,13 +10,17 @@ intervals, the peak torque and the torque limit the policy acted under
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
 from typing import Any, Final
 
 from agents.eval import tables
 from agents.eval.backends import Backend, EvalJob, LocalBackend
 from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode
+from agents.eval.policies import agent_path, is_classical
 from agents.eval.summary import SCORE_TITLES, SCORE_UNITS
+from agents.policy.agent_file import AgentFile, read_agent_file
+from agents.policy.folder import AGENT_FILE
 from two_link_env.metrics import METRIC_NAMES, METRIC_UNITS
 from two_link_env.scenarios import Scenario
 
@@ -131,8 +135,6 @@ def equal_actuators(scenarios: Sequence[Scenario], limit: float = EQUAL_LIMIT) -
     agents act under their own 200 N·m; these copies make every policy act under the same
     actuators. Named ``<scenario>@<limit>Nm``.
     """
-    import dataclasses
-
     out = []
     for s in scenarios:
         if tuple(s.config.max_torque) != (limit, limit):
@@ -175,8 +177,6 @@ def comparison_table(results: Results) -> tuple[list[str], list[list[str]]]:
 
 def policy_notes(results: Results) -> str:
     """What each policy observes, its torque limit and (for agents) its training budget."""
-    from agents.eval.policies import is_classical
-
     lines = []
     for name in dict.fromkeys(p for p, _ in results):
         limits = sorted({tuple(r.max_torque) for (p, _), r in results.items() if p == name})
@@ -189,8 +189,9 @@ def policy_notes(results: Results) -> str:
             )
         else:
             meta = _agent_meta(name)
-            budget = "" if meta is None else f", trained for {meta.get('num_timesteps'):,} steps"
-            seed = "" if meta is None else f" (training seed {meta.get('seed')})"
+            steps = None if meta is None else meta.num_timesteps
+            budget = "" if steps is None else f", trained for {steps:,} steps"
+            seed = "" if meta is None else f" (training seed {meta.seed})"
             lines.append(
                 f"- `{name}`: learned agent{seed}; observes the observation vector only{budget}; "
                 f"acts under its own torque limit ({limit} N·m) in every scenario."
@@ -198,19 +199,15 @@ def policy_notes(results: Results) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _agent_meta(name: str) -> dict[str, Any] | None:
-    """The ``agent.json`` of a learned agent's name, if it can be found (else ``None``)."""
-    import json
-
-    from agents.eval.policies import agent_path
-
+def _agent_meta(name: str) -> AgentFile | None:
+    """The ``agent.json`` of a learned agent's name, if it can be read (else ``None``)."""
     path = agent_path(name)
     if path is None:
         return None
     folder = path if path.is_dir() else path.parent
     try:
-        return json.loads((folder / "agent.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        return read_agent_file(folder / AGENT_FILE)
+    except ValueError:
         return None
 
 

@@ -5,10 +5,10 @@ Names:
 * a baseline factory name (``baselines.available()``: ``pid``, ``smc``, ``smc-bl``, ...), built
   for the env by ``baselines.make(name, env, nominal=...)`` with the scenario's nominal model;
 * ``ppo:PATH``: a trained agent (run folder or ``model.zip``) saved by ``two-link-arm train``,
-  loaded by :func:`agents.rl.agent.load` (which acts in NumPy from the folder's ``policy.npz``;
+  loaded by :func:`agents.policy.load` (which acts in NumPy from the folder's ``policy.npz``;
   only a folder without that file needs stable-baselines3 and torch, imported then);
 * ``ppo`` and ``ppo-robust``: the agents shipped with the package, if this install has them
-  (:func:`agents.rl.agent.shipped_agent_path`): ``ppo`` trained on set points of the nominal
+  (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo`` trained on set points of the nominal
   arm, ``ppo-robust`` on a task mixture (set points, moving references, randomized masses,
   disturbances).
 
@@ -21,7 +21,7 @@ torque the policy meant, saturated at the policy's own limit.
 
 from __future__ import annotations
 
-import importlib
+import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
@@ -29,13 +29,15 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
+import baselines
+from agents.policy import load
+from agents.policy.network import NETWORK_FILE
+from agents.policy.shipped import SHIPPED_AGENTS, shipped_agent_path
+from agents.schema import did_you_mean
 from two_link_env.actions import action_to_torque, torque_to_action
 from two_link_env.params import ArmParams
 
 PPO_PREFIX: Final = "ppo:"
-SHIPPED_NAME: Final = "ppo"
-SHIPPED_NAMES: Final = ("ppo", "ppo-robust")
-"""Names of the shipped agents (``agents/shipped/<name>/``); ``SHIPPED_NAME`` is the first."""
 
 
 class UnknownPolicyError(ValueError):
@@ -44,39 +46,20 @@ class UnknownPolicyError(ValueError):
 
 def is_learned_name(name: str) -> bool:
     """Whether ``name`` names a trained agent: a shipped one or ``ppo:PATH``."""
-    return name.startswith(PPO_PREFIX) or name in SHIPPED_NAMES
+    return name.startswith(PPO_PREFIX) or name in SHIPPED_AGENTS
 
 
 def agent_path(name: str) -> Path | None:
     """Where the agent ``name`` lives (``None``: not a learned name, or not shipped here)."""
-    if name in SHIPPED_NAMES:
+    if name in SHIPPED_AGENTS:
         return shipped_agent_path(name)
     if name.startswith(PPO_PREFIX):
         return Path(name[len(PPO_PREFIX) :])
     return None
 
 
-def shipped_agent_path(name: str = SHIPPED_NAME) -> Path | None:
-    """Path of the shipped agent ``name`` (:data:`SHIPPED_NAMES`), or ``None`` if not shipped."""
-    if name not in SHIPPED_NAMES:
-        return None
-    try:  # agents.rl.agent is light: stable-baselines3 is imported only by ppo.load
-        ppo = importlib.import_module("agents.rl.agent")
-    except ModuleNotFoundError as exc:
-        if exc.name != "agents.rl.agent":
-            raise
-        return None  # an install without the PPO agent module ships no agent
-    return ppo.shipped_agent_path(name)
-
-
 def baseline_names() -> list[str]:
-    """Factory names of the classical controllers (empty if ``baselines`` is not importable)."""
-    try:
-        import baselines
-    except ModuleNotFoundError as exc:
-        if exc.name != "baselines":
-            raise
-        return []
+    """Factory names of the classical controllers."""
     return list(baselines.available())
 
 
@@ -88,7 +71,7 @@ step (about 6-14 ms each here), minutes for the default comparison's thousands o
 def available() -> list[str]:
     """Every name :func:`make_policy` accepts except ``ppo:PATH``."""
     names = baseline_names()
-    names += [n for n in SHIPPED_NAMES if shipped_agent_path(n) is not None]
+    names += [n for n in SHIPPED_AGENTS if shipped_agent_path(n) is not None]
     return names
 
 
@@ -99,8 +82,6 @@ def is_classical(name: str) -> bool:
 
 def rl_available() -> bool:
     """Whether the RL extra (stable-baselines3 and torch) is installed, without importing it."""
-    import importlib.util
-
     return all(importlib.util.find_spec(m) is not None for m in ("stable_baselines3", "torch"))
 
 
@@ -112,11 +93,9 @@ def can_act(name: str) -> bool:
     """
     if is_classical(name):
         return True
-    path = shipped_agent_path(name)
+    path = agent_path(name) if name in SHIPPED_AGENTS else None
     if path is None:
         return False
-    from agents.rl.network import NETWORK_FILE
-
     return (path.parent / NETWORK_FILE).is_file() or rl_available()
 
 
@@ -133,14 +112,6 @@ def describe_valid() -> str:
     return ", ".join([*available(), "ppo:PATH"])
 
 
-def did_you_mean(name: str, choices: list[str]) -> str:
-    """``" (did you mean 'x'?)"`` for the closest of ``choices``, or ``""`` if none is close."""
-    import difflib
-
-    close = difflib.get_close_matches(name, choices, n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
 def check_name(name: str) -> None:
     """Raise :class:`UnknownPolicyError` (listing the valid names) unless ``name`` resolves.
 
@@ -151,7 +122,7 @@ def check_name(name: str) -> None:
         if not path.exists():
             raise UnknownPolicyError(f"policy {name!r}: no such file or folder {str(path)!r}")
         return
-    if name in SHIPPED_NAMES:
+    if name in SHIPPED_AGENTS:
         if shipped_agent_path(name) is None:
             raise UnknownPolicyError(
                 f"policy {name!r}: this install does not ship that agent; valid: {describe_valid()}"
@@ -207,12 +178,13 @@ class NamedPolicy:
     factory: Any
 
 
-RL_MODULES: Final = ("agents.rl.agent", "stable_baselines3", "torch")
+RL_MODULES: Final = ("stable_baselines3", "torch")
+"""What an agent folder without ``policy.npz`` needs to be read (the RL extra)."""
 
 
 def _load_ppo(name: str, path: Path) -> Any:
-    try:  # stable-baselines3 and torch are imported by ppo.load only
-        return importlib.import_module("agents.rl.agent").load(path)
+    try:  # stable-baselines3 and torch are imported only for a folder without policy.npz
+        return load(path)
     except ModuleNotFoundError as exc:
         if exc.name not in RL_MODULES:
             raise
@@ -247,8 +219,6 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
             raise UnknownPolicyError(f"policy {name!r}: this install does not ship it")
         policy = _load_ppo(name, path)
     else:
-        import baselines
-
         kwargs = {} if nominal is None else {"nominal": nominal}
         try:
             policy = baselines.make(name, env, **kwargs)

@@ -43,6 +43,8 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
+from agents.policy.activations import ACTIVATIONS, ActivationName
+from agents.policy.features import FeatureConfig
 from agents.schema import (
     Count,
     Flag,
@@ -59,7 +61,6 @@ from agents.schema import (
     fail,
     validate,
 )
-from two_link_env.observation import DQ, DQD, ERROR
 
 ENV_ID: Final = "TwoLinkArm-v0"
 ALGOS: Final = ("ppo",)
@@ -67,19 +68,6 @@ ALGOS: Final = ("ppo",)
 
 class ConfigError(SchemaError):
     """An invalid experiment config; the message names the source and the key."""
-
-
-ACTIVATIONS: Final = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
-"""Activation names accepted by ``policy_kwargs.activation_fn`` (``torch.nn`` classes)."""
-
-_TORCH_ACTIVATIONS: Final = {
-    "tanh": "Tanh",
-    "relu": "ReLU",
-    "elu": "ELU",
-    "leaky_relu": "LeakyReLU",
-    "gelu": "GELU",
-    "silu": "SiLU",
-}
 
 
 def unset() -> Any:
@@ -211,37 +199,6 @@ def _or_boolean(schema: dict[str, Any]) -> None:
         schema["anyOf"] = [{"$ref": ref}, {"type": "boolean"}]
 
 
-class FeatureConfig(StrictModel):
-    """Extra observation features computed from the env's observation (policy input only).
-
-    Normalized angle errors of 0.02 rad are tiny next to errors of several radians, so a policy
-    sees them poorly; ``tanh(e / s)`` for a few scales ``s`` zooms in on the target.
-
-    Attributes:
-        error_scales: Scales (rad) of the ``tanh(e / s)`` features, two per scale.
-        velocity_scales: Scales (rad/s) of the ``tanh((dq - dqd) / s)`` features.
-    """
-
-    error_scales: tuple[Positive, ...] = Field(default=(), strict=False)
-    velocity_scales: tuple[Positive, ...] = Field(default=(), strict=False)
-
-    @property
-    def n_extra(self) -> int:
-        """Number of features added to the env's observation."""
-        return 2 * (len(self.error_scales) + len(self.velocity_scales))
-
-    def apply(self, obs: NDArray[np.float32]) -> NDArray[np.float32]:
-        """Append the features to observations of shape ``(..., OBS_DIM)`` (float32)."""
-        obs = np.asarray(obs, dtype=np.float32)
-        if self.n_extra == 0:
-            return obs
-        e = obs[..., ERROR].astype(np.float64)
-        de = (obs[..., DQ] - obs[..., DQD]).astype(np.float64)
-        extra = [np.tanh(e / s) for s in self.error_scales]
-        extra += [np.tanh(de / s) for s in self.velocity_scales]
-        return np.concatenate([obs, *(x.astype(np.float32) for x in extra)], axis=-1)
-
-
 class ShapingConfig(StrictModel):
     """Training-only reward shaping and action scaling (the env's reward is never changed).
 
@@ -346,7 +303,7 @@ class PolicyKwargs(StrictModel):
         Annotated[Layers, Tag("layers")] | Annotated[SeparateLayers, Tag("separate")],
         Discriminator(_layers_or_separate),
     ] = unset()
-    activation_fn: Literal["tanh", "relu", "elu", "leaky_relu", "gelu", "silu"] = unset()
+    activation_fn: ActivationName = unset()
     ortho_init: Flag = unset()
     log_std_init: Number = unset()
     full_std: Flag = unset()
@@ -591,7 +548,7 @@ class ExperimentConfig(StrictModel):
             body["env_mixture"] = [g.to_dict() for g in self.env_mixture]
         body.update(
             normalize=self.normalize.model_dump(),
-            features={k: list(v) for k, v in self.features.model_dump().items()},
+            features=self.features.to_dict(),
             shaping=self.shaping.model_dump(),
             eval=self.eval.model_dump(),
             checkpoint_freq=self.checkpoint_freq,
@@ -779,7 +736,7 @@ def sb3_kwargs(config: ExperimentConfig) -> dict[str, Any]:
             kw[k] = v.schedule() if isinstance(v, ConstantSchedule | LinearSchedule) else v
     pk = config.policy_kwargs.to_dict()
     if "activation_fn" in pk:
-        pk["activation_fn"] = getattr(torch.nn, _TORCH_ACTIVATIONS[pk["activation_fn"]])
+        pk["activation_fn"] = getattr(torch.nn, ACTIVATIONS[pk["activation_fn"]].torch_class)
     if "optimizer_kwargs" in pk and "betas" in pk["optimizer_kwargs"]:
         pk["optimizer_kwargs"] = {
             **pk["optimizer_kwargs"],

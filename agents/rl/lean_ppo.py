@@ -43,14 +43,16 @@ from stable_baselines3.common.utils import explained_variance
 from torch import nn
 from torch.nn import functional as F
 
+from agents.policy.activations import ACTIVATIONS
+
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
 _ACTIVATIONS: tuple[type[nn.Module], ...] = (nn.Tanh, nn.ReLU)
 """Hidden-layer activations whose derivative :func:`ppo_gradients` writes out."""
 
-_ELEMENTWISE: tuple[type[nn.Module], ...] = (
-    nn.Tanh, nn.ReLU, nn.ELU, nn.LeakyReLU, nn.GELU, nn.SiLU,
-)  # fmt: skip
+_ELEMENTWISE: tuple[type[nn.Module], ...] = tuple(
+    getattr(nn, a.torch_class) for a in ACTIVATIONS.values()
+)
 """Activations that act on each feature alone (the actor and critic can share a tensor)."""
 
 

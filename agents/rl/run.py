@@ -20,9 +20,9 @@ from typing import Any
 import numpy as np
 
 from agents import io as aio
-from agents.rl.agent import agent_meta
+from agents.policy.agent_file import AgentFile, agent_file
+from agents.policy.network import affine_kernel
 from agents.rl.config import ExperimentConfig, dump_config
-from agents.rl.network import affine_kernel
 from agents.rl.saving import (
     BEST_DIR,
     CHECKPOINT_DIR,
@@ -131,9 +131,9 @@ class TrainingRun:
         """Wall time of the run so far (s), across resumes."""
         return self.wall_before + (time.perf_counter() - self.t0)
 
-    def meta(self, num_timesteps: int) -> dict[str, Any]:
-        """The ``agent.json`` content of the policy at ``num_timesteps``."""
-        return agent_meta(
+    def meta(self, num_timesteps: int) -> AgentFile:
+        """The ``agent.json`` of the policy at ``num_timesteps``."""
+        return agent_file(
             env_config=self.env_config,
             features=self.config.features,
             action_scale=self.config.shaping.action_scale,

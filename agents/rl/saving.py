@@ -15,8 +15,11 @@ from typing import Any, Final
 import numpy as np
 
 from agents import io as aio
-from agents.rl.agent import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE, PPOAgent
-from agents.rl.network import NETWORK_FILE, network_bytes, network_from_sb3
+from agents.policy.agent import PPOAgent
+from agents.policy.agent_file import AgentFile
+from agents.policy.folder import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+from agents.policy.network import NETWORK_FILE, network_bytes
+from agents.policy.sb3 import network_from_sb3
 
 CHECKPOINT_DIR: Final = "checkpoints"
 BEST_DIR: Final = "best"
@@ -32,7 +35,7 @@ def _obs_stats(venv: Any) -> tuple[np.ndarray | None, np.ndarray | None]:
     return venv.obs_rms.mean.copy(), venv.obs_rms.var.copy()
 
 
-def agent_from_model(model: Any, venv: Any, meta: dict[str, Any]) -> PPOAgent:
+def agent_from_model(model: Any, venv: Any, meta: AgentFile) -> PPOAgent:
     """The in-memory agent for ``model`` with the current (frozen) normalization of ``venv``."""
     mean, var = _obs_stats(venv)
     return PPOAgent(network_from_sb3(model.policy), meta, mean, var)
@@ -53,7 +56,7 @@ def _network_bytes(model: Any, venv: Any) -> bytes:
     return network_bytes(network_from_sb3(model.policy), mean, var)
 
 
-def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config_text: str) -> Path:
+def save_agent(folder: Path, model: Any, venv: Any, meta: AgentFile, config_text: str) -> Path:
     """Write an agent folder atomically: built beside ``folder`` and renamed into place.
 
     Ctrl-C waits for the folder to be written (:func:`agents.io.interrupts_held`).
@@ -67,7 +70,9 @@ def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config
             (staging / MODEL_FILE).write_bytes(_model_bytes(model))
             (staging / VECNORMALIZE_FILE).write_bytes(_vecnormalize_bytes(venv))
             (staging / NETWORK_FILE).write_bytes(_network_bytes(model, venv))
-            (staging / AGENT_FILE).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+            (staging / AGENT_FILE).write_text(
+                json.dumps(meta.to_dict(), indent=2) + "\n", encoding="utf-8"
+            )
             (staging / CONFIG_FILE).write_text(config_text, encoding="utf-8")
             old = None
             if folder.exists():
@@ -82,7 +87,7 @@ def save_agent(folder: Path, model: Any, venv: Any, meta: dict[str, Any], config
     return folder
 
 
-def save_top_level(run_dir: Path, model: Any, venv: Any, meta: dict[str, Any]) -> None:
+def save_top_level(run_dir: Path, model: Any, venv: Any, meta: AgentFile) -> None:
     """Write the final agent's four files at the top of a run folder (each atomically).
 
     Ctrl-C waits for the four files to be written (:func:`agents.io.interrupts_held`).
@@ -91,7 +96,7 @@ def save_top_level(run_dir: Path, model: Any, venv: Any, meta: dict[str, Any]) -
         aio.atomic_write_bytes(run_dir / MODEL_FILE, _model_bytes(model))
         aio.atomic_write_bytes(run_dir / VECNORMALIZE_FILE, _vecnormalize_bytes(venv))
         aio.atomic_write_bytes(run_dir / NETWORK_FILE, _network_bytes(model, venv))
-        aio.atomic_write_json(run_dir / AGENT_FILE, meta)
+        aio.atomic_write_json(run_dir / AGENT_FILE, meta.to_dict())
 
 
 def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:

@@ -41,7 +41,7 @@ from typing import Any, Final
 import numpy as np
 
 from agents import io as aio
-from agents.rl.agent import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+from agents.policy.folder import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from agents.rl.config import (
     ENV_ID,
     ExperimentConfig,

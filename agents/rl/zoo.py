@@ -10,7 +10,7 @@ shaping of an experiment config to one env, with the same functions
 VecEnv of ``two-link-arm train`` applies to every arm. :data:`ZOO_CONFIG` is the shipped zoo
 file; ``tests/test_zoo.py`` checks that it trains what the project's default config trains.
 :func:`export_zoo_agent` turns a zoo run folder into an agent folder, which
-:func:`agents.load <agents.rl.agent.load>` and ``--policy ppo:PATH`` read.
+:func:`agents.load <agents.policy.agent.load>` and ``--policy ppo:PATH`` read.
 
 Importing this module imports neither torch nor stable-baselines3 (the export does).
 """
@@ -27,6 +27,7 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
+from agents.policy.activations import BY_TORCH_CLASS
 from agents.rl.config import ConfigError, FeatureConfig, ShapingConfig
 from agents.schema import validate
 from two_link_env.observation import ERROR, OBS_DIM
@@ -214,12 +215,8 @@ def _literal(node: Any, where: str) -> Any:
     import ast
 
     if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-        if node.value.id == "nn":  # an activation class: torch.nn.<Name>
-            from agents.rl.config import _TORCH_ACTIVATIONS
-
-            names = {cls: name for name, cls in _TORCH_ACTIVATIONS.items()}
-            if node.attr in names:
-                return names[node.attr]
+        if node.value.id == "nn" and node.attr in BY_TORCH_CLASS:  # torch.nn.<Activation>
+            return BY_TORCH_CLASS[node.attr].name
         raise ValueError(f"{where}: unsupported name {ast.unparse(node)!r}")
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
         if node.args:
@@ -305,8 +302,8 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
     """Write an agent folder from a ``python -m rl_zoo3.train`` run folder.
 
     The agent folder (``model.zip``, ``vecnormalize.pkl``, ``agent.json``, ``config.yml`` and
-    ``policy.npz``, written by :func:`~agents.rl.agent.export_network`) is what
-    :func:`agents.load <agents.rl.agent.load>` and ``two-link-arm evaluate --policy ppo:OUT``
+    ``policy.npz``, written by :func:`~agents.policy.sb3.export_network`) is what
+    :func:`agents.load <agents.policy.agent.load>` and ``two-link-arm evaluate --policy ppo:OUT``
     read. The env settings come from the run's ``env_kwargs`` (the command line's
     ``--env-kwargs``, if given, as the zoo's ``enjoy`` does), the features and the action scale
     from its :class:`TrainingEnvWrapper` entry, the normalization from its saved
@@ -330,14 +327,9 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
     from stable_baselines3.common.save_util import load_from_zip_file
 
     from agents import io as aio
-    from agents.rl.agent import (
-        AGENT_FILE,
-        CONFIG_FILE,
-        MODEL_FILE,
-        VECNORMALIZE_FILE,
-        agent_meta,
-        export_network,
-    )
+    from agents.policy.agent_file import agent_file
+    from agents.policy.folder import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+    from agents.policy.sb3 import export_network
     from agents.rl.config import ENV_ID, NormalizeConfig
     from two_link_env.simulation import EnvConfig
 
@@ -380,7 +372,7 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
         with vecnormalize.open("rb") as fh:
             normalize = pickle.load(fh)  # the zoo's VecNormalize: norm_obs, clip_obs, epsilon
     data, _, _ = load_from_zip_file(model, device="cpu")
-    meta = agent_meta(
+    meta = agent_file(
         env_config=env_config,
         features=features,
         action_scale=shaping.action_scale,
@@ -396,7 +388,7 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
         aio.atomic_write_bytes(out / VECNORMALIZE_FILE, vecnormalize.read_bytes())
     else:
         (out / VECNORMALIZE_FILE).unlink(missing_ok=True)
-    aio.atomic_write_json(out / AGENT_FILE, meta)
+    aio.atomic_write_json(out / AGENT_FILE, meta.to_dict())
     header = f"# rl-zoo3 hyperparameters of {run} (exported by agents.rl.zoo.export_zoo_agent)\n"
     body = yaml.safe_dump({ENV_ID: dict(hyperparams)}, sort_keys=False, default_flow_style=None)
     aio.atomic_write_text(out / CONFIG_FILE, header + body)

@@ -65,7 +65,7 @@ def two_level_bootstrap(
 def evaluate_runs(runs: list[Path], scenarios: list[str], episodes: int, seed: int) -> dict:
     """``{scenario: {run: {"success": bool[], "iae": float[]}}}`` of each run's final agent."""
     from agents.eval.engine import evaluate
-    from agents.rl.agent import load
+    from agents.policy import load
     from two_link_env.scenarios import get_scenario
 
     out: dict = {}

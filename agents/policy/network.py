@@ -10,28 +10,30 @@ that acts (evaluation, training's periodic evaluation, ``compare``, the Ray shar
 arithmetic.
 
 Each layer's matrix product sums its inputs in one fixed order per output (a compiled loop, or
-the same order in NumPy when Numba is missing or disabled), so an observation's action does not
+the same order in NumPy when Numba is disabled), so an observation's action does not
 depend on how many other observations share the call, the thread count or the BLAS library:
 one observation and a batch of thousands give bit-identical actions (``tests/test_engine.py``).
 It rounds differently from torch's product, by about 1e-7 of the action range.
 
 An agent folder keeps the arrays in ``policy.npz`` (:data:`NETWORK_FILE`, written beside
-``model.zip`` by training or by :func:`export_network` for older folders), together with the
-frozen observation normalization, read with ``allow_pickle=False``.
+``model.zip`` by training or by :func:`agents.policy.sb3.export_network` for older folders),
+together with the frozen observation normalization, read with ``allow_pickle=False``.
+:func:`agents.policy.sb3.network_from_sb3` copies the weights out of a stable-baselines3 policy.
 """
 
 from __future__ import annotations
 
 import functools
 import io
-import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from agents.policy.activations import ACTIVATIONS
 
 NETWORK_FILE: Final = "policy.npz"
 """File of an agent folder holding the action network and the observation normalization."""
@@ -71,12 +73,8 @@ def affine_kernel() -> Any:
     """The function behind :func:`affine`.
 
     Compiled by Numba (or read from its cache) on the first call; the NumPy version where Numba
-    is missing or disabled.
+    is disabled (``NUMBA_DISABLE_JIT=1``).
     """
-    try:
-        import numba
-    except ImportError:  # pragma: no cover - numba is a dependency; the fallback rounds the same
-        return _affine_ordered
     if getattr(numba.config, "DISABLE_JIT", False):
         return _affine_ordered
     signature = "float32[:, ::1](float32[:, ::1], float32[:, ::1], float32[::1])"
@@ -95,42 +93,6 @@ def affine(
     return result
 
 
-def _gelu(x: NDArray[np.float32]) -> NDArray[np.float32]:
-    from scipy.special import erf
-
-    return (0.5 * x * (1.0 + erf(x / np.float32(math.sqrt(2.0))))).astype(np.float32)
-
-
-def _elu(x: NDArray[np.float32]) -> NDArray[np.float32]:
-    return np.where(x > 0, x, np.expm1(np.minimum(x, 0))).astype(np.float32)
-
-
-def _silu(x: NDArray[np.float32]) -> NDArray[np.float32]:
-    return (x / (1.0 + np.exp(-x))).astype(np.float32)
-
-
-Activation = Callable[[NDArray[np.float32]], NDArray[np.float32]]
-
-ACTIVATION_FUNCTIONS: Final[dict[str, Activation]] = {
-    "tanh": np.tanh,
-    "relu": lambda x: np.maximum(x, np.float32(0)),
-    "elu": _elu,
-    "leaky_relu": lambda x: np.where(x > 0, x, np.float32(0.01) * x).astype(np.float32),
-    "gelu": _gelu,
-    "silu": _silu,
-}
-"""The activations a network may use, by the name of the config's ``activation_fn``."""
-
-_TORCH_NAMES: Final = {
-    "Tanh": "tanh",
-    "ReLU": "relu",
-    "ELU": "elu",
-    "LeakyReLU": "leaky_relu",
-    "GELU": "gelu",
-    "SiLU": "silu",
-}
-
-
 @dataclass(frozen=True, eq=False)
 class PolicyNetwork:
     """Weights of a deterministic MLP policy: hidden layers with one activation, a linear head.
@@ -139,7 +101,7 @@ class PolicyNetwork:
         weights: One ``(out, in)`` float32 matrix per layer, the action head last.
         biases: One ``(out,)`` float32 vector per layer.
         activation: Name of the activation after every hidden layer (a key of
-            :data:`ACTIVATION_FUNCTIONS`).
+            :data:`agents.policy.activations.ACTIVATIONS`).
     """
 
     weights: tuple[NDArray[np.float32], ...]
@@ -149,9 +111,9 @@ class PolicyNetwork:
 
     def __post_init__(self) -> None:
         """Check that the layers chain and the activation is known."""
-        if self.activation not in ACTIVATION_FUNCTIONS:
+        if self.activation not in ACTIVATIONS:
             raise ValueError(
-                f"activation must be one of {list(ACTIVATION_FUNCTIONS)}, got {self.activation!r}"
+                f"activation must be one of {list(ACTIVATIONS)}, got {self.activation!r}"
             )
         if not self.weights or len(self.weights) != len(self.biases):
             raise ValueError(
@@ -190,56 +152,13 @@ class PolicyNetwork:
         h = np.ascontiguousarray(x, dtype=np.float32)
         if h.ndim != 2 or h.shape[1] != self.input_dim:
             raise ValueError(f"input must have shape (N, {self.input_dim}), got {h.shape}")
-        act = ACTIVATION_FUNCTIONS[self.activation]
+        act = ACTIVATIONS[self.activation].function
         last = len(self.weights) - 1
         for i, (w_t, b) in enumerate(zip(self._transposed, self.biases, strict=True)):
             h = affine(h, w_t, b)
             if i < last:
                 h = act(h)
         return h
-
-
-def network_from_sb3(policy: Any) -> PolicyNetwork:
-    """The deterministic action network of a stable-baselines3 ``ActorCriticPolicy``.
-
-    Args:
-        policy: An SB3 ``MlpPolicy`` (``model.policy``) with a flattening features extractor,
-            a Gaussian action distribution and no output squashing.
-
-    Returns:
-        A copy of its weights as a :class:`PolicyNetwork`.
-
-    Raises:
-        ValueError: If the policy has another structure (the message says which part).
-    """
-    import torch
-    from stable_baselines3.common.torch_layers import FlattenExtractor
-
-    extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
-    if not isinstance(extractor, FlattenExtractor):
-        raise ValueError(
-            f"only flat observations are supported, the policy's features extractor is "
-            f"{type(extractor).__name__}"
-        )
-    if getattr(policy, "squash_output", False):
-        raise ValueError("policies with squashed (tanh) outputs are not supported")
-    weights: list[NDArray[np.float32]] = []
-    biases: list[NDArray[np.float32]] = []
-    activations: set[str] = set()
-    modules = [*policy.mlp_extractor.policy_net, policy.action_net]
-    for module in modules:
-        if isinstance(module, torch.nn.Linear):
-            weights.append(module.weight.detach().cpu().numpy().astype(np.float32, copy=True))
-            biases.append(module.bias.detach().cpu().numpy().astype(np.float32, copy=True))
-        elif type(module).__name__ in _TORCH_NAMES:
-            activations.add(_TORCH_NAMES[type(module).__name__])
-        else:
-            raise ValueError(f"unsupported layer {type(module).__name__} in the policy network")
-    if len(activations) > 1:
-        raise ValueError(f"the policy network mixes activations {sorted(activations)}")
-    return PolicyNetwork(
-        tuple(weights), tuple(biases), activations.pop() if activations else "tanh"
-    )
 
 
 def network_bytes(
@@ -299,12 +218,10 @@ def read_network(
 
 
 __all__ = [
-    "ACTIVATION_FUNCTIONS",
     "NETWORK_FILE",
     "PolicyNetwork",
     "affine",
     "affine_kernel",
     "network_bytes",
-    "network_from_sb3",
     "read_network",
 ]
