@@ -82,8 +82,9 @@ def main() -> None:
 
     import ray
 
-    from agents.eval.backends import EvalJob, LocalBackend
+    from agents.eval.backends import LocalBackend
     from agents.eval.distributed import WORKER_NICENESS, RayBackend
+    from agents.eval.jobs import EvalJob
 
     os.environ.setdefault(WORKER_NICENESS, "0")  # as --backend ray does for its own instance
     backend = RayBackend(shard_episodes=args.shard_episodes)

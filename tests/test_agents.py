@@ -543,9 +543,8 @@ def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeyp
     as a corrupt-stream error) waits for the folder to be complete."""
     import signal
 
-    from agents.rl.lean_ppo import LeanPPO
-
     from agents.policy.agent_file import agent_file
+    from agents.rl.lean_ppo import LeanPPO
 
     config = cfg.resolved(cfg.config_from_dict(TINY, "tiny"))
     env_config = cfg.resolve_env_config(config)

@@ -10,14 +10,10 @@ import numpy as np
 import pytest
 
 from agents.cli import app as cli
-from agents.eval.backends import EvalJob, LocalBackend, open_backend
-from agents.eval.engine import (
-    FIRST_EPISODES,
-    episode_block,
-    evaluate,
-    evaluate_blocks,
-    merge_results,
-)
+from agents.eval.backends import LocalBackend, open_backend
+from agents.eval.engine import FIRST_EPISODES, episode_block, evaluate, evaluate_blocks
+from agents.eval.jobs import EvalJob
+from agents.eval.results import merge_results
 from agents.eval.stats import bootstrap
 from two_link_env.scenarios import get_scenario
 

@@ -10,7 +10,7 @@ import pytest
 
 from agents.cli import app as cli
 from agents.eval.compare import run_compare
-from agents.eval.engine import TRAJECTORY_COLUMNS
+from agents.eval.results import TRAJECTORY_COLUMNS
 from two_link_env.scenarios import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

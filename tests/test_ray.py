@@ -110,8 +110,8 @@ def test_sweep_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
 
 
 def test_the_automatic_shard_size_gives_about_four_shards_per_cpu(ray_instance, tmp_path, tiny):
-    from agents.eval.backends import EvalJob
     from agents.eval.distributed import RayBackend
+    from agents.eval.jobs import EvalJob
     from two_link_env.scenarios import load_scenario
 
     scenario = load_scenario(tiny)
@@ -250,9 +250,9 @@ def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny
 
 
 def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
-    from agents.eval.backends import EvalJob
     from agents.eval.distributed import plan_shards
     from agents.eval.engine import group_key
+    from agents.eval.jobs import EvalJob
     from agents.eval.sweep import sweep_cells
     from two_link_env.scenarios import get_scenario
 

@@ -26,7 +26,7 @@ from agents.cli.argtypes import (
     seed_int,
 )
 from agents.eval import policies as policy_names
-from agents.eval.backends import BackendUnavailableError
+from agents.eval.jobs import BackendUnavailableError
 from agents.eval.sweep import DEFAULT_AMPLITUDES, DEFAULT_MASS_SCALES, DEFAULT_METRICS
 from agents.io import OutputDir, OutputExistsError
 from agents.policy.shipped import SHIPPED_AGENTS, shipped_agent_path
@@ -214,7 +214,7 @@ def _run_all_logged(
     worker processes or Ray run all pairs at once and the trajectories are written after, in the
     same order and form.
     """
-    from agents.eval.backends import EvalJob
+    from agents.eval.jobs import EvalJob
 
     engine_mode = cast(  # mode is one of TRAJECTORY_CHOICES (argparse's choices)
         "TrajectoryMode", mode if mode != "none" else ("first" if keep_first else "none")

@@ -259,7 +259,7 @@ def _summarize(args: argparse.Namespace, quiet: bool) -> int:
 
 def _run_seeds(args: argparse.Namespace, train_mod: Any, log: Any) -> int:
     """``--seeds`` (or ``--backend ray``, or ``--resume`` of a multi-seed folder)."""
-    from agents.eval.backends import BackendUnavailableError
+    from agents.eval.jobs import BackendUnavailableError
     from agents.io import OutputExistsError
     from agents.rl.config import ConfigError
 

@@ -81,7 +81,8 @@ def _fail(message: str) -> int:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``tune`` with parsed ``args``; returns the exit status (0, 2 or 130)."""
-    from agents.eval.backends import BackendUnavailableError, import_ray
+    from agents.eval.backends import import_ray
+    from agents.eval.jobs import BackendUnavailableError
     from agents.io import OutputExistsError
     from agents.rl.config import ConfigError
 

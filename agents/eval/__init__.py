@@ -8,6 +8,7 @@ periodic evaluation) goes through it.
 
 from __future__ import annotations
 
-from agents.eval.engine import EvalResult, Trajectory, evaluate
+from agents.eval.engine import evaluate
+from agents.eval.results import EvalResult, Trajectory
 
 __all__ = ["EvalResult", "Trajectory", "evaluate"]

@@ -20,11 +20,16 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any, Final
+from pathlib import Path
+from typing import Any, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.stats import bootstrap as scipy_bootstrap
+from scipy.stats import mannwhitneyu
 
+from agents.eval.figures import LINE_STYLES
+from agents.eval.results import Results
 from agents.eval.stats import (
     BOOTSTRAP_BATCH,
     BOOTSTRAP_RESAMPLES,
@@ -33,17 +38,13 @@ from agents.eval.stats import (
     Estimate,
 )
 from agents.eval.summary import episode_score
-
-if TYPE_CHECKING:
-    from agents.eval.compare import Results
+from agents.eval.tables import estimate
 
 PROFILE_THRESHOLDS: Final = np.geomspace(0.1, 10.0, 81)
 """Thresholds ``τ`` of the performance profile (normalized IAE), log-spaced."""
 
 
 def _u_fraction(x: NDArray[np.float64], y: NDArray[np.float64], axis: int = -1) -> Any:
-    from scipy.stats import mannwhitneyu
-
     # U counts pairs with x > y (ties: 1/2); X improves on Y when its IAE is lower
     u = mannwhitneyu(x, y, axis=axis, method="asymptotic").statistic
     return 1.0 - u / (x.shape[axis] * y.shape[axis])
@@ -51,8 +52,6 @@ def _u_fraction(x: NDArray[np.float64], y: NDArray[np.float64], axis: int = -1) 
 
 def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> Estimate:
     """``P(IAE_X < IAE_Y)`` over random episodes, with its 95 % bootstrap interval."""
-    from scipy.stats import bootstrap
-
     a = np.asarray(x, dtype=np.float64)
     b = np.asarray(y, dtype=np.float64)
     if a.size == 0 or b.size == 0:
@@ -60,7 +59,7 @@ def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> Estimate:
     value = float(_u_fraction(a, b))
     if a.size < 2 or b.size < 2:
         return Estimate(value, math.nan, math.nan)
-    res = bootstrap(
+    res = scipy_bootstrap(
         (a, b), _u_fraction, n_resamples=BOOTSTRAP_RESAMPLES, confidence_level=CONFIDENCE,
         method="percentile", vectorized=True, batch=BOOTSTRAP_BATCH,
         rng=np.random.default_rng(BOOTSTRAP_SEED),
@@ -87,8 +86,6 @@ def improvement_table(
     Returns:
         ``(header, rows, records)``: a table for the terminal/Markdown and the plain data.
     """
-    from agents.eval.tables import estimate
-
     header = ["scenario", "agent", "best classical", "P(agent IAE < classical IAE) [95% CI]"]
     rows, records = [], []
     for scenario in dict.fromkeys(s for _, s in results):
@@ -136,11 +133,7 @@ def plot_performance_profiles(
     results: Results, policies: Sequence[str], reference: str, path: Any
 ) -> Any:
     """Performance profiles of ``policies`` (IAE normalized by ``reference``'s), one figure."""
-    from pathlib import Path
-
     from matplotlib.figure import Figure
-
-    from agents.eval.figures import LINE_STYLES
 
     fig = Figure(figsize=(8.5, 4.8), layout="constrained")
     ax = fig.subplots()

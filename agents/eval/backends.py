@@ -1,13 +1,14 @@
 """Where evaluations run: in this process (``local``, the default) or on Ray (``ray``).
 
-A backend takes a list of :class:`EvalJob` (one policy on some scenarios, as one
-:func:`agents.eval.engine.evaluate_many` call) and returns each job's results. The local backend
+A backend takes a list of :class:`~agents.eval.jobs.EvalJob` (one policy on some scenarios, as
+one :func:`agents.eval.engine.evaluate_many` call) and returns each job's results. The local backend
 runs the jobs in this process, or on a pool of worker processes of this machine (``workers``;
 each job whole in one worker, with one thread); the Ray backend
 (:mod:`agents.eval.distributed`, imported only when asked for) cuts them into shards of episodes
 and runs the shards as Ray tasks. Both give the same numbers for the same seeds::
 
-    from agents.eval.backends import EvalJob, open_backend
+    from agents.eval.backends import open_backend
+    from agents.eval.jobs import EvalJob
 
     with open_backend("ray", shard_episodes=200) as backend:
         [results] = backend.run([EvalJob("smc-bl", (scenario,))])
@@ -19,14 +20,21 @@ from __future__ import annotations
 
 import contextlib
 import math
+import multiprocessing
 import os
 import pickle
+import signal
+import sys
+import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass, field
-from typing import Any, Final, Protocol
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, Final
 
-from agents.eval.engine import EvalResult, PolicySpec, TrajectoryMode, evaluate_many
-from two_link_env.scenarios import Scenario
+import numba
+
+from agents.eval.engine import MAX_BLOCK, evaluate_many
+from agents.eval.jobs import Backend, BackendUnavailableError, EvalJob
+from agents.eval.results import EvalResult
 
 BACKENDS: Final = ("local", "ray")
 """Names accepted by :func:`open_backend` (``--backend``)."""
@@ -40,51 +48,8 @@ the pool's start-up (about a second per worker) would cost more than it saves.""
 RAY_INSTALL_HINT: Final = 'pip install "two-link-arm[ray]"'
 
 
-class BackendUnavailableError(RuntimeError):
-    """A backend whose optional dependency is not installed (the message says how to add it)."""
-
-
-@dataclass(frozen=True)
-class EvalJob:
-    """One policy evaluated on some scenarios (one :func:`evaluate_many` call).
-
-    Attributes:
-        policy: A policy name or a :class:`~agents.eval.policies.NamedPolicy` (the Ray backend
-            sends the spec to its workers and builds the policy there; the local backend also
-            takes policy objects).
-        scenarios: The scenarios, as run (overrides applied).
-        trajectories: Which trajectories the results keep (see :func:`evaluate_many`).
-        metric_options: Keywords of the metrics.
-        max_block: Largest number of arms stepped together.
-    """
-
-    policy: PolicySpec
-    scenarios: tuple[Scenario, ...]
-    trajectories: TrajectoryMode = "none"
-    metric_options: dict[str, float] = field(default_factory=dict)
-    max_block: int | None = None
-
-    def episodes(self) -> int:
-        """Episodes of the job (for progress bars)."""
-        return int(sum(s.episodes for s in self.scenarios))
-
-
-class Backend(Protocol):
-    """Runs evaluation jobs; ``run`` returns one list of results per job, in job order."""
-
-    name: str
-
-    def run(
-        self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
-    ) -> list[list[EvalResult]]:
-        """Run ``jobs``; ``on_progress`` gets the number of episodes each finished piece held."""
-        ...
-
-
 def job_steps(job: EvalJob) -> int:
     """The work of ``job`` in block steps: each scenario's steps per block of arms it needs."""
-    from agents.eval.engine import MAX_BLOCK
-
     size = job.max_block or MAX_BLOCK
     return sum(sc.steps() * math.ceil(sc.episodes / size) for sc in job.scenarios)
 
@@ -95,8 +60,6 @@ def workers_can_start() -> bool:
     They import the main script again by its file, so a program read from standard input
     (``python - < file``) cannot have them.
     """
-    import sys
-
     main_file = getattr(sys.modules.get("__main__"), "__file__", None)
     return main_file is None or os.path.exists(main_file)
 
@@ -118,8 +81,6 @@ def idle_cpus(sample_s: float = 0.1) -> int:
     Linux: the CPU count less the CPUs kept busy over ``sample_s`` seconds (this process waits
     meanwhile, so it counts only other work). Elsewhere: less the 1-minute load average.
     """
-    import time
-
     cpus = os.cpu_count() or 1
     before = _cpu_times()
     if before is not None:
@@ -162,15 +123,8 @@ def _run_job(job: EvalJob, on_progress: Callable[[int], None] | None = None) -> 
 
 def _worker_start() -> None:
     """A pool worker: Ctrl-C is the parent's to handle, and every library gets one thread."""
-    import signal
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        import numba
-
-        numba.set_num_threads(1)
-    except ImportError:  # pragma: no cover - numba is a dependency
-        pass
+    numba.set_num_threads(1)
 
 
 def _indexed_job(item: tuple[int, EvalJob]) -> tuple[int, list[EvalResult]]:
@@ -242,9 +196,6 @@ class LocalBackend:
     def _run_pool(
         jobs: Sequence[EvalJob], workers: int, on_progress: Callable[[int], None] | None
     ) -> list[list[EvalResult]]:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
         if not workers_can_start():
             raise RuntimeError(
                 "worker processes cannot start from a program read from standard input (they "
@@ -338,7 +289,7 @@ def open_backend(
     if workers is not None:
         raise ValueError("workers is only used with backend 'local' (Ray schedules its own)")
     import_ray()
-    from agents.eval import distributed
+    from agents.eval import distributed  # imports Ray
 
     with distributed.ray_session(address):
         yield distributed.RayBackend(shard_episodes=shard_episodes)
@@ -346,9 +297,6 @@ def open_backend(
 
 __all__ = [
     "BACKENDS",
-    "Backend",
-    "BackendUnavailableError",
-    "EvalJob",
     "LocalBackend",
     "auto_workers",
     "check_backend_name",

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
 
-from agents.eval.compare import Results, per_joint_table, run_compare
-from agents.eval.engine import EvalResult, evaluate
+from agents.eval.compare import per_joint_table, run_compare
+from agents.eval.engine import evaluate
+from agents.eval.results import EvalResult, Results
 from agents.eval.stats import wilson
 from agents.eval.tables import markdown_table, number
 from two_link_env.scenarios import BUILTIN_SCENARIOS

@@ -15,16 +15,16 @@ from collections.abc import Callable, Sequence
 from typing import Any, Final
 
 from agents.eval import tables
-from agents.eval.backends import Backend, EvalJob, LocalBackend
-from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode
+from agents.eval.backends import LocalBackend
+from agents.eval.engine import PolicySpec, TrajectoryMode
+from agents.eval.jobs import Backend, EvalJob
 from agents.eval.policies import agent_path, is_classical
+from agents.eval.results import BOOLEAN_METRICS, EPISODE_COLUMNS, Results
 from agents.eval.summary import SCORE_TITLES, SCORE_UNITS
 from agents.policy.agent_file import AgentFile, read_agent_file
 from agents.policy.folder import AGENT_FILE
 from two_link_env.metrics import METRIC_NAMES, METRIC_UNITS
 from two_link_env.scenarios import Scenario
-
-Results = dict[tuple[str, str], EvalResult]
 
 KEY_METRICS: Final = (
     "settling_time_rel",
@@ -57,8 +57,6 @@ SHORT_NAMES: Final = {
     "success": "success",
 }
 """Column titles of the per-joint tables."""
-
-BOOLEAN_METRICS: Final = ("settled_rel", "settled_abs", "success")
 
 COMPARISON_HEADER: Final = (
     "scenario",

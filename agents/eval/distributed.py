@@ -7,7 +7,7 @@ shard is one Ray task (one CPU, one torch thread) that rebuilds the policy from 
 name, or a :class:`~agents.eval.policies.NamedPolicy`) and runs the batched engine on its blocks
 (:func:`agents.eval.engine.evaluate_blocks`). Episode ``i`` of a scenario is reset with
 ``seed + i`` wherever it runs, so the blocks, merged in shard order
-(:func:`agents.eval.engine.merge_results`), give the local backend's result bit for bit.
+(:func:`agents.eval.results.merge_results`), give the local backend's result bit for bit.
 
 Faults: a task whose worker dies is run again by Ray (``max_retries``); it recomputes the same
 episodes from the same seeds, and its result is stored under its shard id once, so nothing is
@@ -29,16 +29,10 @@ from typing import Any, Final
 
 import ray
 
-from agents.eval.backends import BackendUnavailableError, EvalJob
-from agents.eval.engine import (
-    MAX_BLOCK,
-    EvalResult,
-    TrajectoryMode,
-    evaluate_blocks,
-    group_key,
-    merge_results,
-)
+from agents.eval.engine import MAX_BLOCK, TrajectoryMode, evaluate_blocks, group_key
+from agents.eval.jobs import BackendUnavailableError, EvalJob
 from agents.eval.policies import PPO_PREFIX, NamedPolicy
+from agents.eval.results import EvalResult, merge_results
 
 MAX_RETRIES: Final = 3
 """How often Ray reruns a task whose worker process died."""

@@ -9,12 +9,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import Any, Final
 
 import numpy as np
 
-if TYPE_CHECKING:
-    from agents.eval.engine import EvalResult
+from agents.eval.results import EvalResult
 
 PANELS: Final = ("angle", "error", "torque")
 LINE_STYLES: Final = ("-", "--", "-.", ":")

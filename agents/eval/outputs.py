@@ -1,6 +1,6 @@
 """Trajectory files: one file per policy and scenario holding all its written episodes.
 
-Columns are :data:`agents.eval.engine.TRAJECTORY_COLUMNS` (``episode, t, q1, q2, dq1, dq2, qd1,
+Columns are :data:`agents.eval.results.TRAJECTORY_COLUMNS` (``episode, t, q1, q2, dq1, dq2, qd1,
 qd2, tau1, tau2, tau_dist1, tau_dist2``). The format is Parquet when ``pyarrow`` is installed and
 CSV otherwise (:func:`trajectory_format`; run cards record which). Episodes are appended as the
 engine finishes them, so writing every episode of a large evaluation needs no more memory than
@@ -17,7 +17,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from agents.eval.engine import TRAJECTORY_COLUMNS, Trajectory
+from agents.eval.results import TRAJECTORY_COLUMNS, Trajectory
 
 FORMATS: Final = ("parquet", "csv")
 

@@ -27,7 +27,6 @@ import numpy as np
 
 from agents.eval.compare import (
     KEY_METRICS,
-    Results,
     format_stat,
     metric_legend,
     peak_torques,
@@ -36,9 +35,9 @@ from agents.eval.compare import (
     tidy_header,
     tidy_rows,
 )
-from agents.eval.engine import EvalResult
 from agents.eval.figures import plot_overlay
 from agents.eval.policies import NamedPolicy
+from agents.eval.results import EvalResult, Results
 from agents.eval.tables import markdown_table
 from two_link_env.scenarios import BUILTIN_SCENARIOS, NON_BINDING_TORQUE, THESIS_SCENARIOS
 

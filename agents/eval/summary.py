@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import TYPE_CHECKING, Any, Final
+from typing import Any, Final, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,8 +27,45 @@ from numpy.typing import NDArray
 from agents.eval.stats import BOOTSTRAP_RESAMPLES, BOOTSTRAP_SEED, CONFIDENCE, bootstrap, wilson
 from two_link_env.metrics import METRIC_NAMES
 
-if TYPE_CHECKING:
-    from agents.eval.engine import EvalResult
+
+class Scored(Protocol):
+    """What the aggregates read of a result (:class:`agents.eval.results.EvalResult` has it)."""
+
+    @property
+    def policy(self) -> str:
+        """The policy's name."""
+
+    @property
+    def scenario(self) -> Any:
+        """The scenario as run (its ``name`` is shown)."""
+
+    @property
+    def episodes(self) -> int:
+        """Number of episodes."""
+
+    @property
+    def seeds(self) -> NDArray[np.int64]:
+        """Reset seed of each episode."""
+
+    @property
+    def diverged(self) -> NDArray[np.bool_]:
+        """Whether each episode ended by divergence."""
+
+    @property
+    def metrics(self) -> dict[str, NDArray[Any]]:
+        """``{name: (n_episodes, 2)}``."""
+
+    @property
+    def max_torque(self) -> tuple[float, float]:
+        """The torque limit the policy acted under."""
+
+    @property
+    def metric_options(self) -> dict[str, float]:
+        """The options the metrics were computed with."""
+
+    def success(self) -> NDArray[np.bool_]:
+        """Per episode: both joints reached the target and stayed there."""
+
 
 EPISODE_SCORES: Final[dict[str, Callable[[Any], NDArray[np.float64]]]] = {
     "iae": lambda r: np.sum(r.metrics["iae"], axis=1),
@@ -46,14 +83,14 @@ SCORE_TITLES: Final = {
 }
 
 
-def episode_score(result: EvalResult, name: str) -> NDArray[np.float64]:
+def episode_score(result: Scored, name: str) -> NDArray[np.float64]:
     """Per-episode values of the score ``name`` (one of :data:`EPISODE_SCORES`)."""
     if name not in EPISODE_SCORES:
         raise ValueError(f"unknown score {name!r}; known: {list(EPISODE_SCORES)}")
     return EPISODE_SCORES[name](result)
 
 
-def summarize(result: EvalResult) -> dict[str, Any]:
+def summarize(result: Scored) -> dict[str, Any]:
     """The aggregate view of one policy on one scenario (plain data, JSON-ready).
 
     Returns:
@@ -100,7 +137,7 @@ def interval_settings() -> dict[str, Any]:
     }
 
 
-def per_joint(result: EvalResult) -> list[dict[str, dict[str, float]]]:
+def per_joint(result: Scored) -> list[dict[str, dict[str, float]]]:
     """Per joint, every metric's mean, standard deviation, min and max over the episodes.
 
     Booleans (``settled_*``, ``success``) are the fraction of episodes where they hold for that

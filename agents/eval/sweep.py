@@ -18,8 +18,11 @@ from typing import Any, Final
 
 import numpy as np
 
-from agents.eval.backends import Backend, EvalJob, LocalBackend
-from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode
+from agents.eval.backends import LocalBackend
+from agents.eval.engine import PolicySpec, TrajectoryMode
+from agents.eval.figures import finite_range, plot_heatmap
+from agents.eval.jobs import Backend, EvalJob
+from agents.eval.results import EPISODE_COLUMNS, EvalResult
 from two_link_env.disturbances import Sinusoid
 from two_link_env.metrics import METRIC_NAMES, METRIC_UNITS
 from two_link_env.scenarios import Scenario
@@ -161,8 +164,6 @@ def plot_heatmaps(
     results: SweepResults, policies: Sequence[str], metrics: Sequence[str], folder: Path
 ) -> list[Path]:
     """``<metric>__<policy>.png`` for every metric and policy, one colour scale per metric."""
-    from agents.eval.figures import finite_range, plot_heatmap
-
     paths = []
     for metric in metrics:
         grids = {p: grid(results, p, metric) for p in policies}

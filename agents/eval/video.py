@@ -35,7 +35,8 @@ from typing import Any, Final
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.eval.engine import EvalResult, Trajectory
+from agents.eval.results import EvalResult, Trajectory
+from two_link_env.rendering import ArmRenderer
 
 VIDEO_FORMATS: Final = ("mp4", "gif")
 """The formats :func:`write_video` writes (also the file suffixes)."""
@@ -206,7 +207,6 @@ class _Clip:
         self._draw = _require("PIL.ImageDraw")
         fonts = _require("PIL.ImageFont")
         _require("pygame")
-        from two_link_env.rendering import ArmRenderer
 
         self.spec = spec
         width = spec.panel_width

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from agents import io as aio
+from agents.eval.engine import evaluate
 from agents.policy.agent_file import AgentFile, agent_file
 from agents.policy.network import affine_kernel
 from agents.rl.config import ExperimentConfig, dump_config
@@ -51,7 +52,7 @@ class EvalSummary:
 
     @classmethod
     def of(cls, result: Any) -> EvalSummary:
-        """Summarize an :class:`agents.eval.engine.EvalResult`."""
+        """Summarize an :class:`agents.eval.results.EvalResult`."""
         tail = np.max(result.metrics["tail_error"], axis=1)
         return cls(
             result.success_rate(),
@@ -166,8 +167,6 @@ class TrainingRun:
 
     def evaluate(self, model: Any, n: int) -> dict[str, Any]:
         """Evaluate the current policy on the fixed evaluation seeds; keep it if it is the best."""
-        from agents.eval.engine import evaluate
-
         ec = self.config.eval
         t = time.perf_counter()
         agent = agent_from_model(model, self.venv, self.meta(n))
