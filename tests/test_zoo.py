@@ -16,7 +16,8 @@ import yaml
 import two_link_env  # noqa: F401  (registers the env)
 from agents.rl import config as cfg
 from agents.rl import envs
-from agents.rl.zoo import ZOO_CONFIG, TrainingEnvWrapper, export_zoo_agent, read_zoo_yaml
+from agents.rl.zoo import TrainingEnvWrapper, export_zoo_agent
+from agents.rl.zoo_format import ZOO_CONFIG, read_zoo_yaml
 from two_link_env.observation import OBS_DIM
 from two_link_env.simulation import EnvConfig
 
@@ -226,7 +227,7 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
 
 
 def test_two_link_arm_train_reads_the_zoo_file_as_the_default_config() -> None:
-    from agents.rl.zoo import parse_policy_kwargs
+    from agents.rl.zoo_format import parse_policy_kwargs
 
     zoo, default = cfg.load_config(ZOO_CONFIG), cfg.default_config()
     assert cfg.resolve_env_config(zoo) == cfg.resolve_env_config(default)

@@ -45,6 +45,7 @@ from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
 from agents.policy.activations import ACTIVATIONS, ActivationName
 from agents.policy.features import FeatureConfig
+from agents.rl import zoo_format
 from agents.schema import (
     Count,
     Flag,
@@ -578,11 +579,9 @@ def parse_config(data: Any, source: str = "<config>") -> ExperimentConfig:
     Raises:
         ConfigError: For a wrong env id, an unknown key or an invalid value (source and key named).
     """
-    from agents.rl import zoo
-
-    if isinstance(data, Mapping) and zoo.is_zoo_body(data.get(ENV_ID)):
+    if isinstance(data, Mapping) and zoo_format.is_zoo_body(data.get(ENV_ID)):
         try:
-            data = {**data, ENV_ID: zoo.project_body(data[ENV_ID], f"{source}: {ENV_ID}")}
+            data = {**data, ENV_ID: zoo_format.project_body(data[ENV_ID], f"{source}: {ENV_ID}")}
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
     return validate(ExperimentFile, data, source, error=ConfigError).experiment

@@ -4,39 +4,40 @@
 named under ``env_wrapper`` in its hyperparameter file. :class:`TrainingEnvWrapper` is that
 class for ``TwoLinkArm-v0``: it adds the observation features and the training-only reward
 shaping of an experiment config to one env, with the same functions
-(:meth:`FeatureConfig.apply <agents.rl.config.FeatureConfig.apply>`,
+(:meth:`FeatureConfig.apply <agents.policy.features.FeatureConfig.apply>`,
 :meth:`ShapingConfig.env_action <agents.rl.config.ShapingConfig.env_action>`,
 :meth:`ShapingConfig.shaped_reward <agents.rl.config.ShapingConfig.shaped_reward>`) that the
-VecEnv of ``two-link-arm train`` applies to every arm. :data:`ZOO_CONFIG` is the shipped zoo
-file; ``tests/test_zoo.py`` checks that it trains what the project's default config trains.
-:func:`export_zoo_agent` turns a zoo run folder into an agent folder, which
-:func:`agents.load <agents.policy.agent.load>` and ``--policy ppo:PATH`` read.
-
-Importing this module imports neither torch nor stable-baselines3 (the export does).
+VecEnv of ``two-link-arm train`` applies to every arm.
+:data:`~agents.rl.zoo_format.ZOO_CONFIG` is the shipped zoo file; ``tests/test_zoo.py`` checks
+that it trains what the project's default config trains. :func:`export_zoo_agent` turns a zoo
+run folder into an agent folder, which :func:`agents.load <agents.policy.agent.load>` and
+``--policy ppo:PATH`` read. (:mod:`agents.rl.zoo_format` reads the zoo's files as the project's
+config.)
 """
 
 from __future__ import annotations
 
+import pickle
 from collections.abc import Mapping
-from importlib.resources import files
 from pathlib import Path
-from typing import Any, Final, SupportsFloat
+from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+import yaml
 from gymnasium import spaces
 from numpy.typing import NDArray
+from stable_baselines3.common.save_util import load_from_zip_file
 
-from agents.policy.activations import BY_TORCH_CLASS
-from agents.rl.config import ConfigError, FeatureConfig, ShapingConfig
+from agents import io as aio
+from agents.policy.agent_file import agent_file
+from agents.policy.folder import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
+from agents.policy.sb3 import export_network
+from agents.rl.config import ENV_ID, ConfigError, FeatureConfig, NormalizeConfig, ShapingConfig
+from agents.rl.zoo_format import WRAPPER_NAME, read_zoo_yaml, wrapper_sections
 from agents.schema import validate
 from two_link_env.observation import ERROR, OBS_DIM
-
-ZOO_CONFIG: Final = Path(str(files("agents") / "configs" / "zoo" / "ppo.yml"))
-"""rl-zoo3 hyperparameter file for PPO on ``TwoLinkArm-v0`` (``--conf-file``)."""
-
-WRAPPER_NAME: Final = "agents.rl.zoo.TrainingEnvWrapper"
-"""How the zoo file names :class:`TrainingEnvWrapper` under ``env_wrapper``."""
+from two_link_env.simulation import EnvConfig
 
 Obs = NDArray[np.float32]
 
@@ -137,167 +138,6 @@ class TrainingEnvWrapper(gym.Wrapper[Obs, Any, Obs, Any]):
 # --------------------------------------------------------------------------- zoo run folders
 
 
-def read_zoo_yaml(path: str | Path) -> Any:
-    """Read a ``config.yml`` or ``args.yml`` that rl-zoo3 wrote into a run folder.
-
-    The zoo writes these mappings as ``!!python/object/apply:collections.OrderedDict`` (a list
-    of key-value pairs), which PyYAML's safe loader refuses. This reader accepts that one tag,
-    as a plain ``dict``, and nothing else that the safe loader does not.
-
-    Raises:
-        FileNotFoundError: If ``path`` does not exist.
-        ValueError: If the file is not valid YAML or holds another Python tag.
-    """
-    import yaml
-
-    class ZooLoader(yaml.SafeLoader):
-        """The safe loader plus the zoo's ``OrderedDict`` tag."""
-
-    def ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict[Any, Any]:
-        if not isinstance(node, yaml.SequenceNode) or len(node.value) != 1:
-            problem = "expected an OrderedDict written as [[key, value], ...]"
-            raise yaml.constructor.ConstructorError(None, None, problem, node.start_mark)
-        pairs = loader.construct_sequence(node.value[0], deep=True)
-        return {key: value for key, value in pairs}
-
-    ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
-                              ordered_dict)  # fmt: skip
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"rl-zoo3 file not found: {str(path)!r}")
-    try:
-        return yaml.load(path.read_text(encoding="utf-8"), Loader=ZooLoader)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"cannot read rl-zoo3 file {str(path)!r}: {exc}") from None
-
-
-def _wrapper_sections(value: Any, where: str) -> tuple[FeatureConfig, ShapingConfig]:
-    """Features and shaping of a zoo ``env_wrapper`` entry (none: no features, no shaping)."""
-    if value is None:
-        return FeatureConfig(), ShapingConfig()
-    entries = value if isinstance(value, list) else [value]
-    found: list[Mapping[str, Any]] = []
-    for entry in entries:
-        name, kwargs = (next(iter(entry.items())) if isinstance(entry, Mapping) and len(entry) == 1
-                        else (entry, {}))  # fmt: skip
-        if name != WRAPPER_NAME:
-            raise ValueError(
-                f"{where}: env_wrapper {name!r} is not {WRAPPER_NAME}; a PPO agent of this "
-                "project applies only that wrapper's features and action scale"
-            )
-        found.append(kwargs or {})
-    if len(found) > 1:
-        raise ValueError(f"{where}: env_wrapper names {WRAPPER_NAME} {len(found)} times")
-    if not found:
-        return FeatureConfig(), ShapingConfig()
-    kwargs = dict(found[0])
-    unknown = sorted(set(kwargs) - {"features", "shaping"})
-    if unknown:
-        raise ValueError(f"{where}: unknown {WRAPPER_NAME} keyword(s) {unknown}")
-    return (
-        _section(FeatureConfig, kwargs.get("features"), "features"),
-        _section(ShapingConfig, kwargs.get("shaping"), "shaping"),
-    )
-
-
-ZOO_ONLY_KEYS: Final = ("env_wrapper", "callback", "vec_env_wrapper", "frame_stack")
-"""Keys of a zoo hyperparameter file that the project's own config does not have."""
-
-
-def is_zoo_body(body: Any) -> bool:
-    """Whether an env section is written in rl-zoo3's form (a wrapper, a string policy_kwargs)."""
-    return isinstance(body, Mapping) and (
-        any(k in body for k in ZOO_ONLY_KEYS) or isinstance(body.get("policy_kwargs"), str)
-    )
-
-
-def _literal(node: Any, where: str) -> Any:
-    import ast
-
-    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name):
-        if node.value.id == "nn" and node.attr in BY_TORCH_CLASS:  # torch.nn.<Activation>
-            return BY_TORCH_CLASS[node.attr].name
-        raise ValueError(f"{where}: unsupported name {ast.unparse(node)!r}")
-    if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict":
-        if node.args:
-            raise ValueError(f"{where}: dict(...) takes keywords only")
-        return {kw.arg: _literal(kw.value, where) for kw in node.keywords}
-    if isinstance(node, ast.Dict):
-        pairs = zip(node.keys, node.values, strict=True)
-        return {_literal(k, where): _literal(v, where) for k, v in pairs}
-    if isinstance(node, (ast.List, ast.Tuple)):
-        return [_literal(e, where) for e in node.elts]
-    try:
-        return ast.literal_eval(node)
-    except ValueError:
-        raise ValueError(f"{where}: unsupported expression {ast.unparse(node)!r}") from None
-
-
-def parse_policy_kwargs(text: str, where: str = "policy_kwargs") -> dict[str, Any]:
-    """The zoo's ``policy_kwargs`` string as plain data, without evaluating it.
-
-    ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"`` gives ``{"net_arch": [64, 64],
-    "activation_fn": "tanh"}``: literals, ``dict(...)`` and ``nn.<Activation>`` only.
-
-    Raises:
-        ValueError: For any other expression (named in the message).
-    """
-    import ast
-
-    try:
-        tree = ast.parse(text, mode="eval")
-    except SyntaxError as exc:
-        raise ValueError(f"{where}: not an expression: {exc.msg}") from None
-    value = _literal(tree.body, where)
-    if not isinstance(value, dict):
-        raise ValueError(f"{where}: expected dict(...) or {{...}}, got {text!r}")
-    return value
-
-
-def project_body(body: Mapping[str, Any], where: str) -> dict[str, Any]:
-    """A zoo env section as the project's: what ``two-link-arm train --config ZOO_FILE`` trains.
-
-    ``env_wrapper`` (only :class:`TrainingEnvWrapper`) becomes ``features`` and ``shaping``, a
-    string ``policy_kwargs`` is read as data (:func:`parse_policy_kwargs`), ``normalize: true``
-    is the default normalization, and ``env_kwargs`` stay the env's keywords (no scenario). The
-    zoo's evaluation and checkpoints are command-line options there, so ``eval`` and
-    ``checkpoint_freq`` keep the project's defaults.
-
-    Raises:
-        ValueError: For a wrapper, callback or frame stacking that the project's trainer does
-            not apply.
-    """
-    out = {k: v for k, v in body.items() if k not in ZOO_ONLY_KEYS}
-    for key in ("callback", "vec_env_wrapper", "frame_stack"):
-        if body.get(key) is not None:
-            raise ValueError(
-                f"{where}: {key} {body[key]!r} has no counterpart in two-link-arm train (its own "
-                "callback evaluates and checkpoints); run this file with python -m rl_zoo3.train"
-            )
-    features, shaping = _wrapper_sections(body.get("env_wrapper"), where)
-    # the plain-data forms of ExperimentConfig.to_dict
-    out["features"] = {k: list(v) for k, v in features.model_dump().items()}
-    out["shaping"] = shaping.model_dump()
-    if isinstance(body.get("policy_kwargs"), str):
-        out["policy_kwargs"] = parse_policy_kwargs(body["policy_kwargs"], f"{where}.policy_kwargs")
-    normalize = body.get("normalize")
-    if isinstance(normalize, str):
-        import ast
-
-        try:
-            normalize = ast.literal_eval(normalize)
-        except (ValueError, SyntaxError):
-            raise ValueError(f"{where}.normalize: not a literal mapping: {normalize!r}") from None
-    if normalize is True:
-        out["normalize"] = {}
-    elif normalize is False:
-        out["normalize"] = {"norm_obs": False, "norm_reward": False}
-    elif normalize is not None:
-        out["normalize"] = {k: v for k, v in dict(normalize).items() if k != "gamma"}
-    out.setdefault("scenario", None)
-    return out
-
-
 def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) -> Path:
     """Write an agent folder from a ``python -m rl_zoo3.train`` run folder.
 
@@ -324,15 +164,6 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
             or it used another env wrapper, a VecEnv wrapper or frame stacking (the message
             names the file).
     """
-    from stable_baselines3.common.save_util import load_from_zip_file
-
-    from agents import io as aio
-    from agents.policy.agent_file import agent_file
-    from agents.policy.folder import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
-    from agents.policy.sb3 import export_network
-    from agents.rl.config import ENV_ID, NormalizeConfig
-    from two_link_env.simulation import EnvConfig
-
     run, out = Path(run), Path(out)
     stats = run / ENV_ID
     model = run / ("best_model.zip" if best else f"{ENV_ID}.zip")
@@ -357,7 +188,9 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
         env_config = EnvConfig.from_dict(env_kwargs)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{str(config_path)!r}: env_kwargs: {exc}") from None
-    features, shaping = _wrapper_sections(hyperparams.get("env_wrapper"), str(config_path))
+    sections = wrapper_sections(hyperparams.get("env_wrapper"), str(config_path))
+    features = _section(FeatureConfig, sections[0], "features")
+    shaping = _section(ShapingConfig, sections[1], "shaping")
     for key in ("vec_env_wrapper", "frame_stack"):
         if hyperparams.get(key) is not None:
             raise ValueError(
@@ -367,8 +200,6 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
     vecnormalize = stats / VECNORMALIZE_FILE
     normalize: Any = NormalizeConfig(norm_obs=False, norm_reward=False)
     if vecnormalize.is_file():
-        import pickle
-
         with vecnormalize.open("rb") as fh:
             normalize = pickle.load(fh)  # the zoo's VecNormalize: norm_obs, clip_obs, epsilon
     data, _, _ = load_from_zip_file(model, device="cpu")
@@ -380,8 +211,6 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
         num_timesteps=int((data or {}).get("num_timesteps", 0)),
         seed=int(args.get("seed") or 0),
     )
-    import yaml
-
     out.mkdir(parents=True, exist_ok=True)
     aio.atomic_write_bytes(out / MODEL_FILE, model.read_bytes())
     if vecnormalize.is_file():
@@ -396,13 +225,4 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
     return out
 
 
-__all__ = [
-    "WRAPPER_NAME",
-    "ZOO_CONFIG",
-    "TrainingEnvWrapper",
-    "export_zoo_agent",
-    "is_zoo_body",
-    "parse_policy_kwargs",
-    "project_body",
-    "read_zoo_yaml",
-]
+__all__ = ["TrainingEnvWrapper", "export_zoo_agent"]
