@@ -37,13 +37,15 @@ VARIANTS = ("lean", "sb3")
 
 def measure(update: str, iterations: int, seed: int = 0) -> dict[str, float]:
     """Train ``iterations`` rollouts+updates of the default config with ``ppo_update``."""
-    from agents.rl.config import default_config, resolve_env_config, resolved, sb3_kwargs
+    from agents.rl.config import default_config
     from agents.rl.envs import make_training_venv
+    from agents.rl.experiment import resolve
     from agents.rl.lean_ppo import ppo_class
 
-    config = resolved(default_config().replace(ppo_update=update))
-    venv, _ = make_training_venv(config, resolve_env_config(config), seed, config.n_envs)
-    model = ppo_class(update)(config.policy, venv, seed=seed, device="cpu", **sb3_kwargs(config))
+    experiment = resolve(default_config().replace(ppo_update=update))
+    config = experiment.config
+    venv, _ = make_training_venv(experiment, seed)
+    model = ppo_class(update)(config.policy, venv, seed=seed, device="cpu", **experiment.ppo_kwargs)
     per_iteration = config.n_envs * int(config.ppo.get("n_steps", 2048))
     model.learn(per_iteration)  # warm-up: compiled env step, first allocations
     spent = {"train": 0.0, "collect": 0.0}

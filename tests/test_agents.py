@@ -15,6 +15,7 @@ import pytest
 
 from agents.io import OutputExistsError
 from agents.rl import config as cfg
+from agents.rl.experiment import resolve
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
@@ -36,20 +37,19 @@ def test_default_config_loads_and_round_trips():
     assert c.env_id == "TwoLinkArm-v0"
     again = cfg.config_from_dict(c.to_dict())
     assert again == c
-    text = cfg.dump_config(cfg.resolved(c))
+    text = cfg.dump_config(resolve(c).config)
     import yaml
 
-    assert cfg.config_from_dict(yaml.safe_load(text)) == cfg.resolved(c)
+    assert cfg.config_from_dict(yaml.safe_load(text)) == resolve(c).config
 
 
 @pytest.mark.parametrize(
     "path", sorted((Path(__file__).parents[1] / "agents" / "configs").glob("*.yaml")), ids=str
 )
 def test_every_shipped_config_is_valid(path):
-    c = cfg.load_config(path)
-    env = cfg.resolve_env_config(c)
-    assert env.dt > 0
-    assert cfg.sb3_kwargs(c)["policy_kwargs"]["net_arch"]
+    experiment = resolve(cfg.load_config(path), str(path))
+    assert experiment.env_config.dt > 0
+    assert experiment.ppo_kwargs["policy_kwargs"]["net_arch"]
 
 
 def test_ppo_keys_are_sb3_keywords():
@@ -79,7 +79,7 @@ def test_ppo_keys_are_sb3_keywords():
 )
 def test_bad_config_keys_and_values_are_rejected(extra, match):
     with pytest.raises(cfg.ConfigError, match=match):
-        cfg.config_from_dict(_body(**extra), "x.yaml")
+        resolve(cfg.config_from_dict(_body(**extra), "x.yaml"), "x.yaml")
 
 
 def test_wrong_env_id_is_rejected():
@@ -91,7 +91,7 @@ def test_schedules_are_structured_data():
     c = cfg.config_from_dict(
         _body(learning_rate={"kind": "linear", "start": 1.0e-3, "end": 1.0e-4}, clip_range=0.1)
     )
-    kw = cfg.sb3_kwargs(c)
+    kw = resolve(c).ppo_kwargs
     lr = kw["learning_rate"]
     assert lr(1.0) == pytest.approx(1.0e-3)
     assert lr(0.0) == pytest.approx(1.0e-4)
@@ -404,13 +404,13 @@ def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
 def test_training_wrapper_shapes_reward_features_and_actions(backend):
     from stable_baselines3.common.vec_env import VecMonitor
 
-    env_config = cfg.resolve_env_config(cfg.config_from_dict(TINY))
+    env_config = resolve(cfg.config_from_dict(TINY)).env_config
     features = cfg.FeatureConfig(error_scales=(0.1,), velocity_scales=())
     shaping = cfg.ShapingConfig(
         precision_weight=0.7, precision_scale=0.05, action_scale=0.5, action_rate_weight=2.0
     )
     raw = envs.make_base_venv(env_config, 3, seed=11, backend=backend)
-    wrapped = envs._training_wrapper_class()(
+    wrapped = envs.TrainingWrapper(
         VecMonitor(envs.make_base_venv(env_config, 3, seed=11, backend=backend)), features, shaping
     )
     obs_raw, obs = raw.reset(), wrapped.reset()
@@ -546,9 +546,9 @@ def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeyp
     from agents.policy.agent_file import agent_file
     from agents.rl.lean_ppo import LeanPPO
 
-    config = cfg.resolved(cfg.config_from_dict(TINY, "tiny"))
-    env_config = cfg.resolve_env_config(config)
-    venv, _ = envs.make_training_venv(config, env_config, 0, 4, "native")
+    experiment = resolve(cfg.config_from_dict(TINY, "tiny"))
+    config, env_config = experiment.config, experiment.env_config
+    venv, _ = envs.make_training_venv(experiment, 0, "native")
     meta = agent_file(
         env_config=env_config,
         features=config.features,
@@ -557,7 +557,7 @@ def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeyp
         num_timesteps=64,
         seed=0,
     )
-    model = LeanPPO(config.policy, venv, seed=0, device="cpu", **cfg.sb3_kwargs(config))
+    model = LeanPPO(config.policy, venv, seed=0, device="cpu", **experiment.ppo_kwargs)
     model_bytes = saving._model_bytes
 
     def interrupted_model_bytes(m):

@@ -325,14 +325,14 @@ def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path):
 def test_the_shipped_search_space_applies_to_the_shipped_config():
     from pathlib import Path
 
-    from agents.rl import tune
+    from agents.rl import search_space
     from agents.rl.config import default_config
 
     path = Path(__file__).parents[1] / "agents" / "configs" / "search_spaces" / "ppo.yaml"
-    space = tune.load_space(path)
+    space = search_space.load_space(path)
     assert "policy_kwargs.net_arch" in {d.key for d in space.dimensions}
     [point] = space.initial
-    config = tune.apply_settings(default_config(), point)
+    config = search_space.apply_settings(default_config(), point)
     assert config.policy_kwargs.net_arch == [64, 64]
     assert config.shaping.precision_weight == 0.5
     assert space.decode(space.initial_points()[0]) == point
@@ -352,7 +352,7 @@ def test_the_shipped_search_space_applies_to_the_shipped_config():
     ],
 )
 def test_bad_search_spaces_name_the_problem(data, match):
-    from agents.rl import tune
+    from agents.rl import search_space
 
-    with pytest.raises(tune.SearchSpaceError, match=match):
-        tune.space_from_dict(data, "space.yaml")
+    with pytest.raises(search_space.SearchSpaceError, match=match):
+        search_space.space_from_dict(data, "space.yaml")

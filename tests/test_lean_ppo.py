@@ -173,11 +173,12 @@ def test_what_the_lean_update_covers():
 
 
 def _venv(seed=0, n_envs=4):
-    from agents.rl.config import default_config, resolve_env_config, resolved
+    from agents.rl.config import default_config
     from agents.rl.envs import make_training_venv
+    from agents.rl.experiment import resolve
 
-    cfg = resolved(default_config())
-    return make_training_venv(cfg, resolve_env_config(cfg), seed, n_envs, "native")[0]
+    experiment = resolve(default_config().replace(n_envs=n_envs))
+    return make_training_venv(experiment, seed, "native")[0]
 
 
 def _flat_params(model):
@@ -308,12 +309,13 @@ def test_lean_and_sb3_updates_agree_along_a_training_run():
     import copy
     import types
 
-    from agents.rl.config import default_config, resolve_env_config, resolved, sb3_kwargs
+    from agents.rl.config import default_config
     from agents.rl.envs import make_training_venv
+    from agents.rl.experiment import resolve
 
-    config = resolved(default_config())
-    venv, _ = make_training_venv(config, resolve_env_config(config), 4, config.n_envs, "native")
-    model = lp.LeanPPO("MlpPolicy", venv, seed=4, device="cpu", **sb3_kwargs(config))
+    experiment = resolve(default_config())
+    venv, _ = make_training_venv(experiment, 4, "native")
+    model = lp.LeanPPO("MlpPolicy", venv, seed=4, device="cpu", **experiment.ppo_kwargs)
     lean_train = model.train
     checked = []
 

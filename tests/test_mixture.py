@@ -10,6 +10,7 @@ import pytest
 import yaml
 
 from agents.rl import config as cfg
+from agents.rl.experiment import resolve
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
@@ -60,18 +61,19 @@ def test_mixture_sets_n_envs_and_round_trips():
     c = cfg.config_from_dict(MIXED, "mixed")
     assert c.n_envs == 5
     assert [g.name for g in c.env_mixture] == ["setpoints", "sines"]
-    groups = cfg.resolve_mixture(c)
-    assert [n for n, _ in groups] == [2, 3]
+    experiment = resolve(c)
+    groups = experiment.groups
+    assert [(g.name, g.n_envs) for g in groups] == [("setpoints", 2), ("sines", 3)]
     # the experiment's env_kwargs reach every group; a group's own override only that group
-    assert all(env.divergence_penalty == 1000.0 for _, env in groups)
-    assert groups[0][1].randomization is None
-    assert groups[1][1].randomization is not None
-    assert type(groups[1][1].task).__name__ == "TrackingTask"
-    r = cfg.resolved(c)
+    assert all(g.env.divergence_penalty == 1000.0 for g in groups)
+    assert groups[0].env.randomization is None
+    assert groups[1].env.randomization is not None
+    assert type(groups[1].env.task).__name__ == "TrackingTask"
+    r = experiment.config
     assert r.scenario is None
     assert all(g.scenario is None for g in r.env_mixture)
     assert cfg.config_from_dict(yaml.safe_load(cfg.dump_config(r))) == r
-    assert cfg.resolve_mixture(r) == groups
+    assert resolve(r).groups == groups
 
 
 @pytest.mark.parametrize(
@@ -96,15 +98,15 @@ def test_mixture_sets_n_envs_and_round_trips():
 )
 def test_bad_mixtures_are_rejected(mixture, extra, match):
     with pytest.raises(cfg.ConfigError, match=match):
-        cfg.config_from_dict(_mixed(env_mixture=mixture, **extra), "bad.yaml")
+        resolve(cfg.config_from_dict(_mixed(env_mixture=mixture, **extra), "bad.yaml"), "bad.yaml")
 
 
 def test_mixture_arms_are_seeded_as_one_venv():
     """Arm i of the whole gets seed s + i: equal groups replay one plain VecEnv exactly."""
     c = cfg.config_from_dict(_mixed(env_mixture=[{"n_envs": 2}, {"n_envs": 3}]), "same")
-    groups = cfg.resolve_mixture(c)
+    groups = resolve(c).groups
     mixed = envs.make_mixture_venv(groups, seed=11)
-    plain = envs.make_base_venv(groups[0][1], 5, seed=11)
+    plain = envs.make_base_venv(groups[0].env, 5, seed=11)
     assert mixed.num_envs == 5
     np.testing.assert_array_equal(mixed.reset(), plain.reset())
     rng = np.random.default_rng(0)
@@ -126,7 +128,7 @@ def test_mixture_arms_are_seeded_as_one_venv():
 
 def test_mixture_groups_keep_their_own_settings():
     c = cfg.config_from_dict(MIXED, "mixed")
-    venv = envs.make_mixture_venv(cfg.resolve_mixture(c), seed=0)
+    venv = envs.make_mixture_venv(resolve(c).groups, seed=0)
     venv.reset()
     dqd = []
     for _ in range(20):
@@ -162,6 +164,6 @@ def test_committed_robust_config_is_a_mixture():
     c = cfg.load_config(cfg.default_config_path().parent / "ppo_two_link_arm_robust.yaml")
     names = [g.name for g in c.env_mixture]
     assert names == ["setpoints", "min-jerk", "sinusoids"]
-    for _, env in cfg.resolve_mixture(c):
-        assert env.randomization is not None
-        assert len(env.disturbances) == 2
+    for group in resolve(c).groups:
+        assert group.env.randomization is not None
+        assert len(group.env.disturbances) == 2

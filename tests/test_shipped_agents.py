@@ -15,6 +15,7 @@ from agents.eval import policies
 from agents.eval.engine import evaluate
 from agents.policy import shipped
 from agents.rl import config as cfg
+from agents.rl.experiment import resolve
 from two_link_env.scenarios import BUILTIN_SCENARIOS, get_scenario
 
 FILES = ("model.zip", "vecnormalize.pkl", "agent.json", "config.yml", "run_card.json", "README.md")
@@ -29,7 +30,7 @@ def test_shipped_agent_files_load_by_name(name):
     meta = json.loads((path.parent / "agent.json").read_text())
     card = json.loads((path.parent / "run_card.json").read_text())
     assert meta["seed"] == card["seed"]
-    cfg.load_config(path.parent / "config.yml")  # the config it was trained from is valid
+    resolve(cfg.load_config(path.parent / "config.yml"))  # the config it was trained from
     agent = agents.load(name)
     assert agent.path == path.parent
     action, _ = agent.predict(np.zeros((2, 16), dtype=np.float32))
@@ -50,11 +51,11 @@ def test_shipped_names_are_policy_names():
 def test_robust_agent_was_trained_on_the_committed_mixture():
     path = shipped.shipped_agent_path("ppo-robust")
     trained = cfg.load_config(path.parent / "config.yml")
-    committed = cfg.resolved(
+    committed = resolve(
         cfg.load_config(cfg.default_config_path().parent / "ppo_two_link_arm_robust.yaml")
     )
-    assert [g.name for g in trained.env_mixture] == [g.name for g in committed.env_mixture]
-    assert cfg.resolve_mixture(trained) == cfg.resolve_mixture(committed)
+    assert [g.name for g in trained.env_mixture] == [g.name for g in committed.config.env_mixture]
+    assert resolve(trained).groups == committed.groups
 
 
 def test_random_disturbance_scenario():

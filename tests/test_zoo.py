@@ -16,6 +16,7 @@ import yaml
 import two_link_env  # noqa: F401  (registers the env)
 from agents.rl import config as cfg
 from agents.rl import envs
+from agents.rl.experiment import resolve
 from agents.rl.zoo import TrainingEnvWrapper, export_zoo_agent
 from agents.rl.zoo_format import ZOO_CONFIG, read_zoo_yaml
 from two_link_env.observation import OBS_DIM
@@ -49,7 +50,7 @@ def test_zoo_file_holds_the_default_configs_env_features_shaping_and_ppo_keyword
     assert body["n_envs"] == default.n_envs
     assert body["n_timesteps"] == default.n_timesteps
     assert body["policy"] == default.policy
-    assert EnvConfig.from_dict(body["env_kwargs"]) == cfg.resolve_env_config(default)
+    assert EnvConfig.from_dict(body["env_kwargs"]) == resolve(default).env_config
     wrapped = TrainingEnvWrapper(gym.make(ENV_ID, **body["env_kwargs"]), **wrapper_kwargs(body))
     assert wrapped.features == default.features
     assert wrapped.shaping == default.shaping
@@ -82,7 +83,7 @@ def test_single_env_wrapper_matches_the_training_venv_on_the_same_seed(shaping) 
     n, seed = 2, 7
     # The training path of `two-link-arm train`, without its normalization (VecNormalize.venv).
     train_venv, backend = envs.make_training_venv(
-        config, cfg.resolve_env_config(config), seed, n, backend="native"
+        resolve(config.replace(n_envs=n)), seed, backend="native"
     )
     assert backend == "native"
     vector = train_venv.venv
@@ -191,7 +192,7 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
     for key, value in default.ppo.items():
         got = getattr(model, key)
         assert (got(1.0) if callable(got) else got) == value, key
-    assert model.policy_kwargs == cfg.sb3_kwargs(default)["policy_kwargs"]
+    assert model.policy_kwargs == resolve(default).ppo_kwargs["policy_kwargs"]
     assert model.policy_kwargs["activation_fn"] is torch.nn.Tanh
     saved = read_zoo_yaml(run / ENV_ID / "config.yml")
     assert saved["env_wrapper"] == zoo_body()["env_wrapper"]
@@ -230,8 +231,8 @@ def test_two_link_arm_train_reads_the_zoo_file_as_the_default_config() -> None:
     from agents.rl.zoo_format import parse_policy_kwargs
 
     zoo, default = cfg.load_config(ZOO_CONFIG), cfg.default_config()
-    assert cfg.resolve_env_config(zoo) == cfg.resolve_env_config(default)
-    assert cfg.sb3_kwargs(zoo) == cfg.sb3_kwargs(default)
+    assert resolve(zoo).env_config == resolve(default).env_config
+    assert resolve(zoo).ppo_kwargs == resolve(default).ppo_kwargs
     for name in ("n_envs", "n_timesteps", "normalize", "features", "shaping", "policy_kwargs"):
         assert getattr(zoo, name) == getattr(default, name), name
     assert parse_policy_kwargs("dict(net_arch=dict(pi=[8], vf=[4]), activation_fn=nn.ReLU)") == {

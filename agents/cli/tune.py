@@ -85,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from agents.eval.jobs import BackendUnavailableError
     from agents.io import OutputExistsError
     from agents.rl.config import ConfigError
+    from agents.rl.search_space import SearchSpaceError
 
     try:
         import_ray()
@@ -102,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"{PROG}: interrupted; no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except (
-        ConfigError, tune_mod.SearchSpaceError, OutputExistsError, BackendUnavailableError,
+        ConfigError, SearchSpaceError, OutputExistsError, BackendUnavailableError,
         FileNotFoundError, RuntimeError, ValueError,
     ) as exc:  # fmt: skip
         return _fail(str(exc))

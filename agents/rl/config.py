@@ -28,22 +28,24 @@ is read too (:mod:`agents.rl.zoo_format`). The format is the pydantic model
 checked, an unknown key is an error naming the file, the key and the closest valid one, and
 numbers written as strings (PyYAML reads ``3e-4`` as a string) are refused with a hint.
 
-This module imports neither torch nor stable-baselines3; the conversion to SB3 objects
-(:func:`sb3_kwargs`) imports torch lazily.
+This module imports neither torch nor stable-baselines3: resolving a config
+(:mod:`agents.rl.experiment`) builds its envs and its SB3 keywords (:mod:`agents.rl.sb3_kwargs`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
+from importlib.resources import files
 from pathlib import Path
 from typing import Annotated, Any, Final, Literal
 
 import numpy as np
+import yaml
 from numpy.typing import NDArray
 from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
-from agents.policy.activations import ACTIVATIONS, ActivationName
+from agents.policy.activations import ActivationName
 from agents.policy.features import FeatureConfig
 from agents.rl import zoo_format
 from agents.schema import (
@@ -141,9 +143,11 @@ def _number_or_schedule(value: Any) -> str:
     return "schedule" if isinstance(value, Mapping | StrictModel) else "number"
 
 
-ScheduleModel = Annotated[ConstantSchedule | LinearSchedule, Field(discriminator="kind")]
+ScheduleModel = ConstantSchedule | LinearSchedule
+"""A schedule of the file (the kinds, by their ``kind`` key)."""
 NumberOrSchedule = Annotated[
-    Annotated[NonNegative, Tag("number")] | Annotated[ScheduleModel, Tag("schedule")],
+    Annotated[NonNegative, Tag("number")]
+    | Annotated[Annotated[ScheduleModel, Field(discriminator="kind")], Tag("schedule")],
     Discriminator(_number_or_schedule),
 ]
 """A number >= 0, or a schedule mapping."""
@@ -570,8 +574,11 @@ class ExperimentFile(StrictModel):
     experiment: ExperimentConfig = Field(alias=ENV_ID)
 
 
-def parse_config(data: Any, source: str = "<config>") -> ExperimentConfig:
-    """Validate config data ``{env_id: {...}}`` against the format (the env is not built).
+def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
+    """Validate config data ``{env_id: {...}}`` into an :class:`ExperimentConfig`.
+
+    The format only: the scenarios and the env keywords are checked when the config is resolved
+    (:func:`agents.rl.experiment.resolve`).
 
     A body in rl-zoo3's hyperparameter format is read as the project's first
     (:func:`agents.rl.zoo_format.project_body`).
@@ -587,30 +594,17 @@ def parse_config(data: Any, source: str = "<config>") -> ExperimentConfig:
     return validate(ExperimentFile, data, source, error=ConfigError).experiment
 
 
-def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
-    """Validate config data ``{env_id: {...}}`` into an :class:`ExperimentConfig`.
-
-    Raises:
-        ConfigError: For a wrong env id, an unknown key or an invalid value (source and key named).
-    """
-    config = parse_config(data, source)
-    # The env section is validated now (not at the first reset), with the file named.
-    resolve_env_config(config, source)
-    return config
-
-
 def load_config(path: str | Path) -> ExperimentConfig:
     """Read an experiment config from a YAML file.
 
     Raises:
         FileNotFoundError: If ``path`` does not exist.
-        ConfigError: If it is not valid YAML or not a valid config (file and key named).
+        ConfigError: If it is not valid YAML or does not follow the format (file and key
+            named).
     """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"config file not found: {str(path)!r}")
-    import yaml
-
     try:
         data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
@@ -622,15 +616,11 @@ def load_config(path: str | Path) -> ExperimentConfig:
 
 def dump_config(config: ExperimentConfig) -> str:
     """The config as YAML text (``config.yml`` of a run)."""
-    import yaml
-
     return yaml.safe_dump(config.to_dict(), sort_keys=False, default_flow_style=None)
 
 
 def default_config_path() -> Path:
     """Path of the tuned default config shipped in ``agents/configs/``."""
-    from importlib.resources import files
-
     return Path(str(files("agents") / "configs" / "ppo_two_link_arm.yaml"))
 
 
@@ -638,114 +628,6 @@ def default_config() -> ExperimentConfig:
     """The tuned default config (:func:`default_config_path`)."""
     return load_config(default_config_path())
 
-
-# --------------------------------------------------------------------------- resolution
-
-
-def _scenario_env(scenario: str | None, where: str) -> dict[str, Any]:
-    from two_link_env import scenarios
-
-    if scenario is None:
-        return {}
-    try:
-        return scenarios.config_to_dict(scenarios.get_scenario(scenario).config)
-    except scenarios.ScenarioError as exc:
-        raise ConfigError(f"{where}: {exc}") from None
-
-
-def _env_config(merged: dict[str, Any], where: str) -> Any:
-    from two_link_env import scenarios
-
-    try:
-        return scenarios.config_from_dict(merged, where)
-    except scenarios.ScenarioError as exc:
-        raise ConfigError(str(exc)) from None
-
-
-def resolve_mixture(config: ExperimentConfig, source: str = "<config>") -> list[tuple[int, Any]]:
-    """``(n_envs, EnvConfig)`` of each training group, in arm order.
-
-    Without ``env_mixture`` this is one group, ``(config.n_envs, scenario env + env_kwargs)``.
-    A group's env is its scenario (or the experiment's), the experiment's ``env_kwargs``, then
-    its own ``env_kwargs``. All groups must share ``dt`` and ``max_torque`` (the agent records
-    one of each).
-
-    Raises:
-        ConfigError: For an unknown scenario, invalid env keywords or groups whose ``dt`` or
-            ``max_torque`` differ (source and group named).
-    """
-    where = f"{source}: {ENV_ID}"
-    if not config.env_mixture:
-        base = _scenario_env(config.scenario, f"{source}: scenario")
-        merged = {**base, **config.env_kwargs}
-        return [(config.n_envs, _env_config(merged, f"{source}: env_kwargs"))]
-    groups = []
-    for i, g in enumerate(config.env_mixture):
-        w = f"{where}.env_mixture[{i}] ({g.name})"
-        scenario = g.scenario if g.scenario is not None else config.scenario
-        base = _scenario_env(scenario, f"{w}.scenario")
-        merged = {**base, **config.env_kwargs, **g.env_kwargs}
-        groups.append((g.n_envs, _env_config(merged, f"{w}.env_kwargs")))
-    first = groups[0][1]
-    for (_, env), g in zip(groups[1:], config.env_mixture[1:], strict=True):
-        for attr in ("dt", "max_torque"):
-            if getattr(env, attr) != getattr(first, attr):
-                raise ConfigError(
-                    f"{where}.env_mixture: group {g.name!r} has {attr} {getattr(env, attr)}, "
-                    f"group {config.env_mixture[0].name!r} {getattr(first, attr)}; every group "
-                    f"must share {attr}"
-                )
-    return groups
-
-
-def resolve_env_config(config: ExperimentConfig, source: str = "<config>") -> Any:
-    """The training :class:`~two_link_env.simulation.EnvConfig`: scenario env + ``env_kwargs``.
-
-    With ``env_mixture``, the first group's (every group shares its ``dt`` and torque limits;
-    :func:`resolve_mixture` gives all of them).
-
-    Raises:
-        ConfigError: For an unknown scenario or invalid env keywords (source named).
-    """
-    return resolve_mixture(config, source)[0][1]
-
-
-def resolved(config: ExperimentConfig) -> ExperimentConfig:
-    """The config with the scenarios folded into ``env_kwargs`` (every env setting explicit)."""
-    from two_link_env import scenarios
-
-    if not config.env_mixture:
-        env = scenarios.config_to_dict(resolve_env_config(config))
-        return config.model_copy(update={"scenario": None, "env_kwargs": env})
-    groups = tuple(
-        g.model_copy(update={"scenario": None, "env_kwargs": scenarios.config_to_dict(env)})
-        for g, (_, env) in zip(config.env_mixture, resolve_mixture(config), strict=True)
-    )
-    return config.model_copy(update={"scenario": None, "env_kwargs": {}, "env_mixture": groups})
-
-
-def sb3_kwargs(config: ExperimentConfig) -> dict[str, Any]:
-    """PPO keyword arguments as SB3 objects: schedules as callables, activations as classes."""
-    import torch
-
-    kw: dict[str, Any] = {}
-    for k in PPO_KWARGS:
-        if k in config.model_fields_set:
-            v = getattr(config, k)
-            kw[k] = v.schedule() if isinstance(v, ConstantSchedule | LinearSchedule) else v
-    pk = config.policy_kwargs.to_dict()
-    if "activation_fn" in pk:
-        pk["activation_fn"] = getattr(torch.nn, ACTIVATIONS[pk["activation_fn"]].torch_class)
-    if "optimizer_kwargs" in pk and "betas" in pk["optimizer_kwargs"]:
-        pk["optimizer_kwargs"] = {
-            **pk["optimizer_kwargs"],
-            "betas": tuple(pk["optimizer_kwargs"]["betas"]),
-        }
-    kw["policy_kwargs"] = pk
-    return kw
-
-
-ScheduleLike = float | Callable[[float], float]
 
 __all__ = [
     "ALGOS",
@@ -767,10 +649,5 @@ __all__ = [
     "default_config_path",
     "dump_config",
     "load_config",
-    "parse_config",
     "parse_schedule",
-    "resolve_env_config",
-    "resolve_mixture",
-    "resolved",
-    "sb3_kwargs",
 ]

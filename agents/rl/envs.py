@@ -3,26 +3,33 @@
 ``base VecEnv -> VecMonitor -> TrainingWrapper (features, shaping) -> VecNormalize``. The base
 VecEnv is the native batched adapter (:mod:`agents.rl.sb3_vec`) unless ``DummyVecEnv`` over
 ``gym.make`` envs is asked for; the run card says which. A task mixture (``env_mixture``) is
-one base VecEnv per group, concatenated by :func:`concat_vec_env_class` into one VecEnv whose
-arm ``i`` is seeded ``seed + i`` as without a mixture.
+one base VecEnv per group, concatenated by :class:`ConcatVecEnv` into one VecEnv whose arm ``i``
+is seeded ``seed + i`` as without a mixture.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Final
 
+import gymnasium as gym
 import numpy as np
-
-from agents.rl.config import (
-    ENV_ID,
-    ExperimentConfig,
-    FeatureConfig,
-    ShapingConfig,
-    resolve_mixture,
+from gymnasium import spaces
+from stable_baselines3.common.vec_env import (
+    DummyVecEnv,
+    VecEnv,
+    VecEnvWrapper,
+    VecMonitor,
+    VecNormalize,
 )
+
+import two_link_env  # noqa: F401  (registers the env)
+from agents.rl.config import ENV_ID, FeatureConfig, ShapingConfig
+from agents.rl.experiment import EnvGroup, Experiment
+from agents.rl.sb3_vec import TwoLinkArmVecEnv
 from two_link_env.observation import ERROR, OBS_DIM
+from two_link_env.simulation import ENV_KEYS
 
 VEC_ENVS: Final = ("auto", "native", "dummy")
 """Choices of the training VecEnv (``train --vec-env``)."""
@@ -30,8 +37,6 @@ VEC_ENVS: Final = ("auto", "native", "dummy")
 
 def env_kwargs(env_config: Any) -> dict[str, Any]:
     """Keywords for ``gym.make(ENV_ID, **kwargs)`` that rebuild ``env_config`` exactly."""
-    from two_link_env.scenarios import ENV_KEYS
-
     kwargs = {key: getattr(env_config, attr) for key, attr in ENV_KEYS.items()}
     kwargs["disturbance"] = env_config.disturbances or None
     return kwargs
@@ -41,24 +46,11 @@ def make_env(env_config: Any, seed: int, rank: int) -> Callable[[], Any]:
     """A thunk building training arm ``rank`` (CleanRL style), actions seeded ``seed + rank``."""
 
     def thunk() -> Any:
-        import gymnasium as gym
-
-        import two_link_env  # noqa: F401  (registers the env)
-
         env = gym.make(ENV_ID, **env_kwargs(env_config))
         env.action_space.seed(seed + rank)
         return env
 
     return thunk
-
-
-def _native_adapter() -> Any:
-    """The native batched SB3 adapter class, or ``None`` if it is not available."""
-    try:
-        from agents.rl import sb3_vec
-    except ImportError:
-        return None
-    return getattr(sb3_vec, "TwoLinkArmVecEnv", None)
 
 
 def make_base_venv(env_config: Any, n_envs: int, seed: int, backend: str = "auto") -> Any:
@@ -68,19 +60,14 @@ def make_base_venv(env_config: Any, n_envs: int, seed: int, backend: str = "auto
         env_config: The training env settings.
         n_envs: Number of arms.
         seed: Seed of arm 0.
-        backend: ``"native"`` (the batched adapter), ``"dummy"`` (``DummyVecEnv``) or
-            ``"auto"`` (native when available).
+        backend: ``"native"`` (the batched adapter, :mod:`agents.rl.sb3_vec`), ``"dummy"``
+            (``DummyVecEnv``) or ``"auto"`` (native).
     """
-    if backend not in ("auto", "native", "dummy"):
+    if backend not in VEC_ENVS:
         raise ValueError(f"backend must be 'auto', 'native' or 'dummy', got {backend!r}")
-    adapter = _native_adapter() if backend != "dummy" else None
-    if backend == "native" and adapter is None:
-        raise ValueError("backend 'native' requested but agents.rl.sb3_vec is not available")
-    if adapter is not None:
-        venv = adapter(n_envs, seed=seed, **env_kwargs(env_config))
+    if backend != "dummy":
+        venv: Any = TwoLinkArmVecEnv(n_envs, seed=seed, **env_kwargs(env_config))
     else:
-        from stable_baselines3.common.vec_env import DummyVecEnv
-
         venv = DummyVecEnv([make_env(env_config, seed, i) for i in range(n_envs)])
         venv.seed(seed)
     return venv
@@ -88,232 +75,202 @@ def make_base_venv(env_config: Any, n_envs: int, seed: int, backend: str = "auto
 
 def backend_name(venv: Any) -> str:
     """``"native"`` or ``"dummy"`` for a venv built by :func:`make_base_venv` (or a mixture)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
     parts = getattr(venv, "venvs", [venv])
     return "dummy" if isinstance(parts[0], DummyVecEnv) else "native"
 
 
-_CONCAT_CLASS: type | None = None
+class ConcatVecEnv(VecEnv):
+    """Several VecEnvs with equal spaces stepped as one: arms of ``venvs[0]`` come first.
 
+    Each part keeps its own settings (a task mixture). ``seed(s)`` seeds arm ``i`` of the
+    whole with ``s + i`` (part ``k`` gets ``s + offset_k``); ``set_options``, attribute
+    access and ``env_method`` are routed to the parts by index.
 
-def concat_vec_env_class() -> type:
-    """The class :class:`ConcatVecEnv` (built lazily: SB3 is imported only when training)."""
-    global _CONCAT_CLASS
-    if _CONCAT_CLASS is not None:
-        return _CONCAT_CLASS
-    from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+    Args:
+        venvs: The parts, each an SB3 ``VecEnv`` with the same observation and action
+            spaces.
 
-    class ConcatVecEnv(VecEnv):
-        """Several VecEnvs with equal spaces stepped as one: arms of ``venvs[0]`` come first.
+    Raises:
+        ValueError: If ``venvs`` is empty or the spaces differ.
+    """
 
-        Each part keeps its own settings (a task mixture). ``seed(s)`` seeds arm ``i`` of the
-        whole with ``s + i`` (part ``k`` gets ``s + offset_k``); ``set_options``, attribute
-        access and ``env_method`` are routed to the parts by index.
+    def __init__(self, venvs: list[Any]) -> None:
+        if not venvs:
+            raise ValueError("ConcatVecEnv needs at least one VecEnv")
+        first = venvs[0]
+        for v in venvs[1:]:
+            if v.observation_space != first.observation_space:
+                raise ValueError("ConcatVecEnv: the parts' observation spaces differ")
+            if v.action_space != first.action_space:
+                raise ValueError("ConcatVecEnv: the parts' action spaces differ")
+        self.venvs = list(venvs)
+        sizes = [v.num_envs for v in venvs]
+        self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
+        super().__init__(int(sum(sizes)), first.observation_space, first.action_space)
+        self.reset_infos = [{} for _ in range(self.num_envs)]
 
-        Args:
-            venvs: The parts, each an SB3 ``VecEnv`` with the same observation and action
-                spaces.
+    def _slices(self) -> list[slice]:
+        return [slice(a, b) for a, b in zip(self.offsets[:-1], self.offsets[1:], strict=True)]
 
-        Raises:
-            ValueError: If ``venvs`` is empty or the spaces differ.
-        """
+    def _split(self, indices: Any) -> list[list[int]]:
+        """Global indices -> local indices per part (parts without any get [])."""
+        out: list[list[int]] = [[] for _ in self.venvs]
+        for i in self._get_indices(indices):
+            k = int(np.searchsorted(self.offsets, i, side="right") - 1)
+            out[k].append(int(i - self.offsets[k]))
+        return out
 
-        def __init__(self, venvs: list[Any]) -> None:
-            if not venvs:
-                raise ValueError("ConcatVecEnv needs at least one VecEnv")
-            first = venvs[0]
-            for v in venvs[1:]:
-                if v.observation_space != first.observation_space:
-                    raise ValueError("ConcatVecEnv: the parts' observation spaces differ")
-                if v.action_space != first.action_space:
-                    raise ValueError("ConcatVecEnv: the parts' action spaces differ")
-            self.venvs = list(venvs)
-            sizes = [v.num_envs for v in venvs]
-            self.offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(int)
-            super().__init__(int(sum(sizes)), first.observation_space, first.action_space)
-            self.reset_infos = [{} for _ in range(self.num_envs)]
+    def seed(self, seed: int | None = None) -> Any:
+        """Seed arm ``i`` with ``seed + i`` (for the next reset)."""
+        seeds: list[Any] = []
+        for v, off in zip(self.venvs, self.offsets[:-1], strict=False):
+            seeds += list(v.seed(None if seed is None else int(seed + off)) or [])
+        return seeds
 
-        def _slices(self) -> list[slice]:
-            return [slice(a, b) for a, b in zip(self.offsets[:-1], self.offsets[1:], strict=True)]
-
-        def _split(self, indices: Any) -> list[list[int]]:
-            """Global indices -> local indices per part (parts without any get [])."""
-            out: list[list[int]] = [[] for _ in self.venvs]
-            for i in self._get_indices(indices):
-                k = int(np.searchsorted(self.offsets, i, side="right") - 1)
-                out[k].append(int(i - self.offsets[k]))
-            return out
-
-        def seed(self, seed: int | None = None) -> Any:
-            """Seed arm ``i`` with ``seed + i`` (for the next reset)."""
-            seeds: list[Any] = []
-            for v, off in zip(self.venvs, self.offsets[:-1], strict=False):
-                seeds += list(v.seed(None if seed is None else int(seed + off)) or [])
-            return seeds
-
-        def set_options(self, options: Any = None) -> None:
-            """One mapping for every arm, or a list with one per arm."""
-            if isinstance(options, list):
-                for v, sl in zip(self.venvs, self._slices(), strict=True):
-                    v.set_options(options[sl])
-            else:
-                for v in self.venvs:
-                    v.set_options(options)
-
-        def reset(self) -> Any:
-            """Reset every part; the observations concatenated in arm order."""
-            obs = np.concatenate([v.reset() for v in self.venvs])
-            self.reset_infos = [info for v in self.venvs for info in v.reset_infos]
-            return obs
-
-        def step_async(self, actions: np.ndarray) -> None:
-            """Send each part its rows of ``actions``."""
+    def set_options(self, options: Any = None) -> None:
+        """One mapping for every arm, or a list with one per arm."""
+        if isinstance(options, list):
             for v, sl in zip(self.venvs, self._slices(), strict=True):
-                v.step_async(actions[sl])
-
-        def step_wait(self) -> Any:
-            """Step every part; obs, rewards, dones and infos concatenated in arm order."""
-            results = [v.step_wait() for v in self.venvs]
-            obs = np.concatenate([r[0] for r in results])
-            rewards = np.concatenate([r[1] for r in results])
-            dones = np.concatenate([r[2] for r in results])
-            infos = [info for r in results for info in r[3]]
-            self.reset_infos = [info for v in self.venvs for info in v.reset_infos]
-            return obs, rewards, dones, infos
-
-        def close(self) -> None:
-            """Close every part."""
+                v.set_options(options[sl])
+        else:
             for v in self.venvs:
-                v.close()
+                v.set_options(options)
 
-        def get_images(self) -> Any:
-            """Frames of every part, in order."""
-            return [img for v in self.venvs for img in v.get_images()]
+    def reset(self) -> Any:
+        """Reset every part; the observations concatenated in arm order."""
+        obs = np.concatenate([v.reset() for v in self.venvs])
+        self.reset_infos = [info for v in self.venvs for info in v.reset_infos]
+        return obs
 
-        def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-            """One value per index, read from the part that holds the arm."""
-            out: list[Any] = []
-            for v, local in zip(self.venvs, self._split(indices), strict=True):
-                if local:
-                    out += v.get_attr(attr_name, local)
-            return out
+    def step_async(self, actions: np.ndarray) -> None:
+        """Send each part its rows of ``actions``."""
+        for v, sl in zip(self.venvs, self._slices(), strict=True):
+            v.step_async(actions[sl])
 
-        def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-            """Set the attribute on the parts that hold the indices."""
-            for v, local in zip(self.venvs, self._split(indices), strict=True):
-                if local:
-                    v.set_attr(attr_name, value, local)
+    def step_wait(self) -> Any:
+        """Step every part; obs, rewards, dones and infos concatenated in arm order."""
+        results = [v.step_wait() for v in self.venvs]
+        obs = np.concatenate([r[0] for r in results])
+        rewards = np.concatenate([r[1] for r in results])
+        dones = np.concatenate([r[2] for r in results])
+        infos = [info for r in results for info in r[3]]
+        self.reset_infos = [info for v in self.venvs for info in v.reset_infos]
+        return obs, rewards, dones, infos
 
-        def env_method(
-            self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
-        ) -> list[Any]:
-            """Call the method on the parts that hold the indices; one result per index."""
-            out: list[Any] = []
-            for v, local in zip(self.venvs, self._split(indices), strict=True):
-                if local:
-                    out += v.env_method(method_name, *method_args, indices=local, **method_kwargs)
-            return out
+    def close(self) -> None:
+        """Close every part."""
+        for v in self.venvs:
+            v.close()
 
-        def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
-            """Per index, whether that arm's env is wrapped by ``wrapper_class``."""
-            out: list[bool] = []
-            for v, local in zip(self.venvs, self._split(indices), strict=True):
-                if local:
-                    out += v.env_is_wrapped(wrapper_class, local)
-            return out
+    def get_images(self) -> Any:
+        """Frames of every part, in order."""
+        return [img for v in self.venvs for img in v.get_images()]
 
-    _CONCAT_CLASS = ConcatVecEnv
-    return ConcatVecEnv
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """One value per index, read from the part that holds the arm."""
+        out: list[Any] = []
+        for v, local in zip(self.venvs, self._split(indices), strict=True):
+            if local:
+                out += v.get_attr(attr_name, local)
+        return out
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        """Set the attribute on the parts that hold the indices."""
+        for v, local in zip(self.venvs, self._split(indices), strict=True):
+            if local:
+                v.set_attr(attr_name, value, local)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Call the method on the parts that hold the indices; one result per index."""
+        out: list[Any] = []
+        for v, local in zip(self.venvs, self._split(indices), strict=True):
+            if local:
+                out += v.env_method(method_name, *method_args, indices=local, **method_kwargs)
+        return out
+
+    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+        """Per index, whether that arm's env is wrapped by ``wrapper_class``."""
+        out: list[bool] = []
+        for v, local in zip(self.venvs, self._split(indices), strict=True):
+            if local:
+                out += v.env_is_wrapped(wrapper_class, local)
+        return out
 
 
-def make_mixture_venv(groups: list[tuple[int, Any]], seed: int, backend: str = "auto") -> Any:
-    """One VecEnv over groups ``(n_envs, env_config)``; arm ``i`` of the whole gets ``seed + i``.
+def make_mixture_venv(groups: Sequence[EnvGroup], seed: int, backend: str = "auto") -> Any:
+    """One VecEnv over the training groups; arm ``i`` of the whole gets ``seed + i``.
 
     A single group is its base VecEnv itself (no wrapper), exactly as without a mixture.
     """
     parts = []
     offset = 0
-    for n, env_config in groups:
-        parts.append(make_base_venv(env_config, n, seed + offset, backend))
-        offset += n
-    return parts[0] if len(parts) == 1 else concat_vec_env_class()(parts)
+    for group in groups:
+        parts.append(make_base_venv(group.env, group.n_envs, seed + offset, backend))
+        offset += group.n_envs
+    return parts[0] if len(parts) == 1 else ConcatVecEnv(parts)
 
 
-def _training_wrapper_class() -> type:
-    from gymnasium import spaces
-    from stable_baselines3.common.vec_env import VecEnvWrapper
+class TrainingWrapper(VecEnvWrapper):
+    """Features on the observation, precision bonus on the reward, scaled actions.
 
-    class TrainingWrapper(VecEnvWrapper):
-        """Features on the observation, precision bonus on the reward, scaled actions.
+    Args:
+        venv: The base (monitored) VecEnv.
+        features: Extra observation features (also applied to ``terminal_observation``).
+        shaping: Reward bonus, action-rate penalty and action scale.
+    """
 
-        Args:
-            venv: The base (monitored) VecEnv.
-            features: Extra observation features (also applied to ``terminal_observation``).
-            shaping: Reward bonus, action-rate penalty and action scale.
-        """
+    def __init__(self, venv: Any, features: FeatureConfig, shaping: ShapingConfig) -> None:
+        n = OBS_DIM + features.n_extra
+        obs_space = spaces.Box(-np.inf, np.inf, (n,), np.float32)
+        super().__init__(venv, observation_space=obs_space)
+        self.features = features
+        self.shaping = shaping
+        self.prev_action = np.zeros((self.num_envs, 2))
+        self.action = np.zeros((self.num_envs, 2))
 
-        def __init__(self, venv: Any, features: FeatureConfig, shaping: ShapingConfig) -> None:
-            n = OBS_DIM + features.n_extra
-            obs_space = spaces.Box(-np.inf, np.inf, (n,), np.float32)
-            super().__init__(venv, observation_space=obs_space)
-            self.features = features
-            self.shaping = shaping
-            self.prev_action = np.zeros((self.num_envs, 2))
-            self.action = np.zeros((self.num_envs, 2))
+    def reset(self) -> Any:
+        """Reset the arms; the previous action becomes zero."""
+        self.prev_action[:] = 0.0
+        return self.features.apply(np.asarray(self.venv.reset(), dtype=np.float32))
 
-        def reset(self) -> Any:
-            self.prev_action[:] = 0.0
-            return self.features.apply(np.asarray(self.venv.reset(), dtype=np.float32))
+    def step_async(self, actions: np.ndarray) -> None:
+        """Send the scaled env actions of the policy's ``actions``."""
+        self.action = self.shaping.env_action(actions)
+        self.venv.step_async(self.action)
 
-        def step_async(self, actions: np.ndarray) -> None:
-            self.action = self.shaping.env_action(actions)
-            self.venv.step_async(self.action)
-
-        def step_wait(self) -> Any:
-            raw, rewards, dones, infos = self.venv.step_wait()
-            obs = np.asarray(raw, dtype=np.float32)  # a Box observation: one array
-            err = np.array(obs[:, ERROR], dtype=np.float64)
-            for i in np.flatnonzero(dones):
-                term = infos[i].get("terminal_observation")
-                if term is not None:
-                    err[i] = term[ERROR]
-                    infos[i]["terminal_observation"] = self.features.apply(term)
-            rewards = self.shaping.shaped_reward(rewards, err, self.action, self.prev_action)
-            self.prev_action = np.where(np.asarray(dones)[:, None], 0.0, self.action)
-            return self.features.apply(obs), rewards.astype(np.float32), dones, infos
-
-    return TrainingWrapper
+    def step_wait(self) -> Any:
+        """The step's observations with the features, and the shaped rewards."""
+        raw, rewards, dones, infos = self.venv.step_wait()
+        obs = np.asarray(raw, dtype=np.float32)  # a Box observation: one array
+        err = np.array(obs[:, ERROR], dtype=np.float64)
+        for i in np.flatnonzero(dones):
+            term = infos[i].get("terminal_observation")
+            if term is not None:
+                err[i] = term[ERROR]
+                infos[i]["terminal_observation"] = self.features.apply(term)
+        rewards = self.shaping.shaped_reward(rewards, err, self.action, self.prev_action)
+        self.prev_action = np.where(np.asarray(dones)[:, None], 0.0, self.action)
+        return self.features.apply(obs), rewards.astype(np.float32), dones, infos
 
 
 def make_training_venv(
-    config: ExperimentConfig,
-    env_config: Any,
+    experiment: Experiment,
     seed: int,
-    n_envs: int,
     backend: str = "auto",
     vecnormalize_path: Path | None = None,
 ) -> tuple[Any, str]:
-    """The full training VecEnv (normalized) and the backend name.
+    """The full training VecEnv (normalized) of ``experiment``, and the backend name.
 
-    With ``config.env_mixture`` the base is one VecEnv per group (``env_config`` is then only
-    the first group's and is not used), concatenated. ``vecnormalize_path`` restores saved
-    statistics (resume) instead of starting fresh.
+    One base VecEnv per training group (:attr:`Experiment.groups`), concatenated, arm ``i``
+    seeded ``seed + i``. ``vecnormalize_path`` restores saved statistics (resume) instead of
+    starting fresh.
     """
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
-    if config.env_mixture:
-        groups = resolve_mixture(config)
-        total = sum(n for n, _ in groups)
-        if n_envs != total:
-            raise ValueError(
-                f"n_envs {n_envs} differs from the env_mixture total {total} (set by the groups)"
-            )
-        base = make_mixture_venv(groups, seed, backend)
-    else:
-        base = make_base_venv(env_config, n_envs, seed, backend)
+    config = experiment.config
+    base = make_mixture_venv(experiment.groups, seed, backend)
     name = backend_name(base)
-    venv = _training_wrapper_class()(VecMonitor(base), config.features, config.shaping)
+    venv: Any = TrainingWrapper(VecMonitor(base), config.features, config.shaping)
     if vecnormalize_path is not None:
         venv = VecNormalize.load(str(vecnormalize_path), venv)
         venv.training = True

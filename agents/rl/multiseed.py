@@ -208,13 +208,13 @@ def train_seeds(
         agents.rl.training.TrainingInterrupted: After Ctrl-C (resume with ``--resume out``).
     """
     from agents.rl.config import dump_config
-    from agents.rl.training import prepare_config
+    from agents.rl.training import prepare
 
     seeds = parse_seeds([str(s) for s in seeds])
-    config = prepare_config(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
+    experiment = prepare(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
     out = Path(out)
     _prepare(out, force)
-    aio.atomic_write_text(out / CONFIG_FILE, dump_config(config))
+    aio.atomic_write_text(out / CONFIG_FILE, dump_config(experiment.config))
     plan = {"seeds": seeds, "vec_env": vec_env, "command_line": list(command or sys.argv)}
     aio.atomic_write_json(out / PLAN_FILE, plan)
     return _run_plan(out, seeds, None, vec_env, backend, address, log, command)

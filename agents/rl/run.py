@@ -1,6 +1,6 @@
 """One training run's bookkeeping: evaluation schedule, best agent, checkpoints, run card.
 
-The SB3 callback (:func:`callback_class`) hands every step count to :class:`TrainingRun`, which
+The SB3 callback (:class:`TrainCallback`) hands every step count to :class:`TrainingRun`, which
 evaluates the current policy on fixed seeds with the batched engine
 (:func:`agents.eval.engine.evaluate`, the same episodes and success rule as ``evaluate``),
 keeps the best agent, writes checkpoints and keeps the run card up to date.
@@ -18,12 +18,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from stable_baselines3.common.callbacks import BaseCallback
 
 from agents import io as aio
 from agents.eval.engine import evaluate
 from agents.policy.agent_file import AgentFile, agent_file
 from agents.policy.network import affine_kernel
-from agents.rl.config import ExperimentConfig, dump_config
+from agents.rl.config import dump_config
+from agents.rl.experiment import Experiment
 from agents.rl.saving import (
     BEST_DIR,
     CHECKPOINT_DIR,
@@ -61,26 +63,6 @@ class EvalSummary:
         )
 
 
-def callback_class() -> type:
-    """SB3's ``BaseCallback`` subclass that drives a :class:`TrainingRun` (SB3 imported here)."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class TrainCallback(BaseCallback):
-        """Periodic evaluation (best agent kept), checkpoints and run-card updates."""
-
-        def __init__(self, run: TrainingRun) -> None:
-            super().__init__(verbose=0)
-            self.run = run
-
-        def _on_training_start(self) -> None:
-            self.run.started(self.model)
-
-        def _on_step(self) -> bool:
-            return self.run.on_step(self.model, self.num_timesteps)
-
-    return TrainCallback
-
-
 class TrainingRun:
     """State of one training run (evaluation schedule, history, files); used by the callback.
 
@@ -91,8 +73,7 @@ class TrainingRun:
     def __init__(
         self,
         run_dir: Path,
-        config: ExperimentConfig,
-        env_config: Any,
+        experiment: Experiment,
         seed: int,
         card: dict[str, Any],
         venv: Any,
@@ -100,19 +81,16 @@ class TrainingRun:
         stop_at_competence: bool = False,
         on_evaluation: Callable[[dict[str, Any]], None] | None = None,
     ) -> None:
-        from two_link_env.scenarios import get_scenario
-
         self.stop_at_competence = stop_at_competence
         self.on_evaluation = on_evaluation
         self.run_dir = run_dir
-        self.config = config
-        self.env_config = env_config
+        self.experiment = experiment
+        self.config = config = experiment.config
         self.seed = seed
         self.card = card
         self.venv = venv
         self.log = log
         ec = config.eval
-        self.eval_scenario = get_scenario(ec.scenario)
         self.config_text = dump_config(config)
         hist = card.setdefault("evaluations", [])
         self.best_key = max((self._key(h) for h in hist), default=None)
@@ -135,7 +113,7 @@ class TrainingRun:
     def meta(self, num_timesteps: int) -> AgentFile:
         """The ``agent.json`` of the policy at ``num_timesteps``."""
         return agent_file(
-            env_config=self.env_config,
+            env_config=self.experiment.env_config,
             features=self.config.features,
             action_scale=self.config.shaping.action_scale,
             normalize=self.config.normalize,
@@ -171,7 +149,9 @@ class TrainingRun:
         t = time.perf_counter()
         agent = agent_from_model(model, self.venv, self.meta(n))
         res = EvalSummary.of(
-            evaluate(agent, self.eval_scenario, ec.episodes, ec.seed, trajectories="none")
+            evaluate(
+                agent, self.experiment.eval_scenario, ec.episodes, ec.seed, trajectories="none"
+            )
         )
         self.eval_time += time.perf_counter() - t
         wall = self.wall()
@@ -239,3 +219,20 @@ def next_multiple(n: int, freq: int) -> int:
     if freq <= 0:
         return sys.maxsize
     return (n // freq + 1) * freq
+
+
+class TrainCallback(BaseCallback):
+    """SB3's callback that drives a :class:`TrainingRun`.
+
+    Periodic evaluation (the best agent kept), checkpoints and run-card updates.
+    """
+
+    def __init__(self, run: TrainingRun) -> None:
+        super().__init__(verbose=0)
+        self.run = run
+
+    def _on_training_start(self) -> None:
+        self.run.started(self.model)
+
+    def _on_step(self) -> bool:
+        return self.run.on_step(self.model, self.num_timesteps)

@@ -12,19 +12,23 @@ The file (``agents/configs/search_spaces/ppo.yaml`` documents it) is the pydanti
       - {learning_rate: 3.0e-4, n_steps: 256}
 
 :func:`space_from_dict` validates it into a :class:`SearchSpace` of :class:`Dimension`. This
-module imports no Ray: :meth:`Dimension.tune_domain` does.
+module imports no Ray: :meth:`Dimension.tune_domain` does. :func:`apply_settings` writes a
+trial's sampled values into a config.
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Final
 
+import yaml
 from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
+from agents.rl.config import ENV_ID, ConfigError, ExperimentConfig, config_from_dict
 from agents.schema import SchemaError, StrictModel, did_you_mean, fail, validate
 
 DISTRIBUTIONS: Final = ("uniform", "loguniform", "int", "choice")
@@ -245,6 +249,27 @@ def space_from_dict(data: Any, source: str = "<space>") -> SearchSpace:
     return SearchSpace(dims, tuple(dict(p) for p in parsed.initial))
 
 
+def apply_settings(config: ExperimentConfig, settings: Mapping[str, Any]) -> ExperimentConfig:
+    """``config`` with ``settings`` (``{key or dotted path: value}``) applied and validated.
+
+    Raises:
+        agents.rl.config.ConfigError: If the result is not a valid config.
+    """
+    body = json.loads(json.dumps(config.to_dict()[ENV_ID]))  # a deep copy of plain data
+    for key, value in settings.items():
+        *parents, leaf = key.split(".")
+        node = body
+        for name in parents:
+            child = node.get(name)
+            if child is None:
+                child = node[name] = {}
+            if not isinstance(child, dict):
+                raise ConfigError(f"{key}: {name!r} is not a mapping in the config")
+            node = child
+        node[leaf] = value
+    return config_from_dict({ENV_ID: body}, "<search space>")
+
+
 def load_space(path: str | Path) -> SearchSpace:
     """Read a search space YAML file.
 
@@ -252,8 +277,6 @@ def load_space(path: str | Path) -> SearchSpace:
         FileNotFoundError: If ``path`` does not exist.
         SearchSpaceError: If it is not valid YAML or not a valid space.
     """
-    import yaml
-
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"search space file not found: {str(path)!r}")
@@ -270,6 +293,7 @@ __all__ = [
     "SearchSpace",
     "SearchSpaceError",
     "SearchSpaceFile",
+    "apply_settings",
     "load_space",
     "space_from_dict",
 ]

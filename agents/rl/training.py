@@ -1,7 +1,8 @@
 """Train PPO on ``TwoLinkArm-v0``: the library behind ``two-link-arm train``.
 
-:func:`train` builds the training env from an :class:`~agents.rl.config.ExperimentConfig`
-(scenario + env keywords, optional domain randomization), wraps it as
+:func:`train` resolves an :class:`~agents.rl.config.ExperimentConfig` once
+(:func:`agents.rl.experiment.resolve`: scenario + env keywords, optional domain randomization,
+the SB3 keywords), builds the training env from the result, wraps it as
 ``base VecEnv -> VecMonitor -> TrainingWrapper (features, shaping) -> VecNormalize``, and runs
 stable-baselines3's PPO with a callback that evaluates, checkpoints and keeps the run card.
 
@@ -39,20 +40,17 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
+import torch
+from stable_baselines3.common.utils import set_random_seed
 
 from agents import io as aio
 from agents.policy.folder import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
-from agents.rl.config import (
-    ENV_ID,
-    ExperimentConfig,
-    dump_config,
-    load_config,
-    resolve_env_config,
-    resolved,
-    sb3_kwargs,
-)
+from agents.policy.sb3 import THREADS_VARIABLE
+from agents.rl.config import ENV_ID, ExperimentConfig, default_config, dump_config, load_config
 from agents.rl.envs import make_training_venv
-from agents.rl.run import TrainingRun, callback_class
+from agents.rl.experiment import Experiment, resolve
+from agents.rl.lean_ppo import ppo_class
+from agents.rl.run import TrainCallback, TrainingRun
 from agents.rl.saving import CHECKPOINT_DIR, checkpoints, save_top_level
 
 TB_DIR: Final = "tb"
@@ -107,13 +105,11 @@ def draw_seed() -> int:
 
 
 def _set_threads() -> None:
-    import torch
-
-    torch.set_num_threads(int(os.environ.get("TWO_LINK_ARM_TORCH_THREADS", "1")))
+    torch.set_num_threads(int(os.environ.get(THREADS_VARIABLE, "1")))
 
 
 def train(
-    config: ExperimentConfig | str | Path | None,
+    config: Experiment | ExperimentConfig | str | Path | None,
     out_dir: str | Path,
     *,
     timesteps: int | None = None,
@@ -131,7 +127,8 @@ def train(
     """Train PPO from ``config`` into the new run folder ``out_dir``.
 
     Args:
-        config: An :class:`ExperimentConfig`, a YAML path, or ``None`` for the tuned default.
+        config: A resolved :class:`~agents.rl.experiment.Experiment`, an
+            :class:`ExperimentConfig`, a YAML path, or ``None`` for the tuned default.
         out_dir: The run folder; it must not exist or be empty unless ``force``.
         timesteps: Overrides ``n_timesteps``.
         seed: The run's seed; ``None`` draws one (printed through ``log`` and saved).
@@ -155,8 +152,11 @@ def train(
         agents.rl.config.ConfigError: For an invalid config.
         TrainingInterrupted: After Ctrl-C; a checkpoint was saved and the run can be resumed.
     """
-    config = prepare_config(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
-    check_trainable(config)  # everything that can be checked, before anything is written
+    # resolved once, and everything that can be checked is, before anything is written
+    if isinstance(config, Experiment) and timesteps is n_envs is scenario is None:
+        experiment = config
+    else:
+        experiment = prepare(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
     log = log or _stderr
     out_dir = Path(out_dir)
     _check_run_dir(out_dir, force)
@@ -167,9 +167,16 @@ def train(
     old = _prepare_run_dir(out_dir, force)
     try:
         return _start(
-            out_dir, config, seed, command, backend, progress_bar, log, stop_at_competence,
+            out_dir,
+            experiment,
+            seed,
+            command,
+            backend,
+            progress_bar,
+            log,
+            stop_at_competence,
             on_evaluation,
-        )  # fmt: skip
+        )
     except TrainingInterrupted:
         raise  # the new run holds a checkpoint: the replaced run is not needed
     except BaseException:
@@ -182,23 +189,33 @@ def train(
             shutil.rmtree(old, ignore_errors=True)
 
 
-def prepare_config(
-    config: ExperimentConfig | str | Path | None,
+def prepare(
+    config: Experiment | ExperimentConfig | str | Path | None,
     *,
     timesteps: int | None = None,
     n_envs: int | None = None,
     scenario: str | None = None,
-) -> ExperimentConfig:
-    """The resolved config of a run, with the command line's overrides applied.
+) -> Experiment:
+    """The resolved experiment of a run, with the command line's overrides applied.
 
-    ``config`` is an :class:`ExperimentConfig`, a YAML path or ``None`` (the tuned default).
+    Args:
+        config: An :class:`Experiment` (its config), an :class:`ExperimentConfig`, a YAML path
+            or ``None`` (the tuned default).
+        timesteps: Overrides ``n_timesteps``.
+        n_envs: Overrides ``n_envs``.
+        scenario: Overrides the training ``scenario``.
+
+    Raises:
+        agents.rl.config.ConfigError: For an invalid config or override (the file named).
     """
     if config is None:
-        from agents.rl.config import default_config
-
-        config = default_config()
-    elif not isinstance(config, ExperimentConfig):
-        config = load_config(config)
+        source, config = "<default config>", default_config()
+    elif isinstance(config, Experiment):
+        source, config = "<config>", config.config
+    elif isinstance(config, ExperimentConfig):
+        source = "<config>"
+    else:
+        source, config = str(config), load_config(config)
     changes: dict[str, Any] = {}
     if timesteps is not None:
         changes["n_timesteps"] = timesteps
@@ -208,40 +225,12 @@ def prepare_config(
         changes["scenario"] = scenario
     if changes:
         config = config.replace(**changes)
-    return resolved(config)
-
-
-def check_trainable(config: ExperimentConfig) -> None:
-    """Refuse a config that would fail after its run folder is written.
-
-    Checks that the training env and the evaluation scenario build, and the rollout-buffer sizes
-    stable-baselines3 asserts on (``n_steps * n_envs > 1``, ``batch_size > 1``).
-
-    Raises:
-        agents.rl.config.ConfigError: Naming the setting.
-    """
-    from agents.rl.config import ConfigError
-    from two_link_env.scenarios import ScenarioError, get_scenario
-
-    resolve_env_config(config)
-    try:
-        get_scenario(config.eval.scenario)
-    except ScenarioError as exc:
-        raise ConfigError(f"eval.scenario: {exc}") from None
-    kw = sb3_kwargs(config)
-    n_steps = int(kw.get("n_steps", 2048))
-    if n_steps * config.n_envs < 2:
-        raise ConfigError(
-            f"n_steps * n_envs must be > 1 (PPO's rollout buffer), got {n_steps} * {config.n_envs}"
-        )
-    batch = int(kw.get("batch_size", 64))
-    if batch < 2:
-        raise ConfigError(f"batch_size must be > 1, got {batch}")
+    return resolve(config, source)
 
 
 def _start(
     out_dir: Path,
-    config: ExperimentConfig,
+    experiment: Experiment,
     seed: int,
     command: Sequence[str] | None,
     backend: str,
@@ -251,6 +240,7 @@ def _start(
     on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> Path:
     """Write the run card and config of a new run in ``out_dir`` and train it."""
+    config = experiment.config
     card = aio.run_card(
         "train",
         settings=config.to_dict(),
@@ -267,9 +257,17 @@ def _start(
     aio.atomic_write_text(out_dir / CONFIG_FILE, dump_config(config))
     aio.atomic_write_json(out_dir / aio.RUN_CARD, card)
     return _learn(
-        out_dir, config, seed, card, None, backend, progress_bar, log, stop_at_competence,
+        out_dir,
+        experiment,
+        seed,
+        card,
+        None,
+        backend,
+        progress_bar,
+        log,
+        stop_at_competence,
         on_evaluation,
-    )  # fmt: skip
+    )
 
 
 def resume(
@@ -307,9 +305,11 @@ def resume(
         card = json.loads(card_path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"cannot read {str(card_path)!r}: {exc}") from None
-    config = load_config(run_dir / CONFIG_FILE)
+    config_path = run_dir / CONFIG_FILE
+    config = load_config(config_path)
     if timesteps is not None:
         config = config.replace(n_timesteps=timesteps)
+    experiment = resolve(config, str(config_path))
     found = checkpoints(run_dir)
     if not found:
         raise FileNotFoundError(f"--resume {str(run_dir)!r}: no checkpoint in {CHECKPOINT_DIR}/")
@@ -322,21 +322,21 @@ def resume(
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         }
     )
-    card["settings"] = config.to_dict()
+    card["settings"] = experiment.config.to_dict()
     # After a hard kill the card may be ahead of the last checkpoint: forget what is redone.
     card["evaluations"] = [e for e in card.get("evaluations", []) if e["num_timesteps"] <= steps]
     ttc = card.get("time_to_competence")
     if ttc is not None and ttc["num_timesteps"] > steps:
         card["time_to_competence"] = None
     card["num_timesteps"] = steps
-    aio.atomic_write_text(run_dir / CONFIG_FILE, dump_config(config))
+    aio.atomic_write_text(config_path, dump_config(experiment.config))
     log(f"resuming {run_dir} from {ckpt.name} ({steps} steps)")
-    return _learn(run_dir, config, int(card["seed"]), card, ckpt, backend, progress_bar, log)
+    return _learn(run_dir, experiment, int(card["seed"]), card, ckpt, backend, progress_bar, log)
 
 
 def _learn(
     run_dir: Path,
-    config: ExperimentConfig,
+    experiment: Experiment,
     seed: int,
     card: dict[str, Any],
     checkpoint: Path | None,
@@ -346,16 +346,11 @@ def _learn(
     stop_at_competence: bool = False,
     on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> Path:
-    from stable_baselines3.common.utils import set_random_seed
-
-    from agents.rl.lean_ppo import ppo_class
-
+    config = experiment.config
     algo = ppo_class(config.ppo_update)
-
     _set_threads()
-    env_config = resolve_env_config(config)
     if checkpoint is None:
-        venv, name = make_training_venv(config, env_config, seed, config.n_envs, backend)
+        venv, name = make_training_venv(experiment, seed, backend)
         model = algo(
             config.policy,
             venv,
@@ -363,16 +358,16 @@ def _learn(
             device="cpu",
             verbose=0,
             tensorboard_log=str(run_dir / TB_DIR),
-            **sb3_kwargs(config),
+            **experiment.ppo_kwargs,
         )
     else:
         steps_done = int(checkpoint.name.split("_")[1])
         # A fresh but recorded seed for the continued part (the arms restart their episodes).
         cont_seed = seed + steps_done
         venv, name = make_training_venv(
-            config, env_config, cont_seed, config.n_envs, backend, checkpoint / VECNORMALIZE_FILE
+            experiment, cont_seed, backend, checkpoint / VECNORMALIZE_FILE
         )
-        kw = sb3_kwargs(config)
+        kw = experiment.ppo_kwargs
         model = algo.load(
             checkpoint / MODEL_FILE,
             env=venv,
@@ -384,10 +379,8 @@ def _learn(
         card["resumed"][-1]["seed"] = cont_seed
     card["backend"] = name
     log(f"training PPO on {name} VecEnv x{config.n_envs}, seed {seed} -> {run_dir}")
-    run = TrainingRun(
-        run_dir, config, env_config, seed, card, venv, log, stop_at_competence, on_evaluation
-    )
-    callback = callback_class()(run)
+    run = TrainingRun(run_dir, experiment, seed, card, venv, log, stop_at_competence, on_evaluation)
+    callback = TrainCallback(run)
     remaining = config.n_timesteps - model.num_timesteps
     try:
         if remaining > 0:
@@ -453,4 +446,4 @@ def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-__all__ = ["TrainingInterrupted", "resume", "train"]
+__all__ = ["TrainingInterrupted", "prepare", "resume", "train"]

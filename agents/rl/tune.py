@@ -17,7 +17,8 @@ Output (built in a staging folder and moved into place at the end)::
     DIR/trials/           Ray Tune's own files (each trial's run folder, results)
     DIR/run_card.json
 
-Only ``tune`` imports this module; it imports Ray.
+Only ``two-link-arm tune`` imports this module (after checking that Ray is installed); it
+imports Ray.
 """
 
 from __future__ import annotations
@@ -29,14 +30,21 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
+from ray import tune
+from ray.tune.schedulers import ASHAScheduler
+from ray.tune.search.optuna import OptunaSearch
+
 from agents import io as aio
+from agents.eval.distributed import ray_session
+from agents.eval.tables import markdown_table
+from agents.policy.sb3 import THREADS_VARIABLE
+from agents.rl import training
 from agents.rl.config import (
-    ENV_ID,
     ConfigError,
     ExperimentConfig,
     config_from_dict,
@@ -44,14 +52,8 @@ from agents.rl.config import (
     dump_config,
     load_config,
 )
-from agents.rl.search_space import (
-    DISTRIBUTIONS,
-    Dimension,
-    SearchSpace,
-    SearchSpaceError,
-    load_space,
-    space_from_dict,
-)
+from agents.rl.experiment import resolve
+from agents.rl.search_space import SearchSpace, apply_settings, load_space
 
 METRIC: Final = "success_rate"
 """What the search maximizes: the periodic evaluation's success rate."""
@@ -60,27 +62,6 @@ BEST_CONFIG: Final = "best_config.yml"
 TRIALS_CSV: Final = "trials.csv"
 TRIALS_MD: Final = "trials.md"
 TRIALS_DIR: Final = "trials"
-
-
-def apply_settings(config: ExperimentConfig, settings: Mapping[str, Any]) -> ExperimentConfig:
-    """``config`` with ``settings`` (``{key or dotted path: value}``) applied and validated.
-
-    Raises:
-        agents.rl.config.ConfigError: If the result is not a valid config.
-    """
-    body = json.loads(json.dumps(config.to_dict()[ENV_ID]))  # a deep copy of plain data
-    for key, value in settings.items():
-        *parents, leaf = key.split(".")
-        node = body
-        for name in parents:
-            child = node.get(name)
-            if child is None:
-                child = node[name] = {}
-            if not isinstance(child, dict):
-                raise ConfigError(f"{key}: {name!r} is not a mapping in the config")
-            node = child
-        node[leaf] = value
-    return config_from_dict({ENV_ID: body}, "<search space>")
 
 
 # --------------------------------------------------------------------------- one trial
@@ -96,14 +77,10 @@ def run_trial(
     seed: int,
 ) -> None:
     """One trial in a Ray Tune worker: train and report every evaluation to Tune."""
-    from ray import tune
-
-    from agents.rl import training
-
-    os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
+    os.environ[THREADS_VARIABLE] = "1"
     config = apply_settings(config_from_dict(base, "<base>"), space.decode(sampled))
-    config = training.prepare_config(config, timesteps=timesteps, n_envs=n_envs)
-    if config.eval.freq <= 0:
+    experiment = training.prepare(config, timesteps=timesteps, n_envs=n_envs)
+    if experiment.config.eval.freq <= 0:
         raise ConfigError("eval.freq is 0: a trial needs periodic evaluations to report")
 
     def report(entry: dict[str, Any]) -> None:
@@ -115,7 +92,7 @@ def run_trial(
         })  # fmt: skip
 
     run_dir = Path(tune.get_context().get_trial_dir()) / "run"
-    training.train(config, run_dir, seed=seed, on_evaluation=report, log=lambda _m: None)
+    training.train(experiment, run_dir, seed=seed, on_evaluation=report, log=lambda _m: None)
 
 
 # --------------------------------------------------------------------------- the search
@@ -260,15 +237,6 @@ def tune_ppo(
         agents.rl.config.ConfigError: For an invalid base config.
         RuntimeError: If every trial failed (their errors are in the message).
     """
-    from agents.eval.backends import import_ray
-
-    import_ray()
-    from ray import tune
-    from ray.tune.schedulers import ASHAScheduler
-    from ray.tune.search.optuna import OptunaSearch
-
-    from agents.eval.distributed import ray_session
-
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials must be an int >= 1, got {trials!r}")
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
@@ -279,6 +247,7 @@ def tune_ppo(
         base = config
     else:
         base = load_config(config)
+    resolve(base, str(config or "<default config>"))  # a bad base fails here, not in every trial
     budget = timesteps if timesteps is not None else base.n_timesteps
     base_data = base.to_dict()
     os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")  # Ctrl-C ends the command
@@ -353,8 +322,6 @@ def tune_ppo(
 
 
 def _write_tables(folder: aio.OutputDir, header: list[str], body: list[list[str]]) -> None:
-    from agents.eval.tables import markdown_table
-
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
@@ -372,16 +339,4 @@ def _now() -> float:
     return time.perf_counter()
 
 
-__all__ = [
-    "BEST_CONFIG",
-    "DISTRIBUTIONS",
-    "Dimension",
-    "SearchSpace",
-    "SearchSpaceError",
-    "TrialRow",
-    "apply_settings",
-    "load_space",
-    "space_from_dict",
-    "trial_table",
-    "tune_ppo",
-]
+__all__ = ["BEST_CONFIG", "TrialRow", "trial_table", "tune_ppo"]
