@@ -248,15 +248,13 @@ def _card(seed, successes, ttc):
 
 
 def test_summary_of_a_folder_of_seed_runs(tmp_path, capsys):
-    from agents.rl import multiseed
-
     cards = {0: _card(0, [0.2, 0.95, 0.9], 200), 1: _card(1, [0.1, 0.3], None),
              5: _card(5, [0.5, 1.0], 200)}  # fmt: skip
     for seed, card in cards.items():
         (tmp_path / f"seed_{seed}").mkdir()
         (tmp_path / f"seed_{seed}" / "run_card.json").write_text(json.dumps(card))
     (tmp_path / "seed_9").mkdir()  # no run card: not a run
-    assert multiseed.main(["summarize", str(tmp_path)]) == 0
+    assert cli.main(["train", "--summarize", str(tmp_path), "-q"]) == 0
     summary = json.loads((tmp_path / "seeds.json").read_text())
     rows = {r["seed"]: r for r in summary["seeds"]}
     assert sorted(rows) == [0, 1, 5]
@@ -271,7 +269,6 @@ def test_summary_of_a_folder_of_seed_runs(tmp_path, capsys):
     md = (tmp_path / "seeds.md").read_text()
     assert "2 of 3 seeds reached competence" in md
     assert "never" in md
-    assert cli.main(["train", "--summarize", str(tmp_path), "-q"]) == 0
 
 
 def test_summary_of_a_folder_without_seed_runs(tmp_path, capsys):

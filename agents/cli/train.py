@@ -247,13 +247,14 @@ def _multiseed() -> Any:
 
 def _summarize(args: argparse.Namespace, quiet: bool) -> int:
     """``--summarize DIR``: the across-seed summary of an existing folder of seed runs."""
-    ms = _multiseed()
+    from agents.eval.seeds import SUMMARY_MD, summarize_runs
+
     try:
-        ms.summarize(args.summarize)
+        summarize_runs(args.summarize)
     except (FileNotFoundError, ValueError) as exc:
         return _fail(str(exc))
     if not quiet:
-        print(Path(args.summarize) / ms.SUMMARY_MD)
+        print(Path(args.summarize) / SUMMARY_MD)
     return 0
 
 

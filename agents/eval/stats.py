@@ -7,6 +7,9 @@
   (:func:`bootstrap`, through :func:`scipy.stats.bootstrap`), resampling episodes with a
   recorded seed (:data:`BOOTSTRAP_SEED`, :data:`BOOTSTRAP_RESAMPLES`), so the same results give
   the same interval.
+* An interquartile mean over training seeds, each with its own episodes, gets a **two-level
+  stratified bootstrap** (:func:`seed_episode_bootstrap`): the seeds resampled, then the
+  episodes of each drawn seed, which ``scipy.stats.bootstrap`` (one level) does not do.
 
 Settling times are ``inf`` for an episode that never settles. The statistic is then computed
 with ``inf`` kept as a value above every finite one: a mean with any such episode is ``inf``
@@ -86,6 +89,41 @@ _HUGE: Final = 1e150
 
 STATISTICS: Final = {"mean": _mean, "median": _median, "iqm": _iqm}
 """Statistics :func:`bootstrap` knows."""
+
+
+def iqm(x: ArrayLike) -> float:
+    """Interquartile mean of a 1-D array: the mean of its middle 50 % (25 % trimmed each end)."""
+    return float(_iqm(np.asarray(x, dtype=float)))
+
+
+def seed_episode_bootstrap(
+    per_seed: list[NDArray[np.float64]], statistic: str, rng: np.random.Generator
+) -> tuple[float, float, float]:
+    """IQM over seeds and its 95 % interval, resampling seeds and then each drawn seed's episodes.
+
+    Args:
+        per_seed: One array of per-episode values per training seed.
+        statistic: ``"rate"`` (IQM of the per-seed means) or ``"pooled"`` (IQM of all episodes).
+        rng: The generator of the resamples (:data:`BOOTSTRAP_RESAMPLES` of them).
+
+    Returns:
+        ``(value, low, high)``: the IQM and its percentile interval.
+    """
+
+    def stat(groups: list[NDArray[np.float64]]) -> float:
+        if statistic == "rate":
+            return iqm(np.array([g.mean() for g in groups]))
+        return iqm(np.concatenate(groups))
+
+    point = stat(per_seed)
+    n = len(per_seed)
+    draws = np.empty(BOOTSTRAP_RESAMPLES)
+    for b in range(BOOTSTRAP_RESAMPLES):
+        seeds = rng.integers(0, n, n)
+        groups = [per_seed[k][rng.integers(0, per_seed[k].size, per_seed[k].size)] for k in seeds]
+        draws[b] = stat(groups)
+    lo, hi = np.percentile(draws, [2.5, 97.5])
+    return point, float(lo), float(hi)
 
 
 def bootstrap(

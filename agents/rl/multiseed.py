@@ -7,19 +7,15 @@ a Ray task (one CPU, one torch thread), all in parallel. A seed's task trains it
 it from its last checkpoint if one exists, so an interrupted multi-seed run continues with
 ``train --resume OUT`` (every unfinished seed resumes; finished ones are left alone).
 
-The across-seed summary (:func:`summarize`) reads any folder of ``seed_K/`` runs, however they
-were trained, and writes ``OUT/seeds.json`` and ``OUT/seeds.md``: per seed the final and best
-evaluation success and the time to competence, and across seeds the median and interquartile
-mean with 95 % bootstrap intervals (:mod:`agents.eval.stats`)::
-
-    python -m agents.rl.multiseed summarize OUT
+When every seed is done, the across-seed summary (:func:`agents.eval.seeds.summarize_runs`)
+writes ``OUT/seeds.json`` and ``OUT/seeds.md``; ``two-link-arm train --summarize OUT`` writes it
+for any folder of ``seed_K/`` runs.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
-import math
+import os
 import re
 import shutil
 import sys
@@ -28,16 +24,17 @@ from pathlib import Path
 from typing import Any, Final
 
 from agents import io as aio
+from agents.eval.backends import import_ray
+from agents.eval.seeds import SEED_DIR, SUMMARY_MD, read_card, seed_runs, summarize_runs
+from agents.policy.folder import CONFIG_FILE
+from agents.policy.sb3 import THREADS_VARIABLE
+from agents.rl import training
+from agents.rl.config import dump_config
+from agents.rl.saving import checkpoints
 
-SEED_DIR: Final = "seed_{seed}"
-"""Run folder of seed ``K`` inside a multi-seed folder."""
 PLAN_FILE: Final = "seeds_plan.json"
 """The seeds and settings of a multi-seed run (marks the folder as one)."""
-CONFIG_FILE: Final = "config.yml"
-SUMMARY_JSON: Final = "seeds.json"
-SUMMARY_MD: Final = "seeds.md"
 
-_SEED_DIR_RE: Final = re.compile(r"^seed_(\d+)$")
 _RANGE_RE: Final = re.compile(r"^(\d+)-(\d+)$")
 
 
@@ -80,18 +77,6 @@ def seed_dir(out: str | Path, seed: int) -> Path:
     return Path(out) / SEED_DIR.format(seed=seed)
 
 
-def seed_runs(out: str | Path) -> dict[int, Path]:
-    """``{seed: folder}`` of every ``seed_K/`` under ``out`` that holds a run card."""
-    found = {}
-    folder = Path(out)
-    if folder.is_dir():
-        for child in folder.iterdir():
-            match = _SEED_DIR_RE.match(child.name)
-            if match and (child / aio.RUN_CARD).is_file():
-                found[int(match.group(1))] = child
-    return dict(sorted(found.items()))
-
-
 def is_multiseed(path: str | Path) -> bool:
     """Whether ``path`` is a multi-seed folder (it has a plan, or seed runs and no run card)."""
     path = Path(path)
@@ -122,11 +107,8 @@ def train_or_resume(
     Returns:
         The seed's run folder.
     """
-    from agents.rl import training
-    from agents.rl.saving import checkpoints
-
     folder = seed_dir(out, seed)
-    card = _read_card(folder)
+    card = read_card(folder)
     if card is not None and card.get("status") == "finished" and timesteps is None:
         return folder
     if card is not None and checkpoints(folder):
@@ -137,13 +119,6 @@ def train_or_resume(
         Path(out) / CONFIG_FILE, folder, timesteps=timesteps, seed=seed, force=True,
         backend=vec_env, log=log, command=command,
     )  # fmt: skip
-
-
-def _read_card(folder: Path) -> dict[str, Any] | None:
-    try:
-        return json.loads((folder / aio.RUN_CARD).read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return None
 
 
 # --------------------------------------------------------------------------- many seeds
@@ -207,11 +182,8 @@ def train_seeds(
         agents.io.OutputExistsError: If ``out`` may not be used.
         agents.rl.training.TrainingInterrupted: After Ctrl-C (resume with ``--resume out``).
     """
-    from agents.rl.config import dump_config
-    from agents.rl.training import prepare
-
     seeds = parse_seeds([str(s) for s in seeds])
-    experiment = prepare(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
+    experiment = training.prepare(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
     out = Path(out)
     _prepare(out, force)
     aio.atomic_write_text(out / CONFIG_FILE, dump_config(experiment.config))
@@ -257,8 +229,6 @@ def _run_plan(
     log: Callable[[str], None] | None,
     command: Sequence[str] | None,
 ) -> Path:
-    from agents.rl.training import TrainingInterrupted
-
     log = log or _stderr
     command = list(command or sys.argv)
     if backend == "local":
@@ -267,13 +237,13 @@ def _run_plan(
                 train_or_resume(
                     out, seed, timesteps=timesteps, vec_env=vec_env, log=log, command=command
                 )
-            except TrainingInterrupted as exc:
-                raise TrainingInterrupted(out, exc.checkpoint) from None
+            except training.TrainingInterrupted as exc:
+                raise training.TrainingInterrupted(out, exc.checkpoint) from None
     elif backend == "ray":
         _run_on_ray(out, seeds, timesteps, vec_env, address, command)
     else:
         raise ValueError(f"backend must be 'local' or 'ray', got {backend!r}")
-    summarize(out)
+    summarize_runs(out)
     log(f"seeds {', '.join(map(str, seeds))} done; summary in {out / SUMMARY_MD}")
     return out
 
@@ -284,9 +254,7 @@ INTERRUPT_GRACE_S: Final = 120.0
 
 def _seed_task(out: str, seed: int, timesteps: int | None, vec_env: str, command: list[str]) -> str:
     """One seed in a Ray worker (one torch thread); its lines go to the driver tagged."""
-    import os
-
-    os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
+    os.environ[THREADS_VARIABLE] = "1"
 
     def log(msg: str) -> None:
         print(f"[seed {seed}] {msg}", file=sys.stderr, flush=True)
@@ -310,10 +278,8 @@ def _run_on_ray(
     The tasks write into ``out`` themselves: on a cluster it must be on a filesystem every
     node sees.
     """
-    from agents.eval.backends import import_ray
-
     ray = import_ray()
-    from agents.eval.distributed import MAX_RETRIES, gather, ray_session
+    from agents.eval.distributed import MAX_RETRIES, gather, ray_session  # imports Ray
 
     with ray_session(address):
         task = ray.remote(num_cpus=1, max_retries=MAX_RETRIES)(_seed_task)
@@ -328,170 +294,12 @@ def _stderr(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
-# --------------------------------------------------------------------------- the summary
-
-
-def seed_row(seed: int, card: dict[str, Any]) -> dict[str, Any]:
-    """One seed's line of the summary, from its run card."""
-    evaluations = card.get("evaluations") or []
-    final = evaluations[-1] if evaluations else None
-    best = card.get("best")
-    ttc = card.get("time_to_competence")
-    return {
-        "seed": seed,
-        "status": card.get("status"),
-        "num_timesteps": card.get("num_timesteps"),
-        "wall_time_s": card.get("wall_time_s"),
-        "final_success": None if final is None else final["success_rate"],
-        "final_at": None if final is None else final["num_timesteps"],
-        "best_success": None if best is None else best["success_rate"],
-        "best_at": None if best is None else best["num_timesteps"],
-        "time_to_competence_steps": None if ttc is None else ttc["num_timesteps"],
-        "time_to_competence_s": None if ttc is None else ttc["wall_time_s"],
-        "success_threshold": (card.get("settings") or {}).get("TwoLinkArm-v0", {}).get(
-            "eval", {}).get("success_threshold"),
-    }  # fmt: skip
-
-
-def _aggregate(values: Sequence[float]) -> dict[str, Any]:
-    from agents.eval.stats import bootstrap
-
-    return {
-        "n": len(values),
-        "median": bootstrap(values, "median").to_dict(),
-        "iqm": bootstrap(values, "iqm").to_dict(),
-    }
-
-
-def summarize(out: str | Path, write: bool = True) -> dict[str, Any]:
-    """The across-seed summary of every ``seed_K/`` run under ``out``.
-
-    Works on any folder of seed runs (``train --seeds``, or ``train --seed K --out OUT/seed_K``
-    run by hand). Seeds that never reached competence count as ``inf`` steps in the time to
-    competence (its median is ``inf`` when half of them never did).
-
-    Args:
-        out: The folder holding ``seed_K/`` run folders.
-        write: Also write ``out/seeds.json`` and ``out/seeds.md``.
-
-    Returns:
-        ``{"seeds": [per-seed rows], "aggregate": {...}}``.
-
-    Raises:
-        FileNotFoundError: If ``out`` holds no ``seed_K/`` run.
-    """
-    runs = seed_runs(out)
-    if not runs:
-        raise FileNotFoundError(f"{str(out)!r} holds no seed_K/ run folder with a {aio.RUN_CARD}")
-    rows = []
-    for seed, folder in runs.items():
-        card = _read_card(folder)
-        if card is None:
-            raise ValueError(f"cannot read {str(folder / aio.RUN_CARD)!r}")
-        rows.append(seed_row(seed, card))
-    aggregate: dict[str, Any] = {}
-    for key in ("final_success", "best_success"):
-        values = [r[key] for r in rows if r[key] is not None]
-        aggregate[key] = _aggregate(values) if values else None
-    ttc = [
-        math.inf if r["time_to_competence_steps"] is None else r["time_to_competence_steps"]
-        for r in rows
-        if r["final_success"] is not None
-    ]
-    aggregate["time_to_competence_steps"] = _aggregate(ttc) if ttc else None
-    aggregate["reached_competence"] = sum(r["time_to_competence_steps"] is not None for r in rows)
-    summary = {"seeds": rows, "aggregate": aggregate, "confidence": 0.95}
-    if write:
-        aio.atomic_write_json(Path(out) / SUMMARY_JSON, summary)
-        aio.atomic_write_text(Path(out) / SUMMARY_MD, summary_markdown(summary))
-    return summary
-
-
-def _num(value: Any, digits: int = 3) -> str:
-    if value is None:
-        return "–"
-    if isinstance(value, float) and math.isinf(value):
-        return "never"
-    if isinstance(value, float):
-        return f"{value:.{digits}g}"
-    return str(value)
-
-
-def _interval(estimate: dict[str, float] | None) -> str:
-    if estimate is None:
-        return "–"
-    value, low, high = estimate["value"], estimate["low"], estimate["high"]
-    return f"{_num(value)} [{_num(low)}, {_num(high)}]"
-
-
-def summary_markdown(summary: dict[str, Any]) -> str:
-    """``seeds.md``: the per-seed table and the across-seed aggregates."""
-    from agents.eval.tables import markdown_table
-
-    header = [
-        "seed", "status", "steps", "final success", "best success (at step)",
-        "time to competence (steps)", "time to competence (s)",
-    ]  # fmt: skip
-    rows = [
-        [
-            str(r["seed"]), str(r["status"]), _num(r["num_timesteps"]), _num(r["final_success"]),
-            f"{_num(r['best_success'])} ({_num(r['best_at'])})",
-            "never" if r["time_to_competence_steps"] is None and r["final_success"] is not None
-            else _num(r["time_to_competence_steps"]),
-            _num(r["time_to_competence_s"]),
-        ]
-        for r in summary["seeds"]
-    ]  # fmt: skip
-    agg = summary["aggregate"]
-    names = {
-        "final_success": "final evaluation success",
-        "best_success": "best evaluation success",
-        "time_to_competence_steps": "time to competence (steps; never = inf)",
-    }
-    agg_rows = [
-        [
-            title,
-            str(agg[key]["n"]) if agg[key] else "0",
-            _interval(agg[key]["median"] if agg[key] else None),
-            _interval(agg[key]["iqm"] if agg[key] else None),
-        ]
-        for key, title in names.items()
-    ]
-    thresholds = {r["success_threshold"] for r in summary["seeds"]} - {None}
-    threshold = ", ".join(f"{t:.0%}" for t in sorted(thresholds)) or "the config's threshold"
-    return (
-        "# Training seeds\n\n"
-        + markdown_table(header, rows)
-        + "\n## Across seeds\n\n"
-        + markdown_table(["measure", "seeds", "median [95% CI]", "IQM [95% CI]"], agg_rows)
-        + f"\n- {agg['reached_competence']} of {len(summary['seeds'])} seeds reached "
-        f"competence (evaluation success >= {threshold}).\n"
-        "- IQM: interquartile mean (mean of the middle half of the seeds); intervals are 95 % "
-        "percentile bootstraps over seeds.\n"
-    )
-
-
-# --------------------------------------------------------------------------- command line
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m agents.rl.multiseed summarize OUT``: write ``seeds.json`` and ``seeds.md``."""
-    parser = argparse.ArgumentParser(
-        prog="python -m agents.rl.multiseed",
-        description="Summarize a folder of seed_K/ training runs across seeds.",
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("summarize", help="write OUT/seeds.json and OUT/seeds.md")
-    p.add_argument("out", metavar="OUT", help="folder holding seed_K/ run folders")
-    args = parser.parse_args(argv)
-    try:
-        summarize(args.out)
-    except (FileNotFoundError, ValueError) as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    print(Path(args.out) / SUMMARY_MD)
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+__all__ = [
+    "PLAN_FILE",
+    "is_multiseed",
+    "parse_seeds",
+    "resume_seeds",
+    "seed_dir",
+    "train_or_resume",
+    "train_seeds",
+]
