@@ -336,7 +336,7 @@ def test_importing_agents_does_not_import_torch():
     code = textwrap.dedent(
         """
         import sys, agents, agents.policy, agents.rl.config
-        import agents.eval, agents.eval.compare, agents.eval.sweep, agents.eval.report
+        import agents.eval, agents.eval.compare, agents.eval.sweep, agents.thesis
         import agents.eval.aggregate, agents.eval.outputs, agents.cli.app
         from agents.eval import evaluate
         from two_link_env.scenarios import get_scenario

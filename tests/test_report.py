@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
-import agents.eval.report as report
+import agents.thesis as report
 from agents.cli import app as cli
+from agents.thesis import experiments
 from two_link_env.scenarios import BUILTIN_SCENARIOS
 
 
@@ -17,7 +18,7 @@ def short_thesis(monkeypatch):
         name: dataclasses.replace(s, duration=2.0) if name.startswith("thesis") else s
         for name, s in BUILTIN_SCENARIOS.items()
     }
-    monkeypatch.setattr(report, "BUILTIN_SCENARIOS", short)
+    monkeypatch.setattr(experiments, "BUILTIN_SCENARIOS", short)
 
 
 def test_fine_dt_satisfies_the_discrete_condition():

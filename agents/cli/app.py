@@ -1,7 +1,7 @@
 """The ``two-link-arm`` command line: evaluate, compare, sweep, reproduce (and train).
 
 Every subcommand is a thin layer over the library (:mod:`agents.eval.engine`,
-:mod:`agents.eval.compare`, :mod:`agents.eval.sweep`, :mod:`agents.eval.report`). Results go
+:mod:`agents.eval.compare`, :mod:`agents.eval.sweep`, :mod:`agents.thesis`). Results go
 under ``--out``: the folder is built beside it and renamed into place at the end, so an
 interrupted run leaves no half-written output. User errors (unknown names, bad numbers, bad
 files, an occupied ``--out``) print one line and exit with status 2, without a traceback.
@@ -556,9 +556,9 @@ def _reproduce_video(args: argparse.Namespace, ex: Any, out: Any) -> None:
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """Run ``reproduce``."""
-    from agents.eval.report import CLAIM_HEADER, experiment_episodes, run_experiments, write_report
     from agents.eval.tables import text_table
     from agents.io import git_commit, package_version
+    from agents.thesis import CLAIM_HEADER, experiment_episodes, run_experiments, write_report
 
     started = time.perf_counter()
     out = OutputDir(args.out, args.force)

@@ -3,10 +3,10 @@
 The thesis asks whether sliding mode survives a heavier payload (with the controller's model left
 at 1 kg no fixed-gain controller settles the 10 kg arm) and whether its chattering can be
 removed (the boundary layer does so only when ``K·dt/Φ <= 1``). :func:`run` evaluates the
-standard answers next to the thesis's controllers, :func:`claims` states each target with its
-criterion and a verdict computed from the numbers, and :func:`write_section` writes the report
-section and its figures (the adaptive controller's parameter estimates over the 10 kg move, the
-torques of ``smc``, ``smc-bl`` and ``smc-st``).
+standard answers next to the thesis's controllers; :data:`BEYOND_CLAIMS` states each target with
+its criterion, as data, and :func:`claims` gives each the verdict computed from the numbers;
+:func:`write_section` writes the report section and its figures (the adaptive controller's
+parameter estimates over the 10 kg move, the torques of ``smc``, ``smc-bl`` and ``smc-st``).
 """
 
 from __future__ import annotations
@@ -14,13 +14,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import Final, Literal
 
 from agents.eval.compare import per_joint_table, run_compare
 from agents.eval.engine import evaluate
+from agents.eval.figures import plot_overlay
 from agents.eval.results import EvalResult, Results
 from agents.eval.stats import wilson
 from agents.eval.tables import markdown_table, number
+from baselines.adaptive import PARAMETER_NAMES, parameters
 from two_link_env.scenarios import BUILTIN_SCENARIOS
 
 POLICIES: Final = ("pid", "smc", "smc-bl", "ctc", "adaptive", "smc-st")
@@ -76,39 +78,71 @@ def _pair(values: list[float], unit: str = "") -> str:
     return "(" + ", ".join(number(v) for v in values) + ")" + u
 
 
-def claims(b: Beyond) -> list[list[str]]:
-    """Rows ``target, numbers, criterion, verdict`` of the section's claims table."""
-    res, rows = b.results, []
-    heavy = {p: res[(p, "thesis-heavy")] for p in POLICIES}
-    fixed = [p for p in POLICIES if p != "adaptive"]
-    ok = heavy["adaptive"].success_rate() == 1.0 and not any(heavy[p].success_rate() for p in fixed)
-    rows.append([
-        "adaptive reaches and holds the 10 kg target with its model at 1 kg, where every "
-        "fixed-gain controller fails",
-        "tail error (rad) " + "; ".join(
-            f"{p} {_pair([_m(heavy[p], 'tail_error', j) for j in (1, 2)])}" for p in POLICIES
-        ),
-        "adaptive within 0.02 rad over the last 10 % on both joints; the others not",
-        "holds" if ok else "does not hold",
-    ])  # fmt: skip
-    m = b.masses["adaptive"]
-    k = int(m.success().sum())
-    w = wilson(k, m.episodes)
-    others = ", ".join(f"{p} {b.masses[p].success_rate():.0%}" for p in b.masses if p != "adaptive")
-    rows.append([
-        f"adaptive succeeds on >= {SUCCESS_TARGET:.0%} of random-masses episodes",
-        f"{k}/{m.episodes} ({w.value:.1%}, 95 % CI [{w.low:.1%}, {w.high:.1%}]); {others}",
-        f"success rate >= {SUCCESS_TARGET:.0%} over {m.episodes} episodes",
-        "holds" if w.value >= SUCCESS_TARGET else "does not hold",
-    ])  # fmt: skip
+@dataclass(frozen=True)
+class OnlyAdaptiveHolds:
+    """``adaptive`` reaches and holds the target on ``scenario``; no fixed-gain policy does."""
 
-    def ratio_claim(
-        text: str, a: str, ref: str, scenario: str, metric: str, rule: str
-    ) -> list[str]:
-        ra = [_m(res[(a, scenario)], metric, j) for j in (1, 2)]
-        rr = [_m(res[(ref, scenario)], metric, j) for j in (1, 2)]
+    target: str
+    scenario: str
+    criterion: str
+
+    def evaluate(self, b: Beyond) -> list[str]:
+        """The row ``target, numbers, criterion, verdict``."""
+        runs = {p: b.results[(p, self.scenario)] for p in POLICIES}
+        fixed = [p for p in POLICIES if p != "adaptive"]
+        ok = runs["adaptive"].success_rate() == 1.0 and not any(
+            runs[p].success_rate() for p in fixed
+        )
+        numbers = "tail error (rad) " + "; ".join(
+            f"{p} {_pair([_m(runs[p], 'tail_error', j) for j in (1, 2)])}" for p in POLICIES
+        )
+        return [self.target, numbers, self.criterion, "holds" if ok else "does not hold"]
+
+
+@dataclass(frozen=True)
+class SucceedsOften:
+    """``policy`` succeeds on at least ``rate`` of the random-masses episodes."""
+
+    policy: str
+    rate: float
+
+    def evaluate(self, b: Beyond) -> list[str]:
+        """The row ``target, numbers, criterion, verdict``."""
+        m = b.masses[self.policy]
+        k = int(m.success().sum())
+        w = wilson(k, m.episodes)
+        others = ", ".join(
+            f"{p} {b.masses[p].success_rate():.0%}" for p in b.masses if p != self.policy
+        )
+        return [
+            f"{self.policy} succeeds on >= {self.rate:.0%} of random-masses episodes",
+            f"{k}/{m.episodes} ({w.value:.1%}, 95 % CI [{w.low:.1%}, {w.high:.1%}]); {others}",
+            f"success rate >= {self.rate:.0%} over {m.episodes} episodes",
+            "holds" if w.value >= self.rate else "does not hold",
+        ]
+
+
+@dataclass(frozen=True)
+class Ratio:
+    """Per joint, ``metric`` of ``policy`` over ``reference``'s on ``scenario``.
+
+    ``within``: the ratio within ``IAE_TOLERANCE`` of 1; ``factor``: at most ``TV_FACTOR``.
+    """
+
+    target: str
+    policy: str
+    reference: str
+    scenario: str
+    metric: str
+    rule: Literal["within", "factor"]
+
+    def evaluate(self, b: Beyond) -> list[str]:
+        """The row ``target, numbers, criterion, verdict``."""
+        a, ref, metric = self.policy, self.reference, self.metric
+        ra = [_m(b.results[(a, self.scenario)], metric, j) for j in (1, 2)]
+        rr = [_m(b.results[(ref, self.scenario)], metric, j) for j in (1, 2)]
         ratio = [x / y for x, y in zip(ra, rr, strict=True)]
-        if rule == "within":
+        if self.rule == "within":
             ok = [abs(r - 1.0) <= IAE_TOLERANCE for r in ratio]
             better = all(r < 1.0 for r in ratio)
             verdict = (
@@ -126,30 +160,63 @@ def claims(b: Beyond) -> list[list[str]]:
             )  # fmt: skip
             criterion = f"{metric} {a} <= {TV_FACTOR:g} x {ref}'s, per joint"
         numbers = f"{a} {_pair(ra)}, {ref} {_pair(rr)}, ratio {_pair(ratio)}"
-        return [text, numbers, criterion, verdict]
+        return [self.target, numbers, criterion, verdict]
 
-    rows.append(ratio_claim(
+
+@dataclass(frozen=True)
+class SmallerTailError:
+    """Per joint, ``policy``'s largest error over the tail below ``reference``'s on ``scenario``."""
+
+    target: str
+    policy: str
+    reference: str
+    scenario: str
+
+    def evaluate(self, b: Beyond) -> list[str]:
+        """The row ``target, numbers, criterion, verdict``."""
+        runs = [b.results[(p, self.scenario)] for p in (self.policy, self.reference)]
+        tails = [[_m(r, "tail_error", j) for j in (1, 2)] for r in runs]
+        better = [a < b for a, b in zip(*tails, strict=True)]
+        return [
+            self.target,
+            f"tail error (rad): {self.policy} {_pair(tails[0])}, {self.reference} "
+            f"{_pair(tails[1])}",
+            f"largest |e| over the last 10 % lower for {self.policy}, per joint",
+            "holds" if all(better) else f"holds only on joint {better.index(True) + 1}"
+            if any(better) else "does not hold",
+        ]  # fmt: skip
+
+
+BEYOND_CLAIMS: Final[
+    tuple[OnlyAdaptiveHolds | SucceedsOften | Ratio | SmallerTailError, ...]
+] = (
+    OnlyAdaptiveHolds(
+        "adaptive reaches and holds the 10 kg target with its model at 1 kg, where every "
+        "fixed-gain controller fails",
+        "thesis-heavy",
+        "adaptive within 0.02 rad over the last 10 % on both joints; the others not",
+    ),
+    SucceedsOften("adaptive", SUCCESS_TARGET),
+    Ratio(
         "adaptive matches ctc on the nominal arm", "adaptive", "ctc", "thesis-nominal", "iae",
         "within",
-    ))  # fmt: skip
-    rows.append(ratio_claim(
+    ),
+    Ratio(
         "smc-st's torque is about as smooth as smc-bl's at dt = 0.01 s (no boundary layer)",
         "smc-st", "smc-bl", "thesis-nominal", "torque_variation", "factor",
-    ))  # fmt: skip
-    rows.append(ratio_claim(
-        "smc-st tracks like smc", "smc-st", "smc", "thesis-nominal", "iae", "within",
-    ))  # fmt: skip
-    st, bl = res[("smc-st", "thesis-disturbance")], res[("smc-bl", "thesis-disturbance")]
-    tails = [[_m(r, "tail_error", j) for j in (1, 2)] for r in (st, bl)]
-    better = [a < b for a, b in zip(*tails, strict=True)]
-    rows.append([
+    ),
+    Ratio("smc-st tracks like smc", "smc-st", "smc", "thesis-nominal", "iae", "within"),
+    SmallerTailError(
         "smc-st rejects the 2 N·m, 1 Hz disturbance better than smc-bl (smaller tail error)",
-        f"tail error (rad): smc-st {_pair(tails[0])}, smc-bl {_pair(tails[1])}",
-        "largest |e| over the last 10 % lower for smc-st, per joint",
-        "holds" if all(better) else f"holds only on joint {better.index(True) + 1}"
-        if any(better) else "does not hold",
-    ])  # fmt: skip
-    return rows
+        "smc-st", "smc-bl", "thesis-disturbance",
+    ),
+)  # fmt: skip
+"""The section's targets, each with its criterion (the table of the report's section)."""
+
+
+def claims(b: Beyond) -> list[list[str]]:
+    """Rows ``target, numbers, criterion, verdict`` of the section's claims table."""
+    return [claim.evaluate(b) for claim in BEYOND_CLAIMS]
 
 
 CLAIM_HEADER: Final = ["target", "numbers", "criterion", "verdict"]
@@ -158,8 +225,6 @@ CLAIM_HEADER: Final = ["target", "numbers", "criterion", "verdict"]
 def plot_estimates(result: EvalResult, path: Path) -> Path:
     """The adaptive controller's five parameter estimates over the episode, against the plant's."""
     from matplotlib.figure import Figure
-
-    from baselines.adaptive import PARAMETER_NAMES, parameters
 
     tr = result.trajectory(0)
     policy_state = tr.policy_state
@@ -199,8 +264,6 @@ def plot_estimates(result: EvalResult, path: Path) -> Path:
 
 def write_section(b: Beyond, figures: Path) -> tuple[str, list[list[str]]]:
     """The section's Markdown (figures written into ``figures``) and its claims rows."""
-    from agents.eval.figures import plot_overlay
-
     rows = claims(b)
     plot_estimates(b.heavy_adaptive, figures / "beyond_adaptive_estimates.png")
     nominal = [b.results[(p, "thesis-nominal")] for p in ("smc", "smc-bl", "smc-st")]
