@@ -17,7 +17,6 @@ Writes ``ppo_update.json`` and ``ppo_update.md`` to ``--out``.
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import statistics
@@ -31,6 +30,7 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from agents.cli.argtypes import positive_int  # noqa: E402  (after the path is set)
+from agents.cli.parser import Parser  # noqa: E402
 
 VARIANTS = ("lean", "sb3")
 
@@ -74,13 +74,8 @@ def measure(update: str, iterations: int, seed: int = 0) -> dict[str, float]:
     }
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]  # one line, exit 2
-        self.exit(2, f"benchmarks.ppo_update: error: {message}\n")
-
-
 def main(argv: list[str] | None = None) -> int:
-    p = _Parser(description=__doc__.split("\n\n")[0])
+    p = Parser(prog="python -m benchmarks.ppo_update", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     p.add_argument("--repeats", type=positive_int, default=5)
     p.add_argument(

@@ -29,7 +29,6 @@ the ratios stay meaningful.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -51,6 +50,7 @@ import numpy as np
 
 import two_link_env  # noqa: F401
 from agents.cli.argtypes import positive_int
+from agents.cli.parser import Parser
 from two_link_env import BandLimitedNoise, ParamRandomization, Sinusoid, UniformScale
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -502,14 +502,9 @@ def _atomic_write(path: Path, text: str) -> None:
         raise
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, no traceback
-        self.exit(2, f"benchmarks.run: error: {message}\n")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit status."""
-    parser = _Parser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
+    parser = Parser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results",
                         help="output folder (default: benchmarks/results)")  # fmt: skip
     parser.add_argument("--quick", action="store_true", help="tiny sizes: a smoke run")

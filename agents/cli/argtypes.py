@@ -69,46 +69,25 @@ def worker_count(text: str) -> int | str:
 worker_count.__name__ = "workers"
 
 
-def add_backend_options(
-    p: argparse.ArgumentParser, *, shards: bool = True, workers: bool = True
-) -> None:
-    """Add ``--backend`` and ``--address`` to ``p``, and ``--shard-episodes``, ``--workers``.
+def timesteps(text: str) -> int:
+    """An argparse ``type``: a number of env steps >= 1, also written as 2e6."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of steps >= 1, got {text!r}") from None
+    if not value.is_integer() or value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of steps >= 1, got {text!r}")
+    return int(value)
 
-    ``--shard-episodes`` only if ``shards``, ``--workers`` only if ``workers``.
-    """
-    p.add_argument(
-        "--backend",
-        type=backend_name,
-        default="local",
-        metavar="{local,ray}",
-        help="where the work runs: on this machine, or as Ray tasks (needs the ray extra: "
-        'pip install "two-link-arm[ray]") (default: %(default)s)',
-    )
-    p.add_argument(
-        "--address",
-        default=None,
-        metavar="ADDR",
-        help="with --backend ray: the cluster to join, 'auto' (a running cluster), HOST:PORT or "
-        "ray://HOST:PORT (default: RAY_ADDRESS if set, else a new local Ray instance sized to "
-        "this machine)",
-    )
-    if workers:
-        p.add_argument(
-            "--workers",
-            type=worker_count,
-            default=None,
-            metavar="N",
-            help="with --backend local: worker processes of this machine, each running whole "
-            "evaluations with one thread (results do not depend on it), or 'auto': one per idle "
-            "CPU (CPUs not kept busy by other work, at most 8) when there is enough work to pay "
-            "for their start-up (default: auto)",
-        )
-    if shards:
-        p.add_argument(
-            "--shard-episodes",
-            type=positive_int,
-            default=None,
-            metavar="N",
-            help="with --backend ray: episodes per Ray task (default: about 4 tasks per CPU of "
-            "the cluster)",
-        )
+
+def training_seed(text: str) -> int:
+    """An argparse ``type``: a training seed, an integer in ``[0, 2**31)``."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected an integer in [0, 2**31), got {text!r}"
+        ) from None
+    if not 0 <= value < 2**31:
+        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**31), got {value}")
+    return value

@@ -9,6 +9,7 @@ Examples::
     two-link-arm train --summarize runs/ppo5                          # across-seed summary
 
 Bad input prints one line and exits with status 2; Ctrl-C saves a checkpoint and exits 130.
+Training itself (stable-baselines3 and torch) is imported only when a run starts.
 """
 
 from __future__ import annotations
@@ -18,13 +19,17 @@ import sys
 import textwrap
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import Any, Final
 
-from agents.cli.argtypes import add_backend_options, positive_int
+from agents.cli import options
+from agents.cli.argtypes import positive_int, timesteps, training_seed
+from agents.cli.errors import EXIT_INTERRUPTED, UsageError, guarded
+from agents.cli.parser import Formatter, Parser, add_command
+from agents.eval.backends import import_ray
+from agents.eval.seeds import SUMMARY_MD, summarize_runs
+from agents.rl.config import VEC_ENVS
 
-PROG = "two-link-arm train"
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
+PROG: Final = "two-link-arm train"
 
 DESCRIPTION = textwrap.fill(
     "Train PPO (stable-baselines3) on TwoLinkArm-v0 from an experiment config in the project's "
@@ -39,40 +44,8 @@ DESCRIPTION = textwrap.fill(
 )
 
 
-class _Formatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
-    """Defaults shown as argparse does, except ``None``: its help text says what happens."""
-
-    def _get_help_string(self, action: argparse.Action) -> str | None:
-        if action.default is None:
-            return action.help
-        return super()._get_help_string(action)
-
-
-def _timesteps(text: str) -> int:
-    """An integer >= 1, also written as 2e6."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of steps >= 1, got {text!r}") from None
-    if not value.is_integer() or value < 1:
-        raise argparse.ArgumentTypeError(f"expected a whole number of steps >= 1, got {text!r}")
-    return int(value)
-
-
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected an integer in [0, 2**31), got {text!r}"
-        ) from None
-    if not 0 <= value < 2**31:
-        raise argparse.ArgumentTypeError(f"expected an integer in [0, 2**31), got {value}")
-    return value
-
-
-def configure(p: argparse.ArgumentParser) -> None:
-    """Add the ``train`` options to ``p``."""
+def _arguments() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
     p.add_argument("--algo", default="ppo", choices=["ppo"], help="algorithm")
     p.add_argument(
         "--config",
@@ -83,14 +56,14 @@ def configure(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--timesteps",
-        type=_timesteps,
+        type=timesteps,
         default=None,
         metavar="N",
         help="total env steps (default: the config's n_timesteps; 1500000 in the default config)",
     )
     p.add_argument(
         "--seed",
-        type=_seed,
+        type=training_seed,
         default=None,
         metavar="K",
         help="seed (default: drawn from the OS, printed and saved in the run card)",
@@ -120,7 +93,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--vec-env",
         default="auto",
-        choices=["auto", "native", "dummy"],
+        choices=list(VEC_ENVS),
         help="training VecEnv: native batched adapter, SB3 DummyVecEnv, or auto",
     )
     p.add_argument(
@@ -137,35 +110,35 @@ def configure(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="only write the across-seed summary of the seed_K/ runs in DIR",
     )
-    add_backend_options(p, shards=False, workers=False)
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
-
-
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``train`` on the ``two-link-arm`` subparsers; its handler is :func:`run`."""
-    p = subparsers.add_parser(
-        "train",
-        help="train PPO (writes a run folder with the agent)",
-        description=DESCRIPTION,
-        formatter_class=_Formatter,
-        epilog="example:\n  two-link-arm train --algo ppo --seed 0 --out runs/ppo",
-    )
-    configure(p)
-    p.set_defaults(handler=run)
     return p
 
 
-def _fail(message: str) -> int:
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    return EXIT_USAGE
+def _quiet() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
+    return p
+
+
+PARENTS: Final = (_arguments, lambda: options.backend(shards=False, workers=False), _quiet)
+"""The argument groups of ``train``, in the order of its help."""
+
+
+def add_parser(subparsers: Any) -> None:
+    """Register ``train``; its handler is :func:`run`."""
+    p = add_command(
+        subparsers,
+        "train",
+        help="train PPO (writes a run folder with the agent)",
+        description=DESCRIPTION,
+        epilog="example:\n  two-link-arm train --algo ppo --seed 0 --out runs/ppo",
+        parents=[make() for make in PARENTS],
+    )
+    p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``train`` with parsed ``args``; returns the exit status (0, 2 or 130)."""
-    from agents.io import OutputExistsError
-    from agents.rl.config import ConfigError
-
+    """Run ``train`` with parsed ``args``; returns the exit status (0 or 130; errors raise)."""
     quiet = bool(getattr(args, "quiet", False))
 
     def log(msg: str) -> None:
@@ -174,11 +147,14 @@ def run(args: argparse.Namespace) -> int:
 
     progress = not getattr(args, "no_progress", False) and sys.stderr.isatty() and not quiet
     if args.summarize is not None:
-        return _summarize(args, quiet)
+        summarize_runs(args.summarize)
+        if not quiet:
+            print(Path(args.summarize) / SUMMARY_MD)
+        return 0
     if args.address is not None and args.backend != "ray":
-        return _fail("--address needs --backend ray")
+        raise UsageError("--address needs --backend ray")
     if args.seeds is not None and args.seed is not None:
-        return _fail("give either --seed K or --seeds K1 K2 ...")
+        raise UsageError("give either --seed K or --seeds K1 K2 ...")
     if args.resume is not None:
         extra = [
             name
@@ -187,22 +163,22 @@ def run(args: argparse.Namespace) -> int:
         ]
         if extra:
             flags = ", ".join("--" + n.replace("_", "-") for n in extra)
-            return _fail(f"--resume continues a run with its own settings; drop {flags}")
+            raise UsageError(f"--resume continues a run with its own settings; drop {flags}")
     elif args.out is None:
-        return _fail("--out DIR is required (or --resume DIR)")
-    try:
-        from agents.rl import training as train_mod
-    except ImportError as exc:  # pragma: no cover - missing optional dependencies
-        return _fail(f"training needs the 'rl' extra (stable-baselines3, torch): {exc}")
+        raise UsageError("--out DIR is required (or --resume DIR)")
+    if args.backend == "ray":
+        import_ray()  # before anything is written
+    from agents.rl import multiseed, training  # stable-baselines3 and torch
+
     if (
         args.seeds is not None
         or args.backend == "ray"
-        or (args.resume is not None and _multiseed().is_multiseed(args.resume))
+        or (args.resume is not None and multiseed.is_multiseed(args.resume))
     ):
-        return _run_seeds(args, train_mod, log)
+        return _run_seeds(args, log)
     try:
         if args.resume is not None:
-            run_dir = train_mod.resume(
+            run_dir = training.resume(
                 args.resume,
                 timesteps=args.timesteps,
                 backend=args.vec_env,
@@ -210,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
                 log=log,
             )
         else:
-            run_dir = train_mod.train(
+            run_dir = training.train(
                 args.config,
                 args.out,
                 timesteps=args.timesteps,
@@ -222,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
                 progress_bar=progress,
                 log=log,
             )
-    except train_mod.TrainingInterrupted as exc:
+    except training.TrainingInterrupted as exc:
         print(
             f"{PROG}: interrupted; checkpoint saved in {exc.checkpoint}; continue with "
             f"`{PROG} --resume {exc.run_dir}`",
@@ -232,63 +208,47 @@ def run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted before training started; nothing to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except (ConfigError, OutputExistsError, OSError, ValueError, TypeError) as exc:
-        return _fail(str(exc))
     if not quiet:
         print(Path(run_dir))
     return 0
 
 
-def _multiseed() -> Any:
-    from agents.rl import multiseed
-
-    return multiseed
-
-
-def _summarize(args: argparse.Namespace, quiet: bool) -> int:
-    """``--summarize DIR``: the across-seed summary of an existing folder of seed runs."""
-    from agents.eval.seeds import SUMMARY_MD, summarize_runs
-
-    try:
-        summarize_runs(args.summarize)
-    except (FileNotFoundError, ValueError) as exc:
-        return _fail(str(exc))
-    if not quiet:
-        print(Path(args.summarize) / SUMMARY_MD)
-    return 0
-
-
-def _run_seeds(args: argparse.Namespace, train_mod: Any, log: Any) -> int:
+def _run_seeds(args: argparse.Namespace, log: Any) -> int:
     """``--seeds`` (or ``--backend ray``, or ``--resume`` of a multi-seed folder)."""
-    from agents.eval.jobs import BackendUnavailableError
-    from agents.io import OutputExistsError
-    from agents.rl.config import ConfigError
+    from agents.rl import multiseed, training  # stable-baselines3 and torch
 
-    ms = _multiseed()
     try:
-        if args.backend == "ray":
-            from agents.eval.backends import import_ray
-
-            import_ray()  # before anything is written
         if args.resume is not None:
-            if not ms.is_multiseed(args.resume):
-                return _fail(
+            if not multiseed.is_multiseed(args.resume):
+                raise UsageError(
                     "--backend ray resumes multi-seed folders (train --seeds); resume a single "
                     "run with --backend local"
                 )
-            out = ms.resume_seeds(
-                args.resume, timesteps=args.timesteps, vec_env=args.vec_env,
-                backend=args.backend, address=args.address, log=log,
-            )  # fmt: skip
+            out = multiseed.resume_seeds(
+                args.resume,
+                timesteps=args.timesteps,
+                vec_env=args.vec_env,
+                backend=args.backend,
+                address=args.address,
+                log=log,
+            )
         else:
-            seeds = ms.parse_seeds(args.seeds) if args.seeds is not None else None
+            seeds = multiseed.parse_seeds(args.seeds) if args.seeds is not None else None
             if seeds is None:  # --backend ray with one seed: a multi-seed folder of one
-                seeds = [args.seed if args.seed is not None else train_mod.draw_seed()]
-            out = ms.train_seeds(
-                args.config, args.out, seeds, timesteps=args.timesteps, n_envs=args.n_envs,
-                scenario=args.scenario, force=args.force, vec_env=args.vec_env,
-                backend=args.backend, address=args.address, log=log,
-            )  # fmt: skip
+                seeds = [args.seed if args.seed is not None else training.draw_seed()]
+            out = multiseed.train_seeds(
+                args.config,
+                args.out,
+                seeds,
+                timesteps=args.timesteps,
+                n_envs=args.n_envs,
+                scenario=args.scenario,
+                force=args.force,
+                vec_env=args.vec_env,
+                backend=args.backend,
+                address=args.address,
+                log=log,
+            )
     except KeyboardInterrupt:
         where = args.resume or args.out
         print(
@@ -297,28 +257,21 @@ def _run_seeds(args: argparse.Namespace, train_mod: Any, log: Any) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
-    except (
-        ConfigError, OutputExistsError, BackendUnavailableError, OSError, ValueError, TypeError,
-    ) as exc:  # fmt: skip
-        return _fail(str(exc))
     if not args.quiet:
         print(Path(out))
     return 0
 
 
-class _Parser(argparse.ArgumentParser):
-    """One-line usage errors, exit status 2 (as the main ``two-link-arm`` parser)."""
-
-    def error(self, message: str) -> NoReturn:
-        """Print ``PROG: error: message`` and exit 2."""
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    """Standalone entry point (``python -m agents.cli.train``)."""
-    parser = _Parser(prog=PROG, description=DESCRIPTION, formatter_class=_Formatter)
-    configure(parser)
-    return run(parser.parse_args(argv))
+    """Standalone entry point (``python -m agents.cli.train``): ``two-link-arm train``."""
+    parser = Parser(
+        prog=PROG,
+        description=DESCRIPTION,
+        formatter_class=Formatter,
+        parents=[make() for make in PARENTS],
+    )
+    args = parser.parse_args(argv)
+    return guarded(PROG, lambda: run(args))
 
 
 if __name__ == "__main__":

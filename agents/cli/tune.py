@@ -12,15 +12,14 @@ Bad input prints one line and exits with status 2; Ctrl-C exits 130 and leaves n
 from __future__ import annotations
 
 import argparse
-import sys
 import textwrap
 from typing import Any
 
-from agents.cli.argtypes import positive_int, seed_int
-
-PROG = "two-link-arm tune"
-EXIT_USAGE = 2
-EXIT_INTERRUPTED = 130
+from agents.cli.argtypes import positive_int, seed_int, timesteps
+from agents.cli.errors import UsageError
+from agents.cli.parser import add_command
+from agents.eval.backends import import_ray
+from agents.eval.jobs import BackendUnavailableError
 
 DESCRIPTION = textwrap.fill(
     "Search PPO hyperparameters with Ray Tune: Optuna's TPE proposes the trials, each trains for "
@@ -34,15 +33,13 @@ DESCRIPTION = textwrap.fill(
 )
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``tune`` on the ``two-link-arm`` subparsers; its handler is :func:`run`."""
-    from agents.cli.train import _timesteps
-
-    p = subparsers.add_parser(
+def add_parser(subparsers: Any) -> None:
+    """Register ``tune``; its handler is :func:`run`."""
+    p = add_command(
+        subparsers,
         "tune",
         help="search PPO hyperparameters on Ray Tune (writes best_config.yml)",
         description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog="example:\n  two-link-arm tune --space agents/configs/search_spaces/ppo.yaml "
         "--trials 20 --timesteps 3e5 --out runs/tune",
     )
@@ -52,61 +49,59 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--space", required=True, metavar="FILE", help="search space YAML")
     p.add_argument("--trials", type=positive_int, default=20, metavar="N", help="trials")
     p.add_argument(
-        "--timesteps", type=_timesteps, default=None, metavar="N",
+        "--timesteps",
+        type=timesteps,
+        default=None,
+        metavar="N",
         help="training steps per trial (default: the base config's n_timesteps)",
-    )  # fmt: skip
+    )
     p.add_argument(
         "--n-envs", type=positive_int, default=None, metavar="N", help="training arms per trial"
     )
     p.add_argument(
-        "--seed", type=seed_int, default=0, metavar="K",
+        "--seed",
+        type=seed_int,
+        default=0,
+        metavar="K",
         help="training seed of every trial and seed of the sampler (default: 0)",
-    )  # fmt: skip
+    )
     p.add_argument(
-        "--address", default=None, metavar="ADDR",
+        "--address",
+        default=None,
+        metavar="ADDR",
         help="the Ray cluster: 'auto', HOST:PORT or ray://HOST:PORT (default: RAY_ADDRESS if "
         "set, else a new local Ray instance sized to this machine)",
-    )  # fmt: skip
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (new or empty)")
     p.add_argument("--force", action="store_true", help="replace an earlier output in --out")
     p.add_argument("-q", "--quiet", action="store_true", help="print only errors")
     p.set_defaults(handler=run)
-    return p
-
-
-def _fail(message: str) -> int:
-    print(f"{PROG}: error: {message}", file=sys.stderr)
-    return EXIT_USAGE
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``tune`` with parsed ``args``; returns the exit status (0, 2 or 130)."""
-    from agents.eval.backends import import_ray
-    from agents.eval.jobs import BackendUnavailableError
-    from agents.io import OutputExistsError
-    from agents.rl.config import ConfigError
-    from agents.rl.search_space import SearchSpaceError
-
+    """Run ``tune`` with parsed ``args``; returns the exit status (errors raise)."""
     try:
         import_ray()
-        from agents.rl import tune as tune_mod
     except BackendUnavailableError as exc:
-        return _fail(str(exc).replace("--backend ray", "tune"))
+        raise BackendUnavailableError(str(exc).replace("--backend ray", "tune")) from None
+    from agents.rl import tune as tune_mod  # Ray, stable-baselines3 and torch
+
     try:
         out, _ = tune_mod.tune_ppo(
-            args.space, args.out, config=args.config, trials=args.trials,
-            timesteps=args.timesteps, n_envs=args.n_envs, seed=args.seed, address=args.address,
-            force=args.force, verbose=0 if args.quiet else 1,
+            args.space,
+            args.out,
+            config=args.config,
+            trials=args.trials,
+            timesteps=args.timesteps,
+            n_envs=args.n_envs,
+            seed=args.seed,
+            address=args.address,
+            force=args.force,
+            verbose=0 if args.quiet else 1,
             log=(lambda _m: None) if args.quiet else None,
-        )  # fmt: skip
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; no output was written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    except (
-        ConfigError, SearchSpaceError, OutputExistsError, BackendUnavailableError,
-        FileNotFoundError, RuntimeError, ValueError,
-    ) as exc:  # fmt: skip
-        return _fail(str(exc))
+        )
+    except RuntimeError as exc:  # every trial failed (their errors are in the message)
+        raise UsageError(str(exc)) from None
     if not args.quiet:
         print(out / tune_mod.BEST_CONFIG)
     return 0

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, Final
 
 from agents.eval import tables
+from agents.eval.aggregate import improvement_table
 from agents.eval.backends import LocalBackend
 from agents.eval.engine import PolicySpec, TrajectoryMode
 from agents.eval.jobs import Backend, EvalJob
@@ -268,11 +270,86 @@ def peak_torques(results: Results) -> dict[str, dict[str, float]]:
     return out
 
 
+PROFILE_REFERENCE: Final = "ctc"
+"""The policy whose IAE the performance profile divides by (when it was compared)."""
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The tables of a comparison and its ``summary.md``.
+
+    Attributes:
+        header: Columns of the comparison table (:data:`COMPARISON_HEADER`).
+        rows: One row per scenario and policy.
+        improvement_header: Columns of the probability-of-improvement table.
+        improvement_rows: Its rows (none when no agent or no classical controller was compared).
+        improvement: Its plain data (``summary.json``).
+        markdown: ``summary.md``.
+    """
+
+    header: list[str]
+    rows: list[list[str]]
+    improvement_header: list[str]
+    improvement_rows: list[list[str]]
+    improvement: list[dict[str, Any]]
+    markdown: str
+
+
+def comparison(results: Results, policies: Sequence[str], *, profile: bool) -> Comparison:
+    """The comparison of ``policies`` in ``results``: its tables and its Markdown report.
+
+    Args:
+        results: The evaluations, keyed ``(policy, scenario)``.
+        policies: The compared policies, in order (learned agents are compared with the best
+            classical controller of each scenario).
+        profile: Whether the report shows the performance profile figure
+            (``figures/performance_profile.png``, against :data:`PROFILE_REFERENCE`).
+    """
+    header, rows = comparison_table(results)
+    jh, jrows = per_joint_table(results)
+    agents = [n for n in policies if not is_classical(n)]
+    classical = [n for n in policies if is_classical(n)]
+    ih, irows, improvement = improvement_table(results, agents, classical)
+    aggregates = ""
+    if irows:
+        aggregates = (
+            "\n## Probability of improvement\n\nThe probability that an agent's IAE on a "
+            "random episode is lower than the best classical controller's (highest success "
+            "rate, then lowest mean IAE) on a random episode of the same scenario; 0.5 is no "
+            "difference. 95 % bootstrap intervals.\n\n" + tables.markdown_table(ih, irows)
+        )
+    if profile:
+        aggregates += (
+            "\n## Performance profile\n\n![performance profile](figures/"
+            f"performance_profile.png)\n\nEach policy's per-episode IAE divided by "
+            f"`{PROFILE_REFERENCE}`'s IAE on the same episode, pooled over every scenario: the "
+            "fraction of episodes at or below each ratio.\n"
+        )
+    markdown = (
+        "# Comparison\n\nEvery policy meets the same seeds, plants, starts and disturbances "
+        "on each scenario.\n\n"
+        + tables.markdown_table(header, rows)
+        + "\n"
+        + comparison_legend()
+        + "\n## Policies\n\n"
+        + policy_notes(results)
+        + aggregates
+        + "\n## Per joint (mean ± std over the episodes)\n\n"
+        + tables.markdown_table(jh, jrows)
+        + "\n"
+        + metric_legend()
+    )
+    return Comparison(header, rows, ih, irows, improvement, markdown)
+
+
 __all__ = [
     "COMPARISON_HEADER",
     "KEY_METRICS",
+    "PROFILE_REFERENCE",
     "SCORE_UNITS",
+    "Comparison",
     "Results",
+    "comparison",
     "comparison_legend",
     "comparison_table",
     "metric_legend",

@@ -33,6 +33,7 @@ from agents.eval.engine import MAX_BLOCK, TrajectoryMode, evaluate_blocks, group
 from agents.eval.jobs import BackendUnavailableError, EvalJob
 from agents.eval.policies import PPO_PREFIX, NamedPolicy
 from agents.eval.results import EvalResult, merge_results
+from agents.policy.threads import one_thread
 
 MAX_RETRIES: Final = 3
 """How often Ray reruns a task whose worker process died."""
@@ -142,7 +143,7 @@ def portable_policy(policy: Any) -> str | NamedPolicy:
 
 def _one_thread() -> None:
     """A task holds one CPU: torch (a loaded agent) and BLAS use one thread."""
-    os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
+    one_thread()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 

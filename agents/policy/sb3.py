@@ -12,10 +12,9 @@ out of a model.
 
 from __future__ import annotations
 
-import os
 import pickle
 from pathlib import Path
-from typing import Any, Final
+from typing import Any
 
 import numpy as np
 import torch
@@ -28,9 +27,7 @@ from agents.policy.activations import BY_TORCH_CLASS
 from agents.policy.agent_file import AgentFile, read_agent_file
 from agents.policy.folder import agent_files
 from agents.policy.network import PolicyNetwork, network_bytes
-
-THREADS_VARIABLE: Final = "TWO_LINK_ARM_TORCH_THREADS"
-"""Environment variable: torch threads used by loaded agents and training (the CLI sets 1)."""
+from agents.policy.threads import torch_threads
 
 
 def network_from_sb3(policy: Any) -> PolicyNetwork:
@@ -74,10 +71,10 @@ def network_from_sb3(policy: Any) -> PolicyNetwork:
 
 
 def apply_thread_setting() -> None:
-    """Give torch the thread count of :data:`THREADS_VARIABLE`, if it is set."""
-    value = os.environ.get(THREADS_VARIABLE)
-    if value:
-        torch.set_num_threads(int(value))
+    """Give torch the thread count of :data:`~agents.policy.threads.THREADS_VARIABLE`, if set."""
+    threads = torch_threads()
+    if threads is not None:
+        torch.set_num_threads(threads)
 
 
 class _NoOptimizer:
@@ -189,4 +186,4 @@ def export_network(path: str | Path) -> Path:
     return network_path
 
 
-__all__ = ["THREADS_VARIABLE", "apply_thread_setting", "export_network", "network_from_sb3"]
+__all__ = ["apply_thread_setting", "export_network", "network_from_sb3"]

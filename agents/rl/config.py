@@ -405,6 +405,9 @@ NORMALIZE_KEYS: Final = tuple(NormalizeConfig.model_fields)
 PPO_UPDATES: Final = ("lean", "sb3")
 """Implementations of PPO's update (``ppo_update``): :mod:`agents.rl.lean_ppo`'s or SB3's own."""
 
+VEC_ENVS: Final = ("auto", "native", "dummy")
+"""Choices of the training VecEnv (``train --vec-env``, :func:`agents.rl.envs.make_base_venv`)."""
+
 SB3_DEFAULT_N_STEPS: Final = 2048
 SB3_DEFAULT_BATCH_SIZE: Final = 64
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, Final
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -25,14 +25,11 @@ from stable_baselines3.common.vec_env import (
 )
 
 import two_link_env  # noqa: F401  (registers the env)
-from agents.rl.config import ENV_ID, FeatureConfig, ShapingConfig
+from agents.rl.config import ENV_ID, VEC_ENVS, FeatureConfig, ShapingConfig
 from agents.rl.experiment import EnvGroup, Experiment
 from agents.rl.sb3_vec import TwoLinkArmVecEnv
 from two_link_env.observation import ERROR, OBS_DIM
 from two_link_env.simulation import ENV_KEYS
-
-VEC_ENVS: Final = ("auto", "native", "dummy")
-"""Choices of the training VecEnv (``train --vec-env``)."""
 
 
 def env_kwargs(env_config: Any) -> dict[str, Any]:

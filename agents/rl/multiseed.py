@@ -15,7 +15,6 @@ for any folder of ``seed_K/`` runs.
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
 import sys
@@ -27,7 +26,7 @@ from agents import io as aio
 from agents.eval.backends import import_ray
 from agents.eval.seeds import SEED_DIR, SUMMARY_MD, read_card, seed_runs, summarize_runs
 from agents.policy.folder import CONFIG_FILE
-from agents.policy.sb3 import THREADS_VARIABLE
+from agents.policy.threads import one_thread
 from agents.rl import training
 from agents.rl.config import dump_config
 from agents.rl.saving import checkpoints
@@ -254,7 +253,7 @@ INTERRUPT_GRACE_S: Final = 120.0
 
 def _seed_task(out: str, seed: int, timesteps: int | None, vec_env: str, command: list[str]) -> str:
     """One seed in a Ray worker (one torch thread); its lines go to the driver tagged."""
-    os.environ[THREADS_VARIABLE] = "1"
+    one_thread()
 
     def log(msg: str) -> None:
         print(f"[seed {seed}] {msg}", file=sys.stderr, flush=True)

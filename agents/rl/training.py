@@ -45,7 +45,7 @@ from stable_baselines3.common.utils import set_random_seed
 
 from agents import io as aio
 from agents.policy.folder import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
-from agents.policy.sb3 import THREADS_VARIABLE
+from agents.policy.threads import torch_threads
 from agents.rl.config import ENV_ID, ExperimentConfig, default_config, dump_config, load_config
 from agents.rl.envs import make_training_venv
 from agents.rl.experiment import Experiment, resolve
@@ -105,7 +105,8 @@ def draw_seed() -> int:
 
 
 def _set_threads() -> None:
-    torch.set_num_threads(int(os.environ.get(THREADS_VARIABLE, "1")))
+    threads = torch_threads()
+    torch.set_num_threads(1 if threads is None else threads)
 
 
 def train(

@@ -42,7 +42,7 @@ from ray.tune.search.optuna import OptunaSearch
 from agents import io as aio
 from agents.eval.distributed import ray_session
 from agents.eval.tables import markdown_table
-from agents.policy.sb3 import THREADS_VARIABLE
+from agents.policy.threads import one_thread
 from agents.rl import training
 from agents.rl.config import (
     ConfigError,
@@ -77,7 +77,7 @@ def run_trial(
     seed: int,
 ) -> None:
     """One trial in a Ray Tune worker: train and report every evaluation to Tune."""
-    os.environ[THREADS_VARIABLE] = "1"
+    one_thread()
     config = apply_settings(config_from_dict(base, "<base>"), space.decode(sampled))
     experiment = training.prepare(config, timesteps=timesteps, n_envs=n_envs)
     if experiment.config.eval.freq <= 0:
