@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Annotated, Literal
 
+import jsonschema
 import pytest
+import yaml
 from pydantic import Discriminator, Field, Tag
 
+from agents.cli import app as cli
 from agents.schema import (
     Count,
     Flag,
@@ -121,3 +126,65 @@ def test_did_you_mean_only_suggests_close_names() -> None:
     )
     assert did_you_mean("zzz", ["learning_rate", "gamma"]) == ""
     assert did_you_mean(3, ["3"]) == ""
+
+
+# ----------------------------------------------------------------------------- the file kinds
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = {
+    "experiment": [*sorted((ROOT / "agents" / "configs").glob("*.yaml")),
+                   *sorted((ROOT / "agents" / "shipped").glob("*/config.yml"))],
+    "search-space": sorted((ROOT / "agents" / "configs" / "search_spaces").glob("*.yaml")),
+    "agent": sorted((ROOT / "agents" / "shipped").glob("*/agent.json")),
+}  # fmt: skip
+
+
+def _read(path: Path):
+    return (
+        json.loads(path.read_text()) if path.suffix == ".json" else yaml.safe_load(path.read_text())
+    )
+
+
+@pytest.mark.parametrize("kind", sorted(SHIPPED))
+def test_the_json_schema_of_each_kind_accepts_the_shipped_files(tmp_path, kind) -> None:
+    out = tmp_path / f"{kind}.json"
+    assert cli.main(["schema", kind, "--out", str(out)]) == 0
+    schema = json.loads(out.read_text())
+    jsonschema.Draft202012Validator.check_schema(schema)
+    validator = jsonschema.Draft202012Validator(schema)
+    assert SHIPPED[kind]
+    for path in SHIPPED[kind]:
+        assert not list(validator.iter_errors(_read(path))), path
+
+
+@pytest.mark.parametrize(
+    ("kind", "change"),
+    [
+        ("experiment", lambda d: d["TwoLinkArm-v0"].update(learning_rat=1.0)),
+        ("experiment", lambda d: d["TwoLinkArm-v0"].update(learning_rate="3e-4")),
+        ("experiment", lambda d: d["TwoLinkArm-v0"]["shaping"].update(action_scale=1.5)),
+        ("experiment", lambda d: d["TwoLinkArm-v0"].update(learning_rate={"kind": "cosine"})),
+        ("search-space", lambda d: d["space"].update(gamma={"normal": [0, 1]})),
+        ("agent", lambda d: d.update(max_torque=[1.0, -2.0])),
+    ],
+)
+def test_the_json_schema_refuses_what_the_loader_refuses(kind, change) -> None:
+    from agents.cli.schema import KINDS, schema_of
+
+    data = _read(SHIPPED[kind][0])
+    change(data)
+    assert list(jsonschema.Draft202012Validator(schema_of(kind)).iter_errors(data))
+    with pytest.raises(SchemaError):
+        validate(KINDS[kind].model, data, "f")
+
+
+def test_schema_prints_and_never_overwrites_without_force(tmp_path, capsys) -> None:
+    assert cli.main(["schema", "agent"]) == 0
+    assert json.loads(capsys.readouterr().out)["title"] == "two-link-arm agent.json"
+    out = tmp_path / "agent.json"
+    out.write_text("mine")
+    assert cli.main(["schema", "agent", "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err
+    assert out.read_text() == "mine"
+    assert cli.main(["schema", "agent", "--out", str(out), "--force"]) == 0
+    assert json.loads(out.read_text())["$schema"].endswith("2020-12/schema")

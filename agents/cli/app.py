@@ -1,4 +1,4 @@
-"""The ``two-link-arm`` command line: list, evaluate, compare, sweep, reproduce, train, tune.
+"""The ``two-link-arm`` command line: list, evaluate, compare, sweep, reproduce, train, tune...
 
 Every subcommand is one module of :mod:`agents.cli` (its arguments, shared ones through argparse
 parents from :mod:`agents.cli.options`, and a thin ``run`` over the library: :mod:`agents.eval`,
@@ -15,14 +15,14 @@ import sys
 from collections.abc import Sequence
 from typing import Final
 
-from agents.cli import compare, evaluate, listing, reproduce, sweep, train, tune
+from agents.cli import compare, evaluate, listing, reproduce, schema, sweep, train, tune
 from agents.cli.errors import EXIT_INTERRUPTED, guarded
 from agents.cli.parser import PROG, Formatter, Parser
 from agents.eval import policies as policy_names
 from agents.policy.threads import THREADS_VARIABLE
 from two_link_env import __version__
 
-COMMANDS: Final = (listing, evaluate, compare, sweep, reproduce, train, tune)
+COMMANDS: Final = (listing, evaluate, compare, sweep, reproduce, train, tune, schema)
 """The subcommands' modules, in the order of the help."""
 
 EPILOG = f"""\
