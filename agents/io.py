@@ -6,6 +6,11 @@ half-written CSV that looks complete. A command's whole output folder is built t
 hidden staging folder next to ``--out``, renamed into place when the command finishes
 (:class:`OutputDir`).
 
+Two commands never write into the same ``--out`` at once: each holds a lock on
+``.<name>.lock`` beside it while it works (:func:`output_lock`, an ``flock`` through ``filelock``:
+the kernel holds it, so it cannot be taken twice, and it is gone when its holder's process is,
+however it ended).
+
 A run card (``run_card.json``) records what is needed to redo a run: the command line, every
 setting, the seeds, the package version, the git commit (if any) and the library versions.
 """
@@ -32,6 +37,7 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
+from filelock import FileLock, Timeout
 
 RUN_CARD: Final = "run_card.json"
 """File name of the run card; its presence marks a folder as a two-link-arm output."""
@@ -208,14 +214,15 @@ class OutputDir:
                 )
         self.force = force
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = _acquire_lock(self.path)
+        self._lock = contextlib.ExitStack()
+        self._lock.enter_context(output_lock(self.path))
         try:
             self.staging = Path(
                 tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
             )
             make_public(self.staging)
         except BaseException:
-            _release_lock(self._lock)
+            self._lock.close()
             raise
 
     def __truediv__(self, name: str) -> Path:
@@ -271,55 +278,51 @@ class OutputDir:
             else:
                 self.discard()
         finally:
-            _release_lock(self._lock)
+            self._lock.close()
 
 
 def _lock_path(path: Path) -> Path:
     return path.parent / f".{path.name}.lock"
 
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:  # alive, another user's
-        return True
-    return True
+@contextlib.contextmanager
+def output_lock(path: str | Path) -> Iterator[Path]:
+    """Hold the lock of the output folder ``path`` (``.<name>.lock`` beside it) for the block.
 
+    The lock is an ``flock`` on that file (``filelock``): one process at a time holds it, and the
+    kernel releases it when its holder's process ends, so a lock left by a killed run is free
+    and no two runs can both take it over. The holder's PID is written into the file for the
+    message of the run that is refused; the file is removed, while still held, at the end.
 
-def _acquire_lock(path: Path) -> Path:
-    """Create ``.<name>.lock`` beside ``path`` (holding our PID), or refuse if a live run holds it.
-
-    A lock left by a process that no longer runs (killed) is taken over.
+    Yields:
+        The lock file's path.
 
     Raises:
-        OutputExistsError: If another live two-link-arm process is writing to ``path``.
+        OutputExistsError: If another process holds the lock (its PID named).
     """
-    lock = _lock_path(path)
-    for _ in range(2):
+    path = Path(path)
+    lock_path = _lock_path(path)
+    lock = FileLock(lock_path, timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
         try:
-            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
-        except FileExistsError:
-            try:
-                pid = int(lock.read_text(encoding="utf-8").strip() or "0")
-            except (OSError, ValueError):
-                pid = 0
-            if pid > 0 and _pid_alive(pid):
-                raise OutputExistsError(
-                    f"--out {str(path)!r} is being written by another two-link-arm run (pid "
-                    f"{pid}); wait for it to finish or choose another folder"
-                ) from None
-            lock.unlink(missing_ok=True)  # stale: its writer is gone
-            continue
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(f"{os.getpid()}\n")
-        return lock
-    raise OutputExistsError(f"--out {str(path)!r}: cannot take its lock {str(lock)!r}")
-
-
-def _release_lock(lock: Path) -> None:
-    lock.unlink(missing_ok=True)
+            pid = int(lock_path.read_text(encoding="utf-8").strip() or "0")
+        except (OSError, ValueError):
+            pid = 0
+        holder = f" (pid {pid})" if pid > 0 else ""
+        raise OutputExistsError(
+            f"--out {str(path)!r} is being written by another two-link-arm run{holder}; wait "
+            "for it to finish or choose another folder"
+        ) from None
+    try:
+        lock_path.write_text(f"{os.getpid()}\n", encoding="utf-8")
+        yield lock_path
+    finally:
+        # Removed while held: a process that opened the file before this finds it unlinked
+        # once it gets the lock, and takes a new one (filelock checks); then it is released.
+        lock_path.unlink(missing_ok=True)
+        lock.release()
 
 
 def git_commit(path: str | Path | None = None) -> dict[str, Any] | None:

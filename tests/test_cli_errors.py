@@ -104,20 +104,67 @@ def test_train_refuses_before_writing_anything(tmp_path, capsys, change, word):
     assert not out.exists()
 
 
+HOLD_LOCK = """
+import sys, time
+from agents.io import output_lock
+with output_lock(sys.argv[1]):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+
+TAKE_LOCK = """
+import sys, time
+from agents.io import OutputExistsError, output_lock
+while time.time() < float(sys.argv[2]):  # every process tries at the same moment
+    pass
+try:
+    with output_lock(sys.argv[1]):
+        print("took", flush=True)
+        time.sleep(1.0)
+except OutputExistsError:
+    print("refused", flush=True)
+"""
+
+
+def test_the_output_lock_cannot_be_taken_twice(tmp_path):
+    """Four processes try to take over a stale lock at once: exactly one gets it."""
+    import time
+
+    out = tmp_path / "ev"
+    (tmp_path / ".ev.lock").write_text("999999999\n")  # left by a run that no longer exists
+    start = time.time() + 3.0
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", TAKE_LOCK, str(out), str(start)],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(4)
+    ]
+    answers = sorted(p.communicate(timeout=120)[0].strip() for p in procs)
+    assert answers == ["refused", "refused", "refused", "took"]
+    assert not (tmp_path / ".ev.lock").exists()
+
+
 def test_a_second_writer_into_the_same_out_is_refused(tmp_path, capsys, monkeypatch):
     out = tmp_path / "ev"
     argv = ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--dt", "0.05",
             "--out", str(out), "--no-progress", "-q"]  # fmt: skip
     # another live run holds the lock
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(out)], cwd=ROOT, stdout=subprocess.PIPE, text=True
+    )
     try:
-        (tmp_path / ".ev.lock").write_text(f"{holder.pid}\n")
+        assert holder.stdout is not None
+        assert holder.stdout.readline().strip() == "held"
         err = one_line_usage_error(capsys, argv[:-2])
         assert "another two-link-arm run" in err
         assert str(holder.pid) in err
     finally:
-        holder.kill()
-        holder.wait()
+        holder.kill()  # killed while holding it: its lock file stays, with its PID
+        holder.communicate()
+    assert (tmp_path / ".ev.lock").read_text().strip() == str(holder.pid)
     # its writer is gone: the stale lock is taken over
     assert main(argv) == 0
     assert not (tmp_path / ".ev.lock").exists()
