@@ -251,6 +251,59 @@ def test_a_policy_outside_the_lean_update_trains_with_sb3s_update():
     assert model.logger.name_to_value["train/n_updates"] == 3
 
 
+@pytest.mark.parametrize(
+    ("table", "missing"),
+    [("SB3_INTERNALS", ("rollout_buffer", "generator_ready_v3")), ("ATEN_OPS", "tanh_backward_v3")],
+)
+def test_without_an_internal_it_reads_it_warns_once_and_runs_sb3s_update(
+    monkeypatch, table, missing
+):
+    """An internal the lean update reads that this SB3 (or torch) lacks, a name that no version
+    has: the model warns once and trains with SB3's own update, bit for bit."""
+    import types
+
+    def run(lean_update: bool):
+        model = lp.LeanPPO("MlpPolicy", _venv(), seed=5, device="cpu", **_SMALL)
+        if not lean_update:
+            model.train = types.MethodType(PPO.train, model)  # SB3's update, explicitly
+        model.learn(512)  # two updates
+        return _flat_params(model)
+
+    lean = run(lean_update=True)
+    sb3 = run(lean_update=False)
+    monkeypatch.setattr(lp, table, (*getattr(lp, table), missing))
+    with pytest.warns(lp.LeanUpdateUnavailable) as caught:
+        fallback = run(lean_update=True)
+    assert len(caught) == 1  # once per model, not once per update
+    text = str(caught[0].message)
+    assert "\n" not in text
+    assert (missing[1] if isinstance(missing, tuple) else missing) in text
+    np.testing.assert_array_equal(fallback, sb3)
+    assert not np.array_equal(lean, sb3)  # the lean update rounds differently: not vacuous
+
+
+def test_adam_is_fused_only_where_this_torch_has_the_kernel(monkeypatch):
+    lean = _policies()[1]
+    assert lean.optimizer.defaults.get("fused") == lp.fused_adam_available()
+    monkeypatch.setattr(lp, "fused_adam_available", lambda device="cpu": False)  # torch < 2.4
+    lean = _policies()[1]
+    assert not lean.optimizer.defaults.get("fused")
+    model = lp.LeanPPO("MlpPolicy", _venv(), seed=0, device="cpu", **_SMALL)
+    before = _flat_params(model)
+    model.learn(256)
+    assert not model.policy.optimizer.defaults.get("fused")
+    assert np.abs(_flat_params(model) - before).max() > 1e-4
+
+
+def test_the_gradient_buffer_follows_the_parameters():
+    lean = _policies()[1].double()
+    flat, grads = lp.GradientBuffer.of(lean)
+    assert flat.dtype == torch.float64
+    for p in lean.parameters():
+        assert p.grad.device == p.device == flat.device
+        assert p.grad.data_ptr() == grads[id(p)].data_ptr()
+
+
 _TRAIN = {
     "TwoLinkArm-v0": {
         "n_envs": 4,

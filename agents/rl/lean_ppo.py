@@ -12,8 +12,10 @@ computes the same update without them:
   hand, the Gaussian's log-density and entropy in closed form;
 * the minibatches cut from one tensor built once per update, in the order of SB3's rollout
   buffer (one ``np.random.permutation`` per epoch from NumPy's global RNG, as SB3 draws it);
-* the gradients in one flat buffer (the norm clipped in one operation), Adam run as one fused
-  kernel, and the losses logged once per update.
+* the gradients in one flat buffer on the policy's device (the norm clipped in one operation),
+  Adam run as one fused kernel where this torch has one for the device
+  (:func:`fused_adam_available`; torch's CPU kernel arrived in 2.4), and the losses logged once
+  per update.
 
 The loss, the advantage normalization, the clipping of ratio, value and gradient norm, the KL
 early stop and the logged values are those of ``stable_baselines3.PPO.train``.
@@ -22,15 +24,32 @@ rollout the actor and critic run as one fused network, equal to float32 rounding
 overhead. A policy outside :func:`lean_update_supported`
 (``use_sde``, another activation than ``tanh``/``relu``, another distribution) runs SB3's own
 update. The models save and load as SB3's ``PPO`` models.
+
+The update reads a few of stable-baselines3's internals (:data:`SB3_INTERNALS`: the rollout
+buffer's arrays, the progress of the schedules) and two of torch's aten ops. SB3 is bounded in
+``pyproject.toml`` to the versions tested; where one of them is missing all the same
+(:func:`missing_internal`), :class:`LeanPPO` says so in one warning
+(:class:`LeanUpdateUnavailable`) and runs SB3's own update instead.
+
+``benchmarks/lean_gradient.py`` times the written-out gradient against autograd and
+``torch.func.grad`` of the same loss, eager and under ``torch.compile``. On the default
+network (22 inputs, 64 x 64 tanh, minibatches of 256; torch 2.13, one CPU thread) autograd takes
+2.1x and eager ``torch.func.grad`` 3.3x the written-out gradient's time; compiled, it takes
+0.87-0.91x, but it compiles for 24 s on first use (4 s from inductor's cache) and needs a C++
+compiler. A default run computes about 59 000 minibatch gradients, so the compiled one would save
+about 4 s against that compile, and where no compiler is found its eager form would make the
+update slower than stable-baselines3's: the written-out gradient is kept.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Final
 
 import numpy as np
 import torch as th
@@ -54,6 +73,56 @@ _ELEMENTWISE: tuple[type[nn.Module], ...] = tuple(
     getattr(nn, a.torch_class) for a in ACTIVATIONS.values()
 )
 """Activations that act on each feature alone (the actor and critic can share a tensor)."""
+
+
+SB3_INTERNALS: Final = (
+    ("rollout_buffer", "generator_ready"),
+    ("rollout_buffer", "buffer_size"),
+    ("rollout_buffer", "n_envs"),
+    ("rollout_buffer", "observations"),
+    ("rollout_buffer", "actions"),
+    ("rollout_buffer", "values"),
+    ("rollout_buffer", "log_probs"),
+    ("rollout_buffer", "advantages"),
+    ("rollout_buffer", "returns"),
+    ("", "_current_progress_remaining"),
+    ("", "_update_learning_rate"),
+    ("", "_n_updates"),
+)
+"""What :meth:`LeanPPO.train` reads of stable-baselines3's ``PPO`` beyond its public API:
+``(attribute of the model, attribute of that)`` (``""``: the model itself)."""
+
+ATEN_OPS: Final = ("tanh_backward", "threshold_backward")
+"""torch's aten ops the written-out backward pass calls."""
+
+
+class LeanUpdateUnavailable(UserWarning):
+    """The lean update needs an internal this stable-baselines3 or torch lacks: SB3's runs."""
+
+
+def missing_internal(model: Any) -> str | None:
+    """The first of :data:`SB3_INTERNALS` and :data:`ATEN_OPS` that ``model`` or torch lacks.
+
+    ``None`` when the lean update has everything it reads.
+    """
+    for owner, name in SB3_INTERNALS:
+        holder = getattr(model, owner, None) if owner else model
+        if holder is None or not hasattr(holder, name):
+            return f"{type(model).__name__}.{owner + '.' if owner else ''}{name}"
+    for op in ATEN_OPS:
+        if not hasattr(th.ops.aten, op):
+            return f"torch.ops.aten.{op}"
+    return None
+
+
+@functools.cache
+def fused_adam_available(device: str = "cpu") -> bool:
+    """Whether this torch runs Adam as one fused kernel on ``device`` (CPU: torch >= 2.4)."""
+    try:
+        th.optim.Adam([th.zeros(1, device=device, requires_grad=True)], fused=True)
+    except (RuntimeError, TypeError, ValueError):
+        return False
+    return True
 
 
 def lean_policy_supported(policy: Any) -> bool:
@@ -166,7 +235,8 @@ class LeanMlpPolicy(ActorCriticPolicy):
     Same networks, initialization, constructor and saved parameters as ``ActorCriticPolicy``;
     ``forward``, ``evaluate_actions`` and ``predict_values`` give the same results with less
     overhead (the parent's code runs for anything :func:`lean_policy_supported` rejects).
-    Adam runs fused unless ``optimizer_kwargs`` say otherwise.
+    Adam runs fused where this torch has the kernel (:func:`fused_adam_available`; the policy
+    is built on the CPU), unless ``optimizer_kwargs`` say otherwise.
     """
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
@@ -174,7 +244,8 @@ class LeanMlpPolicy(ActorCriticPolicy):
             given = kwargs.get("optimizer_kwargs")
             # SB3's default for Adam is eps=1e-5 when no optimizer keywords are given.
             opt = {"eps": 1e-5} if given is None else dict(given)
-            opt.setdefault("fused", True)
+            if fused_adam_available():
+                opt.setdefault("fused", True)
             kwargs["optimizer_kwargs"] = opt
         super().__init__(*args, **kwargs)
         self._lean = lean_policy_supported(self)
@@ -269,13 +340,16 @@ class LeanPPO(PPO):
     ``"MlpPolicy"`` means :class:`LeanMlpPolicy`. The constructor, ``learn``, ``save`` and
     ``load`` are SB3's; ``train`` (one update on the filled rollout buffer) minimizes the loss of
     ``PPO.train`` with its gradient written out (:func:`ppo_gradients`) where
-    :func:`lean_update_supported` holds, and runs SB3's own update otherwise.
+    :func:`lean_update_supported` holds, and runs SB3's own update otherwise, or where this
+    stable-baselines3 lacks an internal the lean update reads (:func:`missing_internal`: then
+    with one :class:`LeanUpdateUnavailable` warning).
     """
 
     policy_aliases: ClassVar[dict[str, type[BasePolicy]]] = {
         **PPO.policy_aliases,
         "MlpPolicy": LeanMlpPolicy,
     }
+    _lean_missing: str | None
 
     def collect_rollouts(self, *args: Any, **kwargs: Any) -> bool:
         """SB3's rollout, acting with :meth:`LeanMlpPolicy.fixed_weights` where available."""
@@ -288,7 +362,7 @@ class LeanPPO(PPO):
     def train(self) -> None:
         """Update the policy on the rollout buffer (the update of ``stable_baselines3.PPO``)."""
         policy = self.policy
-        if not lean_update_supported(policy):
+        if not (lean_update_supported(policy) and self._lean_update_available()):
             super().train()
             return
         policy.set_training_mode(True)
@@ -303,7 +377,7 @@ class LeanPPO(PPO):
             vf_coef=float(self.vf_coef),
             normalize_advantage=self.normalize_advantage,
         )
-        data = flat_rollout(self.rollout_buffer)
+        data = flat_rollout(self.rollout_buffer).to(self.device)
         n = len(data)
         flat_grad, grads = GradientBuffer.of(policy)
         stats: list[th.Tensor] = []
@@ -313,7 +387,7 @@ class LeanPPO(PPO):
             for epoch in range(self.n_epochs):
                 approx_kl = []
                 # SB3's rollout buffer draws from NumPy's global RNG, which SB3 seeds: so do we.
-                order = th.from_numpy(np.random.permutation(n))  # noqa: NPY002
+                order = th.from_numpy(np.random.permutation(n)).to(data.device)  # noqa: NPY002
                 for start in range(0, n, self.batch_size):
                     batch = Minibatch.of(data[order[start : start + self.batch_size]], policy)
                     step = ppo_gradients(policy, batch, coefs, grads)
@@ -338,12 +412,29 @@ class LeanPPO(PPO):
             p.grad = None
         self._log_update(stats, approx_kl, coefs)
 
+    def _lean_update_available(self) -> bool:
+        """Whether SB3 and torch have what the lean update reads (checked, and warned, once)."""
+        if not hasattr(self, "_lean_missing"):
+            missing = self._lean_missing = missing_internal(self)
+            if missing is not None:
+                warnings.warn(
+                    f"the lean PPO update reads {missing}, which this stable-baselines3 or torch "
+                    "lacks; training runs stable-baselines3's own update",
+                    LeanUpdateUnavailable,
+                    stacklevel=3,
+                )
+        return self._lean_missing is None
+
+    def _excluded_save_params(self) -> list[str]:
+        """SB3's, and the check of the internals (a loaded model checks its own SB3 again)."""
+        return [*super()._excluded_save_params(), "_lean_missing"]
+
     def _log_update(
         self, stats: list[th.Tensor], approx_kl: list[th.Tensor], coefs: LossCoefficients
     ) -> None:
         """Record what ``PPO.train`` records, from the per-minibatch ``stats``."""
         buf = self.rollout_buffer
-        table = th.stack(stats).numpy().astype(np.float64)
+        table = th.stack(stats).cpu().numpy().astype(np.float64)
         pg, value, entropy, clipped = table[:, :4].mean(axis=0)
         log = self.logger.record
         log("train/entropy_loss", entropy)
@@ -413,9 +504,14 @@ class GradientBuffer:
 
     @staticmethod
     def of(policy: ActorCriticPolicy) -> tuple[th.Tensor, dict[int, th.Tensor]]:
-        """The flat buffer, and ``id(parameter)`` -> its ``.grad``, a view into the buffer."""
+        """The flat buffer, and ``id(parameter)`` -> its ``.grad``, a view into the buffer.
+
+        The buffer is on the parameters' device, with their dtype.
+        """
         params = list(policy.parameters())
-        flat = th.zeros(sum(p.numel() for p in params), dtype=params[0].dtype)
+        flat = th.zeros(
+            sum(p.numel() for p in params), dtype=params[0].dtype, device=params[0].device
+        )
         grads: dict[int, th.Tensor] = {}
         offset = 0
         for p in params:
@@ -505,17 +601,22 @@ def ppo_gradients(
 
 
 __all__ = [
+    "ATEN_OPS",
+    "SB3_INTERNALS",
     "GradientBuffer",
     "LeanMlpPolicy",
     "LeanPPO",
+    "LeanUpdateUnavailable",
     "LossCoefficients",
     "Minibatch",
     "actor_critic",
     "flat_rollout",
+    "fused_adam_available",
     "gaussian_entropy",
     "gaussian_log_prob",
     "lean_policy_supported",
     "lean_update_supported",
+    "missing_internal",
     "ppo_class",
     "ppo_gradients",
 ]
