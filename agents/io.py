@@ -39,6 +39,8 @@ from typing import Any, Final
 import numpy as np
 from filelock import FileLock, Timeout
 
+import two_link_env
+
 RUN_CARD: Final = "run_card.json"
 """File name of the run card; its presence marks a folder as a two-link-arm output."""
 
@@ -360,9 +362,7 @@ def library_versions() -> dict[str, str]:
 
 def package_version() -> str:
     """The installed two-link-arm version (``0.0.0+unknown`` from a bare source tree)."""
-    from two_link_env import __version__
-
-    return __version__
+    return two_link_env.__version__
 
 
 def run_card(command: str, settings: dict[str, Any], **extra: Any) -> dict[str, Any]:
