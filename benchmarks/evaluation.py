@@ -134,10 +134,20 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         episodes = "50" if args.quick else "500"
         wall_eval, rc, err = cli(
-            "evaluate", "--policy", "ppo", "--scenario", "random-targets", "--episodes",
-            episodes, "--trajectories", "none", "--out", str(Path(tmp) / "e"), "-q",
+            "evaluate",
+            "--policy",
+            "ppo",
+            "--scenario",
+            "random-targets",
+            "--episodes",
+            episodes,
+            "--trajectories",
+            "none",
+            "--out",
+            str(Path(tmp) / "e"),
+            "-q",
             "--no-progress",
-        )  # fmt: skip
+        )
         if rc != 0:
             raise RuntimeError(f"evaluate failed: {err}")
         policies = default_policies()
@@ -145,19 +155,38 @@ def main(argv: list[str] | None = None) -> int:
         scales = SWEEP_SCALES[:3] if args.quick else SWEEP_SCALES
         amps = SWEEP_AMPLITUDES[:3] if args.quick else SWEEP_AMPLITUDES
         wall_sweep, rc, err = cli(
-            "sweep", "--policies", *policies, "--mass-scales", *scales, "--amplitudes", *amps,
-            "--episodes", seeds, "--no-figures", "--out", str(Path(tmp) / "s"), "-q",
-            "--no-progress", "--workers", "1",
-        )  # fmt: skip
+            "sweep",
+            "--policies",
+            *policies,
+            "--mass-scales",
+            *scales,
+            "--amplitudes",
+            *amps,
+            "--episodes",
+            seeds,
+            "--no-figures",
+            "--out",
+            str(Path(tmp) / "s"),
+            "-q",
+            "--no-progress",
+            "--workers",
+            "1",
+        )
         if rc != 0:
             raise RuntimeError(f"sweep failed: {err}")
         compare = {}
         for workers in ("auto", "1"):
             extra = ["--episodes", "20"] if args.quick else []
             wall, rc, err = cli(
-                "compare", "--out", str(Path(tmp) / f"c{workers}"), "-q", "--no-progress",
-                "--workers", workers, *extra,
-            )  # fmt: skip
+                "compare",
+                "--out",
+                str(Path(tmp) / f"c{workers}"),
+                "-q",
+                "--no-progress",
+                "--workers",
+                workers,
+                *extra,
+            )
             if rc != 0:
                 raise RuntimeError(f"compare failed: {err}")
             card = json.loads((Path(tmp) / f"c{workers}" / "run_card.json").read_text())

@@ -312,17 +312,24 @@ def run(settings: Settings, progress: Callable[[str], None] = lambda s: None) ->
     for n in settings.vector_sizes:
         progress(f"vector envs, N={n}")
         group = [
-            add(f"native_{n}", vector_rate(make_native(n, settings.max_episode_steps), n, steps),
-                n=n, steps=steps),
+            add(
+                f"native_{n}",
+                vector_rate(make_native(n, settings.max_episode_steps), n, steps),
+                n=n,
+                steps=steps,
+            ),
             add(f"cartpole_{n}", vector_rate(make_cartpole(n), n, steps), n=n, steps=steps),
-        ]  # fmt: skip
+        ]
         if n in settings.sync_sizes:
             sync_steps = min(steps, settings.sync_steps)
             group.append(
-                add(f"sync_{n}",
+                add(
+                    f"sync_{n}",
                     vector_rate(make_sync(n, settings.max_episode_steps), n, sync_steps),
-                    n=n, steps=sync_steps)
-            )  # fmt: skip
+                    n=n,
+                    steps=sync_steps,
+                )
+            )
         if n == settings.randomized_size:
             make = make_native(n, settings.max_episode_steps, **RANDOMIZED_KW)
             group.append(
@@ -505,11 +512,19 @@ def _atomic_write(path: Path, text: str) -> None:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit status."""
     parser = Parser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results",
-                        help="output folder (default: benchmarks/results)")  # fmt: skip
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "benchmarks" / "results",
+        help="output folder (default: benchmarks/results)",
+    )
     parser.add_argument("--quick", action="store_true", help="tiny sizes: a smoke run")
-    parser.add_argument("--repeats", type=positive_int, default=None,
-                        help="repeats per measurement (default 3; 1 with --quick)")  # fmt: skip
+    parser.add_argument(
+        "--repeats",
+        type=positive_int,
+        default=None,
+        help="repeats per measurement (default 3; 1 with --quick)",
+    )
     args = parser.parse_args(argv)
     settings = Settings.quick() if args.quick else Settings()
     if args.repeats is not None:

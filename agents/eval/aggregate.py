@@ -60,10 +60,15 @@ def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> Estimate:
     if a.size < 2 or b.size < 2:
         return Estimate(value, math.nan, math.nan)
     res = scipy_bootstrap(
-        (a, b), _u_fraction, n_resamples=BOOTSTRAP_RESAMPLES, confidence_level=CONFIDENCE,
-        method="percentile", vectorized=True, batch=BOOTSTRAP_BATCH,
+        (a, b),
+        _u_fraction,
+        n_resamples=BOOTSTRAP_RESAMPLES,
+        confidence_level=CONFIDENCE,
+        method="percentile",
+        vectorized=True,
+        batch=BOOTSTRAP_BATCH,
         rng=np.random.default_rng(BOOTSTRAP_SEED),
-    )  # fmt: skip
+    )
     ci = res.confidence_interval
     return Estimate(value, float(ci.low), float(ci.high))
 
@@ -142,9 +147,13 @@ def plot_performance_profiles(
         if ratios.size == 0:
             continue
         ax.plot(
-            PROFILE_THRESHOLDS, performance_profile(ratios), color=f"C{i % 10}",
-            ls=LINE_STYLES[i % len(LINE_STYLES)], lw=1.5, label=f"{policy} ({ratios.size} ep.)",
-        )  # fmt: skip
+            PROFILE_THRESHOLDS,
+            performance_profile(ratios),
+            color=f"C{i % 10}",
+            ls=LINE_STYLES[i % len(LINE_STYLES)],
+            lw=1.5,
+            label=f"{policy} ({ratios.size} ep.)",
+        )
     ax.axvline(1.0, color="k", lw=0.8, ls=":")
     ax.set_xscale("log")
     ax.set_ylim(0, 1.02)

@@ -159,9 +159,12 @@ def run_shard(
     """Evaluate one shard's blocks ``(scenario, lo, hi)`` in a Ray worker."""
     _one_thread()
     results = evaluate_blocks(
-        policy, blocks, metric_options=metric_options, trajectories=trajectories,
+        policy,
+        blocks,
+        metric_options=metric_options,
+        trajectories=trajectories,
         max_block=max_block,
-    )  # fmt: skip
+    )
     return shard_id, results
 
 
@@ -247,9 +250,13 @@ class RayBackend:
             job = jobs[shard.job]
             blocks = [(job.scenarios[s], lo, hi) for s, lo, hi in shard.blocks]
             ref = run_shard.remote(
-                shard.id, specs[shard.job], blocks, job.trajectories, dict(job.metric_options),
+                shard.id,
+                specs[shard.job],
+                blocks,
+                job.trajectories,
+                dict(job.metric_options),
                 job.max_block,
-            )  # fmt: skip
+            )
             refs[ref] = shard.id
         done: dict[int, list[EvalResult]] = {}
 

@@ -197,11 +197,18 @@ def _run_block(
     for j, i in enumerate(keep):
         n = int(length[i])
         kept[i] = Trajectory(
-            t[:n].copy(), full["q"][:n, j].copy(), full["dq"][:n, j].copy(),
-            full["qd"][:n, j].copy(), full["tau"][:n, j].copy(), full["tau_dist"][:n, j].copy(),
-            int(seeds[i]), plants[i], float(returns[i]), bool(diverged[i]),
+            t[:n].copy(),
+            full["q"][:n, j].copy(),
+            full["dq"][:n, j].copy(),
+            full["qd"][:n, j].copy(),
+            full["tau"][:n, j].copy(),
+            full["tau_dist"][:n, j].copy(),
+            int(seeds[i]),
+            plants[i],
+            float(returns[i]),
+            bool(diverged[i]),
             None if states is None else states[:n, j].copy(),
-        )  # fmt: skip
+        )
     return _Block(e_rows, tau_rows, length, returns, diverged, kept)
 
 
@@ -282,10 +289,15 @@ def evaluate(
         ValueError: For an unknown ``trajectories`` value or bad metric options.
     """
     return evaluate_many(
-        policy, [scenario.with_overrides(episodes=episodes, seed=seed, dt=dt)],
-        metric_options=metric_options, trajectories=trajectories, sink=sink,
-        max_block=max_block, on_progress=on_progress, record_state=record_state,
-    )[0]  # fmt: skip
+        policy,
+        [scenario.with_overrides(episodes=episodes, seed=seed, dt=dt)],
+        metric_options=metric_options,
+        trajectories=trajectories,
+        sink=sink,
+        max_block=max_block,
+        on_progress=on_progress,
+        record_state=record_state,
+    )[0]
 
 
 def group_key(scenario: Scenario) -> tuple[Any, ...] | None:
@@ -332,11 +344,17 @@ def evaluate_many(
         for index, result in zip(
             members,
             _evaluate_group(
-                policy, [scenarios[i] for i in members], options, trajectories, sink, max_block,
-                on_progress, record_state,
+                policy,
+                [scenarios[i] for i in members],
+                options,
+                trajectories,
+                sink,
+                max_block,
+                on_progress,
+                record_state,
             ),
             strict=True,
-        ):  # fmt: skip
+        ):
             results[index] = result
     return [r for r in results if r is not None]
 
@@ -370,9 +388,11 @@ def _evaluate_group(
             if len(chunk) < venv.num_envs:
                 venv.close()
                 venv = TwoLinkArmVectorEnv(
-                    len(chunk), max_episode_steps=None, autoreset_mode="Disabled",
+                    len(chunk),
+                    max_episode_steps=None,
+                    autoreset_mode="Disabled",
                     **first.env_kwargs(),
-                )  # fmt: skip
+                )
                 built, _ = _build_policy(policy, venv, first)
             seeds = [scenarios[s].seed + i for s, i in chunk]
             keep = [k for k, (s, i) in enumerate(chunk) if i in _kept(mode, scenarios[s].episodes)]
@@ -420,9 +440,17 @@ class _Collector:
 
     def result(self, name: str, limit: tuple[float, float], options: dict) -> EvalResult:
         return EvalResult(
-            name, self.scenario, self.seeds, self.steps, self.returns, self.diverged,
-            self.metrics, limit, dict(options), dict(sorted(self.trajectories.items())),
-        )  # fmt: skip
+            name,
+            self.scenario,
+            self.seeds,
+            self.steps,
+            self.returns,
+            self.diverged,
+            self.metrics,
+            limit,
+            dict(options),
+            dict(sorted(self.trajectories.items())),
+        )
 
 
 # --------------------------------------------------------------------------- episode blocks
@@ -479,9 +507,12 @@ def evaluate_blocks(
         by_mode.setdefault(_block_mode(trajectories, lo, hi), []).append(index)
     for mode, members in by_mode.items():
         results = evaluate_many(
-            policy, [episode_block(*blocks[i]) for i in members], metric_options=metric_options,
-            trajectories=mode, max_block=max_block,
-        )  # fmt: skip
+            policy,
+            [episode_block(*blocks[i]) for i in members],
+            metric_options=metric_options,
+            trajectories=mode,
+            max_block=max_block,
+        )
         for i, result in zip(members, results, strict=True):
             _, lo, _ = blocks[i]
             kept = {

@@ -49,8 +49,14 @@ def plot_overlay(
     # fixed margins (no constrained layout: it measures every tick label, seconds per figure)
     fig = Figure(figsize=(12.5, 2.6 * len(panels) + 0.8))
     axes = fig.subplots(len(panels), 2, sharex=True, squeeze=False)
-    fig.subplots_adjust(left=0.07, right=0.83, bottom=0.9 / fig.get_figheight(),
-                        top=1 - 0.75 / fig.get_figheight(), wspace=0.22, hspace=0.12)  # fmt: skip
+    fig.subplots_adjust(
+        left=0.07,
+        right=0.83,
+        bottom=0.9 / fig.get_figheight(),
+        top=1 - 0.75 / fig.get_figheight(),
+        wspace=0.22,
+        hspace=0.12,
+    )
     trajs = [r.trajectory(episode) for r in results]
     # smoother torques on top: a chattering law would otherwise hide every other line
     variation = [float(np.sum(np.abs(np.diff(tr.tau, axis=0)))) for tr in trajs]
@@ -95,9 +101,14 @@ def plot_overlay(
     legend = sorted(
         zip(labels, handles, strict=True), key=lambda x: position.get(x[0], len(position))
     )
-    fig.legend([h for _, h in legend], [lab for lab, _ in legend], loc="upper left",
-               bbox_to_anchor=(0.84, 1 - 0.75 / fig.get_figheight()), fontsize="small",
-               frameon=False)  # fmt: skip
+    fig.legend(
+        [h for _, h in legend],
+        [lab for lab, _ in legend],
+        loc="upper left",
+        bbox_to_anchor=(0.84, 1 - 0.75 / fig.get_figheight()),
+        fontsize="small",
+        frameon=False,
+    )
     fig.suptitle(title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

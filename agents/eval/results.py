@@ -212,8 +212,10 @@ def merge_results(parts: Sequence[EvalResult], scenario: Scenario) -> EvalResult
     first = parts[0]
     for p in parts[1:]:
         if (p.policy, p.max_torque, p.metric_options) != (
-            first.policy, first.max_torque, first.metric_options,
-        ):  # fmt: skip
+            first.policy,
+            first.max_torque,
+            first.metric_options,
+        ):
             raise ValueError(
                 "parts must come from one policy with one torque limit and the same metric "
                 f"options; got {first.policy!r} and {p.policy!r}"
@@ -222,13 +224,17 @@ def merge_results(parts: Sequence[EvalResult], scenario: Scenario) -> EvalResult
     for p in parts:
         trajectories.update(p.trajectories)
     return EvalResult(
-        first.policy, scenario, seeds,
+        first.policy,
+        scenario,
+        seeds,
         np.concatenate([p.steps for p in parts]),
         np.concatenate([p.returns for p in parts]),
         np.concatenate([p.diverged for p in parts]),
         {name: np.concatenate([p.metrics[name] for p in parts]) for name in first.metrics},
-        first.max_torque, dict(first.metric_options), dict(sorted(trajectories.items())),
-    )  # fmt: skip
+        first.max_torque,
+        dict(first.metric_options),
+        dict(sorted(trajectories.items())),
+    )
 
 
 Results = dict[tuple[str, str], EvalResult]

@@ -176,8 +176,14 @@ def bootstrap(
     if x.size == 1 or np.all(data == data[0]):
         return Estimate(value, value, value)
     res = scipy_bootstrap(
-        (data,), func, n_resamples=resamples, confidence_level=confidence, method="percentile",
-        vectorized=True, batch=BOOTSTRAP_BATCH, rng=np.random.default_rng(seed),
-    )  # fmt: skip
+        (data,),
+        func,
+        n_resamples=resamples,
+        confidence_level=confidence,
+        method="percentile",
+        vectorized=True,
+        batch=BOOTSTRAP_BATCH,
+        rng=np.random.default_rng(seed),
+    )
     ci = res.confidence_interval
     return Estimate(value, back(float(ci.low)), back(float(ci.high)))

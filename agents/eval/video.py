@@ -245,9 +245,13 @@ class _Clip:
             left, tr = i * width, panel.trajectory
             k = max(0, int(np.searchsorted(tr.t, t + 1e-9, side="right")) - 1)
             rgb = self._renderer.draw(
-                q=tr.q[k], qd=tr.qd[k], tau=tr.tau[k], max_torque=spec.torque_scale,
-                params=tr.params, t=float(tr.t[k]),
-            )  # fmt: skip
+                q=tr.q[k],
+                qd=tr.qd[k],
+                tau=tr.tau[k],
+                max_torque=spec.torque_scale,
+                params=tr.params,
+                t=float(tr.t[k]),
+            )
             arm = self._image.fromarray(rgb).resize((width, width), self._image.Resampling.LANCZOS)
             image.paste(arm, (left, self._title_h + self._label_h))
             label, colour = _fit(draw, panel.name, self._label_font, width - 2 * pad), _TEXT
@@ -436,10 +440,15 @@ def write_video(
         stem.parent.mkdir(parents=True, exist_ok=True)
         if ffmpeg is not None:
             mp4 = ffmpeg.write_frames(
-                str(partial["mp4"]), clip.size, fps=spec.fps, codec="libx264",
-                quality=MP4_QUALITY, pix_fmt_out="yuv420p", macro_block_size=MACRO_BLOCK,
+                str(partial["mp4"]),
+                clip.size,
+                fps=spec.fps,
+                codec="libx264",
+                quality=MP4_QUALITY,
+                pix_fmt_out="yuv420p",
+                macro_block_size=MACRO_BLOCK,
                 output_params=["-movflags", "+faststart", "-f", "mp4"],
-            )  # fmt: skip
+            )
             mp4.send(None)  # starts ffmpeg
         to_gif = _PaletteMap(clip.palette(), image_module) if "gif" in formats else None
         gif_frames = []
@@ -453,9 +462,13 @@ def write_video(
             mp4.close()  # waits for ffmpeg to finish the file
         if to_gif is not None:
             gif_frames[0].save(
-                partial["gif"], format="GIF", save_all=True, append_images=gif_frames[1:],
-                duration=round(1000 / spec.fps), loop=0,
-            )  # fmt: skip
+                partial["gif"],
+                format="GIF",
+                save_all=True,
+                append_images=gif_frames[1:],
+                duration=round(1000 / spec.fps),
+                loop=0,
+            )
         for fmt in formats:
             os.replace(partial[fmt], paths[fmt])
     finally:

@@ -494,9 +494,13 @@ class Minibatch:
         d_obs = policy.observation_space.shape[0]  # type: ignore[index]
         k = d_obs + policy.action_space.shape[0]  # type: ignore[index]
         return cls(
-            rows[:, :d_obs], rows[:, d_obs:k], rows[:, k], rows[:, k + 1], rows[:, k + 2],
+            rows[:, :d_obs],
+            rows[:, d_obs:k],
+            rows[:, k],
+            rows[:, k + 1],
+            rows[:, k + 2],
             rows[:, k + 3],
-        )  # fmt: skip
+        )
 
 
 class GradientBuffer:

@@ -115,9 +115,15 @@ def train_or_resume(
             folder, timesteps=timesteps, backend=vec_env, log=log, command=command
         )
     return training.train(
-        Path(out) / CONFIG_FILE, folder, timesteps=timesteps, seed=seed, force=True,
-        backend=vec_env, log=log, command=command,
-    )  # fmt: skip
+        Path(out) / CONFIG_FILE,
+        folder,
+        timesteps=timesteps,
+        seed=seed,
+        force=True,
+        backend=vec_env,
+        log=log,
+        command=command,
+    )
 
 
 # --------------------------------------------------------------------------- many seeds

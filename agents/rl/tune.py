@@ -84,12 +84,14 @@ def run_trial(
         raise ConfigError("eval.freq is 0: a trial needs periodic evaluations to report")
 
     def report(entry: dict[str, Any]) -> None:
-        tune.report({
-            METRIC: entry["success_rate"],
-            "num_timesteps": entry["num_timesteps"],
-            "mean_tail_error": entry["mean_tail_error"],
-            "mean_return": entry["mean_return"],
-        })  # fmt: skip
+        tune.report(
+            {
+                METRIC: entry["success_rate"],
+                "num_timesteps": entry["num_timesteps"],
+                "mean_tail_error": entry["mean_tail_error"],
+                "mean_return": entry["mean_return"],
+            }
+        )
 
     run_dir = Path(tune.get_context().get_trial_dir()) / "run"
     training.train(experiment, run_dir, seed=seed, on_evaluation=report, log=lambda _m: None)
@@ -255,18 +257,24 @@ def tune_ppo(
     with aio.OutputDir(out, force) as folder, ray_session(address):
         trainable = tune.with_resources(
             tune.with_parameters(
-                run_trial, base=base_data, space=space, timesteps=timesteps, n_envs=n_envs,
+                run_trial,
+                base=base_data,
+                space=space,
+                timesteps=timesteps,
+                n_envs=n_envs,
                 seed=seed,
             ),
             {"cpu": 1},
-        )  # fmt: skip
+        )
         searcher = OptunaSearch(
             metric=METRIC, mode="max", seed=seed, points_to_evaluate=space.initial_points() or None
         )
         scheduler = ASHAScheduler(
-            time_attr="num_timesteps", max_t=budget, grace_period=max(1, base.eval.freq),
+            time_attr="num_timesteps",
+            max_t=budget,
+            grace_period=max(1, base.eval.freq),
             reduction_factor=2,
-        )  # fmt: skip
+        )
         tuner = tune.Tuner(
             trainable,
             param_space=space.param_space(),
@@ -304,20 +312,28 @@ def tune_ppo(
         card = aio.run_card(
             "tune",
             settings={
-                "space": str(space_path), "config": None if config is None else str(config),
-                "trials": trials, "timesteps_per_trial": budget, "n_envs": n_envs,
-                "seed": seed, "address": address, "searcher": "optuna tpe",
-                "scheduler": "asha", "metric": METRIC,
+                "space": str(space_path),
+                "config": None if config is None else str(config),
+                "trials": trials,
+                "timesteps_per_trial": budget,
+                "n_envs": n_envs,
+                "seed": seed,
+                "address": address,
+                "searcher": "optuna tpe",
+                "scheduler": "asha",
+                "metric": METRIC,
             },
             command_line=list(sys.argv if command is None else command),
             wall_time_s=round(_now() - started, 3),
             best=best.trial,
             failed=[r.trial for r in rows if r.status == "error"],
-        )  # fmt: skip
+        )
         aio.atomic_write_json(folder / aio.RUN_CARD, card)
     failed = sum(r.status == "error" for r in rows)
-    log(f"{len(rows)} trials ({failed} failed); best: trial {best.trial}, success "
-        f"{best.best_success:.3g}; wrote {Path(out) / BEST_CONFIG}")  # fmt: skip
+    log(
+        f"{len(rows)} trials ({failed} failed); best: trial {best.trial}, success "
+        f"{best.best_success:.3g}; wrote {Path(out) / BEST_CONFIG}"
+    )
     return Path(out), rows
 
 

@@ -49,8 +49,9 @@ def read_zoo_yaml(path: str | Path) -> Any:
         pairs = loader.construct_sequence(node.value[0], deep=True)
         return {key: value for key, value in pairs}
 
-    ZooLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict",
-                              ordered_dict)  # fmt: skip
+    ZooLoader.add_constructor(
+        "tag:yaml.org,2002:python/object/apply:collections.OrderedDict", ordered_dict
+    )
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"rl-zoo3 file not found: {str(path)!r}")
@@ -73,8 +74,11 @@ def wrapper_sections(value: Any, where: str) -> tuple[Any, Any]:
     entries = value if isinstance(value, list) else [value]
     found: list[Mapping[str, Any]] = []
     for entry in entries:
-        name, kwargs = (next(iter(entry.items())) if isinstance(entry, Mapping) and len(entry) == 1
-                        else (entry, {}))  # fmt: skip
+        name, kwargs = (
+            next(iter(entry.items()))
+            if isinstance(entry, Mapping) and len(entry) == 1
+            else (entry, {})
+        )
         if name != WRAPPER_NAME:
             raise ValueError(
                 f"{where}: env_wrapper {name!r} is not {WRAPPER_NAME}; a PPO agent of this "

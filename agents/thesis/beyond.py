@@ -146,18 +146,23 @@ class Ratio:
             ok = [abs(r - 1.0) <= IAE_TOLERANCE for r in ratio]
             better = all(r < 1.0 for r in ratio)
             verdict = (
-                "holds" if all(ok)
+                "holds"
+                if all(ok)
                 else f"does not hold: {a} is {100 * (1 - max(ratio)):.0f}-"
-                f"{100 * (1 - min(ratio)):.0f} % lower (better)" if better
+                f"{100 * (1 - min(ratio)):.0f} % lower (better)"
+                if better
                 else "does not hold"
-            )  # fmt: skip
+            )
             criterion = f"|{metric} {a} / {metric} {ref} - 1| <= {IAE_TOLERANCE:.0%} per joint"
         else:
             ok = [r <= TV_FACTOR for r in ratio]
             verdict = (
-                "holds" if all(ok) else f"holds only on joint {ok.index(True) + 1}" if any(ok)
+                "holds"
+                if all(ok)
+                else f"holds only on joint {ok.index(True) + 1}"
+                if any(ok)
                 else "does not hold"
-            )  # fmt: skip
+            )
             criterion = f"{metric} {a} <= {TV_FACTOR:g} x {ref}'s, per joint"
         numbers = f"{a} {_pair(ra)}, {ref} {_pair(rr)}, ratio {_pair(ratio)}"
         return [self.target, numbers, criterion, verdict]
@@ -182,9 +187,12 @@ class SmallerTailError:
             f"tail error (rad): {self.policy} {_pair(tails[0])}, {self.reference} "
             f"{_pair(tails[1])}",
             f"largest |e| over the last 10 % lower for {self.policy}, per joint",
-            "holds" if all(better) else f"holds only on joint {better.index(True) + 1}"
-            if any(better) else "does not hold",
-        ]  # fmt: skip
+            "holds"
+            if all(better)
+            else f"holds only on joint {better.index(True) + 1}"
+            if any(better)
+            else "does not hold",
+        ]
 
 
 BEYOND_CLAIMS: Final[
@@ -268,14 +276,18 @@ def write_section(b: Beyond, figures: Path) -> tuple[str, list[list[str]]]:
     plot_estimates(b.heavy_adaptive, figures / "beyond_adaptive_estimates.png")
     nominal = [b.results[(p, "thesis-nominal")] for p in ("smc", "smc-bl", "smc-st")]
     plot_overlay(
-        nominal, figures / "beyond_smc_st_torque.png", panels=("torque",), t_max=3.0,
+        nominal,
+        figures / "beyond_smc_st_torque.png",
+        panels=("torque",),
+        t_max=3.0,
         title="thesis-nominal, first 3 s: torque of sign SMC, boundary layer and super-twisting",
-    )  # fmt: skip
+    )
     heavy = {k: r for k, r in b.results.items() if k[1] == "thesis-heavy"}
     plot_overlay(
-        list(heavy.values()), figures / "beyond_heavy.png",
+        list(heavy.values()),
+        figures / "beyond_heavy.png",
         title="thesis-heavy (plant 10 kg, models 1 kg): every controller",
-    )  # fmt: skip
+    )
     h, jrows = per_joint_table(
         b.results, ("iae", "tail_error", "settling_time_rel", "peak_torque", "torque_variation")
     )
