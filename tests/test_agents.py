@@ -115,23 +115,22 @@ def test_features_zoom_on_the_error():
 
 # ----------------------------------------------------------------------------- training
 
-TINY = {
-    "TwoLinkArm-v0": {
-        "n_envs": 4,
-        "n_timesteps": 1024,
-        "scenario": "random-targets",
-        "env_kwargs": {"divergence_penalty": 1000.0},
-        "features": {"error_scales": [0.1], "velocity_scales": [1.0]},
-        "shaping": {"precision_weight": 0.5, "precision_scale": 0.05},
-        "eval": {"freq": 512, "episodes": 2, "seed": 123, "scenario": "random-targets"},
-        "checkpoint_freq": 512,
-        "policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0},
-        "learning_rate": {"kind": "linear", "start": 3.0e-4},
-        "n_steps": 64,
-        "batch_size": 64,
-        "n_epochs": 2,
-    }
-}
+
+@pytest.fixture(scope="session")
+def tiny_config(tiny_ppo):
+    """The shared tiny config with 4 arms, 1024 steps, features, shaping and a schedule."""
+    return tiny_ppo(
+        n_envs=4,
+        n_timesteps=1024,
+        env_kwargs={"divergence_penalty": 1000.0},
+        features={"error_scales": [0.1], "velocity_scales": [1.0]},
+        shaping={"precision_weight": 0.5, "precision_scale": 0.05},
+        eval={"freq": 512},
+        checkpoint_freq=512,
+        policy_kwargs={"log_std_init": -1.0},
+        learning_rate={"kind": "linear", "start": 3.0e-4},
+        n_epochs=2,
+    )
 
 
 def _quiet(_msg: str) -> None:
@@ -139,9 +138,9 @@ def _quiet(_msg: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
+def tiny_run(tmp_path_factory, tiny_config):
     out = tmp_path_factory.mktemp("runs") / "tiny"
-    config = cfg.config_from_dict(TINY, "tiny")
+    config = cfg.config_from_dict(tiny_config, "tiny")
     tr.train(config, out, seed=7, log=_quiet, command=["test"])
     return out
 
@@ -209,8 +208,8 @@ def test_training_evaluation_is_the_engines_evaluation(tiny_run):
     assert last["mean_tail_error"] == float(np.mean(np.max(result.metrics["tail_error"], axis=1)))
 
 
-def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path):
-    config = cfg.config_from_dict(TINY, "tiny")
+def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path, tiny_config):
+    config = cfg.config_from_dict(tiny_config, "tiny")
     with pytest.raises(OutputExistsError, match="--force"):
         tr.train(config, tiny_run, seed=7, log=_quiet)
     other = tmp_path / "notours"
@@ -222,8 +221,8 @@ def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path):
 
 
 @pytest.mark.slow
-def test_interrupt_saves_a_checkpoint_and_resume_continues(tmp_path):
-    config = cfg.config_from_dict(TINY, "tiny")
+def test_interrupt_saves_a_checkpoint_and_resume_continues(tmp_path, tiny_config):
+    config = cfg.config_from_dict(tiny_config, "tiny")
     out = tmp_path / "run"
 
     def interrupt_at_first_eval(msg: str) -> None:
@@ -368,13 +367,13 @@ def test_shipped_agent_reaches_random_targets():
 
 
 @pytest.mark.slow
-def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
+def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path, tiny_config):
     import signal
     import time
 
     import yaml
 
-    long = {"TwoLinkArm-v0": {**TINY["TwoLinkArm-v0"], "n_timesteps": 10_000_000}}
+    long = {"TwoLinkArm-v0": {**tiny_config["TwoLinkArm-v0"], "n_timesteps": 10_000_000}}
     conf = tmp_path / "long.yaml"
     conf.write_text(yaml.safe_dump(long))
     out = tmp_path / "run"
@@ -401,10 +400,10 @@ def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
 
 
 @pytest.mark.parametrize("backend", ["native", "dummy"])
-def test_training_wrapper_shapes_reward_features_and_actions(backend):
+def test_training_wrapper_shapes_reward_features_and_actions(backend, tiny_config):
     from stable_baselines3.common.vec_env import VecMonitor
 
-    env_config = resolve(cfg.config_from_dict(TINY)).env_config
+    env_config = resolve(cfg.config_from_dict(tiny_config)).env_config
     features = cfg.FeatureConfig(error_scales=(0.1,), velocity_scales=())
     shaping = cfg.ShapingConfig(
         precision_weight=0.7, precision_scale=0.05, action_scale=0.5, action_rate_weight=2.0
@@ -538,7 +537,7 @@ def test_interrupts_held_do_nothing_outside_the_main_thread():
     assert errors == []
 
 
-def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeypatch):
+def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeypatch, tiny_config):
     """An interrupt in the middle of a checkpoint write (inside torch's zip writer it comes out
     as a corrupt-stream error) waits for the folder to be complete."""
     import signal
@@ -546,7 +545,7 @@ def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeyp
     from agents.policy.agent_file import agent_file
     from agents.rl.lean_ppo import LeanPPO
 
-    experiment = resolve(cfg.config_from_dict(TINY, "tiny"))
+    experiment = resolve(cfg.config_from_dict(tiny_config, "tiny"))
     config, env_config = experiment.config, experiment.env_config
     venv, _ = envs.make_training_venv(experiment, 0, "native")
     meta = agent_file(

@@ -40,8 +40,11 @@ def assert_same_result(a, b):
         u = b.trajectories[i]
         assert t.table(i).tobytes() == u.table(i).tobytes()
         assert (t.seed, t.params, t.episode_return, t.diverged) == (
-            u.seed, u.params, u.episode_return, u.diverged,
-        )  # fmt: skip
+            u.seed,
+            u.params,
+            u.episode_return,
+            u.diverged,
+        )
 
 
 @pytest.mark.parametrize("mode", ["first", "all", "none"])
@@ -182,8 +185,19 @@ def test_local_backend_never_imports_ray(tmp_path):
 
 
 def test_ray_options_need_the_ray_backend(tmp_path, capsys):
-    code = cli.main(["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--out",
-                     str(tmp_path / "ev"), "--shard-episodes", "3"])  # fmt: skip
+    code = cli.main(
+        [
+            "evaluate",
+            "--policy",
+            "pid",
+            "--scenario",
+            "thesis-nominal",
+            "--out",
+            str(tmp_path / "ev"),
+            "--shard-episodes",
+            "3",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert "--shard-episodes needs --backend ray" in err
@@ -205,8 +219,22 @@ def test_the_old_backend_spelling_names_vec_env(old, command, capsys):
 def test_missing_ray_is_a_one_line_usage_error(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now fails as if not installed
     out = tmp_path / "sw"
-    code = cli.main(["sweep", "--policies", "pid", "--mass-scales", "1", "--amplitudes", "0",
-                     "--backend", "ray", "--out", str(out), "--no-progress"])  # fmt: skip
+    code = cli.main(
+        [
+            "sweep",
+            "--policies",
+            "pid",
+            "--mass-scales",
+            "1",
+            "--amplitudes",
+            "0",
+            "--backend",
+            "ray",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert 'pip install "two-link-arm[ray]"' in err
@@ -229,22 +257,32 @@ def test_parse_seeds():
 
     assert parse_seeds(["0-4"]) == [0, 1, 2, 3, 4]
     assert parse_seeds(["3", "1", "7-8"]) == [3, 1, 7, 8]
-    for bad, match in [(["4-2"], "backwards"), (["x"], "expected"), (["1", "0-2"], "more than"),
-                       ([], "at least one")]:  # fmt: skip
+    for bad, match in [
+        (["4-2"], "backwards"),
+        (["x"], "expected"),
+        (["1", "0-2"], "more than"),
+        ([], "at least one"),
+    ]:
         with pytest.raises(ValueError, match=match):
             parse_seeds(bad)
 
 
 def _card(seed, successes, ttc):
-    evaluations = [{"num_timesteps": 100 * (i + 1), "success_rate": s, "wall_time_s": 1.0 * i}
-                   for i, s in enumerate(successes)]  # fmt: skip
+    evaluations = [
+        {"num_timesteps": 100 * (i + 1), "success_rate": s, "wall_time_s": 1.0 * i}
+        for i, s in enumerate(successes)
+    ]
     best = max(evaluations, key=lambda e: e["success_rate"])
     return {
-        "seed": seed, "status": "finished", "num_timesteps": 100 * len(successes),
-        "wall_time_s": 9.0, "evaluations": evaluations, "best": best,
+        "seed": seed,
+        "status": "finished",
+        "num_timesteps": 100 * len(successes),
+        "wall_time_s": 9.0,
+        "evaluations": evaluations,
+        "best": best,
         "time_to_competence": None if ttc is None else {"num_timesteps": ttc, "wall_time_s": 2.0},
         "settings": {"TwoLinkArm-v0": {"eval": {"success_threshold": 0.9}}},
-    }  # fmt: skip
+    }
 
 
 def test_summary_of_a_folder_of_seed_runs(tmp_path, capsys):
@@ -276,23 +314,13 @@ def test_summary_of_a_folder_without_seed_runs(tmp_path, capsys):
     assert "no seed_K/" in capsys.readouterr().err
 
 
-TINY_PPO = {
-    "TwoLinkArm-v0": {
-        "n_envs": 2, "n_timesteps": 256, "scenario": "random-targets",
-        "eval": {"freq": 128, "episodes": 2, "seed": 123, "scenario": "random-targets"},
-        "checkpoint_freq": 128, "policy_kwargs": {"net_arch": [16, 16]},
-        "n_steps": 64, "batch_size": 64, "n_epochs": 1,
-    }
-}  # fmt: skip
-
-
 @pytest.mark.slow
-def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path):
+def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path, tiny_ppo):
     from agents.rl import multiseed
     from agents.rl.config import config_from_dict
     from agents.rl.training import TrainingInterrupted
 
-    config = config_from_dict(TINY_PPO, "tiny")
+    config = config_from_dict(tiny_ppo(), "tiny")
     out = tmp_path / "seeds"
 
     def interrupt_seed_1(msg):

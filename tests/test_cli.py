@@ -15,27 +15,6 @@ from two_link_env.scenarios import get_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """\
-name: tiny
-description: short random episodes for tests
-env:
-  task: {kind: random, low: -1.0, high: 1.0}
-  randomization: {m2: {uniform_scale: [0.5, 1.5]}}
-  disturbance:
-    - {kind: sinusoid, amplitude: 1.0, frequency: 2.0, phase: {uniform_absolute: [0.0, 6.0]}}
-  observation_noise: [0.001, 0.01]
-duration: 0.3
-episodes: 2
-seed: 11
-"""
-
-
-@pytest.fixture
-def tiny(tmp_path):
-    path = tmp_path / "tiny.yaml"
-    path.write_text(TINY)
-    return str(path)
-
 
 def read_csv(path):
     with open(path, newline="") as fh:
@@ -44,8 +23,22 @@ def read_csv(path):
 
 def test_evaluate_writes_everything(tmp_path, tiny, capsys):
     out = tmp_path / "ev"
-    code = cli.main(["evaluate", "--policy", "pid", "--scenario", tiny, "--episodes", "3",
-                     "--seed", "5", "--out", str(out), "--no-progress"])  # fmt: skip
+    code = cli.main(
+        [
+            "evaluate",
+            "--policy",
+            "pid",
+            "--scenario",
+            tiny,
+            "--episodes",
+            "3",
+            "--seed",
+            "5",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     assert "pid" in capsys.readouterr().out
     rows = read_csv(out / "metrics.csv")
@@ -65,8 +58,20 @@ def test_evaluate_writes_everything(tmp_path, tiny, capsys):
         table = pq.read_table(files[0])
         header, values = table.column_names, np.column_stack([c.to_numpy() for c in table.columns])
     assert header == list(TRAJECTORY_COLUMNS)
-    assert header == ["episode", "t", "q1", "q2", "dq1", "dq2", "qd1", "qd2", "tau1", "tau2",
-                      "tau_dist1", "tau_dist2"]  # fmt: skip
+    assert header == [
+        "episode",
+        "t",
+        "q1",
+        "q2",
+        "dq1",
+        "dq2",
+        "qd1",
+        "qd2",
+        "tau1",
+        "tau2",
+        "tau_dist1",
+        "tau_dist2",
+    ]
     assert values.shape == (3 * 30, 12)  # every episode (the first 10 are written by default)
     np.testing.assert_array_equal(values[:, 0], np.repeat([0, 1, 2], 30))
     np.testing.assert_allclose(values[:30, 1], np.arange(30) * 0.01)
@@ -112,9 +117,24 @@ def test_compare_gives_every_policy_the_same_episodes(tiny):
 @pytest.mark.slow
 def test_compare_cli(tmp_path, tiny, capsys):
     out = tmp_path / "cmp"
-    code = cli.main(["compare", "--policies", "pid", "smc", "--scenarios", tiny,
-                     "thesis-nominal", "--episodes", "1", "--dt", "0.05", "--out", str(out),
-                     "--no-progress"])  # fmt: skip
+    code = cli.main(
+        [
+            "compare",
+            "--policies",
+            "pid",
+            "smc",
+            "--scenarios",
+            tiny,
+            "thesis-nominal",
+            "--episodes",
+            "1",
+            "--dt",
+            "0.05",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     assert "thesis-nominal" in printed
@@ -140,8 +160,20 @@ def test_compare_cli(tmp_path, tiny, capsys):
     assert code == 2
     assert "--force" in capsys.readouterr().err
     assert (out / "metrics.csv").read_bytes() == before
-    code = cli.main(["compare", "--policies", "pid", "--scenarios", tiny, "--out", str(out),
-                     "--force", "--no-figures", "-q"])  # fmt: skip
+    code = cli.main(
+        [
+            "compare",
+            "--policies",
+            "pid",
+            "--scenarios",
+            tiny,
+            "--out",
+            str(out),
+            "--force",
+            "--no-figures",
+            "-q",
+        ]
+    )
     assert code == 0
     assert not (out / "figures").exists()  # replaced, not merged
     assert len(read_csv(out / "metrics.csv")) == 1 + 2 * 2
@@ -150,10 +182,31 @@ def test_compare_cli(tmp_path, tiny, capsys):
 @pytest.mark.slow
 def test_sweep_cli(tmp_path, tiny):
     out = tmp_path / "sw"
-    code = cli.main(["sweep", "--policies", "pid", "smc-bl", "--scenario", tiny,
-                     "--mass-scales", "1", "3", "--amplitudes", "0", "4", "--episodes", "1",
-                     "--metrics", "iae", "peak_torque", "--out", str(out), "--no-progress",
-                     "-q"])  # fmt: skip
+    code = cli.main(
+        [
+            "sweep",
+            "--policies",
+            "pid",
+            "smc-bl",
+            "--scenario",
+            tiny,
+            "--mass-scales",
+            "1",
+            "3",
+            "--amplitudes",
+            "0",
+            "4",
+            "--episodes",
+            "1",
+            "--metrics",
+            "iae",
+            "peak_torque",
+            "--out",
+            str(out),
+            "--no-progress",
+            "-q",
+        ]
+    )
     assert code == 0
     rows = read_csv(out / "sweep.csv")
     assert rows[0][:3] == ["policy", "mass_scale", "amplitude"]
@@ -208,8 +261,9 @@ def exit_code(argv):
 def test_bad_yaml_and_foreign_folder(tmp_path, capsys):
     bad = tmp_path / "bad.yaml"
     bad.write_text("name: x\nenv: {max_torq: 3}\n")
-    code = cli.main(["evaluate", "--policy", "pid", "--scenario", str(bad), "--out",
-                     str(tmp_path / "o")])  # fmt: skip
+    code = cli.main(
+        ["evaluate", "--policy", "pid", "--scenario", str(bad), "--out", str(tmp_path / "o")]
+    )
     err = capsys.readouterr().err
     assert code == 2
     assert str(bad) in err
@@ -217,8 +271,18 @@ def test_bad_yaml_and_foreign_folder(tmp_path, capsys):
     foreign = tmp_path / "mine"
     foreign.mkdir()
     (foreign / "notes.txt").write_text("keep me")
-    code = cli.main(["evaluate", "--policy", "pid", "--scenario", "thesis-nominal",
-                     "--out", str(foreign), "--force"])  # fmt: skip
+    code = cli.main(
+        [
+            "evaluate",
+            "--policy",
+            "pid",
+            "--scenario",
+            "thesis-nominal",
+            "--out",
+            str(foreign),
+            "--force",
+        ]
+    )
     assert code == 2
     assert "run_card.json" in capsys.readouterr().err
     assert (foreign / "notes.txt").read_text() == "keep me"
@@ -246,9 +310,13 @@ def test_interrupted_run_leaves_nothing(tmp_path, tiny, monkeypatch, capsys):
 def run_module(*args):
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return subprocess.run(
-        [sys.executable, "-m", "agents.cli", *args], cwd=ROOT, capture_output=True, text=True,
-        env=env, timeout=300,
-    )  # fmt: skip
+        [sys.executable, "-m", "agents.cli", *args],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
 
 
 @pytest.mark.slow
@@ -330,16 +398,49 @@ def test_train_subcommand_is_registered_when_present():
 def test_ppo_path_policy_end_to_end(tmp_path, tiny):
     pytest.importorskip("stable_baselines3")
     run = tmp_path / "ppo"
-    done = run_module("train", "--timesteps", "256", "--n-envs", "2", "--seed", "1", "--out",
-                      str(run), "--no-progress", "-q")  # fmt: skip
+    done = run_module(
+        "train",
+        "--timesteps",
+        "256",
+        "--n-envs",
+        "2",
+        "--seed",
+        "1",
+        "--out",
+        str(run),
+        "--no-progress",
+        "-q",
+    )
     assert done.returncode == 0, done.stderr
     out = tmp_path / "ev"
-    code = cli.main(["evaluate", "--policy", f"ppo:{run}", "--scenario", "thesis-nominal",
-                     "--out", str(out), "-q"])  # fmt: skip
+    code = cli.main(
+        [
+            "evaluate",
+            "--policy",
+            f"ppo:{run}",
+            "--scenario",
+            "thesis-nominal",
+            "--out",
+            str(out),
+            "-q",
+        ]
+    )
     assert code == 0
     # an agent acts at the control period it was trained at: another --dt is refused
-    refused = cli.main(["evaluate", "--policy", f"ppo:{run}", "--scenario", "thesis-nominal",
-                        "--dt", "0.05", "--out", str(tmp_path / "ev2"), "-q"])  # fmt: skip
+    refused = cli.main(
+        [
+            "evaluate",
+            "--policy",
+            f"ppo:{run}",
+            "--scenario",
+            "thesis-nominal",
+            "--dt",
+            "0.05",
+            "--out",
+            str(tmp_path / "ev2"),
+            "-q",
+        ]
+    )
     assert refused == 2
     card = json.loads((out / "run_card.json").read_text())
     # the agent's own 200 N·m limit, not the thesis scenario's 1e4 N·m
@@ -390,9 +491,23 @@ def test_sweep_ignores_repeated_grid_values(tmp_path: Path) -> None:
     from agents.cli import main
 
     out = tmp_path / "sweep"
-    argv = ["sweep", "--policies", "pid", "--mass-scales", "1", "--amplitudes", "0", "0",
-            "--episodes", "1", "--no-figures", "--no-progress", "-q",
-            "--out", str(out)]  # fmt: skip
+    argv = [
+        "sweep",
+        "--policies",
+        "pid",
+        "--mass-scales",
+        "1",
+        "--amplitudes",
+        "0",
+        "0",
+        "--episodes",
+        "1",
+        "--no-figures",
+        "--no-progress",
+        "-q",
+        "--out",
+        str(out),
+    ]
     assert main(argv) == 0
     assert len((out / "sweep.csv").read_text().strip().splitlines()) == 1 + 2  # one cell, 2 joints
 
@@ -401,8 +516,18 @@ def test_out_may_not_be_the_current_folder(tmp_path: Path, monkeypatch, capsys) 
     from agents.cli import main
 
     monkeypatch.chdir(tmp_path)
-    argv = ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--episodes", "1",
-            "--no-progress", "--out", "."]  # fmt: skip
+    argv = [
+        "evaluate",
+        "--policy",
+        "pid",
+        "--scenario",
+        "thesis-nominal",
+        "--episodes",
+        "1",
+        "--no-progress",
+        "--out",
+        ".",
+    ]
     assert main(argv) == 2
     assert "current folder" in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
@@ -411,12 +536,40 @@ def test_out_may_not_be_the_current_folder(tmp_path: Path, monkeypatch, capsys) 
 @pytest.mark.slow
 def test_compare_video_writes_a_clip_per_scenario(tmp_path, tiny):
     out = tmp_path / "v"
-    code = cli.main(["compare", "--policies", "pid", "smc", "--scenarios", tiny, "--video",
-                     "--video-seconds", "0.1", "--no-figures", "--out", str(out), "-q",
-                     "--no-progress"])  # fmt: skip
+    code = cli.main(
+        [
+            "compare",
+            "--policies",
+            "pid",
+            "smc",
+            "--scenarios",
+            tiny,
+            "--video",
+            "--video-seconds",
+            "0.1",
+            "--no-figures",
+            "--out",
+            str(out),
+            "-q",
+            "--no-progress",
+        ]
+    )
     assert code == 0
     assert sorted(p.name for p in (out / "video").iterdir()) == ["tiny.gif", "tiny.mp4"]
-    refused = cli.main(["compare", "--policies", "pid", "--scenarios", tiny, "--video", "smc",
-                        "--out", str(tmp_path / "w"), "-q", "--no-progress"])  # fmt: skip
+    refused = cli.main(
+        [
+            "compare",
+            "--policies",
+            "pid",
+            "--scenarios",
+            tiny,
+            "--video",
+            "smc",
+            "--out",
+            str(tmp_path / "w"),
+            "-q",
+            "--no-progress",
+        ]
+    )
     assert refused == 2
     assert not (tmp_path / "w").exists()

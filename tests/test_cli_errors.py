@@ -22,15 +22,8 @@ from agents.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """\
-name: tiny
-description: short episodes for tests
-env:
-  task: {kind: random, low: -1.0, high: 1.0}
-duration: 0.05
-episodes: 2
-seed: 3
-"""
+FAST = {"duration": 0.05, "seed": 3}
+"""The shared tiny scenario, shorter: the fuzz runs it many times."""
 
 
 def one_line_usage_error(capsys, argv) -> str:
@@ -43,25 +36,28 @@ def one_line_usage_error(capsys, argv) -> str:
     return err
 
 
-def test_settings_refused_after_parsing_are_one_line(tmp_path, capsys):
-    bad_frequency = tmp_path / "neg.yaml"
-    bad_frequency.write_text(
-        TINY.replace(
-            "env:\n",
-            "env:\n  disturbance: [{kind: sinusoid, amplitude: 1.0, frequency: -2.0}]\n",
-        )
+def test_settings_refused_after_parsing_are_one_line(tmp_path, capsys, scenario_file):
+    bad = {"env": {"disturbance": [{"kind": "sinusoid", "amplitude": 1.0, "frequency": -2.0}]}}
+    bad_frequency = scenario_file(tmp_path / "neg.yaml", **bad)
+    err = one_line_usage_error(
+        capsys,
+        [
+            "evaluate",
+            "--policy",
+            "pid",
+            "--scenario",
+            str(bad_frequency),
+            "--out",
+            str(tmp_path / "a"),
+        ],
     )
-    err = one_line_usage_error(
-        capsys, ["evaluate", "--policy", "pid", "--scenario", str(bad_frequency), "--out",
-                 str(tmp_path / "a")]
-    )  # fmt: skip
     assert "frequency" in err
-    latin = tmp_path / "latin.yaml"
-    latin.write_bytes(TINY.encode() + "# caf\xe9\n".encode("latin-1"))
+    latin = Path(scenario_file(tmp_path / "latin.yaml"))
+    latin.write_bytes(latin.read_bytes() + "# caf\xe9\n".encode("latin-1"))
     err = one_line_usage_error(
-        capsys, ["evaluate", "--policy", "pid", "--scenario", str(latin), "--out",
-                 str(tmp_path / "b")]
-    )  # fmt: skip
+        capsys,
+        ["evaluate", "--policy", "pid", "--scenario", str(latin), "--out", str(tmp_path / "b")],
+    )
     assert "UTF-8" in err
     assert not (tmp_path / "a").exists()
     assert not (tmp_path / "b").exists()
@@ -77,9 +73,17 @@ def test_agent_file_with_an_absurd_action_scale_is_refused(tmp_path, capsys):
     meta["action_scale"] = 1e300
     (agent / "agent.json").write_text(json.dumps(meta))
     err = one_line_usage_error(
-        capsys, ["evaluate", "--policy", f"ppo:{agent}", "--scenario", "thesis-nominal",
-                 "--out", str(tmp_path / "e")]
-    )  # fmt: skip
+        capsys,
+        [
+            "evaluate",
+            "--policy",
+            f"ppo:{agent}",
+            "--scenario",
+            "thesis-nominal",
+            "--out",
+            str(tmp_path / "e"),
+        ],
+    )
     assert "action_scale" in err
 
 
@@ -149,8 +153,19 @@ def test_the_output_lock_cannot_be_taken_twice(tmp_path):
 
 def test_a_second_writer_into_the_same_out_is_refused(tmp_path, capsys, monkeypatch):
     out = tmp_path / "ev"
-    argv = ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--dt", "0.05",
-            "--out", str(out), "--no-progress", "-q"]  # fmt: skip
+    argv = [
+        "evaluate",
+        "--policy",
+        "pid",
+        "--scenario",
+        "thesis-nominal",
+        "--dt",
+        "0.05",
+        "--out",
+        str(out),
+        "--no-progress",
+        "-q",
+    ]
     # another live run holds the lock
     holder = subprocess.Popen(
         [sys.executable, "-c", HOLD_LOCK, str(out)], cwd=ROOT, stdout=subprocess.PIPE, text=True
@@ -213,11 +228,11 @@ NUMBERS = ["0", "-1", "1.5", "abc", "", "nan", "inf", "-inf", "1e999", "1e-300",
 FILES = ["missing.yaml", "dir.yaml", "binary.yaml", "garbage.yaml", "tiny.yaml", "keep.txt"]
 
 
-def _setup(folder: Path) -> None:
+def _setup(folder: Path, scenario_file) -> None:
     (folder / "dir.yaml").mkdir()
     (folder / "binary.yaml").write_bytes(bytes(range(256)))
     (folder / "garbage.yaml").write_text("name: [unclosed\n  - : :\n")
-    (folder / "tiny.yaml").write_text(TINY)
+    scenario_file(folder / "tiny.yaml", **FAST)
     (folder / "keep.txt").write_text("a file the CLI did not write\n")
     (folder / "full").mkdir()
     (folder / "full" / "mine.txt").write_text("not an output\n")
@@ -254,13 +269,17 @@ def argv_strategy(draw):
         argv += ["--mass-scales", pick(["2"], num), "--amplitudes", pick(["1"], num)]
     elif command == "train":
         # never a valid training run: one malformed setting at least
-        argv += draw(st.sampled_from([
-            ["--timesteps", draw(st.sampled_from(["abc", "0", "-5", "1e999", ""]))],
-            ["--n-envs", draw(st.sampled_from(["0", "-1", "x"]))],
-            ["--config", draw(st.sampled_from([f for f in FILES if f != "tiny.yaml"]))],
-            ["--resume", draw(st.sampled_from(["missing", "keep.txt", "full"]))],
-            ["--seed", draw(st.sampled_from(["-1", "x", "1.5", "99999999999"]))],
-        ]))  # fmt: skip
+        argv += draw(
+            st.sampled_from(
+                [
+                    ["--timesteps", draw(st.sampled_from(["abc", "0", "-5", "1e999", ""]))],
+                    ["--n-envs", draw(st.sampled_from(["0", "-1", "x"]))],
+                    ["--config", draw(st.sampled_from([f for f in FILES if f != "tiny.yaml"]))],
+                    ["--resume", draw(st.sampled_from(["missing", "keep.txt", "full"]))],
+                    ["--seed", draw(st.sampled_from(["-1", "x", "1.5", "99999999999"]))],
+                ]
+            )
+        )
     elif command == "reproduce":
         return [*argv, "--out", draw(st.sampled_from(["keep.txt", "full", "keep.txt/sub"]))]
     if command == "list":
@@ -273,14 +292,19 @@ def argv_strategy(draw):
 
 
 @settings(
-    max_examples=60, deadline=None, derandomize=True, database=None,
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)  # fmt: skip
+)
 @pytest.mark.slow
 @given(argv=argv_strategy())
-def test_cli_fuzz_never_crashes_and_never_touches_other_files(tmp_path_factory, argv):
+def test_cli_fuzz_never_crashes_and_never_touches_other_files(
+    tmp_path_factory, scenario_file, argv
+):
     folder = tmp_path_factory.mktemp("fuzz")
-    _setup(folder)
+    _setup(folder, scenario_file)
     before = _snapshot(folder)
     cwd = os.getcwd()
     os.chdir(folder)

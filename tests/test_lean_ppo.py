@@ -304,25 +304,17 @@ def test_the_gradient_buffer_follows_the_parameters():
         assert p.grad.data_ptr() == grads[id(p)].data_ptr()
 
 
-_TRAIN = {
-    "TwoLinkArm-v0": {
-        "n_envs": 4,
-        "n_timesteps": 512,
-        "eval": {"freq": 256, "episodes": 2, "seed": 123},
-        "checkpoint_freq": 256,
-        "policy_kwargs": {"net_arch": [16, 16]},
-        "n_steps": 64,
-        "batch_size": 64,
-        "n_epochs": 2,
-    }
-}
+@pytest.fixture
+def train_config(tiny_ppo):
+    """The shared tiny config with 4 arms, 512 steps and 2 epochs."""
+    return tiny_ppo(n_envs=4, n_timesteps=512, eval={"freq": 256}, checkpoint_freq=256, n_epochs=2)
 
 
-def test_ppo_update_is_a_validated_config_key():
+def test_ppo_update_is_a_validated_config_key(train_config):
     from agents.rl.config import ConfigError, config_from_dict
 
-    assert config_from_dict(_TRAIN).ppo_update == "lean"
-    body = {**_TRAIN["TwoLinkArm-v0"], "ppo_update": "sb3"}
+    assert config_from_dict(train_config).ppo_update == "lean"
+    body = {**train_config["TwoLinkArm-v0"], "ppo_update": "sb3"}
     config = config_from_dict({"TwoLinkArm-v0": body})
     assert config.ppo_update == "sb3"
     assert config_from_dict(config.to_dict()).ppo_update == "sb3"
@@ -337,14 +329,18 @@ def test_ppo_update_is_a_validated_config_key():
 @pytest.mark.parametrize(
     ("update", "policy"), [("lean", "LeanMlpPolicy"), ("sb3", "ActorCriticPolicy")]
 )
-def test_train_runs_the_update_its_config_names_and_resumes_with_it(tmp_path, update, policy):
+def test_train_runs_the_update_its_config_names_and_resumes_with_it(
+    tmp_path, update, policy, train_config
+):
     import json
 
     import agents
     from agents.rl import training
     from agents.rl.config import config_from_dict
 
-    config = config_from_dict({"TwoLinkArm-v0": {**_TRAIN["TwoLinkArm-v0"], "ppo_update": update}})
+    config = config_from_dict(
+        {"TwoLinkArm-v0": {**train_config["TwoLinkArm-v0"], "ppo_update": update}}
+    )
     run = training.train(config, tmp_path / "run", seed=0, log=lambda _: None)
     model = PPO.load(run / "model.zip", device="cpu")
     assert type(model.policy).__name__ == policy

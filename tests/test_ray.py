@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 
 import pytest
+import yaml
 
 ray = pytest.importorskip("ray")
 
@@ -26,21 +27,6 @@ pytestmark = [
     pytest.mark.slow,  # a local Ray instance and its tasks: about a minute
     pytest.mark.filterwarnings("ignore::DeprecationWarning"),
 ]
-
-TINY = """\
-name: tiny
-description: short random episodes
-env:
-  task: {kind: random, low: -1.0, high: 1.0}
-  randomization: {m2: {uniform_scale: [0.5, 1.5]}}
-  disturbance:
-    - {kind: sinusoid, amplitude: 1.0, frequency: 2.0, phase: {uniform_absolute: [0.0, 6.0]}}
-duration: 0.3
-episodes: 13
-seed: 11
-"""
-
-SLOW = TINY.replace("duration: 0.3", "duration: 10.0").replace("name: tiny", "name: slow")
 
 
 @pytest.fixture(scope="module")
@@ -53,10 +39,9 @@ def ray_instance():
 
 
 @pytest.fixture
-def tiny(tmp_path):
-    path = tmp_path / "tiny.yaml"
-    path.write_text(TINY)
-    return str(path)
+def tiny(tmp_path, scenario_file):
+    """The shared tiny scenario with 13 episodes: several shards."""
+    return scenario_file(tmp_path / "tiny.yaml", episodes=13)
 
 
 def files(folder):
@@ -72,8 +57,22 @@ def files(folder):
 def run_both(tmp_path, argv, shard="3"):
     local, remote = tmp_path / "local", tmp_path / "ray"
     assert cli.main([*argv, "--out", str(local), "-q", "--no-progress"]) == 0
-    assert cli.main([*argv, "--out", str(remote), "-q", "--no-progress", "--backend", "ray",
-                     "--shard-episodes", shard]) == 0  # fmt: skip
+    assert (
+        cli.main(
+            [
+                *argv,
+                "--out",
+                str(remote),
+                "-q",
+                "--no-progress",
+                "--backend",
+                "ray",
+                "--shard-episodes",
+                shard,
+            ]
+        )
+        == 0
+    )
     return files(local), files(remote)
 
 
@@ -90,9 +89,17 @@ def test_evaluate_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
 def test_compare_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
     local, remote = run_both(
         tmp_path,
-        ["compare", "--policies", "pid", "smc", "--scenarios", tiny, "thesis-nominal",
-         "--no-figures"],
-    )  # fmt: skip
+        [
+            "compare",
+            "--policies",
+            "pid",
+            "smc",
+            "--scenarios",
+            tiny,
+            "thesis-nominal",
+            "--no-figures",
+        ],
+    )
     assert {"metrics.csv", "summary.md", "summary.json"} <= set(local)
     assert len([k for k in local if k.startswith("trajectories/")]) >= 4
     assert local == remote
@@ -101,10 +108,23 @@ def test_compare_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
 def test_sweep_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
     local, remote = run_both(
         tmp_path,
-        ["sweep", "--policies", "pid", "smc-bl", "--scenario", tiny, "--mass-scales", "1", "2",
-         "--amplitudes", "0", "3", "--no-figures"],
+        [
+            "sweep",
+            "--policies",
+            "pid",
+            "smc-bl",
+            "--scenario",
+            tiny,
+            "--mass-scales",
+            "1",
+            "2",
+            "--amplitudes",
+            "0",
+            "3",
+            "--no-figures",
+        ],
         shard="5",
-    )  # fmt: skip
+    )
     assert list(local) == ["sweep.csv"]
     assert local == remote
 
@@ -136,12 +156,27 @@ def _shard_pids():
     return pids
 
 
-def test_a_killed_worker_is_retried_and_the_sweep_is_unchanged(ray_instance, tmp_path):
-    scenario = tmp_path / "slow.yaml"
-    scenario.write_text(SLOW)
-    argv = ["sweep", "--policies", "pid", "--scenario", str(scenario), "--mass-scales", "1",
-            "2", "--amplitudes", "0", "--episodes", "12", "--no-figures", "-q",
-            "--no-progress"]  # fmt: skip
+def test_a_killed_worker_is_retried_and_the_sweep_is_unchanged(
+    ray_instance, tmp_path, scenario_file
+):
+    scenario = scenario_file(tmp_path / "slow.yaml", name="slow", duration=10.0, episodes=13)
+    argv = [
+        "sweep",
+        "--policies",
+        "pid",
+        "--scenario",
+        str(scenario),
+        "--mass-scales",
+        "1",
+        "2",
+        "--amplitudes",
+        "0",
+        "--episodes",
+        "12",
+        "--no-figures",
+        "-q",
+        "--no-progress",
+    ]
     assert cli.main([*argv, "--out", str(tmp_path / "local")]) == 0
     killed = []
     stop = threading.Event()
@@ -157,8 +192,9 @@ def test_a_killed_worker_is_retried_and_the_sweep_is_unchanged(ray_instance, tmp
     thread = threading.Thread(target=killer, daemon=True)
     thread.start()
     try:
-        code = cli.main([*argv, "--out", str(tmp_path / "ray"), "--backend", "ray",
-                         "--shard-episodes", "3"])  # fmt: skip
+        code = cli.main(
+            [*argv, "--out", str(tmp_path / "ray"), "--backend", "ray", "--shard-episodes", "3"]
+        )
     finally:
         stop.set()
         thread.join()
@@ -167,17 +203,41 @@ def test_a_killed_worker_is_retried_and_the_sweep_is_unchanged(ray_instance, tmp
     assert files(tmp_path / "local") == files(tmp_path / "ray")
 
 
-def test_ctrl_c_cancels_the_tasks_and_leaves_no_output(ray_instance, tmp_path):
+def test_ctrl_c_cancels_the_tasks_and_leaves_no_output(ray_instance, tmp_path, scenario_file):
     scenario = tmp_path / "slow.yaml"
-    scenario.write_text(SLOW.replace("episodes: 13", "episodes: 400"))
+    scenario_file(scenario, name="slow", duration=10.0, episodes=400)
     out = tmp_path / "out"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "agents.cli", "sweep", "--policies", "pid", "smc", "--scenario",
-         str(scenario), "--mass-scales", "1", "2", "3", "--amplitudes", "0", "--no-figures",
-         "--no-progress", "--backend", "ray", "--address", ray_instance, "--shard-episodes", "20",
-         "--out", str(out)],
-        stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "agents.cli",
+            "sweep",
+            "--policies",
+            "pid",
+            "smc",
+            "--scenario",
+            str(scenario),
+            "--mass-scales",
+            "1",
+            "2",
+            "3",
+            "--amplitudes",
+            "0",
+            "--no-figures",
+            "--no-progress",
+            "--backend",
+            "ray",
+            "--address",
+            ray_instance,
+            "--shard-episodes",
+            "20",
+            "--out",
+            str(out),
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 60
     while not _shard_pids() and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -194,27 +254,6 @@ def test_ctrl_c_cancels_the_tasks_and_leaves_no_output(ray_instance, tmp_path):
     assert not _shard_pids(), "cancelled shards still running"
 
 
-TINY_PPO = """\
-TwoLinkArm-v0:
-  n_envs: 2
-  n_timesteps: 256
-  scenario: random-targets
-  eval: {freq: 128, episodes: 2, seed: 123, scenario: random-targets}
-  checkpoint_freq: 128
-  policy_kwargs: {net_arch: [16, 16]}
-  n_steps: 64
-  batch_size: 64
-  n_epochs: 1
-"""
-
-
-@pytest.fixture
-def tiny_ppo(tmp_path):
-    path = tmp_path / "tiny_ppo.yaml"
-    path.write_text(TINY_PPO)
-    return str(path)
-
-
 SPACE = """\
 space:
   learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
@@ -225,14 +264,28 @@ initial:
 """
 
 
-def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny_ppo):
+def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny_ppo_file):
     from agents.rl.config import load_config
 
     space = tmp_path / "space.yaml"
     space.write_text(SPACE)
     out = tmp_path / "tune"
-    code = cli.main(["tune", "--config", tiny_ppo, "--space", str(space), "--trials", "2",
-                     "--timesteps", "128", "--out", str(out), "-q"])  # fmt: skip
+    code = cli.main(
+        [
+            "tune",
+            "--config",
+            tiny_ppo_file,
+            "--space",
+            str(space),
+            "--trials",
+            "2",
+            "--timesteps",
+            "128",
+            "--out",
+            str(out),
+            "-q",
+        ]
+    )
     assert code == 0
     with open(out / "trials.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -244,9 +297,25 @@ def test_tune_writes_a_best_config_that_train_takes(ray_instance, tmp_path, tiny
     assert best.ppo["gamma"] == 0.99
     assert best.ppo["learning_rate"] == pytest.approx(3.0e-4)
     assert (out / "run_card.json").is_file()
-    assert cli.main(["train", "--config", str(out / "best_config.yml"), "--timesteps", "64",
-                     "--n-envs", "2", "--seed", "0", "--out", str(tmp_path / "best"),
-                     "-q"]) == 0  # fmt: skip
+    assert (
+        cli.main(
+            [
+                "train",
+                "--config",
+                str(out / "best_config.yml"),
+                "--timesteps",
+                "64",
+                "--n-envs",
+                "2",
+                "--seed",
+                "0",
+                "--out",
+                str(tmp_path / "best"),
+                "-q",
+            ]
+        )
+        == 0
+    )
 
 
 def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
@@ -256,8 +325,9 @@ def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
     from agents.eval.sweep import sweep_cells
     from two_link_env.scenarios import get_scenario
 
-    cells = [c for _, _, c in sweep_cells(get_scenario("random-targets"), [1, 2, 5], [0, 3],
-                                          episodes=7)]  # fmt: skip
+    cells = [
+        c for _, _, c in sweep_cells(get_scenario("random-targets"), [1, 2, 5], [0, 3], episodes=7)
+    ]
     jobs = [EvalJob("pid", tuple(cells)), EvalJob("smc", tuple(cells[:1]))]
     shards = plan_shards(jobs, 10)
     assert [s.id for s in shards] == list(range(len(shards)))
@@ -275,16 +345,35 @@ def test_shards_keep_the_engines_batches_and_cover_every_episode_once():
         plan_shards(jobs, 0)
 
 
-def test_two_seeds_on_ray_stop_on_ctrl_c_resume_and_are_summarized(ray_instance, tmp_path):
+def test_two_seeds_on_ray_stop_on_ctrl_c_resume_and_are_summarized(
+    ray_instance, tmp_path, tiny_ppo
+):
     config = tmp_path / "long.yaml"
-    config.write_text(TINY_PPO.replace("n_timesteps: 256", "n_timesteps: 1000000"))
+    config.write_text(yaml.safe_dump(tiny_ppo(n_timesteps=1_000_000)))
     out = tmp_path / "seeds"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "agents.cli", "train", "--config", str(config), "--seeds", "0-1",
-         "--backend", "ray", "--address", ray_instance, "--n-envs", "2", "--out", str(out),
-         "-q"],
-        stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "agents.cli",
+            "train",
+            "--config",
+            str(config),
+            "--seeds",
+            "0-1",
+            "--backend",
+            "ray",
+            "--address",
+            ray_instance,
+            "--n-envs",
+            "2",
+            "--out",
+            str(out),
+            "-q",
+        ],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     deadline = time.monotonic() + 90
     cards = [out / f"seed_{k}" / "run_card.json" for k in (0, 1)]
     while time.monotonic() < deadline:
@@ -298,8 +387,7 @@ def test_two_seeds_on_ray_stop_on_ctrl_c_resume_and_are_summarized(ray_instance,
     for card in cards:
         assert json.loads(card.read_text())["status"] == "interrupted"
     assert not (out / "seeds.json").exists()
-    code = cli.main(["train", "--resume", str(out), "--backend", "ray", "--timesteps", "512",
-                     "-q"])  # fmt: skip
+    code = cli.main(["train", "--resume", str(out), "--backend", "ray", "--timesteps", "512", "-q"])
     assert code == 0
     for seed, card in enumerate(cards):
         data = json.loads(card.read_text())

@@ -34,8 +34,15 @@ def test_reproduce_end_to_end(tmp_path, short_thesis, capsys):
     printed = capsys.readouterr().out
     assert "SMC beats PID" in printed
     text = (out / "report.md").read_text()
-    for fig in ("3_3-3_6", "4_4-4_7", "4_8-4_11", "4_12-4_15", "4_16-4_19_heavy_model_1kg",
-                "4_16-4_19_heavy_model_10kg", "4_20-4_23"):  # fmt: skip
+    for fig in (
+        "3_3-3_6",
+        "4_4-4_7",
+        "4_8-4_11",
+        "4_12-4_15",
+        "4_16-4_19_heavy_model_1kg",
+        "4_16-4_19_heavy_model_10kg",
+        "4_20-4_23",
+    ):
         assert fig in text
         assert list((out / "figures").glob(f"fig_{fig}*.png"))
     claims = json.loads((out / "claims.json").read_text())

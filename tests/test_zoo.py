@@ -63,9 +63,13 @@ def _zoo_style_venv(env_kwargs: dict, kwargs: dict, n: int, seed: int):
     from stable_baselines3.common.env_util import make_vec_env
 
     return make_vec_env(
-        ENV_ID, n_envs=n, seed=seed, env_kwargs=env_kwargs,
-        wrapper_class=TrainingEnvWrapper, wrapper_kwargs=kwargs,
-    )  # fmt: skip
+        ENV_ID,
+        n_envs=n,
+        seed=seed,
+        env_kwargs=env_kwargs,
+        wrapper_class=TrainingEnvWrapper,
+        wrapper_kwargs=kwargs,
+    )
 
 
 SCALED = {"precision_weight": 0.7, "precision_scale": 0.1, "action_scale": 0.5,
@@ -161,10 +165,26 @@ def test_export_refuses_a_run_with_another_env_wrapper(tmp_path) -> None:
 def _zoo(module: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "TWO_LINK_ARM_TORCH_THREADS": "1", "OMP_NUM_THREADS": "1"}
     return subprocess.run(
-        [sys.executable, "-m", module, "--algo", "ppo", "--env", ENV_ID,
-         "--gym-packages", "two_link_env", "--num-threads", "1", *args],
-        cwd=cwd, env=env, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            module,
+            "--algo",
+            "ppo",
+            "--env",
+            ENV_ID,
+            "--gym-packages",
+            "two_link_env",
+            "--num-threads",
+            "1",
+            *args,
+        ],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 @pytest.mark.slow
@@ -176,9 +196,21 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
 
     logs = tmp_path / "logs"
     train = _zoo(
-        "rl_zoo3.train", "--conf-file", str(ZOO_CONFIG), "-n", "2048", "--seed", "0",
-        "--eval-freq", "-1", "-f", str(logs), "-params", "n_envs:2", cwd=tmp_path,
-    )  # fmt: skip
+        "rl_zoo3.train",
+        "--conf-file",
+        str(ZOO_CONFIG),
+        "-n",
+        "2048",
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "-f",
+        str(logs),
+        "-params",
+        "n_envs:2",
+        cwd=tmp_path,
+    )
     assert train.returncode == 0, train.stderr[-3000:]
     run = logs / "ppo" / f"{ENV_ID}_1"
     default = cfg.default_config()
@@ -204,9 +236,15 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
     assert (vecnormalize.clip_obs, vecnormalize.gamma) == (10.0, default.discount)
 
     enjoy = _zoo(
-        "rl_zoo3.enjoy", "-f", str(logs), "--no-render", "--deterministic", "-n", "1010",
+        "rl_zoo3.enjoy",
+        "-f",
+        str(logs),
+        "--no-render",
+        "--deterministic",
+        "-n",
+        "1010",
         cwd=tmp_path,
-    )  # fmt: skip
+    )
     assert enjoy.returncode == 0, enjoy.stderr[-3000:]
     assert "Loading running average" in enjoy.stdout
     lengths = [int(m) for m in re.findall(r"Episode Length (\d+)", enjoy.stdout)]
