@@ -26,8 +26,9 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "agents"
 
-HEAVY = {"torch", "stable_baselines3", "ray", "casadi", "matplotlib", "pygame"}
-"""Libraries a module may import inside a function (each is optional or slow to import)."""
+HEAVY = {"torch", "stable_baselines3", "ray", "casadi", "matplotlib", "pygame", "scipy.stats"}
+"""Libraries a module may import inside a function (each is optional or slow to import:
+``scipy.stats`` takes about a second, and only the interval estimates use it)."""
 
 OPTIONAL_FEATURES = {
     "pyarrow": "Parquet trajectory files where pyarrow is installed, CSV otherwise",
@@ -128,10 +129,14 @@ def _layer(module: str) -> str | None:
     return parts[1] if len(parts) > 1 and parts[1] in LAYERS else None
 
 
+def _is_heavy(target: str) -> bool:
+    return any(target == h or target.startswith(h + ".") for h in HEAVY)
+
+
 def heavy_modules() -> set[str]:
     """The project modules whose import imports a heavy library (itself or through another)."""
     top = [i for i in ALL if i.in_function is None]
-    heavy = {i.source for i in top if i.target.split(".")[0] in HEAVY}
+    heavy = {i.source for i in top if _is_heavy(i.target)}
     while True:
         more = {i.source for i in top if _own(i.target) in heavy} - heavy
         if not more:
@@ -240,6 +245,6 @@ def test_imports_inside_functions_are_for_heavy_libraries_only() -> None:
         elif own is not None:
             if own not in heavy:
                 wrong.append(f"{imp.source}:{imp.line} {imp.target} (imports nothing heavy)")
-        elif top not in HEAVY and top not in OPTIONAL_FEATURES:
+        elif not _is_heavy(imp.target) and top not in OPTIONAL_FEATURES:
             wrong.append(f"{imp.source}:{imp.line} {imp.target}")
     assert wrong == []

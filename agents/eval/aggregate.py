@@ -25,8 +25,6 @@ from typing import Any, Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import bootstrap as scipy_bootstrap
-from scipy.stats import mannwhitneyu
 
 from agents.eval.figures import LINE_STYLES
 from agents.eval.results import Results
@@ -45,6 +43,8 @@ PROFILE_THRESHOLDS: Final = np.geomspace(0.1, 10.0, 81)
 
 
 def _u_fraction(x: NDArray[np.float64], y: NDArray[np.float64], axis: int = -1) -> Any:
+    from scipy.stats import mannwhitneyu  # scipy.stats takes a second to import
+
     # U counts pairs with x > y (ties: 1/2); X improves on Y when its IAE is lower
     u = mannwhitneyu(x, y, axis=axis, method="asymptotic").statistic
     return 1.0 - u / (x.shape[axis] * y.shape[axis])
@@ -52,6 +52,8 @@ def _u_fraction(x: NDArray[np.float64], y: NDArray[np.float64], axis: int = -1) 
 
 def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> Estimate:
     """``P(IAE_X < IAE_Y)`` over random episodes, with its 95 % bootstrap interval."""
+    from scipy.stats import bootstrap as scipy_bootstrap
+
     a = np.asarray(x, dtype=np.float64)
     b = np.asarray(y, dtype=np.float64)
     if a.size == 0 or b.size == 0:

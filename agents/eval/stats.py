@@ -25,8 +25,6 @@ from typing import Final
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.stats import binomtest, trim_mean
-from scipy.stats import bootstrap as scipy_bootstrap
 
 CONFIDENCE: Final = 0.95
 """Confidence level of every interval."""
@@ -63,6 +61,8 @@ def wilson(successes: int, trials: int, confidence: float = CONFIDENCE) -> Estim
     Raises:
         ValueError: If ``trials < 1`` or ``successes`` is not in ``[0, trials]``.
     """
+    from scipy.stats import binomtest  # scipy.stats takes a second to import
+
     if trials < 1:
         raise ValueError(f"trials must be >= 1, got {trials}")
     if not 0 <= successes <= trials:
@@ -82,6 +82,8 @@ def _mean(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
 
 
 def _iqm(x: NDArray[np.float64], axis: int = -1) -> NDArray[np.float64]:
+    from scipy.stats import trim_mean
+
     return trim_mean(x, 0.25, axis=axis)
 
 
@@ -151,6 +153,8 @@ def bootstrap(
     Raises:
         ValueError: For an unknown statistic, no values, or NaN values.
     """
+    from scipy.stats import bootstrap as scipy_bootstrap
+
     if statistic not in STATISTICS:
         raise ValueError(f"statistic must be one of {list(STATISTICS)}, got {statistic!r}")
     x = np.asarray(values, dtype=np.float64).ravel()
