@@ -274,8 +274,9 @@ def test_without_an_internal_it_reads_it_warns_once_and_runs_sb3s_update(
     monkeypatch.setattr(lp, table, (*getattr(lp, table), missing))
     with pytest.warns(lp.LeanUpdateUnavailable) as caught:
         fallback = run(lean_update=True)
-    assert len(caught) == 1  # once per model, not once per update
-    text = str(caught[0].message)
+    ours = [w for w in caught if issubclass(w.category, lp.LeanUpdateUnavailable)]
+    assert len(ours) == 1  # once per model, not once per update (the env may warn too)
+    text = str(ours[0].message)
     assert "\n" not in text
     assert (missing[1] if isinstance(missing, tuple) else missing) in text
     np.testing.assert_array_equal(fallback, sb3)
