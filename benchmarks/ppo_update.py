@@ -17,7 +17,6 @@ Writes ``ppo_update.json`` and ``ppo_update.md`` to ``--out``.
 
 from __future__ import annotations
 
-import argparse
 import os
 import platform
 import statistics
@@ -31,19 +30,22 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 from agents.cli.argtypes import positive_int  # noqa: E402  (after the path is set)
+from agents.cli.parser import Parser  # noqa: E402
 
 VARIANTS = ("lean", "sb3")
 
 
 def measure(update: str, iterations: int, seed: int = 0) -> dict[str, float]:
     """Train ``iterations`` rollouts+updates of the default config with ``ppo_update``."""
-    from agents.rl.config import default_config, resolve_env_config, resolved, sb3_kwargs
+    from agents.rl.config import default_config
     from agents.rl.envs import make_training_venv
+    from agents.rl.experiment import resolve
     from agents.rl.lean_ppo import ppo_class
 
-    config = resolved(default_config().replace(ppo_update=update))
-    venv, _ = make_training_venv(config, resolve_env_config(config), seed, config.n_envs)
-    model = ppo_class(update)(config.policy, venv, seed=seed, device="cpu", **sb3_kwargs(config))
+    experiment = resolve(default_config().replace(ppo_update=update))
+    config = experiment.config
+    venv, _ = make_training_venv(experiment, seed)
+    model = ppo_class(update)(config.policy, venv, seed=seed, device="cpu", **experiment.ppo_kwargs)
     per_iteration = config.n_envs * int(config.ppo.get("n_steps", 2048))
     model.learn(per_iteration)  # warm-up: compiled env step, first allocations
     spent = {"train": 0.0, "collect": 0.0}
@@ -72,13 +74,8 @@ def measure(update: str, iterations: int, seed: int = 0) -> dict[str, float]:
     }
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # type: ignore[override]  # one line, exit 2
-        self.exit(2, f"benchmarks.ppo_update: error: {message}\n")
-
-
 def main(argv: list[str] | None = None) -> int:
-    p = _Parser(description=__doc__.split("\n\n")[0])
+    p = Parser(prog="python -m benchmarks.ppo_update", description=__doc__.split("\n\n")[0])
     p.add_argument("--out", default=str(ROOT / "benchmarks" / "results"))
     p.add_argument("--repeats", type=positive_int, default=5)
     p.add_argument(

@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
-import agents.eval.report as report
+import agents.thesis as report
 from agents.cli import app as cli
+from agents.thesis import experiments
 from two_link_env.scenarios import BUILTIN_SCENARIOS
 
 
@@ -17,7 +18,7 @@ def short_thesis(monkeypatch):
         name: dataclasses.replace(s, duration=2.0) if name.startswith("thesis") else s
         for name, s in BUILTIN_SCENARIOS.items()
     }
-    monkeypatch.setattr(report, "BUILTIN_SCENARIOS", short)
+    monkeypatch.setattr(experiments, "BUILTIN_SCENARIOS", short)
 
 
 def test_fine_dt_satisfies_the_discrete_condition():
@@ -33,8 +34,15 @@ def test_reproduce_end_to_end(tmp_path, short_thesis, capsys):
     printed = capsys.readouterr().out
     assert "SMC beats PID" in printed
     text = (out / "report.md").read_text()
-    for fig in ("3_3-3_6", "4_4-4_7", "4_8-4_11", "4_12-4_15", "4_16-4_19_heavy_model_1kg",
-                "4_16-4_19_heavy_model_10kg", "4_20-4_23"):  # fmt: skip
+    for fig in (
+        "3_3-3_6",
+        "4_4-4_7",
+        "4_8-4_11",
+        "4_12-4_15",
+        "4_16-4_19_heavy_model_1kg",
+        "4_16-4_19_heavy_model_10kg",
+        "4_20-4_23",
+    ):
         assert fig in text
         assert list((out / "figures").glob(f"fig_{fig}*.png"))
     claims = json.loads((out / "claims.json").read_text())

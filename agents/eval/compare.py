@@ -10,17 +10,23 @@ intervals, the peak torque and the torque limit the policy acted under
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any, Final
 
 from agents.eval import tables
-from agents.eval.backends import Backend, EvalJob, LocalBackend
-from agents.eval.engine import EPISODE_COLUMNS, EvalResult, PolicySpec, TrajectoryMode
+from agents.eval.aggregate import improvement_table
+from agents.eval.backends import LocalBackend
+from agents.eval.engine import PolicySpec, TrajectoryMode
+from agents.eval.jobs import Backend, EvalJob
+from agents.eval.policies import agent_path, is_classical
+from agents.eval.results import BOOLEAN_METRICS, EPISODE_COLUMNS, Results
 from agents.eval.summary import SCORE_TITLES, SCORE_UNITS
+from agents.policy.agent_file import AgentFile, read_agent_file
+from agents.policy.folder import AGENT_FILE
 from two_link_env.metrics import METRIC_NAMES, METRIC_UNITS
 from two_link_env.scenarios import Scenario
-
-Results = dict[tuple[str, str], EvalResult]
 
 KEY_METRICS: Final = (
     "settling_time_rel",
@@ -54,8 +60,6 @@ SHORT_NAMES: Final = {
     "success": "success",
 }
 """Column titles of the per-joint tables."""
-
-BOOLEAN_METRICS: Final = ("settled_rel", "settled_abs", "success")
 
 COMPARISON_HEADER: Final = (
     "scenario",
@@ -132,8 +136,6 @@ def equal_actuators(scenarios: Sequence[Scenario], limit: float = EQUAL_LIMIT) -
     agents act under their own 200 N·m; these copies make every policy act under the same
     actuators. Named ``<scenario>@<limit>Nm``.
     """
-    import dataclasses
-
     out = []
     for s in scenarios:
         if tuple(s.config.max_torque) != (limit, limit):
@@ -176,8 +178,6 @@ def comparison_table(results: Results) -> tuple[list[str], list[list[str]]]:
 
 def policy_notes(results: Results) -> str:
     """What each policy observes, its torque limit and (for agents) its training budget."""
-    from agents.eval.policies import is_classical
-
     lines = []
     for name in dict.fromkeys(p for p, _ in results):
         limits = sorted({tuple(r.max_torque) for (p, _), r in results.items() if p == name})
@@ -190,8 +190,9 @@ def policy_notes(results: Results) -> str:
             )
         else:
             meta = _agent_meta(name)
-            budget = "" if meta is None else f", trained for {meta.get('num_timesteps'):,} steps"
-            seed = "" if meta is None else f" (training seed {meta.get('seed')})"
+            steps = None if meta is None else meta.num_timesteps
+            budget = "" if steps is None else f", trained for {steps:,} steps"
+            seed = "" if meta is None else f" (training seed {meta.seed})"
             lines.append(
                 f"- `{name}`: learned agent{seed}; observes the observation vector only{budget}; "
                 f"acts under its own torque limit ({limit} N·m) in every scenario."
@@ -199,19 +200,15 @@ def policy_notes(results: Results) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _agent_meta(name: str) -> dict[str, Any] | None:
-    """The ``agent.json`` of a learned agent's name, if it can be found (else ``None``)."""
-    import json
-
-    from agents.eval.policies import agent_path
-
+def _agent_meta(name: str) -> AgentFile | None:
+    """The ``agent.json`` of a learned agent's name, if it can be read (else ``None``)."""
     path = agent_path(name)
     if path is None:
         return None
     folder = path if path.is_dir() else path.parent
     try:
-        return json.loads((folder / "agent.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        return read_agent_file(folder / AGENT_FILE)
+    except ValueError:
         return None
 
 
@@ -274,11 +271,86 @@ def peak_torques(results: Results) -> dict[str, dict[str, float]]:
     return out
 
 
+PROFILE_REFERENCE: Final = "ctc"
+"""The policy whose IAE the performance profile divides by (when it was compared)."""
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The tables of a comparison and its ``summary.md``.
+
+    Attributes:
+        header: Columns of the comparison table (:data:`COMPARISON_HEADER`).
+        rows: One row per scenario and policy.
+        improvement_header: Columns of the probability-of-improvement table.
+        improvement_rows: Its rows (none when no agent or no classical controller was compared).
+        improvement: Its plain data (``summary.json``).
+        markdown: ``summary.md``.
+    """
+
+    header: list[str]
+    rows: list[list[str]]
+    improvement_header: list[str]
+    improvement_rows: list[list[str]]
+    improvement: list[dict[str, Any]]
+    markdown: str
+
+
+def comparison(results: Results, policies: Sequence[str], *, profile: bool) -> Comparison:
+    """The comparison of ``policies`` in ``results``: its tables and its Markdown report.
+
+    Args:
+        results: The evaluations, keyed ``(policy, scenario)``.
+        policies: The compared policies, in order (learned agents are compared with the best
+            classical controller of each scenario).
+        profile: Whether the report shows the performance profile figure
+            (``figures/performance_profile.png``, against :data:`PROFILE_REFERENCE`).
+    """
+    header, rows = comparison_table(results)
+    jh, jrows = per_joint_table(results)
+    agents = [n for n in policies if not is_classical(n)]
+    classical = [n for n in policies if is_classical(n)]
+    ih, irows, improvement = improvement_table(results, agents, classical)
+    aggregates = ""
+    if irows:
+        aggregates = (
+            "\n## Probability of improvement\n\nThe probability that an agent's IAE on a "
+            "random episode is lower than the best classical controller's (highest success "
+            "rate, then lowest mean IAE) on a random episode of the same scenario; 0.5 is no "
+            "difference. 95 % bootstrap intervals.\n\n" + tables.markdown_table(ih, irows)
+        )
+    if profile:
+        aggregates += (
+            "\n## Performance profile\n\n![performance profile](figures/"
+            f"performance_profile.png)\n\nEach policy's per-episode IAE divided by "
+            f"`{PROFILE_REFERENCE}`'s IAE on the same episode, pooled over every scenario: the "
+            "fraction of episodes at or below each ratio.\n"
+        )
+    markdown = (
+        "# Comparison\n\nEvery policy meets the same seeds, plants, starts and disturbances "
+        "on each scenario.\n\n"
+        + tables.markdown_table(header, rows)
+        + "\n"
+        + comparison_legend()
+        + "\n## Policies\n\n"
+        + policy_notes(results)
+        + aggregates
+        + "\n## Per joint (mean ± std over the episodes)\n\n"
+        + tables.markdown_table(jh, jrows)
+        + "\n"
+        + metric_legend()
+    )
+    return Comparison(header, rows, ih, irows, improvement, markdown)
+
+
 __all__ = [
     "COMPARISON_HEADER",
     "KEY_METRICS",
+    "PROFILE_REFERENCE",
     "SCORE_UNITS",
+    "Comparison",
     "Results",
+    "comparison",
     "comparison_legend",
     "comparison_table",
     "metric_legend",

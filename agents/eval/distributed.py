@@ -7,7 +7,7 @@ shard is one Ray task (one CPU, one torch thread) that rebuilds the policy from 
 name, or a :class:`~agents.eval.policies.NamedPolicy`) and runs the batched engine on its blocks
 (:func:`agents.eval.engine.evaluate_blocks`). Episode ``i`` of a scenario is reset with
 ``seed + i`` wherever it runs, so the blocks, merged in shard order
-(:func:`agents.eval.engine.merge_results`), give the local backend's result bit for bit.
+(:func:`agents.eval.results.merge_results`), give the local backend's result bit for bit.
 
 Faults: a task whose worker dies is run again by Ray (``max_retries``); it recomputes the same
 episodes from the same seeds, and its result is stored under its shard id once, so nothing is
@@ -29,16 +29,11 @@ from typing import Any, Final
 
 import ray
 
-from agents.eval.backends import BackendUnavailableError, EvalJob
-from agents.eval.engine import (
-    MAX_BLOCK,
-    EvalResult,
-    TrajectoryMode,
-    evaluate_blocks,
-    group_key,
-    merge_results,
-)
+from agents.eval.engine import MAX_BLOCK, TrajectoryMode, evaluate_blocks, group_key
+from agents.eval.jobs import BackendUnavailableError, EvalJob
 from agents.eval.policies import PPO_PREFIX, NamedPolicy
+from agents.eval.results import EvalResult, merge_results
+from agents.policy.threads import one_thread
 
 MAX_RETRIES: Final = 3
 """How often Ray reruns a task whose worker process died."""
@@ -148,7 +143,7 @@ def portable_policy(policy: Any) -> str | NamedPolicy:
 
 def _one_thread() -> None:
     """A task holds one CPU: torch (a loaded agent) and BLAS use one thread."""
-    os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
+    one_thread()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 
@@ -164,9 +159,12 @@ def run_shard(
     """Evaluate one shard's blocks ``(scenario, lo, hi)`` in a Ray worker."""
     _one_thread()
     results = evaluate_blocks(
-        policy, blocks, metric_options=metric_options, trajectories=trajectories,
+        policy,
+        blocks,
+        metric_options=metric_options,
+        trajectories=trajectories,
         max_block=max_block,
-    )  # fmt: skip
+    )
     return shard_id, results
 
 
@@ -252,9 +250,13 @@ class RayBackend:
             job = jobs[shard.job]
             blocks = [(job.scenarios[s], lo, hi) for s, lo, hi in shard.blocks]
             ref = run_shard.remote(
-                shard.id, specs[shard.job], blocks, job.trajectories, dict(job.metric_options),
+                shard.id,
+                specs[shard.job],
+                blocks,
+                job.trajectories,
+                dict(job.metric_options),
                 job.max_block,
-            )  # fmt: skip
+            )
             refs[ref] = shard.id
         done: dict[int, list[EvalResult]] = {}
 

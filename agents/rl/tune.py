@@ -1,7 +1,8 @@
 """PPO hyperparameter search with Ray Tune: ``two-link-arm tune --space SPACE.yaml --out DIR``.
 
-The search space file (format and example: ``agents/configs/search_spaces/ppo.yaml``) names the
-settings searched and their distributions; every other setting is the base config's. Optuna's
+The search space file (:mod:`agents.rl.search_space`; an example:
+``agents/configs/search_spaces/ppo.yaml``) names the settings searched and their distributions;
+every other setting is the base config's. Optuna's
 TPE sampler (through Ray Tune's ``OptunaSearch``) proposes the trials, each trains PPO
 (:func:`agents.rl.training.train`, one CPU) for the per-trial budget and reports every periodic
 evaluation's success rate through the training run's evaluation hook; ASHA stops the weak
@@ -16,7 +17,8 @@ Output (built in a staging folder and moved into place at the end)::
     DIR/trials/           Ray Tune's own files (each trial's run folder, results)
     DIR/run_card.json
 
-Only ``tune`` imports this module; it imports Ray.
+Only ``two-link-arm tune`` imports this module (after checking that Ray is installed); it
+imports Ray.
 """
 
 from __future__ import annotations
@@ -28,14 +30,21 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Final
 
+from ray import tune
+from ray.tune.schedulers import ASHAScheduler
+from ray.tune.search.optuna import OptunaSearch
+
 from agents import io as aio
+from agents.eval.distributed import ray_session
+from agents.eval.tables import markdown_table
+from agents.policy.threads import one_thread
+from agents.rl import training
 from agents.rl.config import (
-    ENV_ID,
     ConfigError,
     ExperimentConfig,
     config_from_dict,
@@ -43,9 +52,8 @@ from agents.rl.config import (
     dump_config,
     load_config,
 )
-
-DISTRIBUTIONS: Final = ("uniform", "loguniform", "int", "choice")
-"""Distribution names of a search space entry."""
+from agents.rl.experiment import resolve
+from agents.rl.search_space import SearchSpace, apply_settings, load_space
 
 METRIC: Final = "success_rate"
 """What the search maximizes: the periodic evaluation's success rate."""
@@ -54,182 +62,6 @@ BEST_CONFIG: Final = "best_config.yml"
 TRIALS_CSV: Final = "trials.csv"
 TRIALS_MD: Final = "trials.md"
 TRIALS_DIR: Final = "trials"
-
-
-class SearchSpaceError(ValueError):
-    """An invalid search space file (the file and the key are named)."""
-
-
-@dataclass(frozen=True)
-class Dimension:
-    """One searched setting.
-
-    Attributes:
-        key: Config key or dotted path (``policy_kwargs.net_arch``).
-        kind: One of :data:`DISTRIBUTIONS`.
-        args: ``(low, high)`` or, for ``choice``, the values.
-    """
-
-    key: str
-    kind: str
-    args: tuple[Any, ...]
-
-    def tune_domain(self) -> Any:
-        """The Ray Tune domain (a ``choice`` samples the index of its value)."""
-        from ray import tune
-
-        if self.kind == "uniform":
-            return tune.uniform(*self.args)
-        if self.kind == "loguniform":
-            return tune.loguniform(*self.args)
-        if self.kind == "int":
-            return tune.randint(self.args[0], self.args[1] + 1)
-        return tune.choice(list(range(len(self.args))))
-
-    def decode(self, sampled: Any) -> Any:
-        """The setting's value for a sampled one (a ``choice`` index becomes its value)."""
-        if self.kind == "choice":
-            return self.args[int(sampled)]
-        if self.kind == "int":
-            return int(sampled)
-        return float(sampled)
-
-    def encode(self, value: Any) -> Any:
-        """The sampled value for a setting's value (for ``initial`` points)."""
-        if self.kind == "choice":
-            for index, option in enumerate(self.args):
-                if option == value:
-                    return index
-            raise SearchSpaceError(f"initial: {self.key}: {value!r} is not one of {self.args}")
-        return value
-
-
-@dataclass(frozen=True)
-class SearchSpace:
-    """A parsed search space file: the dimensions and the points tried first."""
-
-    dimensions: tuple[Dimension, ...]
-    initial: tuple[dict[str, Any], ...] = ()
-
-    def param_space(self) -> dict[str, Any]:
-        """Ray Tune's ``param_space``."""
-        return {d.key: d.tune_domain() for d in self.dimensions}
-
-    def decode(self, sampled: Mapping[str, Any]) -> dict[str, Any]:
-        """``{key: value}`` of a trial's sampled parameters."""
-        return {d.key: d.decode(sampled[d.key]) for d in self.dimensions if d.key in sampled}
-
-    def initial_points(self) -> list[dict[str, Any]]:
-        """The ``initial`` points in sampled form (for ``points_to_evaluate``)."""
-        by_key = {d.key: d for d in self.dimensions}
-        return [{k: by_key[k].encode(v) for k, v in point.items()} for point in self.initial]
-
-
-def _pair(value: Any, where: str, positive: bool = False) -> tuple[float, float]:
-    if (
-        not isinstance(value, list)
-        or len(value) != 2
-        or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-    ):
-        raise SearchSpaceError(f"{where}: expected [LOW, HIGH], got {value!r}")
-    low, high = value
-    if not (math.isfinite(low) and math.isfinite(high) and low < high):
-        raise SearchSpaceError(f"{where}: expected finite LOW < HIGH, got {value!r}")
-    if positive and low <= 0:
-        raise SearchSpaceError(f"{where}: loguniform needs LOW > 0, got {low!r}")
-    return low, high
-
-
-def space_from_dict(data: Any, source: str = "<space>") -> SearchSpace:
-    """Validate search-space data (see ``agents/configs/search_spaces/ppo.yaml``).
-
-    Raises:
-        SearchSpaceError: For an unknown top-level key, an entry without exactly one known
-            distribution, bad bounds, or an initial point naming an unknown key.
-    """
-    if not isinstance(data, Mapping) or "space" not in data:
-        raise SearchSpaceError(f"{source}: expected a mapping with a 'space' key")
-    unknown = sorted(set(data) - {"space", "initial"})
-    if unknown:
-        raise SearchSpaceError(f"{source}: unknown key(s) {unknown}; expected space, initial")
-    space = data["space"]
-    if not isinstance(space, Mapping) or not space:
-        raise SearchSpaceError(f"{source}: space: expected a non-empty mapping of settings")
-    dims = []
-    for key, entry in space.items():
-        where = f"{source}: space.{key}"
-        if not isinstance(entry, Mapping) or len(entry) != 1:
-            raise SearchSpaceError(
-                f"{where}: expected one of {{{', '.join(DISTRIBUTIONS)}: ...}}, got {entry!r}"
-            )
-        kind, value = next(iter(entry.items()))
-        if kind not in DISTRIBUTIONS:
-            raise SearchSpaceError(
-                f"{where}: unknown distribution {kind!r}; known: {', '.join(DISTRIBUTIONS)}"
-            )
-        if kind == "choice":
-            if not isinstance(value, list) or not value:
-                raise SearchSpaceError(f"{where}: choice needs a non-empty list, got {value!r}")
-            args: tuple[Any, ...] = tuple(value)
-        elif kind == "int":
-            low, high = _pair(value, where)
-            if not (float(low).is_integer() and float(high).is_integer()):
-                raise SearchSpaceError(f"{where}: int needs integer bounds, got {value!r}")
-            args = (int(low), int(high))
-        else:
-            args = _pair(value, where, positive=kind == "loguniform")
-        dims.append(Dimension(str(key), kind, args))
-    initial = data.get("initial") or []
-    if not isinstance(initial, list) or not all(isinstance(p, Mapping) for p in initial):
-        raise SearchSpaceError(f"{source}: initial: expected a list of mappings")
-    keys = {d.key for d in dims}
-    for point in initial:
-        extra = sorted(set(point) - keys)
-        if extra:
-            raise SearchSpaceError(f"{source}: initial: {extra} not in space")
-    parsed = SearchSpace(tuple(dims), tuple(dict(p) for p in initial))
-    parsed.initial_points()  # checks every choice value
-    return parsed
-
-
-def load_space(path: str | Path) -> SearchSpace:
-    """Read a search space YAML file.
-
-    Raises:
-        FileNotFoundError: If ``path`` does not exist.
-        SearchSpaceError: If it is not valid YAML or not a valid space.
-    """
-    import yaml
-
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"search space file not found: {str(path)!r}")
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError:
-        raise SearchSpaceError(f"{path}: malformed YAML") from None
-    return space_from_dict(data, str(path))
-
-
-def apply_settings(config: ExperimentConfig, settings: Mapping[str, Any]) -> ExperimentConfig:
-    """``config`` with ``settings`` (``{key or dotted path: value}``) applied and validated.
-
-    Raises:
-        agents.rl.config.ConfigError: If the result is not a valid config.
-    """
-    body = json.loads(json.dumps(config.to_dict()[ENV_ID]))  # a deep copy of plain data
-    for key, value in settings.items():
-        *parents, leaf = key.split(".")
-        node = body
-        for name in parents:
-            child = node.get(name)
-            if child is None:
-                child = node[name] = {}
-            if not isinstance(child, dict):
-                raise ConfigError(f"{key}: {name!r} is not a mapping in the config")
-            node = child
-        node[leaf] = value
-    return config_from_dict({ENV_ID: body}, "<search space>")
 
 
 # --------------------------------------------------------------------------- one trial
@@ -245,26 +77,24 @@ def run_trial(
     seed: int,
 ) -> None:
     """One trial in a Ray Tune worker: train and report every evaluation to Tune."""
-    from ray import tune
-
-    from agents.rl import training
-
-    os.environ["TWO_LINK_ARM_TORCH_THREADS"] = "1"
+    one_thread()
     config = apply_settings(config_from_dict(base, "<base>"), space.decode(sampled))
-    config = training.prepare_config(config, timesteps=timesteps, n_envs=n_envs)
-    if config.eval.freq <= 0:
+    experiment = training.prepare(config, timesteps=timesteps, n_envs=n_envs)
+    if experiment.config.eval.freq <= 0:
         raise ConfigError("eval.freq is 0: a trial needs periodic evaluations to report")
 
     def report(entry: dict[str, Any]) -> None:
-        tune.report({
-            METRIC: entry["success_rate"],
-            "num_timesteps": entry["num_timesteps"],
-            "mean_tail_error": entry["mean_tail_error"],
-            "mean_return": entry["mean_return"],
-        })  # fmt: skip
+        tune.report(
+            {
+                METRIC: entry["success_rate"],
+                "num_timesteps": entry["num_timesteps"],
+                "mean_tail_error": entry["mean_tail_error"],
+                "mean_return": entry["mean_return"],
+            }
+        )
 
     run_dir = Path(tune.get_context().get_trial_dir()) / "run"
-    training.train(config, run_dir, seed=seed, on_evaluation=report, log=lambda _m: None)
+    training.train(experiment, run_dir, seed=seed, on_evaluation=report, log=lambda _m: None)
 
 
 # --------------------------------------------------------------------------- the search
@@ -409,15 +239,6 @@ def tune_ppo(
         agents.rl.config.ConfigError: For an invalid base config.
         RuntimeError: If every trial failed (their errors are in the message).
     """
-    from agents.eval.backends import import_ray
-
-    import_ray()
-    from ray import tune
-    from ray.tune.schedulers import ASHAScheduler
-    from ray.tune.search.optuna import OptunaSearch
-
-    from agents.eval.distributed import ray_session
-
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise ValueError(f"trials must be an int >= 1, got {trials!r}")
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
@@ -428,6 +249,7 @@ def tune_ppo(
         base = config
     else:
         base = load_config(config)
+    resolve(base, str(config or "<default config>"))  # a bad base fails here, not in every trial
     budget = timesteps if timesteps is not None else base.n_timesteps
     base_data = base.to_dict()
     os.environ.setdefault("TUNE_DISABLE_SIGINT_HANDLER", "1")  # Ctrl-C ends the command
@@ -435,18 +257,24 @@ def tune_ppo(
     with aio.OutputDir(out, force) as folder, ray_session(address):
         trainable = tune.with_resources(
             tune.with_parameters(
-                run_trial, base=base_data, space=space, timesteps=timesteps, n_envs=n_envs,
+                run_trial,
+                base=base_data,
+                space=space,
+                timesteps=timesteps,
+                n_envs=n_envs,
                 seed=seed,
             ),
             {"cpu": 1},
-        )  # fmt: skip
+        )
         searcher = OptunaSearch(
             metric=METRIC, mode="max", seed=seed, points_to_evaluate=space.initial_points() or None
         )
         scheduler = ASHAScheduler(
-            time_attr="num_timesteps", max_t=budget, grace_period=max(1, base.eval.freq),
+            time_attr="num_timesteps",
+            max_t=budget,
+            grace_period=max(1, base.eval.freq),
             reduction_factor=2,
-        )  # fmt: skip
+        )
         tuner = tune.Tuner(
             trainable,
             param_space=space.param_space(),
@@ -484,26 +312,32 @@ def tune_ppo(
         card = aio.run_card(
             "tune",
             settings={
-                "space": str(space_path), "config": None if config is None else str(config),
-                "trials": trials, "timesteps_per_trial": budget, "n_envs": n_envs,
-                "seed": seed, "address": address, "searcher": "optuna tpe",
-                "scheduler": "asha", "metric": METRIC,
+                "space": str(space_path),
+                "config": None if config is None else str(config),
+                "trials": trials,
+                "timesteps_per_trial": budget,
+                "n_envs": n_envs,
+                "seed": seed,
+                "address": address,
+                "searcher": "optuna tpe",
+                "scheduler": "asha",
+                "metric": METRIC,
             },
             command_line=list(sys.argv if command is None else command),
             wall_time_s=round(_now() - started, 3),
             best=best.trial,
             failed=[r.trial for r in rows if r.status == "error"],
-        )  # fmt: skip
+        )
         aio.atomic_write_json(folder / aio.RUN_CARD, card)
     failed = sum(r.status == "error" for r in rows)
-    log(f"{len(rows)} trials ({failed} failed); best: trial {best.trial}, success "
-        f"{best.best_success:.3g}; wrote {Path(out) / BEST_CONFIG}")  # fmt: skip
+    log(
+        f"{len(rows)} trials ({failed} failed); best: trial {best.trial}, success "
+        f"{best.best_success:.3g}; wrote {Path(out) / BEST_CONFIG}"
+    )
     return Path(out), rows
 
 
 def _write_tables(folder: aio.OutputDir, header: list[str], body: list[list[str]]) -> None:
-    from agents.eval.tables import markdown_table
-
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
@@ -521,16 +355,4 @@ def _now() -> float:
     return time.perf_counter()
 
 
-__all__ = [
-    "BEST_CONFIG",
-    "DISTRIBUTIONS",
-    "Dimension",
-    "SearchSpace",
-    "SearchSpaceError",
-    "TrialRow",
-    "apply_settings",
-    "load_space",
-    "space_from_dict",
-    "trial_table",
-    "tune_ppo",
-]
+__all__ = ["BEST_CONFIG", "TrialRow", "trial_table", "tune_ppo"]
