@@ -11,6 +11,7 @@ from agents.eval import evaluate
 from agents.eval.engine import TRAJECTORY_CHOICES, evaluate_many
 from agents.eval.policies import make_policy
 from agents.eval.sweep import run_sweep, sweep_cells
+from two_link_env.constraints import constraint_metrics
 from two_link_env.metrics import METRIC_NAMES, episode_metrics
 from two_link_env.scenarios import BUILTIN_SCENARIOS, get_scenario
 
@@ -26,7 +27,7 @@ def sequential(policy_name: str, scenario, episodes: int):
     for i in range(episodes):
         obs, info = env.reset(seed=scenario.seed + i)
         policy.reset()
-        rows = {k: [] for k in ("t", "q", "dq", "qd", "tau", "tau_dist")}
+        rows = {k: [] for k in ("t", "q", "dq", "qd", "tau", "tau_dist", "q_after", "contact")}
         total, diverged, state = 0.0, False, None
         for k in range(scenario.steps()):
             for key in ("t", "q", "dq", "qd"):
@@ -35,12 +36,21 @@ def sequential(policy_name: str, scenario, episodes: int):
             obs, reward, terminated, truncated, info = env.step(action)
             rows["tau"].append(info["tau"])
             rows["tau_dist"].append(info["tau_dist"])
+            rows["q_after"].append(info["q"])
+            rows["contact"].append(info["contact"])
             total += reward
             if terminated or truncated:
                 diverged = bool(info["diverged"])
                 break
         arr = {k: np.array(v, dtype=float) for k, v in rows.items()}
         metrics = episode_metrics(arr["t"], arr["q"] - arr["qd"], arr["tau"], max_torque=limit)
+        limits = env.unwrapped.config.joint_limits
+        constraints = constraint_metrics(
+            arr["q_after"], arr["contact"] != 0.0, scenario.config.dt,
+            None if limits is None else limits.bounds, 0.0 if limits is None else limits.margin,
+        )  # fmt: skip
+        for j, m in enumerate(metrics):
+            m.update({name: float(values[j]) for name, values in constraints.items()})
         if diverged:
             for m in metrics:
                 m["success"] = False

@@ -51,7 +51,7 @@ def test_not_settled_is_explicit_and_types_are_stable():
     t = np.linspace(0, 10, 1001)
     for e in (np.sin(t) + 0.5, np.exp(-t), np.zeros_like(t), np.full_like(t, 0.3)):
         m = M.joint_metrics(t, e, np.cos(t) * 10, max_torque=20.0)
-        assert list(m) == list(M.METRIC_NAMES)
+        assert list(m) == list(M.SIGNAL_METRIC_NAMES)
         for key, value in m.items():
             expected = bool if key in ("settled_rel", "settled_abs", "success") else float
             assert type(value) is expected, key

@@ -300,3 +300,30 @@ def test_rigid_links_conserve_energy() -> None:
     r = run(make(params=params, substeps=16), [[0.0, 0.0]] * 500, options={"q0": (2.5, -1.0)})
     energy = dyn.total_energy(np.concatenate([r["q"], r["dq"]], 1), params)
     assert np.abs(energy - energy[0]).max() < 1e-6
+
+
+def test_constraint_metrics_count_time_past_the_margin_peak_violation_and_hits() -> None:
+    from two_link_env.constraints import constraint_metrics
+
+    dt = 0.01
+    q1 = np.array([0.0, 0.85, 0.95, 1.02, 0.99, 0.5, 1.05, 0.7])  # limit 1, margin 0.1
+    q = np.stack([q1, np.zeros_like(q1)], 1)
+    contact = np.stack([q1 > 1.0, np.zeros_like(q1, dtype=bool)], 1)
+    m = constraint_metrics(q, contact, dt, ((-1.0, 1.0), None), margin=0.1)
+    assert m["limit_time"][0] == pytest.approx(4 * dt)  # 0.95, 1.02, 0.99, 1.05
+    assert m["limit_violation"][0] == pytest.approx(0.05)
+    assert m["limit_hits"].tolist() == [2.0, 0.0]
+    assert m["limit_time"][1] == 0.0  # a free joint scores 0
+    none = constraint_metrics(q, np.zeros_like(contact), dt, None)  # no limits, no contacts
+    assert all((v == 0.0).all() for v in none.values())
+
+
+def test_joint_limits_scenario_reports_constraint_metrics() -> None:
+    from agents.eval import evaluate
+    from two_link_env.scenarios import get_scenario
+
+    result = evaluate("pid", get_scenario("joint-limits").with_overrides(episodes=8))
+    assert set(result.metrics) >= {"limit_time", "limit_violation", "limit_hits"}
+    assert result.metric("limit_hits").sum() > 0  # the thesis PID runs into the stops
+    free = evaluate("pid", get_scenario("random-targets").with_overrides(episodes=4))
+    assert free.metric("limit_time").sum() == 0.0

@@ -34,6 +34,8 @@ from typing import Final
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from two_link_env.constraints import CONSTRAINT_METRIC_NAMES, CONSTRAINT_METRIC_UNITS
+
 DEFAULT_REL_BAND: Final = 0.02
 """Settling band relative to the initial error (2 %)."""
 DEFAULT_ABS_BAND: Final = 0.01
@@ -47,7 +49,7 @@ DEFAULT_CUTOFF_HZ: Final = 10.0
 SATURATION_RTOL: Final = 1e-6
 """A torque counts as saturated when ``|tau| >= (1 - SATURATION_RTOL) * max_torque``."""
 
-METRIC_NAMES: Final = (
+SIGNAL_METRIC_NAMES: Final = (
     "settling_time_rel",
     "settled_rel",
     "settling_time_abs",
@@ -67,7 +69,11 @@ METRIC_NAMES: Final = (
     "saturation_fraction",
     "success",
 )
-"""Keys of :func:`joint_metrics`, in table order."""
+"""Keys of :func:`joint_metrics`: the metrics of an error and a torque signal, in table order."""
+
+METRIC_NAMES: Final = (*SIGNAL_METRIC_NAMES, *CONSTRAINT_METRIC_NAMES)
+"""Every per-joint metric of an episode, in table order: the signal metrics, then the joint
+limits' constraint metrics (:mod:`two_link_env.constraints`; 0 without limits)."""
 
 METRIC_UNITS: Final = {
     "settling_time_rel": "s",
@@ -88,6 +94,7 @@ METRIC_UNITS: Final = {
     "spectral_smoothness": "N·m",
     "saturation_fraction": "-",
     "success": "-",
+    **CONSTRAINT_METRIC_UNITS,
 }
 """Unit of each metric."""
 
@@ -408,8 +415,8 @@ def batch_joint_metrics(
         cutoff: Chattering cut-off frequency (Hz), > 0.
 
     Returns:
-        ``{name: array (n_episodes,)}`` for every name of :data:`METRIC_NAMES` (float64, or bool
-        for ``settled_*`` and ``success``).
+        ``{name: array (n_episodes,)}`` for every name of :data:`SIGNAL_METRIC_NAMES` (float64,
+        or bool for ``settled_*`` and ``success``).
 
     Raises:
         ValueError: For mismatched shapes, a non-increasing ``t`` or an option out of range.
@@ -469,7 +476,7 @@ def joint_metrics(
     success_tol: float = DEFAULT_SUCCESS_TOL,
     cutoff: float = DEFAULT_CUTOFF_HZ,
 ) -> dict[str, float | bool]:
-    """All metrics of one joint over one episode, keyed by :data:`METRIC_NAMES`.
+    """All signal metrics of one joint over one episode, keyed by :data:`SIGNAL_METRIC_NAMES`.
 
     Args:
         t: Sample times (s), strictly increasing.
@@ -483,7 +490,8 @@ def joint_metrics(
         cutoff: Chattering cut-off frequency (Hz), > 0.
 
     Returns:
-        A dict with a Python ``float`` or ``bool`` under every name of :data:`METRIC_NAMES`.
+        A dict with a Python ``float`` or ``bool`` under every name of
+        :data:`SIGNAL_METRIC_NAMES`.
         When ``e[0] == 0`` (a tracking task started on its reference) the relative band is
         undefined: ``settling_time_rel`` is then ``nan`` and ``settled_rel`` is ``False``; use
         the absolute band.
@@ -494,7 +502,7 @@ def joint_metrics(
         t, e[None], tau[None], max_torque=max_torque, rel_band=rel_band, abs_band=abs_band,
         tail=tail, success_tol=success_tol, cutoff=cutoff,
     )  # fmt: skip
-    return {name: batch[name][0].item() for name in METRIC_NAMES}
+    return {name: batch[name][0].item() for name in SIGNAL_METRIC_NAMES}
 
 
 def episode_metrics(

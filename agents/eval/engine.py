@@ -40,7 +40,8 @@ from numpy.typing import NDArray
 
 from agents.eval.policies import NamedPolicy, adapt_to_env, make_policy, policy_max_torque
 from agents.eval.results import BOOLEAN_METRICS, EvalResult, Trajectory
-from two_link_env.metrics import METRIC_NAMES, batch_joint_metrics
+from two_link_env.constraints import CONSTRAINT_METRIC_NAMES, ConstraintTally
+from two_link_env.metrics import METRIC_NAMES, SIGNAL_METRIC_NAMES, batch_joint_metrics
 from two_link_env.params import ArmParams
 from two_link_env.scenarios import Scenario
 from two_link_env.vector import TwoLinkArmVectorEnv
@@ -137,6 +138,7 @@ class _Block:
     returns: NDArray[np.float64]
     diverged: NDArray[np.bool_]
     fallbacks: NDArray[np.int64]
+    constraints: dict[str, NDArray[np.float64]]
     trajectories: dict[int, Trajectory]
 
 
@@ -175,6 +177,12 @@ def _run_block(
     any_dead = False
     states = None
     fallbacks = np.zeros(n_arms, dtype=np.int64)
+    diverged = np.zeros(n_arms, dtype=bool)
+    limits = venv.config.joint_limits
+    tally = (
+        None if limits is None
+        else ConstraintTally(n_arms, venv.config.dt, limits.bounds, limits.margin)
+    )  # fmt: skip
     for k in range(steps):
         c = k % chunk
         q, qd = info["q"], info["qd"]
@@ -198,18 +206,24 @@ def _run_block(
             returns += np.where(alive, reward, 0.0)
         else:
             returns += reward
+        if tally is not None:
+            tally.add(info["q"], info["contact"], alive if any_dead else None)
         if terminated.any():
             ended = terminated & alive
             length[ended] = k + 1
             fallbacks[ended] = policy_fallbacks(policy, state, n_arms)[ended]
+            diverged |= ended & info["diverged"]  # the other ends: a stop with terminate=True
             alive &= ~terminated
             any_dead = True
         if c == chunk - 1 or k == steps - 1:
             k0 = k - c
             e_rows[:, :, k0 : k + 1] = e_buf[: c + 1].transpose(2, 1, 0)
             tau_rows[:, :, k0 : k + 1] = tau_buf[: c + 1].transpose(2, 1, 0)
-    diverged = ~alive  # also an arm that diverged on its very last step
     fallbacks[alive] = policy_fallbacks(policy, state, n_arms)[alive]
+    constraints = (
+        {name: np.zeros((n_arms, 2)) for name in CONSTRAINT_METRIC_NAMES}
+        if tally is None else tally.result()
+    )  # fmt: skip
     t = np.arange(steps) * venv.config.dt
     kept = {}
     for j, i in enumerate(keep):
@@ -227,7 +241,7 @@ def _run_block(
             bool(diverged[i]),
             None if states is None else states[:n, j].copy(),
         )  # fmt: skip
-    return _Block(e_rows, tau_rows, length, returns, diverged, fallbacks, kept)
+    return _Block(e_rows, tau_rows, length, returns, diverged, fallbacks, constraints, kept)
 
 
 def _block_metrics(
@@ -252,9 +266,11 @@ def _block_metrics(
             m = batch_joint_metrics(
                 t[:n], block.e[j, rows, :n], block.tau[j, rows, :n], max_torque=limit[j], **options
             )
-            for name in METRIC_NAMES:
+            for name in SIGNAL_METRIC_NAMES:
                 out[name][rows, j] = m[name]
-    out["success"][block.diverged] = False
+    for name in CONSTRAINT_METRIC_NAMES:
+        out[name] = block.constraints[name]
+    out["success"][block.diverged | (block.steps < steps)] = False  # diverged or ended at a stop
     return out
 
 
