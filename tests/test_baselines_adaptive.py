@@ -29,6 +29,7 @@ from baselines.adaptive import (
 from two_link_env import metrics
 from two_link_env.dynamics import coriolis, coriolis_matrix, gravity, mass_matrix
 from two_link_env.params import ArmParams
+from two_link_env.plant_info import params_from_info
 from two_link_env.scenarios import get_scenario
 
 
@@ -256,9 +257,7 @@ def test_lagrangian_regressors_are_momentum_and_lagrange_terms():
 
 
 def _plant_parameters(info, n):
-    p = info["params"]
-    keys = ("m1", "m2", "l1", "l2", "g")
-    return np.array([parameters(ArmParams(**{k: p[k][i] for k in keys})) for i in range(n)])
+    return np.array([parameters(params_from_info(info, arm=i)) for i in range(n)])
 
 
 def _prediction_residual(dt, n=20, duration=3.0):

@@ -57,6 +57,21 @@ def test_env_docstring_defaults_equal_the_config() -> None:
             assert ast.literal_eval(documented) == defaults[name], name
 
 
+def test_env_docstring_lists_every_plant_info_key_with_a_unit() -> None:
+    from two_link_env.plant_info import PARAMS_INFO_KEYS
+
+    section = TwoLinkArmEnv.__doc__.split("## Starting State", 1)[1].split("##", 1)[0]
+    documented = []
+    for line in section.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 3 and cells[0].startswith("params_"):
+            assert cells[2], cells  # a unit in every row
+            documented += [key.strip() for key in cells[0].split(",")]
+    assert documented == list(PARAMS_INFO_KEYS)
+    info = TwoLinkArmEnv().reset(seed=0)[1]
+    assert [key for key in info if key.startswith("params_")] == documented
+
+
 def test_both_envs_take_the_config_keywords() -> None:
     from typing import get_type_hints
 

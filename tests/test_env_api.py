@@ -25,11 +25,14 @@ from two_link_env import (
 )
 from two_link_env.env import TwoLinkArmEnv
 from two_link_env.observation import OBS_DIM
+from two_link_env.plant_info import PAIR_KEYS, PARAMS_INFO_KEYS, params_from_info
 
 INFO_KEYS = {
     "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_cmd", "tau_dist",
     "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "reward_limit",
     "diverged", "contact",
+    "params_m1", "params_m2", "params_l1", "params_l2", "params_g", "params_friction",
+    "params_coulomb", "params_lc1", "params_lc2", "params_I1", "params_I2",
 }  # fmt: skip
 
 RANDOM_KWARGS = {
@@ -106,7 +109,7 @@ def test_spaces_and_dtypes() -> None:
     env = gym.make("TwoLinkArm-v0", **RANDOM_KWARGS)
     assert env.action_space == gym.spaces.Box(-1, 1, (2,), np.float32)
     obs, info = env.reset(seed=3)
-    assert set(info) == INFO_KEYS | {"params"}
+    assert set(info) == INFO_KEYS
     for _ in range(200):
         assert obs.dtype == np.float32
         assert obs in env.observation_space
@@ -154,10 +157,31 @@ def test_reset_options_set_state_target_and_params_exactly() -> None:
     np.testing.assert_array_equal(info["q"], [0.1, 0.2])
     np.testing.assert_array_equal(info["dq"], [0.3, -0.4])
     np.testing.assert_array_equal(info["qd"], [1.0, -1.0])
-    assert info["params"]["m1"] == 10.0
+    assert info["params_m1"] == 10.0
     assert env.plant_params == heavy
-    _, info = env.reset(options={"params": info["params"]})
+    _, info = env.reset(options={"params": params_from_info(info)})
     assert env.plant_params == heavy
+    _, info = env.reset(options={"params": {"m2": 3.0, "coulomb": [0.5, 0.2]}})
+    assert (info["params_m2"], info["params_coulomb"].tolist()) == (3.0, [0.5, 0.2])
+
+
+@pytest.mark.parametrize(
+    "plant",
+    [
+        ArmParams(),
+        ArmParams(m1=2.0, l2=0.7, g=0.0, friction=(0.1, 0.2), coulomb=(1.0, 0.5)),
+        ArmParams(lc1=0.4, lc2=0.3, I1=0.05, I2=0.02),
+    ],
+)
+def test_params_from_info_gives_the_episodes_plant_back(plant: ArmParams) -> None:
+    env = TwoLinkArmEnv(params=plant)
+    _, info = env.reset(seed=0)
+    assert params_from_info(info) == plant
+    info = env.step(np.zeros(2, np.float32))[4]
+    assert params_from_info(info) == plant
+    # the centre of mass in use is reported; at the link's end it is the point-mass default
+    assert info["params_lc1"] == plant.com1
+    assert params_from_info({**info, "params_lc1": np.float64(plant.l1)}).lc1 is None
 
 
 def test_applied_torque_is_clipped_and_scaled() -> None:
@@ -458,9 +482,9 @@ def test_info_values_are_numpy_values_with_a_dtype() -> None:
     env = TwoLinkArmEnv(max_speed=1.0)  # diverges within a few steps
     _, info = env.reset(seed=0)
     _assert_numpy_values(info)
-    assert {k: type(v) for k, v in info["params"].items() if k != "friction"} == dict.fromkeys(
-        ("m1", "m2", "l1", "l2", "g"), np.float64
-    )
+    scalars = [k for k in PARAMS_INFO_KEYS if k not in PAIR_KEYS]
+    assert {k: type(info[k]) for k in scalars} == dict.fromkeys(scalars, np.float64)
+    plant = {k: np.array(info[k]) for k in PARAMS_INFO_KEYS}
     diverged_seen = False
     for _ in range(10):
         _, reward, terminated, _, info = env.step(np.ones(2, np.float32))
@@ -474,26 +498,36 @@ def test_info_values_are_numpy_values_with_a_dtype() -> None:
         assert info["diverged"].shape == ()
         assert bool(info["diverged"]) is terminated
         assert info["reward_divergence"] == (-100.0 if terminated else 0.0)
-        for key in ("q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist"):
+        for key in ("q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist", *PAIR_KEYS):
             assert info[key].dtype == np.float64, key
             assert info[key].shape == (2,), key
+        for key in PARAMS_INFO_KEYS:  # the episode's plant on every step
+            np.testing.assert_array_equal(info[key], plant[key], err_msg=key)
+        info["params_friction"][0] = -1.0  # each step's pairs are its own
         diverged_seen |= terminated
     assert diverged_seen
 
 
-@pytest.mark.slow
-def test_torchrl_default_info_reader_reads_every_info_key() -> None:
-    """torchrl is a dev dependency; skipped only where it is not installed."""
-    pytest.importorskip("torchrl")
+def test_torchrl_automatic_info_reader_reads_reset_and_step() -> None:
+    """torchrl's ``auto_register_info_dict`` takes every info key from reset and step."""
+    import torch
     from torchrl.envs import GymEnv
-    from torchrl.envs.gym_like import default_info_dict_reader
 
-    keys = [k for k in TwoLinkArmEnv().reset(seed=0)[1] if k != "params"]
-    env = GymEnv("TwoLinkArm-v0", max_speed=1.0)
-    env.set_info_dict_reader(default_info_dict_reader(keys))
-    rollout = env.rollout(12)
-    assert rollout["next", "diverged"][-1].item()  # stopped at the divergence
-    assert rollout["next", "t"].dtype.is_floating_point
+    plant = ArmParams(m2=2.0, lc2=0.5, I2=0.1, coulomb=(0.3, 0.1))
+    env = GymEnv("TwoLinkArm-v0", params=plant, max_speed=3.0).auto_register_info_dict()
+    first = env.reset()
+    rollout = env.rollout(100, policy=lambda td: td.set("action", torch.zeros(2)))  # it falls
+    steps = rollout["next"]
+    assert set(first.keys()) >= INFO_KEYS
+    assert set(steps.keys()) >= INFO_KEYS
+    assert params_from_info({k: first[k].numpy() for k in PARAMS_INFO_KEYS}) == plant
+    n = rollout.shape[0]
+    for key in PARAMS_INFO_KEYS:  # the same plant on every step
+        assert (steps[key] == first[key]).all(), key
+    assert steps["diverged"].tolist() == [False] * (n - 1) + [True]  # passed 3 rad/s
+    assert 10 < n < 100
+    torch.testing.assert_close(steps["t"], torch.arange(1, n + 1, dtype=torch.float64) * 0.01)
+    assert steps["tau"].shape == (n, 2)
 
 
 def test_out_columns_are_named_once_and_the_slices_match_the_names() -> None:

@@ -85,7 +85,7 @@ def test_plain_data_and_objects_give_the_same_episodes() -> None:
         obs_data, info_data = from_data.reset(seed=seed)
         obs_objects, info_objects = from_objects.reset(seed=seed)
         np.testing.assert_array_equal(obs_data, obs_objects)
-        assert info_data["params"]["m1"] == info_objects["params"]["m1"]
+        assert info_data["params_m1"] == info_objects["params_m1"]
         action = np.array([0.3, -0.2], dtype=np.float32)
         np.testing.assert_array_equal(from_data.step(action)[0], from_objects.step(action)[0])
 

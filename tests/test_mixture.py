@@ -115,9 +115,8 @@ def test_mixture_arms_are_seeded_as_one_venv():
         np.testing.assert_array_equal(om, op)
         np.testing.assert_array_equal(rm, rp)
         np.testing.assert_array_equal(dm, dp)
-    assert [i["params"]["m1"] for i in mixed.reset_infos] == [
-        i["params"]["m1"] for i in plain.reset_infos
-    ]
+    masses = [i["params_m1"] for i in mixed.reset_infos]
+    assert masses == [i["params_m1"] for i in plain.reset_infos]
     assert mixed.get_attr("elapsed_steps") == plain.get_attr("elapsed_steps")
     assert len(mixed.get_attr("elapsed_steps", [1, 3])) == 2
     mixed.close()
@@ -135,7 +134,7 @@ def test_mixture_groups_keep_their_own_settings():
     moving = np.abs(np.array(dqd)).max(axis=(0, 2))
     assert np.all(moving[:2] == 0.0)  # set points: the reference stands still
     assert np.all(moving[2:] > 0.0)  # sinusoids: it moves
-    masses = [info["params"]["m1"] for info in venv.reset_infos]
+    masses = [info["params_m1"] for info in venv.reset_infos]
     assert masses[:2] == [1.0, 1.0]
     assert all(m != 1.0 for m in masses[2:])
     venv.close()

@@ -76,7 +76,7 @@ def test_without_randomization_the_nominal_plant_is_used() -> None:
     env = TwoLinkArmEnv(params=NOMINAL)
     _, info = env.reset(seed=5)
     assert env.plant_params == NOMINAL
-    assert info["params"]["m1"] == 2.0
+    assert info["params_m1"] == 2.0
 
 
 def test_thesis_heavy_payload_as_fixed_randomization() -> None:

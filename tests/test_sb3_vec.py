@@ -32,7 +32,7 @@ def test_reset_and_step_contract() -> None:
     assert obs.shape == (4, 16)
     assert obs.dtype == np.float32
     np.testing.assert_array_equal(obs, ref_obs)
-    assert venv.reset_infos[0]["params"]["m2"] == venv.get_attr("plant_params")[0].m2
+    assert venv.reset_infos[0]["params_m2"] == venv.get_attr("plant_params")[0].m2
     rng = np.random.default_rng(0)
     for t in range(1, 12):
         a = rng.uniform(-1, 1, (4, 2)).astype(np.float32)

@@ -24,6 +24,7 @@ from two_link_env import (
     UniformScale,
 )
 from two_link_env.kernel import BLOCK
+from two_link_env.plant_info import PARAMS_INFO_KEYS
 from two_link_env.simulation import PARALLEL_MIN_ARMS
 from two_link_env.vector import INFO_KEYS, TwoLinkArmVectorEnv
 
@@ -79,8 +80,9 @@ def test_make_vec_returns_native_env() -> None:
     obs, info = envs.reset(seed=0)
     assert obs.dtype == np.float32
     assert envs.observation_space.contains(obs)
-    assert set(INFO_KEYS) <= set(info)
-    assert all(info[f"_{k}"].all() for k in INFO_KEYS)
+    keys = (*INFO_KEYS, *PARAMS_INFO_KEYS)
+    assert set(info) == {*keys, *(f"_{k}" for k in keys)}
+    assert all(info[f"_{k}"].all() for k in keys)
     envs.close()
     assert envs.closed
     # with a vector_entry_point registered, make_vec picks it by default
@@ -139,9 +141,8 @@ def test_arm_i_equals_single_env_seeded_s_plus_i(n: int, steps: int, limit: int)
     single_out = [e.reset(seed=s + i) for i, e in enumerate(singles)]
     for i, (o, inf) in enumerate(single_out):
         np.testing.assert_array_equal(obs[i], o)
-        for key in ("m1", "m2", "l1", "l2", "g"):
-            assert info["params"][key][i] == inf["params"][key]
-        np.testing.assert_array_equal(info["params"]["friction"][i], inf["params"]["friction"])
+        for key in PARAMS_INFO_KEYS:
+            np.testing.assert_array_equal(info[key][i], inf[key], err_msg=key)
     need_reset = [False] * n
     rng = np.random.default_rng(0)
     n_resets = 0
@@ -153,14 +154,14 @@ def test_arm_i_equals_single_env_seeded_s_plus_i(n: int, steps: int, limit: int)
                 o, inf = e.reset()
                 r, te, tr = 0.0, False, False
                 n_resets += 1
-                assert info["_params"][i]
-                assert info["params"]["m2"][i] == inf["params"]["m2"]
+                assert info["_params_m2"][i]
             else:
                 o, r, te, tr, inf = e.step(actions[i])
             np.testing.assert_array_equal(obs[i], o)
             assert rew[i] == r
             assert (term[i], trunc[i]) == (te, tr)
-            for key in ("t", "q", "dq", "tau", "tau_dist", "qd", "reward_tracking", "diverged"):
+            for key in ("t", "q", "dq", "tau", "tau_dist", "qd", "reward_tracking", "diverged",
+                        *PARAMS_INFO_KEYS):  # fmt: skip
                 np.testing.assert_array_equal(info[key][i], inf[key], err_msg=key)
             need_reset[i] = te or tr
     assert n_resets >= n
@@ -217,8 +218,8 @@ def test_per_arm_and_shared_options() -> None:
     obs, info = envs.reset(seed=0, options={"qd": qd, "params": params, "q0": (0.0, 0.0)})
     np.testing.assert_array_equal(info["qd"], qd)
     np.testing.assert_array_equal(info["q"], np.zeros((3, 2)))
-    np.testing.assert_array_equal(info["params"]["m1"], [2.0, 1.0, 1.0])
-    np.testing.assert_array_equal(info["params"]["m2"], [1.0, 3.0, 1.0])
+    np.testing.assert_array_equal(info["params_m1"], [2.0, 1.0, 1.0])
+    np.testing.assert_array_equal(info["params_m2"], [1.0, 3.0, 1.0])
     single = gym.make("TwoLinkArm-v0")
     o, _ = single.reset(seed=1, options={"qd": (0.3, 0.4), "params": {"m2": 3.0}, "q0": (0, 0)})
     np.testing.assert_array_equal(obs[1], o)
@@ -236,6 +237,27 @@ def test_outputs_handed_out_stay_valid() -> None:
     np.testing.assert_array_equal(obs0, kept[0])
     np.testing.assert_array_equal(info0["qd"], kept[1])
     assert not np.array_equal(obs0, obs1)
+
+
+def test_plant_arrays_are_shared_until_a_reset_and_never_rewritten() -> None:
+    envs = make_vec(3, max_episode_steps=2, randomization=ParamRandomization(m1=UniformScale(1, 3)))
+    _, info0 = envs.reset(seed=0)
+    kept = info0["params_m1"].copy()
+    info1 = envs.step(np.zeros((3, 2), dtype=np.float32))[4]
+    assert info1["params_m1"] is info0["params_m1"]  # no copy on a step without a reset
+    envs.step(np.zeros((3, 2), dtype=np.float32))  # truncates every arm
+    info3 = envs.step(np.zeros((3, 2), dtype=np.float32))[4]  # NextStep: resets them
+    np.testing.assert_array_equal(info0["params_m1"], kept)
+    np.testing.assert_array_equal(info3["params_m1"], [p.m1 for p in envs.unwrapped.plant_params])
+    assert not np.array_equal(info3["params_m1"], kept)
+    kept = info3["params_m1"].copy()
+    _, info4 = envs.reset(options={"reset_mask": np.array([False, True, False])})
+    assert info4["_params_m1"].tolist() == [False, True, False]
+    info5 = envs.step(np.zeros((3, 2), dtype=np.float32))[4]
+    np.testing.assert_array_equal(info3["params_m1"], kept)
+    masses = [p.m1 for p in envs.unwrapped.plant_params]
+    assert info4["params_m1"][1] == masses[1] != kept[1]
+    np.testing.assert_array_equal(info5["params_m1"], masses)
 
 
 def test_threads_give_identical_results() -> None:

@@ -24,12 +24,12 @@ from two_link_env.kernel import (
 )
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import ArmParams
+from two_link_env.plant_info import PAIR_KEYS, params_info
 from two_link_env.simulation import (
     ArmBatch,
     EnvConfig,
     EnvKwargs,
     check_seed,
-    params_info,
     parse_options,
     sample_episode,
 )
@@ -178,9 +178,10 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     ``info`` also holds the true state (``q``, ``dq``), the reference (``qd``, ``dqd``,
     ``ddqd``), the time ``t``, the torque at the joint at the end of the step ``tau``, the
     command ``tau_cmd`` and the disturbance ``tau_dist`` (N·m), ``diverged``, and ``contact``
-    (per joint: it touched a stop during the step). Values are NumPy values with a ``dtype``: ``t``
-    and the reward terms ``np.float64`` scalars, the pairs float64 arrays, the flags 0-d bool
-    arrays.
+    (per joint: it touched a stop during the step), and the episode's plant (the ``params_*``
+    keys, see Starting State). Values are NumPy values with a ``dtype``: ``t``, the reward terms
+    and the scalar parameters ``np.float64`` scalars, the pairs float64 arrays, the flags 0-d bool
+    arrays. Every step has the same keys as the reset.
 
     ## Starting State
 
@@ -192,6 +193,23 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     :data:`~two_link_env.tasks.MAX_SPEED`; with joint limits, starts inside them). ``seed`` is
     ``None`` or an int >= 0. The actuator starts at zero torque with no command in its delay,
     the sensor with no earlier sample (a difference velocity reads 0 at first).
+
+    The episode's true plant (``params``, a draw of ``randomization``, or ``options["params"]``)
+    is in ``info`` on every step, one key per parameter
+    (:data:`~two_link_env.plant_info.PARAMS_INFO_KEYS`):
+
+    | Key                      | Value                                           | Unit      |
+    |--------------------------|-------------------------------------------------|-----------|
+    | params_m1, params_m2     | masses of links 1, 2                            | kg        |
+    | params_l1, params_l2     | lengths of links 1, 2                           | m         |
+    | params_g                 | gravitational acceleration                      | m/s²      |
+    | params_friction          | viscous friction (b1, b2), shape (2,)           | N·m·s/rad |
+    | params_coulomb           | Coulomb friction (c1, c2), shape (2,)           | N·m       |
+    | params_lc1, params_lc2   | centres of mass from the joints (l for a point) | m         |
+    | params_I1, params_I2     | inertias about the centres of mass              | kg·m²     |
+
+    :func:`~two_link_env.plant_info.params_from_info` gives the ``ArmParams`` back:
+    ``reset(options={"params": params_from_info(info)})`` replays the plant.
 
     ## Episode End
 
@@ -294,6 +312,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         self._stop_ends = limits is not None and limits.terminate
         self._renderer: ArmRenderer | None = None
         self._has_reset = False
+        self._plant_info = params_info(self.config.params)
 
     @property
     def plant_params(self) -> ArmParams:
@@ -315,11 +334,18 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         episode = sample_episode(self.config, self.np_random, options)
         self._batch.load(0, episode)
         self._has_reset = True
-        info = step_info(self._batch, 0)
-        info["params"] = params_info(episode.params)
+        self._plant_info = params_info(episode.params)
         if self.render_mode == "human":
             self.render()
-        return self._batch.obs[0].copy(), info
+        return self._batch.obs[0].copy(), self._info()
+
+    def _info(self) -> dict[str, Any]:
+        """The step info with the episode's plant (fresh pairs; the scalars are immutable)."""
+        info = step_info(self._batch, 0)
+        info.update(self._plant_info)
+        for key in PAIR_KEYS:
+            info[key] = info[key].copy()
+        return info
 
     def step(
         self, action: NDArray[np.float32]
@@ -345,7 +371,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
             self._stop_ends and bool((batch.out[0, OUT_CONTACT] != 0.0).any())
         )
         reward = float(batch.out[0, OUT.reward])
-        return batch.obs[0].copy(), reward, terminated, False, step_info(batch, 0)
+        return batch.obs[0].copy(), reward, terminated, False, self._info()
 
     def render(self) -> NDArray[np.uint8] | None:
         """Draw the arm, the target pose and the applied torques (``rgb_array`` or ``human``)."""

@@ -497,21 +497,6 @@ def sample_episode(
     return Episode(plant, x0, ref, terms, noise_seed, config.actuator.sample(rng))
 
 
-def params_info(params: ArmParams) -> dict[str, Any]:
-    """The plant's parameters as reported in ``info["params"]`` (accepted back by ``reset``).
-
-    NumPy values like the rest of ``info``: ``np.float64`` scalars and a ``(2,)`` friction array.
-    """
-    return {
-        "m1": np.float64(params.m1),
-        "m2": np.float64(params.m2),
-        "l1": np.float64(params.l1),
-        "l2": np.float64(params.l2),
-        "g": np.float64(params.g),
-        "friction": np.array(params.friction),
-    }
-
-
 def plant_row(episode: Episode, config: EnvConfig) -> tuple[float, ...]:
     """An arm's row of the kernel's ``plant`` array at the start of ``episode``.
 

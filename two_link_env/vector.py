@@ -36,6 +36,7 @@ from two_link_env.kernel import (
     OUT_TAU_DIST,
 )
 from two_link_env.params import ArmParams
+from two_link_env.plant_info import PARAMS_INFO_KEYS, PlantInfoArrays
 from two_link_env.simulation import (
     RESET_OPTION_KEYS,
     ArmBatch,
@@ -56,10 +57,9 @@ INFO_KEYS: Final = (
     "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "reward_limit",
     "diverged", "contact",
 )  # fmt: skip
-"""Keys of every step's ``info`` (the single env's): arrays over arms, each with a ``_key`` mask."""
-
-PARAM_KEYS: Final = ("m1", "m2", "l1", "l2", "g", "friction")
-"""Keys of ``info["params"]`` (reset steps only)."""
+"""Keys of every step's ``info`` (the single env's) besides the plant's
+(:data:`~two_link_env.plant_info.PARAMS_INFO_KEYS`): arrays over arms, each with a ``_key``
+mask."""
 
 RENDER_ARMS: Final = 4
 """``render()`` draws at most this many arms (the first ones)."""
@@ -92,12 +92,9 @@ def _subset(full: dict[str, Any], rows: NDArray[np.int64], n: int) -> dict[str, 
     for key, value in full.items():
         if key.startswith("_"):
             continue
-        if isinstance(value, dict):
-            out[key] = _subset(value, rows, n)
-        else:
-            array = np.zeros_like(value)
-            array[rows] = value[rows]
-            out[key] = array
+        array = np.zeros_like(value)
+        array[rows] = value[rows]
+        out[key] = array
         out[f"_{key}"] = mask.copy()
     return out
 
@@ -130,7 +127,7 @@ class TwoLinkArmVectorEnv(
     * ``"NextStep"`` (default, as Gymnasium's own vector envs): after an arm terminates or
       truncates, the next ``step`` ignores its action and resets it, returning the first
       observation with reward 0 and ``terminated = truncated = False``; its ``info`` is the reset
-      info (with ``"params"``).
+      info (with the new episode's plant).
     * ``"SameStep"``: the arm is reset inside the step that ended it; the returned observation is
       the new episode's first, the last one is in ``info["final_obs"]`` (object array) and its
       step info in ``info["final_info"]`` (masked as Gymnasium does). The SB3 adapter uses it.
@@ -141,9 +138,11 @@ class TwoLinkArmVectorEnv(
 
     The single env's keys (:data:`INFO_KEYS`), each an array with a leading arm axis plus the
     boolean ``"_key"`` mask of Gymnasium's vector convention (``SyncVectorEnv._add_info``), so the
-    ``info`` equals that of ``make_vec(..., vectorization_mode="sync")``. Arms (re)set in a call
-    also get ``info["params"]`` (``m1, m2, l1, l2, g`` of shape ``(N,)``, ``friction`` ``(N, 2)``,
-    with masks true only for those arms).
+    ``info`` equals that of ``make_vec(..., vectorization_mode="sync")``. The plant of each arm's
+    episode is in the ``params_*`` keys (:data:`~two_link_env.plant_info.PARAMS_INFO_KEYS`,
+    listed on :class:`~two_link_env.env.TwoLinkArmEnv`): ``params_friction`` and
+    ``params_coulomb`` of shape ``(N, 2)``, the others ``(N,)``; they are the same arrays on
+    every step until an arm is reset (read them, do not write into them).
 
     ## Episode End
 
@@ -176,7 +175,7 @@ class TwoLinkArmVectorEnv(
         ...     randomization=ParamRandomization(m2=UniformScale(0.5, 2.0)),
         ... )
         >>> obs, info = envs.reset(seed=0)
-        >>> obs.shape, info["params"]["m2"].shape
+        >>> obs.shape, info["params_m2"].shape
         ((8, 16), (8,))
         >>> obs, reward, terminated, truncated, info = envs.step(envs.action_space.sample())
         >>> reward.shape, info["tau"].shape
@@ -233,6 +232,7 @@ class TwoLinkArmVectorEnv(
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._has_reset = False
         self._renderer: ArmRenderer | None = None
+        self._plant_info = PlantInfoArrays(self.num_envs, self.config.params)
 
     # -- properties ------------------------------------------------------------------------------
 
@@ -364,7 +364,7 @@ class TwoLinkArmVectorEnv(
         self._load(rows, arm_options)
         self._autoreset[rows] = False
         self._has_reset = True
-        info = self._info(rows)
+        info = self._info()
         if mask is not None:
             info = _subset(info, rows, n)
         return batch.obs, info
@@ -380,6 +380,7 @@ class TwoLinkArmVectorEnv(
         b = self._batch
         if arm_options is None and b.fixed_episode is not None:
             b.load_rows(rows, None)
+            self._plant_info.load(rows, b.fixed_episode.params)
             return
         opts = arm_options or [None] * len(rows)
         episodes = [
@@ -387,6 +388,7 @@ class TwoLinkArmVectorEnv(
             for i, o in zip(rows.tolist(), opts, strict=True)
         ]
         b.load_rows(rows, episodes)
+        self._plant_info.load(rows, [e.params for e in episodes])
 
     # -- step ------------------------------------------------------------------------------------
 
@@ -437,7 +439,7 @@ class TwoLinkArmVectorEnv(
                 reset_rows = np.flatnonzero(done).astype(np.int64)
                 final_obs = b.obs[reset_rows].copy()
                 if final_info:
-                    final = _subset(self._info(None), reset_rows, self.num_envs)
+                    final = _subset(self._info(), reset_rows, self.num_envs)
                 self._load(reset_rows)
             self._autoreset[:] = False
         else:
@@ -460,7 +462,7 @@ class TwoLinkArmVectorEnv(
         rewards, terminated, truncated, rows, final_obs, final = self._advance(
             actions, final_info=True
         )
-        info = self._info(rows if rows.size else None)
+        info = self._info()
         if final_obs is not None:
             n = self.num_envs
             objs = np.full(n, None, dtype=object)
@@ -498,8 +500,8 @@ class TwoLinkArmVectorEnv(
         )
         return self._batch.obs, rewards, terminated, truncated, rows, final_obs
 
-    def _info(self, reset_rows: NDArray[np.int64] | None) -> dict[str, Any]:
-        """Info of all arms from the batch; ``params`` for ``reset_rows`` (if any)."""
+    def _info(self) -> dict[str, Any]:
+        """Info of all arms: :data:`INFO_KEYS` and the plants, each with its mask."""
         b = self._batch
         n = self.num_envs
         out = b.out  # fresh every step, and holds the state and time of every arm
@@ -521,23 +523,15 @@ class TwoLinkArmVectorEnv(
             b.diverged.copy(),
             out[:, OUT_CONTACT] != 0.0,
         )  # in INFO_KEYS order
-        masks = np.ones((len(INFO_KEYS), n), dtype=bool)
+        masks = np.ones((len(INFO_KEYS) + len(PARAMS_INFO_KEYS), n), dtype=bool)
         info: dict[str, Any] = {}
         for j, key in enumerate(INFO_KEYS):
             info[key] = values[j]
             info[f"_{key}"] = masks[j]
-        if reset_rows is not None and reset_rows.size:
-            mask = np.zeros(n, dtype=bool)
-            mask[reset_rows] = True
-            params: dict[str, Any] = {}
-            rows = reset_rows.tolist()
-            for key in PARAM_KEYS:
-                column_values = [getattr(b.params[i], key) for i in rows]
-                column = np.zeros((n, 2)) if key == "friction" else np.zeros(n)
-                column[reset_rows] = column_values
-                params[key] = column
-                params[f"_{key}"] = mask.copy()
-            info["params"], info["_params"] = params, mask
+        plant = self._plant_info.arrays()
+        for j, key in enumerate(PARAMS_INFO_KEYS, start=len(INFO_KEYS)):
+            info[key] = plant[key]
+            info[f"_{key}"] = masks[j]
         return info
 
     # -- rendering and closing -------------------------------------------------------------------

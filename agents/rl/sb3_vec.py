@@ -21,7 +21,7 @@ Contract (as SB3's ``DummyVecEnv``):
 * ``step_wait()`` returns ``(obs, rewards float32, dones bool, infos)``; a done arm is reset in
   the same step, its last observation is ``infos[i]["terminal_observation"]`` and
   ``infos[i]["TimeLimit.truncated"]`` is ``truncated and not terminated`` (present on every
-  step). ``reset_infos[i]`` holds the arm's reset info (``{"params": {...}}``).
+  step). ``reset_infos[i]`` holds the arm's plant (the ``params_*`` keys of the env's info).
 * ``get_attr`` / ``env_method`` read the shared vector env; per-arm attributes
   (:data:`ARM_ATTRIBUTES`) are indexed by arm. ``set_attr`` sets a shared attribute and so
   needs every index. ``env_is_wrapped`` is ``False`` for every arm: there are no Gymnasium
@@ -44,6 +44,7 @@ from stable_baselines3.common.vec_env.base_vec_env import (
     VecEnvStepReturn,
 )
 
+from two_link_env.plant_info import params_info
 from two_link_env.vector import TwoLinkArmVectorEnv
 
 ARM_ATTRIBUTES: Final = ("plant_params", "np_random", "np_random_seed", "elapsed_steps")
@@ -143,8 +144,7 @@ class TwoLinkArmVecEnv(VecEnv):
         return batched
 
     def _reset_info(self, i: int) -> dict[str, Any]:
-        p = self.venv.plant_params[i]
-        return {"params": {**p.to_dict(), "friction": np.array(p.friction)}}
+        return params_info(self.venv.plant_params[i])
 
     def step_async(self, actions: np.ndarray) -> None:
         """Store the actions, shape ``(num_envs, 2)``, for :meth:`step_wait`."""
