@@ -15,6 +15,7 @@ import pytest
 import yaml
 from gymnasium.wrappers import RecordEpisodeStatistics
 from gymnasium.wrappers.vector import RecordEpisodeStatistics as VectorRecordEpisodeStatistics
+from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
@@ -24,11 +25,14 @@ from agents.rl.sb3_vec import TwoLinkArmVecEnv
 from baselines.factory import env_config
 from two_link_env import (
     ENV_ID,
+    Actuator,
     ArmParams,
     BandLimitedNoise,
     EnvConfig,
     Impulse,
+    JointLimits,
     ParamRandomization,
+    Sensor,
     SetpointTask,
     Sinusoid,
     Step,
@@ -125,11 +129,16 @@ def test_env_constructor_errors_name_the_key_in_the_data() -> None:
 # --------------------------------------------------------------------------- Hydra instantiate
 
 U = {"_target_": "two_link_env.UniformAbsolute", "low": 0.0, "high": 6.0}
+S = {"_target_": "two_link_env.UniformScale", "low": 0.5, "high": 2.0}
 
 HYDRA_CASES = [
     (
         {"_target_": "two_link_env.SetpointTask", "q0": [0.1, 0.2], "qd": [1, -1], "dq0": [0, 0]},
         SetpointTask(q0=(0.1, 0.2), qd=(1.0, -1.0), dq0=(0.0, 0.0)),
+    ),
+    (
+        {"_target_": "two_link_env.SetpointTask", "q0": [U, 0.0], "move_time": 0.5},
+        SetpointTask(q0=(UniformAbsolute(0.0, 6.0), 0.0), move_time=0.5),
     ),
     (
         {"_target_": "two_link_env.TrackingTask", "center": [0.1, 0.2], "phase": [U, 0.5]},
@@ -148,34 +157,123 @@ HYDRA_CASES = [
         Impulse((20.0, 10.0), UniformAbsolute(0.0, 6.0), 0.02),
     ),
     (
-        {"_target_": "two_link_env.BandLimitedNoise", "std": [0.5, 1.0], "n_components": 4},
-        BandLimitedNoise(std=(0.5, 1.0), n_components=4),
+        {"_target_": "two_link_env.BandLimitedNoise", "std": [0.5, S], "n_components": 4},
+        BandLimitedNoise(std=(0.5, UniformScale(0.5, 2.0)), n_components=4),
     ),
     (
         {"_target_": "two_link_env.ArmParams", "m1": 2, "friction": [0.1, 0.2]},
         ArmParams(2.0, friction=(0.1, 0.2)),
     ),
     (
-        {
-            "_target_": "two_link_env.ParamRandomization",
-            "m1": {"_target_": "two_link_env.UniformScale", "low": 0.5, "high": 2.0},
-            "friction": U,
-        },
-        ParamRandomization(m1=UniformScale(0.5, 2.0), friction=UniformAbsolute(0.0, 6.0)),
+        {"_target_": "two_link_env.ArmParams", "lc1": 0.4, "I1": 0.05, "coulomb": [1.0, 0.5]},
+        ArmParams(lc1=0.4, I1=0.05, coulomb=(1.0, 0.5)),
+    ),
+    (
+        {"_target_": "two_link_env.ParamRandomization", "m1": S, "friction": U, "coulomb": 0.2},
+        ParamRandomization(
+            m1=UniformScale(0.5, 2.0), friction=UniformAbsolute(0.0, 6.0), coulomb=0.2
+        ),
     ),
     ({"_target_": "two_link_env.UniformScale", "low": 0.5, "high": 2}, UniformScale(0.5, 2.0)),
     (
         {"_target_": "two_link_env.UniformAbsolute", "low": -1, "high": 1},
         UniformAbsolute(-1.0, 1.0),
     ),
+    (
+        {
+            "_target_": "two_link_env.Actuator",
+            "delay": 1,
+            "time_constant": [0.02, S],
+            "rate_limit": 5000.0,
+        },
+        Actuator(delay=1, time_constant=(0.02, UniformScale(0.5, 2.0)), rate_limit=5000.0),
+    ),
+    (
+        {
+            "_target_": "two_link_env.Sensor",
+            "encoder_counts": 4096,
+            "velocity": "difference",
+            "velocity_filter": 0.01,
+        },
+        Sensor(encoder_counts=4096, velocity="difference", velocity_filter=0.01),
+    ),
+    (
+        {"_target_": "two_link_env.JointLimits", "bounds": [[-2.6, 2.6], None], "terminate": True},
+        JointLimits(((-2.6, 2.6), None), terminate=True),
+    ),
+    (
+        {
+            "_target_": "two_link_env.EnvConfig",
+            "dt": 0.02,
+            "substeps": "auto",
+            "params": {"_target_": "two_link_env.ArmParams", "m2": 2.0},
+            "task": {"_target_": "two_link_env.TrackingTask", "frequency": [0.5, U]},
+            "randomization": {"_target_": "two_link_env.ParamRandomization", "m1": S},
+            "disturbances": [
+                {"_target_": "two_link_env.Sinusoid", "phase": U},
+                {"_target_": "two_link_env.Step", "amplitude": [5.0, 0.0]},
+            ],
+            "actuator": {"_target_": "two_link_env.Actuator", "delay": 2},
+            "sensor": {"_target_": "two_link_env.Sensor", "encoder_counts": 1024},
+            "joint_limits": {"_target_": "two_link_env.JointLimits", "bounds": [[-4, 4], None]},
+        },
+        EnvConfig(
+            dt=0.02,
+            substeps="auto",
+            params=ArmParams(m2=2.0),
+            task=TrackingTask(frequency=(0.5, UniformAbsolute(0.0, 6.0))),
+            randomization=ParamRandomization(m1=UniformScale(0.5, 2.0)),
+            disturbances=(Sinusoid(phase=UniformAbsolute(0.0, 6.0)), Step(amplitude=(5.0, 0.0))),
+            actuator=Actuator(delay=2),
+            sensor=Sensor(encoder_counts=1024),
+            joint_limits=JointLimits(((-4.0, 4.0), None)),
+        ),
+    ),
 ]
+"""Every config class a Hydra user instantiates, with nested ``_target_`` nodes for its fields."""
 
 
-@pytest.mark.parametrize(
-    ("node", "expected"), HYDRA_CASES, ids=lambda v: getattr(v, "__name__", "")
-)
-def test_hydra_instantiates_every_public_config_class(node: dict, expected: object) -> None:
-    assert instantiate(OmegaConf.create(node)) == expected  # default _convert_: ListConfig pairs
+def _case_id(value: object) -> str:
+    return value["_target_"].rsplit(".", 1)[1] if isinstance(value, dict) else ""
+
+
+@pytest.mark.parametrize(("node", "expected"), HYDRA_CASES, ids=_case_id)
+def test_hydra_instantiates_every_config_class_with_the_default_convert(
+    node: dict, expected: object
+) -> None:
+    assert instantiate(OmegaConf.create(node)) == expected  # pairs arrive as ListConfig
+    # In a list or a mapping without _target_ (convert "none"), Hydra stores the built object in
+    # OmegaConf, which reads the class's field annotations: each must be representable there.
+    many = instantiate(OmegaConf.create({"items": [node, node], "named": {"x": node}}))
+    assert isinstance(many["items"], ListConfig)
+    assert OmegaConf.to_object(many["items"]) == [expected, expected]
+    assert OmegaConf.to_object(many["named"]) == {"x": expected}
+
+
+def test_hydra_instantiates_the_env_with_a_list_of_disturbances() -> None:
+    disturbances = [
+        {"_target_": "two_link_env.Sinusoid", "amplitude": U},
+        {"_target_": "two_link_env.Step", "amplitude": [5.0, 0.0], "time": 2.0},
+        {"_target_": "two_link_env.BandLimitedNoise", "std": 0.5},
+    ]
+    expected = (
+        Sinusoid(amplitude=UniformAbsolute(0.0, 6.0)),
+        Step(amplitude=(5.0, 0.0), time=2.0),
+        BandLimitedNoise(std=0.5),
+    )
+    env = instantiate(
+        OmegaConf.create({"_target_": "gymnasium.make", "id": ENV_ID, "disturbance": disturbances})
+    )
+    assert env.unwrapped.config.disturbances == expected
+    envs = instantiate(
+        OmegaConf.create(
+            {"_target_": "gymnasium.make_vec", "id": ENV_ID, "num_envs": 2,
+             "vectorization_mode": "vector_entry_point", "disturbance": disturbances}
+        )
+    )  # fmt: skip
+    assert envs.unwrapped.config.disturbances == expected
+    obs, _ = env.reset(seed=4)
+    np.testing.assert_array_equal(envs.reset(seed=4)[0][0], obs)
 
 
 def test_hydra_instantiates_the_env_with_plain_data_and_objects() -> None:
@@ -198,6 +296,20 @@ def test_hydra_instantiates_the_env_with_plain_data_and_objects() -> None:
     assert instantiate(node).unwrapped.config == EXPECTED
     fields = {("disturbances" if k == "disturbance" else k): v for k, v in DATA.items()}
     assert instantiate({"_target_": "two_link_env.EnvConfig", **fields}) == EXPECTED
+
+
+def test_validation_stays_strict_under_the_runtime_annotations() -> None:
+    """The fields OmegaConf stores untyped are still checked by the classes themselves."""
+    bad = [
+        ({"_target_": "two_link_env.Sinusoid", "amplitude": ["a", 1]}, r"amplitude\[0\] must be a"),
+        ({"_target_": "two_link_env.Sinusoid", "frequency": [1, -1]}, r"frequency\[1\] must be"),
+        ({"_target_": "two_link_env.JointLimits", "bounds": [[1, 0], None]}, "needs low < high"),
+        ({"_target_": "two_link_env.Actuator", "rate_limit": [0, 1]}, r"rate_limit\[0\] must be"),
+        ({"_target_": "two_link_env.ParamRandomization", "m1": "heavy"}, "m1 must be a real"),
+    ]
+    for node, match in bad:
+        with pytest.raises(InstantiationException, match=match):
+            instantiate(OmegaConf.create(node))
 
 
 # --------------------------------------------------------------------------- the project's files

@@ -15,9 +15,12 @@ from importlib.metadata import PackageNotFoundError, version
 from gymnasium.envs.registration import register, registry
 
 from two_link_env.actions import action_to_torque, torque_to_action
+from two_link_env.actuators import Actuator
 from two_link_env.disturbances import BandLimitedNoise, Impulse, Sinusoid, Step
 from two_link_env.env import TwoLinkArmEnv
+from two_link_env.joint_limits import JointLimits
 from two_link_env.params import ArmParams, ParamRandomization, UniformAbsolute, UniformScale
+from two_link_env.sensors import Sensor
 from two_link_env.simulation import EnvConfig
 from two_link_env.tasks import SetpointTask, TrackingTask, random_targets
 
@@ -41,11 +44,14 @@ if ENV_ID not in registry:
 __all__ = [
     "ENV_ID",
     "MAX_EPISODE_STEPS",
+    "Actuator",
     "ArmParams",
     "BandLimitedNoise",
     "EnvConfig",
     "Impulse",
+    "JointLimits",
     "ParamRandomization",
+    "Sensor",
     "SetpointTask",
     "Sinusoid",
     "Step",

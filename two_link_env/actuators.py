@@ -28,7 +28,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from two_link_env.params import PerJointDist, ranged_pair, sample_pair
+from two_link_env.params import PerJointDist, Validated, ranged_pair, sample_pair
 
 MAX_DELAY: Final = 100
 """Longest transport delay (control periods), one second at the default ``dt``."""
@@ -68,8 +68,8 @@ class Actuator:
     """
 
     delay: int = 0
-    time_constant: PerJointDist = 0.0
-    rate_limit: PerJointDist | None = None
+    time_constant: Validated[PerJointDist] = 0.0
+    rate_limit: Validated[PerJointDist | None] = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "delay", check_steps("actuator.delay", self.delay, MAX_DELAY))

@@ -24,6 +24,7 @@ import numpy as np
 
 from two_link_env.params import (
     PerJointDist,
+    Validated,
     _finite,
     _positive,
     ranged_pair,
@@ -62,9 +63,9 @@ class Sinusoid:
         phase: Per-joint phase (rad); e.g. ``UniformAbsolute(0, 2*np.pi)`` for a random phase.
     """
 
-    amplitude: PerJoint = 2.0
-    frequency: PerJoint = 1.0
-    phase: PerJoint = 0.0
+    amplitude: Validated[PerJoint] = 2.0
+    frequency: Validated[PerJoint] = 1.0
+    phase: Validated[PerJoint] = 0.0
 
     def __post_init__(self) -> None:
         for name in ("amplitude", "phase"):
@@ -88,8 +89,8 @@ class Step:
         time: Onset (s), >= 0; per joint, number or distribution (lower bound >= 0).
     """
 
-    amplitude: PerJoint = 1.0
-    time: PerJoint = 1.0
+    amplitude: Validated[PerJoint] = 1.0
+    time: Validated[PerJoint] = 1.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", sampled_pair("amplitude", self.amplitude))
@@ -115,8 +116,8 @@ class Impulse:
         duration: Width (s), > 0.
     """
 
-    amplitude: PerJoint = 20.0
-    time: PerJoint = 1.0
+    amplitude: Validated[PerJoint] = 20.0
+    time: Validated[PerJoint] = 1.0
     duration: float = 0.01
 
     def __post_init__(self) -> None:
@@ -147,7 +148,7 @@ class BandLimitedNoise:
         n_components: Sinusoids per joint, >= 1.
     """
 
-    std: PerJoint = 1.0
+    std: Validated[PerJoint] = 1.0
     cutoff: float = 5.0
     n_components: int = 16
 

@@ -31,7 +31,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Final
 
-from two_link_env.params import _finite, as_items, check_range
+from two_link_env.params import Validated, _finite, as_items, check_range
 
 Bound = tuple[float, float] | None
 """One joint's ``(low, high)`` limits (rad), or ``None`` for a joint without stops."""
@@ -74,7 +74,7 @@ class JointLimits:
         TypeError, ValueError: For a value of the wrong type or outside its range (named).
     """
 
-    bounds: tuple[Bound, Bound]
+    bounds: Validated[tuple[Bound, Bound]]
     margin: float = 0.1
     stop_time_constant: float = 0.01
     terminate: bool = False

@@ -9,12 +9,30 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
-from typing import Any, Final, cast
+from typing import TYPE_CHECKING, Annotated, Any, Final, TypeVar, cast
 
 import numpy as np
 
 G_EARTH: Final = 9.8
 """Gravitational acceleration used by the thesis (m/s²)."""
+
+_T = TypeVar("_T")
+
+if TYPE_CHECKING:
+    Validated = Annotated[_T, "validated in __post_init__"]
+else:
+
+    class Validated:
+        """The annotation of a config field that ``__post_init__`` validates: ``Validated[T]``.
+
+        Type checkers read it as ``T``. At run time it is ``Any``: OmegaConf, which Hydra's
+        ``instantiate`` puts every config object through, refuses unions of containers
+        (``float | UniformScale | tuple[...]``) but stores an ``Any`` field as it is, and
+        ``__post_init__`` checks the value whatever the annotation says.
+        """
+
+        def __class_getitem__(cls, item: Any) -> Any:
+            return Any
 
 
 def _finite(name: str, value: Any) -> float:
@@ -328,16 +346,16 @@ class ParamRandomization:
     within ±20 % are ``ParamRandomization(m1=UniformScale(0.8, 1.2), m2=UniformScale(0.8, 1.2))``.
     """
 
-    m1: float | Distribution | None = None
-    m2: float | Distribution | None = None
-    l1: float | Distribution | None = None
-    l2: float | Distribution | None = None
-    friction: float | Distribution | None = None
-    coulomb: float | Distribution | None = None
-    lc1: float | Distribution | None = None
-    lc2: float | Distribution | None = None
-    I1: float | Distribution | None = None
-    I2: float | Distribution | None = None
+    m1: Validated[float | Distribution | None] = None
+    m2: Validated[float | Distribution | None] = None
+    l1: Validated[float | Distribution | None] = None
+    l2: Validated[float | Distribution | None] = None
+    friction: Validated[float | Distribution | None] = None
+    coulomb: Validated[float | Distribution | None] = None
+    lc1: Validated[float | Distribution | None] = None
+    lc2: Validated[float | Distribution | None] = None
+    I1: Validated[float | Distribution | None] = None
+    I2: Validated[float | Distribution | None] = None
 
     def __post_init__(self) -> None:
         for f in fields(self):

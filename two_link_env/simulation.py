@@ -40,6 +40,7 @@ from two_link_env.params import (
     ParamRandomization,
     UniformAbsolute,
     UniformScale,
+    Validated,
     _positive,
     check_range,
     pair,
@@ -172,9 +173,9 @@ class EnvConfig:
     substeps: int | str = 2
     params: ArmParams = field(default_factory=ArmParams)
     max_torque: tuple[float, float] = (200.0, 200.0)
-    task: Task = field(default_factory=SetpointTask)
+    task: Validated[Task] = field(default_factory=SetpointTask)
     randomization: ParamRandomization | None = None
-    disturbances: tuple[Disturbance, ...] = ()
+    disturbances: Validated[tuple[Disturbance, ...]] = ()
     observation_noise: tuple[float, float] = (0.0, 0.0)
     reward_tracking_weight: float = 1.0
     reward_velocity_weight: float = 0.01

@@ -27,6 +27,7 @@ import numpy as np
 from two_link_env.params import (
     PerJointDist,
     UniformAbsolute,
+    Validated,
     _finite,
     check_range,
     ranged_pair,
@@ -108,9 +109,9 @@ class SetpointTask:
             ``MIN_MOVE_TIME`` (1 ms).
     """
 
-    q0: PerJointDist = THESIS_Q0
-    qd: PerJointDist = THESIS_QD
-    dq0: PerJointDist = (0.0, 0.0)
+    q0: Validated[PerJointDist] = THESIS_Q0
+    qd: Validated[PerJointDist] = THESIS_QD
+    dq0: Validated[PerJointDist] = (0.0, 0.0)
     move_time: float = 0.0
 
     def __post_init__(self) -> None:
@@ -154,11 +155,11 @@ class TrackingTask:
         start_offset: Per-joint initial error ``q(0) - qd(0)`` (rad), within ``±MAX_ANGLE``.
     """
 
-    center: PerJointDist = (0.0, 0.0)
-    amplitude: PerJointDist = (0.25 * math.pi, 0.25 * math.pi)
-    frequency: PerJointDist = (0.2, 0.3)
-    phase: PerJointDist = (0.0, 0.0)
-    start_offset: PerJointDist = (0.0, 0.0)
+    center: Validated[PerJointDist] = (0.0, 0.0)
+    amplitude: Validated[PerJointDist] = (0.25 * math.pi, 0.25 * math.pi)
+    frequency: Validated[PerJointDist] = (0.2, 0.3)
+    phase: Validated[PerJointDist] = (0.0, 0.0)
+    start_offset: Validated[PerJointDist] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ("center", "amplitude", "phase", "start_offset"):
