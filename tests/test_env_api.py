@@ -25,14 +25,15 @@ from two_link_env import (
 )
 from two_link_env.env import TwoLinkArmEnv
 from two_link_env.observation import OBS_DIM
-from two_link_env.plant_info import PAIR_KEYS, PARAMS_INFO_KEYS, params_from_info
+from two_link_env.plant_info import PARAMS_INFO_KEYS, params_from_info
 
 INFO_KEYS = {
     "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_cmd", "tau_dist",
     "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "reward_limit",
     "diverged", "contact",
-    "params_m1", "params_m2", "params_l1", "params_l2", "params_g", "params_friction",
-    "params_coulomb", "params_lc1", "params_lc2", "params_I1", "params_I2",
+    "params_m1", "params_m2", "params_l1", "params_l2", "params_g", "params_friction1",
+    "params_friction2", "params_coulomb1", "params_coulomb2", "params_lc1", "params_lc2",
+    "params_I1", "params_I2",
 }  # fmt: skip
 
 RANDOM_KWARGS = {
@@ -162,7 +163,7 @@ def test_reset_options_set_state_target_and_params_exactly() -> None:
     _, info = env.reset(options={"params": params_from_info(info)})
     assert env.plant_params == heavy
     _, info = env.reset(options={"params": {"m2": 3.0, "coulomb": [0.5, 0.2]}})
-    assert (info["params_m2"], info["params_coulomb"].tolist()) == (3.0, [0.5, 0.2])
+    assert (info["params_m2"], info["params_coulomb1"], info["params_coulomb2"]) == (3.0, 0.5, 0.2)
 
 
 @pytest.mark.parametrize(
@@ -482,9 +483,10 @@ def test_info_values_are_numpy_values_with_a_dtype() -> None:
     env = TwoLinkArmEnv(max_speed=1.0)  # diverges within a few steps
     _, info = env.reset(seed=0)
     _assert_numpy_values(info)
-    scalars = [k for k in PARAMS_INFO_KEYS if k not in PAIR_KEYS]
-    assert {k: type(info[k]) for k in scalars} == dict.fromkeys(scalars, np.float64)
-    plant = {k: np.array(info[k]) for k in PARAMS_INFO_KEYS}
+    assert {k: type(info[k]) for k in PARAMS_INFO_KEYS} == dict.fromkeys(
+        PARAMS_INFO_KEYS, np.float64
+    )
+    plant = {k: info[k] for k in PARAMS_INFO_KEYS}
     diverged_seen = False
     for _ in range(10):
         _, reward, terminated, _, info = env.step(np.ones(2, np.float32))
@@ -498,12 +500,10 @@ def test_info_values_are_numpy_values_with_a_dtype() -> None:
         assert info["diverged"].shape == ()
         assert bool(info["diverged"]) is terminated
         assert info["reward_divergence"] == (-100.0 if terminated else 0.0)
-        for key in ("q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist", *PAIR_KEYS):
+        for key in ("q", "dq", "qd", "dqd", "ddqd", "tau", "tau_dist"):
             assert info[key].dtype == np.float64, key
             assert info[key].shape == (2,), key
-        for key in PARAMS_INFO_KEYS:  # the episode's plant on every step
-            np.testing.assert_array_equal(info[key], plant[key], err_msg=key)
-        info["params_friction"][0] = -1.0  # each step's pairs are its own
+        assert {k: info[k] for k in PARAMS_INFO_KEYS} == plant  # the episode's plant, each step
         diverged_seen |= terminated
     assert diverged_seen
 

@@ -24,7 +24,7 @@ from two_link_env.kernel import (
 )
 from two_link_env.observation import OBS_DIM
 from two_link_env.params import ArmParams
-from two_link_env.plant_info import PAIR_KEYS, params_info
+from two_link_env.plant_info import params_info
 from two_link_env.simulation import (
     ArmBatch,
     EnvConfig,
@@ -180,7 +180,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     command ``tau_cmd`` and the disturbance ``tau_dist`` (N·m), ``diverged``, and ``contact``
     (per joint: it touched a stop during the step), and the episode's plant (the ``params_*``
     keys, see Starting State). Values are NumPy values with a ``dtype``: ``t``, the reward terms
-    and the scalar parameters ``np.float64`` scalars, the pairs float64 arrays, the flags 0-d bool
+    and the parameters ``np.float64`` scalars, the pairs float64 arrays, the flags 0-d bool
     arrays. Every step has the same keys as the reset.
 
     ## Starting State
@@ -198,15 +198,18 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
     is in ``info`` on every step, one key per parameter
     (:data:`~two_link_env.plant_info.PARAMS_INFO_KEYS`):
 
-    | Key                      | Value                                           | Unit      |
-    |--------------------------|-------------------------------------------------|-----------|
-    | params_m1, params_m2     | masses of links 1, 2                            | kg        |
-    | params_l1, params_l2     | lengths of links 1, 2                           | m         |
-    | params_g                 | gravitational acceleration                      | m/s²      |
-    | params_friction          | viscous friction (b1, b2), shape (2,)           | N·m·s/rad |
-    | params_coulomb           | Coulomb friction (c1, c2), shape (2,)           | N·m       |
-    | params_lc1, params_lc2   | centres of mass from the joints (l for a point) | m         |
-    | params_I1, params_I2     | inertias about the centres of mass              | kg·m²     |
+    | Key                                | Value                                  | Unit      |
+    |------------------------------------|----------------------------------------|-----------|
+    | params_m1, params_m2               | masses of links 1, 2                   | kg        |
+    | params_l1, params_l2               | lengths of links 1, 2                  | m         |
+    | params_g                           | gravitational acceleration             | m/s²      |
+    | params_friction1, params_friction2 | viscous friction of joints 1, 2        | N·m·s/rad |
+    | params_coulomb1, params_coulomb2   | Coulomb friction of joints 1, 2        | N·m       |
+    | params_lc1, params_lc2             | centres of mass, from the joints       | m         |
+    | params_I1, params_I2               | inertias about the centres of mass     | kg·m²     |
+
+    Each is an ``np.float64`` scalar; ``params_lc1``/``params_lc2`` are the centres of mass in
+    use (``l1``/``l2`` for point masses).
 
     :func:`~two_link_env.plant_info.params_from_info` gives the ``ArmParams`` back:
     ``reset(options={"params": params_from_info(info)})`` replays the plant.
@@ -340,11 +343,9 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         return self._batch.obs[0].copy(), self._info()
 
     def _info(self) -> dict[str, Any]:
-        """The step info with the episode's plant (fresh pairs; the scalars are immutable)."""
+        """The step info with the episode's plant (immutable scalars, shared by its steps)."""
         info = step_info(self._batch, 0)
         info.update(self._plant_info)
-        for key in PAIR_KEYS:
-            info[key] = info[key].copy()
         return info
 
     def step(
