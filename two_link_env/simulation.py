@@ -8,7 +8,6 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 from __future__ import annotations
 
 import difflib
-import time
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -30,6 +29,7 @@ from two_link_env.config_data import (
     task_from_data,
     to_data,
 )
+from two_link_env.cpu_load import FreeCpus
 from two_link_env.disturbances import Disturbance, sample_terms
 from two_link_env.integrator import AUTO_MIN_SUBSTEPS
 from two_link_env.joint_limits import JointLimits
@@ -107,12 +107,9 @@ class EnvKwargs(TypedDict, total=False):
 
 
 PARALLEL_BLOCKS: Final = 64
-"""With ``num_threads > 1`` the arms are split into this many blocks, taken by idle threads."""
+"""With more than one thread the arms are split into this many blocks, taken by idle threads."""
 PARALLEL_MIN_ARMS: Final = 1024
 """Smaller batches always run the serial kernel (starting threads would cost more)."""
-AUTO_PERIOD: Final = 256
-"""With ``num_threads="auto"`` one serial and one threaded step are timed every this many steps;
-the faster kernel runs until the next probe (a loaded machine makes threads slower)."""
 
 DT_RANGE: Final = (1e-6, 1.0)
 """Allowed control period ``dt`` (s): from a microsecond (``k * dt`` and the render rate stay
@@ -536,26 +533,35 @@ class ArmBatch:
     Args:
         config: The env configuration shared by all arms.
         n: Number of arms, >= 1.
-        num_threads: Threads of the compiled step (Numba ``prange``) for batches of at least
-            :data:`PARALLEL_MIN_ARMS` arms; 1 (the default) runs the serial kernel; ``"auto"``
-            uses all of Numba's threads when a periodic timing (:data:`AUTO_PERIOD`) finds them
-            faster than one. Results are bit-identical for any choice.
+        num_threads: Most threads of the compiled step (Numba ``prange``) for batches of at
+            least :data:`PARALLEL_MIN_ARMS` arms; ``"auto"``: Numba's thread count. 1 (the
+            default) runs the serial kernel. With more, each step runs on one thread per CPU
+            that other processes leave free (:class:`~two_link_env.cpu_load.FreeCpus`, measured
+            every 0.2 s; one thread until the first measurement), at most this many. Results
+            are bit-identical for any choice.
+        free_cpus: The measurement whose :meth:`~two_link_env.cpu_load.FreeCpus.threads` sizes
+            each step (default: one of its own); batches may share one.
     """
 
-    def __init__(self, config: EnvConfig, n: int, num_threads: int | str = 1) -> None:
+    def __init__(
+        self,
+        config: EnvConfig,
+        n: int,
+        num_threads: int | str = 1,
+        free_cpus: FreeCpus | None = None,
+    ) -> None:
         self.config = config
         self.n = n
         self.num_threads = num_threads
-        self._auto = num_threads == "auto"
         if _numba_threads_available():
             limit = _jit._numba.config.NUMBA_NUM_THREADS
-            self._threads = limit if self._auto else min(int(num_threads), limit)
+            self._threads = limit if num_threads == "auto" else min(int(num_threads), limit)
         else:
             self._threads = 1
-        self._can_parallel = self._threads > 1 and n >= PARALLEL_MIN_ARMS
-        self._use_parallel = self._can_parallel and not self._auto
-        self._probe_step = -1
-        self._probe_serial = 0.0
+        self._free_cpus = (
+            (free_cpus or FreeCpus()) if self._threads > 1 and n >= PARALLEL_MIN_ARMS else None
+        )
+        self._threads_now = 1
         n_terms = config.n_terms
         self.x = np.zeros((n, 4))
         self.k = np.zeros(n, dtype=np.int64)
@@ -701,12 +707,12 @@ class ArmBatch:
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
         active8 = self._all8 if active is None else active.view(np.uint8)
-        if not self._can_parallel:
+        if self._free_cpus is not None:
+            self._threads_now = self._free_cpus.threads(self._threads)
+        if self._threads_now == 1:
             code = kernel.step_arms_compiled(*self._args, active8)
-        elif not self._auto:
-            code = self._step_parallel(active8)
         else:
-            code = self._step_auto(active8)
+            code = self._step_parallel(active8, self._threads_now)
         if code == kernel.ERR_NONFINITE_ACTION:
             raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
         if code == kernel.STEP_INACCURATE:
@@ -724,31 +730,16 @@ class ArmBatch:
             stacklevel=4,
         )
 
-    def _step_parallel(self, active: NDArray[np.uint8]) -> int:
+    def _step_parallel(self, active: NDArray[np.uint8], threads: int) -> int:
         nb = _jit._numba
         previous = nb.get_num_threads()
-        nb.set_num_threads(self._threads)
+        nb.set_num_threads(threads)
         chunk = nb.set_parallel_chunksize(1)  # blocks are handed out dynamically
         try:
-            return self._call(kernel.step_arms_parallel_compiled, active, PARALLEL_BLOCKS)
+            return kernel.step_arms_parallel_compiled(*self._args, active, PARALLEL_BLOCKS)
         finally:
             nb.set_parallel_chunksize(chunk)
             nb.set_num_threads(previous)
-
-    def _step_auto(self, active: NDArray[np.uint8]) -> int:
-        self._probe_step = (self._probe_step + 1) % AUTO_PERIOD
-        if self._probe_step > 1:
-            if self._use_parallel:
-                return self._step_parallel(active)
-            return self._call(kernel.step_arms_compiled, active)
-        t0 = time.perf_counter()
-        if self._probe_step == 0:
-            code = self._call(kernel.step_arms_compiled, active)
-            self._probe_serial = time.perf_counter() - t0
-        else:
-            code = self._step_parallel(active)
-            self._use_parallel = time.perf_counter() - t0 < 0.9 * self._probe_serial
-        return code
 
     def terminated(self) -> NDArray[np.bool_]:
         """Which arms' episodes ended in the last step: divergence, or a stop with ``terminate``."""
@@ -757,12 +748,9 @@ class ArmBatch:
         return self.diverged | (self.out[:, kernel.OUT_CONTACT] != 0.0).any(axis=1)
 
     @property
-    def uses_threads(self) -> bool:
-        """Whether the threaded kernel is in use (``"auto"``: as of the last timing)."""
-        return self._use_parallel
-
-    def _call(self, func: Any, active: NDArray[np.uint8], *extra: Any) -> int:
-        return func(*self._args, active, *extra)
+    def threads_in_use(self) -> int:
+        """Threads the last step ran on (1: the serial kernel)."""
+        return self._threads_now
 
     @property
     def time(self) -> NDArray[np.float64]:

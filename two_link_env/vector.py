@@ -140,9 +140,8 @@ class TwoLinkArmVectorEnv(
     boolean ``"_key"`` mask of Gymnasium's vector convention (``SyncVectorEnv._add_info``), so the
     ``info`` equals that of ``make_vec(..., vectorization_mode="sync")``. The plant of each arm's
     episode is in the ``params_*`` keys (:data:`~two_link_env.plant_info.PARAMS_INFO_KEYS`,
-    listed on :class:`~two_link_env.env.TwoLinkArmEnv`): ``params_friction`` and
-    ``params_coulomb`` of shape ``(N, 2)``, the others ``(N,)``; they are the same arrays on
-    every step until an arm is reset (read them, do not write into them).
+    listed on :class:`~two_link_env.env.TwoLinkArmEnv`), arrays of shape ``(N,)``; they are the
+    same arrays on every step until an arm is reset (read them, do not write into them).
 
     ## Episode End
 
@@ -154,10 +153,12 @@ class TwoLinkArmVectorEnv(
     ## Arguments
 
     ``num_envs`` (>= 1), ``max_episode_steps`` (int >= 1 or ``None``, default 1000),
-    ``autoreset_mode`` (above), ``num_threads`` (threads of the compiled step for batches of
-    at least 1024 arms, >= 1 or ``"auto"``, default 1: more threads only pay on otherwise idle
-    cores and are much slower when another process holds one; ``"auto"`` times both every 256
-    steps and runs the faster; results are identical), ``render_mode``
+    ``autoreset_mode`` (above), ``num_threads`` (most threads of the compiled step for
+    batches of at least 1024 arms, >= 1 or ``"auto"`` for Numba's thread count, default 1; each
+    step runs on one thread per CPU that other processes leave free, measured every 0.2 s, since
+    a thread waiting for a core another process holds stalls every step;
+    :attr:`threads_in_use` tells how many the last step used; results are identical for any
+    count), ``render_mode``
     (``None`` or ``"rgb_array"``: ``render()`` returns frames of the first :data:`RENDER_ARMS`
     arms), and every keyword of
     :class:`~two_link_env.env.TwoLinkArmEnv` with the same meaning and validation.
@@ -251,6 +252,11 @@ class TwoLinkArmVectorEnv(
     def np_random_seed(self) -> tuple[int | None, ...]:  # type: ignore[override]
         """Each arm's seed (``None`` before its first reset)."""
         return tuple(self._seeds)
+
+    @property
+    def threads_in_use(self) -> int:
+        """Threads the compiled kernel ran on in the last step (see ``num_threads``)."""
+        return self._batch.threads_in_use
 
     @property
     def elapsed_steps(self) -> NDArray[np.int64]:

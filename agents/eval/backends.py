@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any, Final, Protocol
 
 from agents.eval.engine import EvalResult, PolicySpec, TrajectoryMode, evaluate_many
+from two_link_env.cpu_load import idle_cpus
 from two_link_env.scenarios import Scenario
 
 BACKENDS: Final = ("local", "ray")
@@ -99,40 +100,6 @@ def workers_can_start() -> bool:
 
     main_file = getattr(sys.modules.get("__main__"), "__file__", None)
     return main_file is None or os.path.exists(main_file)
-
-
-def _cpu_times() -> tuple[int, int] | None:
-    """``(busy, total)`` jiffies of all CPUs since boot (Linux ``/proc/stat``), or ``None``."""
-    try:
-        with open("/proc/stat", encoding="ascii") as fh:
-            fields = [int(v) for v in fh.readline().split()[1:]]
-    except (OSError, ValueError):
-        return None
-    idle = fields[3] + (fields[4] if len(fields) > 4 else 0)  # idle and iowait
-    return sum(fields) - idle, sum(fields)
-
-
-def idle_cpus(sample_s: float = 0.1) -> int:
-    """CPUs not busy with other work right now (at least 1).
-
-    Linux: the CPU count less the CPUs kept busy over ``sample_s`` seconds (this process waits
-    meanwhile, so it counts only other work). Elsewhere: less the 1-minute load average.
-    """
-    import time
-
-    cpus = os.cpu_count() or 1
-    before = _cpu_times()
-    if before is not None:
-        time.sleep(sample_s)
-        after = _cpu_times()
-        if after is not None and after[1] > before[1]:
-            busy = cpus * (after[0] - before[0]) / (after[1] - before[1])
-            return max(1, min(cpus, int(cpus - busy + 0.5)))
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):  # pragma: no cover - no load average on this platform
-        return cpus
-    return max(1, min(cpus, int(cpus - load + 0.5)))
 
 
 def auto_workers(jobs: Sequence[EvalJob]) -> int:
