@@ -81,7 +81,7 @@ def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
         "reward_divergence": out[OUT.reward_divergence],
         "reward_limit": out[OUT.reward_limit],
         "diverged": np.array(batch.diverged[i]),
-        "contact": out[OUT_CONTACT] != 0.0,
+        "contact": out[OUT_CONTACT].astype(bool),  # a nonzero count of stop contacts
     }
 
 

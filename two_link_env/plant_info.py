@@ -76,8 +76,16 @@ class PlantInfoArrays:
     def __init__(self, n: int, params: ArmParams) -> None:
         """See the class docstring."""
         self._table = np.tile(np.array(_values(params))[:, None], (1, n))
-        self._arrays = dict(zip(PARAMS_INFO_KEYS, self._table, strict=True))  # row views
+        self._masks = np.ones((len(PARAMS_INFO_KEYS), n), dtype=bool)
+        self._entries = self._views()
         self._handed_out = False
+
+    def _views(self) -> dict[str, NDArray[Any]]:
+        entries: dict[str, NDArray[Any]] = {}
+        for key, values, mask in zip(PARAMS_INFO_KEYS, self._table, self._masks, strict=True):
+            entries[key] = values
+            entries[f"_{key}"] = mask
+        return entries
 
     def load(self, rows: NDArray[np.int64], params: Sequence[ArmParams] | ArmParams) -> None:
         """Set the plants of arms ``rows``: one ``ArmParams`` for all, or one per row."""
@@ -87,14 +95,14 @@ class PlantInfoArrays:
             values = np.array([_values(p) for p in params]).reshape(-1, len(PARAMS_INFO_KEYS)).T
         if self._handed_out:
             self._table = self._table.copy()
-            self._arrays = dict(zip(PARAMS_INFO_KEYS, self._table, strict=True))
+            self._entries = self._views()
             self._handed_out = False
         self._table[:, rows] = values
 
-    def arrays(self) -> dict[str, NDArray[np.float64]]:
-        """``{key: (n,) array}`` for :data:`PARAMS_INFO_KEYS`.
+    def entries(self) -> dict[str, NDArray[Any]]:
+        """Each key's ``(n,)`` array and its all-true ``_key`` mask (Gymnasium's vector info).
 
         The same arrays until the next :meth:`load`: read them, do not write into them.
         """
         self._handed_out = True
-        return self._arrays
+        return self._entries

@@ -36,7 +36,7 @@ from two_link_env.kernel import (
     OUT_TAU_DIST,
 )
 from two_link_env.params import ArmParams
-from two_link_env.plant_info import PARAMS_INFO_KEYS, PlantInfoArrays
+from two_link_env.plant_info import PlantInfoArrays
 from two_link_env.simulation import (
     RESET_OPTION_KEYS,
     ArmBatch,
@@ -507,7 +507,7 @@ class TwoLinkArmVectorEnv(
         return self._batch.obs, rewards, terminated, truncated, rows, final_obs
 
     def _info(self) -> dict[str, Any]:
-        """Info of all arms: :data:`INFO_KEYS` and the plants, each with its mask."""
+        """Info of all arms: :data:`INFO_KEYS` and the plants, each with its ``_key`` mask."""
         b = self._batch
         n = self.num_envs
         out = b.out  # fresh every step, and holds the state and time of every arm
@@ -529,15 +529,12 @@ class TwoLinkArmVectorEnv(
             b.diverged.copy(),
             out[:, OUT_CONTACT] != 0.0,
         )  # in INFO_KEYS order
-        masks = np.ones((len(INFO_KEYS) + len(PARAMS_INFO_KEYS), n), dtype=bool)
+        masks = np.ones((len(INFO_KEYS), n), dtype=bool)
         info: dict[str, Any] = {}
         for j, key in enumerate(INFO_KEYS):
             info[key] = values[j]
             info[f"_{key}"] = masks[j]
-        plant = self._plant_info.arrays()
-        for j, key in enumerate(PARAMS_INFO_KEYS, start=len(INFO_KEYS)):
-            info[key] = plant[key]
-            info[f"_{key}"] = masks[j]
+        info.update(self._plant_info.entries())
         return info
 
     # -- rendering and closing -------------------------------------------------------------------
