@@ -15,7 +15,8 @@ table) to ``--out``. What is measured, with random actions drawn before the cloc
   info and autoreset: each window is ``max_episode_steps + 1`` steps from a reset, so it holds
   exactly one episode end and one autoreset of every arm (the default episode is 1000 steps);
 * one row with randomization, disturbances and observation noise on (per-arm sampling at reset),
-  and ones with the compiled step on two threads (``num_threads=2`` and ``"auto"``);
+  and ones with ``num_threads=2`` and ``"auto"`` (threads on the CPUs other processes leave
+  free; ``benchmarks.contention`` measures them against one thread under load);
 * peak and retained traced memory (``tracemalloc``) per arm at each N;
 * PPO (stable-baselines3, ``torch`` on one thread) training steps/s on the SB3 adapter, on a
   ``DummyVecEnv`` of our single env and on a ``DummyVecEnv`` of ``Pendulum-v1``, with the same
