@@ -31,6 +31,9 @@ from two_link_env import (
     UniformScale,
 )
 from two_link_env import config_data as cd
+from two_link_env.actuators import Actuator
+from two_link_env.joint_limits import JointLimits
+from two_link_env.sensors import Sensor
 from two_link_env.simulation import ENV_KEYS
 from two_link_env.tasks import MAX_ANGLE
 
@@ -120,6 +123,33 @@ def arm_params(draw: st.DrawFn) -> ArmParams:
 
 plant_values = st.one_of(st.none(), positive, distributions(1e-6, 1e6))
 
+actuators = st.builds(
+    Actuator,
+    delay=st.integers(0, 100),
+    time_constant=st.one_of(
+        st.just(0.0), reals(1e-6, 10.0), st.tuples(reals(1e-6, 10.0), st.just(0.0)),
+        ranges(UniformAbsolute, 1e-6, 10.0),
+    ),
+    rate_limit=st.one_of(st.none(), reals(1e-3, 1e12), ranges(UniformAbsolute, 1e-3, 1e6)),
+)  # fmt: skip
+sensors = st.one_of(
+    st.builds(Sensor, encoder_counts=st.one_of(st.none(), st.integers(2, 2**40)),
+              delay=st.integers(0, 100)),
+    st.builds(Sensor, encoder_counts=st.one_of(st.none(), st.integers(2, 2**40)),
+              velocity=st.just("difference"), velocity_filter=reals(0.0, 10.0),
+              delay=st.integers(0, 100)),
+)  # fmt: skip
+bounds = st.tuples(reals(-1e7, -4e6), reals(4e6, 1e7))  # wide: every start of a task fits
+joint_limits = st.one_of(
+    st.none(),
+    st.builds(
+        JointLimits,
+        bounds=st.tuples(st.one_of(st.none(), bounds), st.one_of(st.none(), bounds)),
+        margin=reals(0.0, 1.0), stop_time_constant=reals(1e-5, 1.0), terminate=st.booleans(),
+        penalty=reals(0.0, 1e6),
+    ),
+)  # fmt: skip
+
 
 @st.composite
 def env_configs(draw: st.DrawFn) -> EnvConfig:
@@ -136,8 +166,15 @@ def env_configs(draw: st.DrawFn) -> EnvConfig:
             l1=plant_values,
             l2=plant_values,
             friction=st.one_of(*friction),
+            coulomb=st.one_of(st.none(), non_negative, ranges(UniformAbsolute, 0.0, 1e3)),
+            I1=st.one_of(st.none(), non_negative, ranges(UniformAbsolute, 0.0, 1e3)),
+            I2=st.one_of(st.none(), non_negative, ranges(UniformAbsolute, 0.0, 1e3)),
         )
     )
+    sensor = draw(sensors)
+    noise = draw(st.tuples(non_negative, non_negative))
+    if sensor.velocity == "difference":  # the velocity noise belongs to a measured velocity
+        noise = (noise[0], 0.0)
     return EnvConfig(
         dt=draw(reals(1e-5, 1.0)),
         substeps=draw(st.integers(1, 16)),
@@ -146,12 +183,15 @@ def env_configs(draw: st.DrawFn) -> EnvConfig:
         task=draw(tasks),
         randomization=randomization,
         disturbances=tuple(draw(st.lists(disturbances, max_size=3))),
-        observation_noise=draw(st.tuples(non_negative, non_negative)),
+        observation_noise=noise,
         reward_tracking_weight=draw(non_negative),
         reward_velocity_weight=draw(non_negative),
         reward_control_weight=draw(non_negative),
         divergence_penalty=draw(non_negative),
         max_speed=draw(positive),
+        actuator=draw(actuators),
+        sensor=sensor,
+        joint_limits=draw(joint_limits),
     )
 
 

@@ -220,7 +220,7 @@ def test_terminate_on_contact_ends_the_episode_with_the_penalty() -> None:
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
-        ({"joint_limits": [[1.0, -1.0], None]}, r"joint_limits\[0\] needs low < high"),
+        ({"joint_limits": [[1.0, -1.0], None]}, r"joint_limits.bounds\[0\] needs low < high"),
         ({"joint_limits": [[-1.0, 1.0]]}, r"joint_limits must be \(\(lo1, hi1\), \(lo2, hi2\)\)"),
         ({"joint_limits": [[-1.0, 1.0], None], "task": "random"}, r"task.q0\[0\] starts within"),
         ({"actuator": {"delay": -1}}, r"actuator.delay must be an int in \[0, 100\]"),

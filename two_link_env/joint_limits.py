@@ -47,12 +47,14 @@ def _bound(j: int, value: Any) -> Bound:
     items = as_items(value)
     if items is None or len(items) != 2:
         raise ValueError(
-            f"joint_limits[{j}] must be (low, high) in rad or None (no limit), got {value!r}"
+            f"joint_limits.bounds[{j}] must be (low, high) in rad or None (no limit), got {value!r}"
         )
-    low = _finite(f"joint_limits[{j}][0]", items[0])
-    high = _finite(f"joint_limits[{j}][1]", items[1])
+    low = _finite(f"joint_limits.bounds[{j}][0]", items[0])
+    high = _finite(f"joint_limits.bounds[{j}][1]", items[1])
     if not low < high:
-        raise ValueError(f"joint_limits[{j}] needs low < high (rad), got ({low:g}, {high:g})")
+        raise ValueError(
+            f"joint_limits.bounds[{j}] needs low < high (rad), got ({low:g}, {high:g})"
+        )
     return (low, high)
 
 
