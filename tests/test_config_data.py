@@ -338,7 +338,10 @@ def test_invalid_data_raises_naming_the_key(config: EnvConfig, data: st.DataObje
         expected = [*_named_keys(path), key]
     else:
         path = data.draw(st.sampled_from(leaves), label="leaf")
-        bad = data.draw(st.sampled_from(BAD_VALUES), label="value")
+        original = _at(tree, path)
+        # A flag accepts True: a bad value for a bool leaf is anything but a bool.
+        choices = [b for b in BAD_VALUES if not (isinstance(original, bool) and isinstance(b, bool))]
+        bad = data.draw(st.sampled_from(choices), label="value")
         _at(tree, path[:-1])[path[-1]] = copy.deepcopy(bad)
         expected = _named_keys(path)
     with pytest.raises((ValueError, TypeError)) as err:
