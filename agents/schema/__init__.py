@@ -1,20 +1,15 @@
-"""The project's file formats, each described once as a pydantic model.
+"""The file formats' base for the ``agents`` layer: :mod:`two_link_env.schema`, under this name.
 
-Every file a user writes or the project writes for itself (an experiment config, a search
-space, an agent's ``agent.json``) is a strict :class:`StrictModel`: unknown keys are errors,
-numbers written as strings are refused with a hint, and :func:`validate` turns pydantic's
-errors into one line that names the file, the path to the key, the allowed values or range and,
-for a misspelt key or value, the closest valid one. :func:`json_schema` gives the JSON Schema of
-a model for editors (``two-link-arm schema KIND``).
-
-This package imports nothing else of the project.
+The schema library (strict models, unknown keys refused with the closest valid one, one-line
+messages naming the file and the path to the key, JSON Schemas for editors) lives in
+:mod:`two_link_env.schema`, so that the env's own plain data (scenario files, the ``env``
+section) is described with it too; the ``agents`` formats (experiment configs, search spaces,
+``agent.json``) import it from here.
 """
 
 from __future__ import annotations
 
-from agents.schema.errors import SchemaError, did_you_mean, format_errors
-from agents.schema.model import StrictModel, json_schema, validate
-from agents.schema.types import (
+from two_link_env.schema import (
     Count,
     Flag,
     Integer,
@@ -25,8 +20,14 @@ from agents.schema.types import (
     Number,
     Positive,
     Real,
+    SchemaError,
+    StrictModel,
     UnitFraction,
+    did_you_mean,
     fail,
+    format_errors,
+    json_schema,
+    validate,
 )
 
 __all__ = [

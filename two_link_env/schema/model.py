@@ -7,8 +7,8 @@ from typing import Any, Final, TypeVar, overload
 
 from pydantic import BaseModel, ConfigDict, TypeAdapter, ValidationError, model_validator
 
-from agents.schema.errors import SchemaError, did_you_mean, format_errors
-from agents.schema.types import fail
+from two_link_env.schema.errors import SchemaError, did_you_mean, format_errors
+from two_link_env.schema.types import fail
 
 JSON_SCHEMA_DIALECT: Final = "https://json-schema.org/draft/2020-12/schema"
 
