@@ -15,9 +15,10 @@ It lives at the bottom of the import graph, in the env package, so that the env'
 
 from __future__ import annotations
 
-from two_link_env.schema.errors import SchemaError, did_you_mean, format_errors
+from two_link_env.schema.errors import SchemaError, did_you_mean, format_errors, is_wrong_type
 from two_link_env.schema.model import StrictModel, json_schema, validate
 from two_link_env.schema.types import (
+    Built,
     Count,
     Flag,
     Integer,
@@ -27,12 +28,16 @@ from two_link_env.schema.types import (
     NonNegativeCount,
     Number,
     Positive,
+    ReadAs,
     Real,
+    SchemaRange,
     UnitFraction,
+    chosen_by,
     fail,
 )
 
 __all__ = [
+    "Built",
     "Count",
     "Flag",
     "Integer",
@@ -42,13 +47,17 @@ __all__ = [
     "NoneIsEmpty",
     "Number",
     "Positive",
+    "ReadAs",
     "Real",
     "SchemaError",
+    "SchemaRange",
     "StrictModel",
     "UnitFraction",
+    "chosen_by",
     "did_you_mean",
     "fail",
     "format_errors",
+    "is_wrong_type",
     "json_schema",
     "validate",
 ]

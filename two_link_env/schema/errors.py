@@ -4,7 +4,9 @@ pydantic reports each error with its location (a tuple of keys, list indices and
 tagged union, the tag of the member tried) and a type. :func:`format_errors` writes the location
 as the user wrote it (``TwoLinkArm-v0.env_mixture[0].n_envs``: the tags, which are not keys of
 the file, are left out) and the error as the range or the values allowed, with the closest valid
-name for a misspelt one (:func:`did_you_mean`).
+name for a misspelt one (:func:`did_you_mean`). :func:`is_wrong_type` tells an input of the
+wrong type (a list for a mapping, a string for a number) from a wrong value, for callers that
+raise ``TypeError`` for the one and ``ValueError`` for the other.
 """
 
 from __future__ import annotations
@@ -83,6 +85,22 @@ _KINDS: Final = {
     "literal_error": "",
 }
 
+WRONG_TYPE: Final = "wrong_type"
+"""The type of a check's error (:func:`~two_link_env.schema.types.fail`) for an input of the
+wrong type; its message is complete."""
+WRONG_FORM: Final = "wrong_form"
+"""The type of the error of a union whose member is picked by the input's type, for an input
+that fits none: the message is what is expected (``got ...`` is added)."""
+
+_TYPE_ERRORS: Final = frozenset(
+    {*(kind for kind in _KINDS if kind.endswith("_type")), "is_instance_of", WRONG_TYPE, WRONG_FORM}
+)
+
+
+def is_wrong_type(error: ErrorDetails) -> bool:
+    """Whether ``error`` is about the input's type (a string for a number, a list for a mapping)."""
+    return error["type"] in _TYPE_ERRORS
+
 
 def message(error: ErrorDetails) -> str:
     """The text of one error (without its location)."""
@@ -102,6 +120,8 @@ def message(error: ErrorDetails) -> str:
     if kind == "union_tag_not_found":
         key = str(ctx.get("discriminator", "kind")).strip("'")
         return f"needs {key} (which kind of entry this is)"
+    if kind == WRONG_FORM:
+        return f"expected {error['msg']}, got {_got(value)}"
     if kind in _KINDS:
         return f"expected {_KINDS[kind]}, got {_got(value)}"
     if kind == "too_short":
@@ -111,13 +131,16 @@ def message(error: ErrorDetails) -> str:
     return error["msg"]
 
 
-def format_errors(exc: ValidationError, data: Any, source: str, prefix: str | None = None) -> str:
+def format_errors(
+    exc: ValidationError, data: Any, source: str | None, prefix: str | None = None
+) -> str:
     """One line for the errors of ``exc``, raised while validating ``data`` read from ``source``.
 
     Args:
         exc: pydantic's error.
         data: The input that was validated (to write the locations as paths into it).
-        source: The file (or a label such as ``<config>``) the data came from.
+        source: The file (or a label such as ``<config>``) the data came from; ``None`` for
+            data handed over in Python (the line then starts with the path).
         prefix: Path of ``data`` inside the file (e.g. the env id of an experiment body).
     """
     errors = exc.errors()
@@ -128,7 +151,16 @@ def format_errors(exc: ValidationError, data: Any, source: str, prefix: str | No
         parts.append(f"{full}: {message(error)}" if full else message(error))
     more = len(errors) - MAX_REPORTED
     text = "; ".join(parts) + (f" (and {more} more)" if more > 0 else "")
-    return f"{source}: {text}"
+    return text if source is None else f"{source}: {text}"
 
 
-__all__ = ["SchemaError", "did_you_mean", "format_errors", "location", "message"]
+__all__ = [
+    "WRONG_FORM",
+    "WRONG_TYPE",
+    "SchemaError",
+    "did_you_mean",
+    "format_errors",
+    "is_wrong_type",
+    "location",
+    "message",
+]

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Any, Final, TypeVar, overload
+from typing import Any, ClassVar, Final, TypeVar, overload
 
 from pydantic import BaseModel, ConfigDict, TypeAdapter, ValidationError, model_validator
 
-from two_link_env.schema.errors import SchemaError, did_you_mean, format_errors
+from two_link_env.schema.errors import SchemaError, did_you_mean, format_errors, is_wrong_type
 from two_link_env.schema.types import fail
 
 JSON_SCHEMA_DIALECT: Final = "https://json-schema.org/draft/2020-12/schema"
@@ -17,10 +17,14 @@ class StrictModel(BaseModel):
     """A frozen record of one file section: strict types, and unknown keys refused by name.
 
     An unknown key is reported with the allowed ones and the closest of them (a misspelling),
-    before any value is checked.
+    before any value is checked; :attr:`keys_of` names what the keys belong to in that message
+    (``unknown ArmParams key(s) ['mass']``).
     """
 
     model_config = ConfigDict(strict=True, extra="forbid", frozen=True)
+
+    keys_of: ClassVar[str] = ""
+    """What the keys are of, for the message on an unknown one (empty: just ``key(s)``)."""
 
     @model_validator(mode="before")
     @classmethod
@@ -31,7 +35,8 @@ class StrictModel(BaseModel):
         unknown = [k for k in data if k not in allowed]
         if unknown:
             hints = "".join(did_you_mean(k, allowed) for k in unknown)
-            raise fail(f"unknown key(s) {unknown}{hints}; allowed: {sorted(allowed)}")
+            what = f"{cls.keys_of} key(s)" if cls.keys_of else "key(s)"
+            raise fail(f"unknown {what} {unknown}{hints}; allowed: {sorted(allowed)}")
         return data
 
 
@@ -42,10 +47,11 @@ M = TypeVar("M", bound=BaseModel)
 def validate(
     model: type[M],
     data: Any,
-    source: str,
+    source: str | None,
     *,
     prefix: str | None = None,
     error: type[SchemaError] = SchemaError,
+    type_error: type[SchemaError] | None = None,
 ) -> M: ...
 
 
@@ -53,39 +59,50 @@ def validate(
 def validate(
     model: Any,
     data: Any,
-    source: str,
+    source: str | None,
     *,
     prefix: str | None = None,
     error: type[SchemaError] = SchemaError,
+    type_error: type[SchemaError] | None = None,
 ) -> Any: ...
 
 
 def validate(
     model: Any,
     data: Any,
-    source: str,
+    source: str | None,
     *,
     prefix: str | None = None,
     error: type[SchemaError] = SchemaError,
+    type_error: type[SchemaError] | None = None,
 ) -> Any:
     """``data`` validated into ``model``.
 
     Args:
-        model: The file format (a :class:`StrictModel`), or any other type pydantic validates.
+        model: The file format (a :class:`StrictModel`), a ``TypeAdapter``, or any other type
+            pydantic validates.
         data: Plain data (YAML or JSON as read).
-        source: The file it came from, for the message (or a label such as ``<config>``).
+        source: The file it came from, for the message (or a label such as ``<config>``);
+            ``None`` for data handed over in Python (the message starts with the path).
         prefix: Path of ``data`` inside the file, written before each key's path.
         error: The :class:`SchemaError` subclass to raise (the file kind's own).
+        type_error: Raised instead of ``error`` when every error is about an input's type (a
+            string for a number, a list for a mapping): a subclass that is also a
+            ``TypeError``, for Python callers.
 
     Raises:
         SchemaError: Naming ``source``, the path to the key and what is allowed.
     """
     try:
+        if isinstance(model, TypeAdapter):
+            return model.validate_python(data)
         if isinstance(model, type) and issubclass(model, BaseModel):
             return model.model_validate(data)
         return TypeAdapter(model).validate_python(data)
     except ValidationError as exc:
-        raise error(format_errors(exc, data, source, prefix)) from None
+        wrong_type = type_error is not None and all(is_wrong_type(e) for e in exc.errors())
+        cls = type_error if wrong_type and type_error is not None else error
+        raise cls(format_errors(exc, data, source, prefix)) from None
 
 
 def json_schema(model: type[BaseModel], title: str, description: str) -> dict[str, Any]:
