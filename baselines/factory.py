@@ -19,6 +19,7 @@ from baselines.supertwisting import (
     SuperTwistingController,
     SuperTwistingGains,
 )
+from two_link_env.config_data import from_data
 from two_link_env.params import ArmParams
 from two_link_env.simulation import EnvConfig
 
@@ -283,7 +284,7 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
     config = env_config(env)
     nominal = overrides.pop("nominal", config.params)
     if isinstance(nominal, dict):
-        nominal = ArmParams.from_dict(nominal)
+        nominal = from_data(ArmParams, nominal, "nominal")
     if not isinstance(nominal, ArmParams):
         raise TypeError(f"nominal must be ArmParams or a dict, got {type(nominal).__name__}")
     gains = overrides.pop("gains", entry.default_gains)

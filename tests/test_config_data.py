@@ -11,6 +11,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
@@ -31,8 +32,10 @@ from two_link_env import (
     UniformScale,
 )
 from two_link_env import config_data as cd
+from two_link_env.disturbances import Disturbance
+from two_link_env.params import Distribution
 from two_link_env.simulation import ENV_KEYS
-from two_link_env.tasks import MAX_ANGLE
+from two_link_env.tasks import MAX_ANGLE, Task
 
 BOUNDED = settings(
     max_examples=150,
@@ -183,14 +186,8 @@ def test_config_from_omegaconf_data_is_the_same_config(config: EnvConfig) -> Non
 @given(st.one_of(tasks, disturbances, arm_params(), distributions()))
 def test_every_config_value_round_trips_on_its_own(value: Any) -> None:
     data = yaml.safe_load(yaml.safe_dump(cd.to_data(value)))
-    if isinstance(value, (SetpointTask, TrackingTask)):
-        assert cd.task_from_data(data) == value
-    elif isinstance(value, ArmParams):
-        assert cd.params_from_data(data) == value
-    elif isinstance(value, (UniformScale, UniformAbsolute)):
-        assert cd.distribution_from_data(data, "x") == value
-    else:
-        assert cd.disturbances_from_data(data) == (value,)
+    kind = next(k for k in (Task, ArmParams, Distribution, Disturbance) if isinstance(value, k))
+    assert cd.from_data(kind, data) == value
 
 
 def test_shapes_of_the_plain_data() -> None:
@@ -310,16 +307,26 @@ def test_invalid_data_raises_naming_the_key(config: EnvConfig, data: st.DataObje
 @pytest.mark.parametrize(
     ("data", "exc", "match"),
     [
-        ({"dt": -1.0}, ValueError, r"dt must be within \[1e-06, 1\] s"),
-        ({"params": {"m1": 0.0}}, ValueError, "params: m1 must be > 0"),
+        ({"dt": -1.0}, ValueError, r"^dt must be within \[1e-06, 1\] s, got -1$"),
+        ({"params": {"m1": 0.0}}, ValueError, r"^params: m1 must be > 0, got 0\.0$"),
         ({"max_torque": [1.0, -1.0]}, ValueError, r"max_torque\[1\] must be > 0"),
-        ({"max_torque": [1.0]}, ValueError, "max_torque must be a number or a pair"),
-        ({"task": {"q0": [0.0, 0.0]}}, ValueError, r"task\.kind must be one of"),
-        ({"task": {"kind": "random", "width": 2}}, ValueError, r"\['width'\] for kind 'random'"),
+        ({"max_torque": [1.0]}, ValueError, r"^max_torque: expected a pair \(joint 1, joint 2\)"),
+        ({"task": {"q0": [0.0, 0.0]}}, ValueError, r"^task: needs kind"),
+        ({"task": {"kind": "sepoint"}}, ValueError, r"task: unknown kind 'sepoint' \(did you mean"),
+        (
+            {"task": {"kind": "random", "width": 2}},
+            ValueError,
+            r"^task: unknown random_targets key\(s\) \['width'\]; allowed: \['high', 'kind'",
+        ),
         (
             {"task": {"kind": "tracking", "center": [0.0, 2e6]}},
             ValueError,
-            r"task: center\[1\] must be within",
+            r"^task: center\[1\] must be within ±1e\+06 rad, got 2e\+06$",
+        ),
+        (
+            {"task": {"kind": "setpoint", "q0": [{"uniform_absolute": ["a", 1]}, 0.0]}},
+            TypeError,
+            r"^task\.q0\[0\]\.uniform_absolute\[0\]: expected a number, got the string 'a'$",
         ),
         (
             {"randomization": {"m2": {"uniform_scale": [2.0, 1.0]}}},
@@ -331,20 +338,36 @@ def test_invalid_data_raises_naming_the_key(config: EnvConfig, data: st.DataObje
             ValueError,
             r"randomization\.m2\.uniform_scale: needs \[low, high\]",
         ),
-        ({"randomization": [1.0]}, TypeError, "randomization must be None or a ParamRandom"),
+        (
+            {"randomization": {"m1": {"uniform_scal": [1.0, 2.0]}}},
+            ValueError,
+            r"randomization\.m1: unknown key\(s\) \['uniform_scal'\] \(did you mean 'uniform_s",
+        ),
+        ({"randomization": [1.0]}, TypeError, "^randomization: expected a mapping, got a list$"),
         ({"disturbance": [{"kind": "step", "time": -1.0}]}, ValueError, r"disturbance\[0\]: time"),
-        ({"disturbance": [{"amplitude": 1.0}]}, ValueError, "unknown disturbance kind None"),
-        ({"disturbance": [3.0]}, TypeError, r"disturbance\[0\] must be a disturbance object"),
+        ({"disturbance": [{"amplitude": 1.0}]}, ValueError, r"^disturbance\[0\]: needs kind"),
+        (
+            {"disturbance": [{"kind": "step"}, {"kind": "gust"}]},
+            ValueError,
+            r"^disturbance\[1\]: unknown kind 'gust'; expected one of \['sinusoid', 'step'",
+        ),
+        ({"disturbance": [3.0]}, TypeError, r"^disturbance\[0\]: expected a mapping, got 3\.0$"),
         ({"disturbance": {"kind": "impulse", "duration": 0}}, ValueError, "duration must be > 0"),
-        ({"disturbance": 3.0}, TypeError, "disturbance must be None"),
-        ({"substeps": 2.5}, TypeError, "substeps must be an int"),
-        ({"colour": "red"}, ValueError, r"unknown env key\(s\) \['colour'\]; allowed: \['dt'"),
+        ({"disturbance": 3.0}, TypeError, "^disturbance: expected null, a disturbance"),
+        ({"disturbance": "wind"}, TypeError, "^disturbance: expected null, .* got 'wind'$"),
+        ({"substeps": 2.5}, TypeError, r"^substeps: expected an int in \[1, 1000\] or 'auto'"),
+        ({"divergence_penalty": math.inf}, ValueError, "divergence_penalty: expected a finite"),
+        ({"colour": "red"}, ValueError, r"^unknown env key\(s\) \['colour'\]; allowed: \['actua"),
+        ({"max_torq": 5.0}, ValueError, r"\['max_torq'\] \(did you mean 'max_torque'\?\)"),
         ({3: 1.0, "dt": 0.1}, ValueError, r"unknown env key\(s\) \[3\]"),
     ],
-)
+)  # fmt: skip
 def test_invalid_data_messages(data: dict, exc: type, match: str) -> None:
-    with pytest.raises(exc, match=match):
+    with pytest.raises(exc, match=match) as err:
         EnvConfig.from_dict(data)
+    assert "\n" not in str(err.value)
+    if exc is ValueError:  # a wrong value, not a wrong type
+        assert not isinstance(err.value, TypeError)
 
 
 def test_from_dict_refuses_what_is_not_a_mapping() -> None:
@@ -356,3 +379,59 @@ def test_to_data_refuses_objects_without_a_plain_form() -> None:
     with pytest.raises(TypeError, match="no plain-data form for object"):
         cd.to_data(object())
     assert cd.to_data(math.pi) == math.pi
+
+
+# --------------------------------------------------------------------------- the forms
+
+
+def test_every_config_class_has_a_form_with_its_fields() -> None:
+    """A field added to a config class (or the env) is a key of its plain-data form too."""
+    from dataclasses import fields
+    from typing import get_args
+
+    from two_link_env.sensors import VELOCITY_MODES
+    from two_link_env.simulation import EnvSection
+    from two_link_env.tasks import TASKS
+
+    forms = [cd.ArmParamsData, cd.ParamRandomizationData, cd.SetpointTaskData, cd.TrackingTaskData,
+             cd.SinusoidData, cd.StepData, cd.ImpulseData, cd.BandLimitedNoiseData, cd.ActuatorData,
+             cd.SensorData, cd.JointLimitsData]  # fmt: skip
+    for form in forms:
+        assert set(form.model_fields) - {"kind"} == {f.name for f in fields(form.target)}, form
+    assert list(EnvSection.model_fields) == [f.name for f in fields(EnvConfig)]
+    assert set(get_args(cd.TaskName)) == set(TASKS)
+    assert get_args(cd.SensorData.model_fields["velocity"].annotation) == VELOCITY_MODES
+
+
+def test_numpy_values_and_objects_mix_with_plain_data() -> None:
+    config = EnvConfig.from_dict(
+        {
+            "dt": np.float32(0.015625),
+            "substeps": np.int64(3),
+            "max_torque": np.array([50.0, 40.0]),
+            "task": {"kind": "setpoint", "q0": (UniformAbsolute(-1.0, 1.0), np.float64(0.5))},
+            "disturbance": [Step(), {"kind": "noise", "std": [0.5, 0.0], "n_components": 4.0}],
+            "params": ArmParams(m2=2.0),
+        }
+    )
+    assert config == EnvConfig(
+        dt=0.015625,
+        substeps=3,
+        max_torque=(50.0, 40.0),
+        task=SetpointTask(q0=(UniformAbsolute(-1.0, 1.0), 0.5)),
+        disturbances=(Step(), BandLimitedNoise(std=(0.5, 0.0), n_components=4)),
+        params=ArmParams(m2=2.0),
+    )
+    assert type(config.substeps) is int
+    with pytest.raises(TypeError, match=r"^dt: expected a number, got (np\.)?True_?$"):
+        EnvConfig(dt=np.bool_(True))  # type: ignore[arg-type]
+
+
+def test_from_data_reads_each_kind_and_names_the_path() -> None:
+    assert cd.from_data(ArmParams, {"m2": 5}) == ArmParams(m2=5.0)
+    assert cd.from_data(ArmParams, ArmParams(m1=2.0)) == ArmParams(m1=2.0)
+    assert cd.from_data(Task, "random") == SetpointTask(
+        q0=(UniformAbsolute(-math.pi, math.pi),) * 2, qd=(UniformAbsolute(-math.pi, math.pi),) * 2
+    )
+    with pytest.raises(cd.EnvDataError, match=r"^nominal: unknown ArmParams key\(s\) \['mass'\]"):
+        cd.from_data(ArmParams, {"mass": 3.0}, "nominal")

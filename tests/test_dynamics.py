@@ -10,6 +10,7 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from two_link_env import dynamics as dyn
+from two_link_env.config_data import from_data
 from two_link_env.kinematics import elbow_position, tip_jacobian, tip_position
 from two_link_env.params import ArmParams
 
@@ -302,8 +303,8 @@ def test_arm_params_type_errors_and_unknown_keys() -> None:
     with pytest.raises(TypeError, match="m1 must be a real number"):
         ArmParams(m1="heavy")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="unknown ArmParams key"):
-        ArmParams.from_dict({"mass": 3.0})
-    assert ArmParams.from_dict(ArmParams(m1=2.0).to_dict()) == ArmParams(m1=2.0)
+        from_data(ArmParams, {"mass": 3.0})
+    assert from_data(ArmParams, ArmParams(m1=2.0).to_dict()) == ArmParams(m1=2.0)
 
 
 def test_bad_shapes_and_integration_settings_raise() -> None:

@@ -182,7 +182,11 @@ def test_long_double_actions_beyond_float64_are_not_finite() -> None:
             ValueError,
             r"reward_velocity_weight .* \[0, 1e\+06\]",
         ),
-        (lambda: {"divergence_penalty": math.inf}, ValueError, "divergence_penalty must be finite"),
+        (
+            lambda: {"divergence_penalty": math.inf},
+            ValueError,
+            "divergence_penalty: expected a finite number, got inf",
+        ),
         (
             lambda: {
                 "params": ArmParams(m1=10.0),
@@ -271,11 +275,11 @@ def test_an_arm_spinning_past_the_angle_limit_diverges_with_finite_observations(
 @pytest.mark.parametrize(
     ("env_section", "where"),
     [
-        ("disturbance: [{kind: sinusoid, frequency: -1.0}]", r"disturbance\[0\].*frequency"),
+        ("disturbance: [{kind: sinusoid, frequency: -1.0}]", r"\.disturbance\[0\]: frequency"),
         ("disturbance: {kind: sinusoid, frequency: {uniform_absolute: [-1, 1]}}", "frequency"),
-        ("task: {kind: tracking, frequency: [-0.5, 0.3]}", "task.*frequency"),
-        ("task: {kind: setpoint, move_time: 1.0e-300}", "task.*move_time"),
-        ("max_speed: 1.0e+300", "max_speed"),
+        ("task: {kind: tracking, frequency: [-0.5, 0.3]}", r"\.task: frequency\[0\]"),
+        ("task: {kind: setpoint, move_time: 1.0e-300}", r"\.task: move_time"),
+        ("max_speed: 1.0e+300", ": max_speed must be"),
     ],
 )
 def test_scenario_values_the_env_rejects_are_rejected_when_loaded(
@@ -283,7 +287,7 @@ def test_scenario_values_the_env_rejects_are_rejected_when_loaded(
 ) -> None:
     path = tmp_path / "bad.yaml"
     path.write_text(f"name: bad\nenv:\n{textwrap.indent(env_section, '  ')}\n")
-    with pytest.raises(ScenarioError, match=rf"bad\.yaml: key 'env'.*{where}"):
+    with pytest.raises(ScenarioError, match=rf"bad\.yaml: env.*{where}"):
         load_scenario(path)
 
 

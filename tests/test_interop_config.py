@@ -118,11 +118,11 @@ def test_a_list_of_disturbances_mixes_objects_and_data() -> None:
 
 
 def test_env_constructor_errors_name_the_key_in_the_data() -> None:
-    with pytest.raises(ValueError, match=r"task: unknown key\(s\) \['speed'\] for SetpointTask"):
+    with pytest.raises(ValueError, match=r"task: unknown SetpointTask key\(s\) \['speed'\]"):
         gym.make(ENV_ID, task={"kind": "setpoint", "speed": 1.0})
-    with pytest.raises(ValueError, match=r"disturbance\[1\]: unknown disturbance kind 'gust'"):
+    with pytest.raises(ValueError, match=r"disturbance\[1\]: unknown kind 'gust'; expected one of"):
         TwoLinkArmVectorEnv(1, disturbance=OmegaConf.create([{"kind": "step"}, {"kind": "gust"}]))
-    with pytest.raises(ValueError, match=r"randomization\.m1: a sampled value is one of"):
+    with pytest.raises(ValueError, match=r"randomization\.m1: unknown key\(s\) \['normal'\]"):
         gym.make(ENV_ID, randomization={"m1": {"normal": [1.0, 0.1]}})
 
 

@@ -1,10 +1,10 @@
 """The plain-data form of every configuration value: what YAML, JSON and Hydra configs hold.
 
-:class:`~two_link_env.simulation.EnvConfig` validates each of its fields with the ``*_from_data``
-functions here, so the env's keywords (``gym.make("TwoLinkArm-v0", **kwargs)``), ``EnvConfig``
-itself and :meth:`EnvConfig.from_dict <two_link_env.simulation.EnvConfig.from_dict>` accept
-the same values: a config object, or its plain data from any :class:`~collections.abc.Mapping`
-and :class:`~collections.abc.Sequence` (``dict``/``list``/``tuple``, OmegaConf's
+:class:`~two_link_env.simulation.EnvConfig` reads each of its fields in this form, so the env's
+keywords (``gym.make("TwoLinkArm-v0", **kwargs)``), ``EnvConfig`` itself and
+:meth:`EnvConfig.from_dict <two_link_env.simulation.EnvConfig.from_dict>` accept the same
+values: a config object, or its plain data from any :class:`~collections.abc.Mapping` and
+:class:`~collections.abc.Sequence` (``dict``/``list``/``tuple``, OmegaConf's
 ``DictConfig``/``ListConfig``). :func:`to_data` writes the inverse, with lists for pairs::
 
     params: {m1: 1.0, m2: 5.0, l1: 1.0, l2: 1.0, g: 9.8, friction: [0.0, 0.0]}
@@ -18,68 +18,97 @@ and :class:`~collections.abc.Sequence` (``dict``/``list``/``tuple``, OmegaConf's
       - {kind: step, amplitude: [5.0, 0.0], time: 2.0}
 
 A sampled value is ``{uniform_scale: [low, high]}`` (a multiple of the nominal value) or
-``{uniform_absolute: [low, high]}`` (in the value's own unit). Unknown keys and kinds are
-errors: a ``ValueError`` or ``TypeError`` whose message starts with the path of the offending
-value (``task.q0[0]: ...``) and lists what is allowed.
+``{uniform_absolute: [low, high]}`` (in the value's own unit).
+
+Each form is a pydantic model (:mod:`two_link_env.schema`), and a value is read in two steps.
+The model reads the form: the keys of every mapping (an unknown one is refused with the closest
+valid one), the ``kind`` of a task or disturbance, the sampled values, the pairs, and numbers as
+numbers (not strings or booleans). The config class then checks the values as it is built
+(ranges, relations between fields), as it does for Python callers. Either way the message starts
+with the path of the value and says what is allowed (``task.q0[0]: expected a number ...``,
+``task: center[1] must be within ±1e+06 rad, got 2e+06``); an input of the wrong type raises
+:class:`EnvDataTypeError` (a ``TypeError``), anything else :class:`EnvDataError` (a
+``ValueError``). The JSON Schema of the forms (``two-link-arm schema env``) states the ranges
+too. :func:`from_data` reads one value, :func:`to_data` writes one.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import fields
-from typing import Any, Final, TypeAlias
+import inspect
+from collections.abc import Callable, Mapping
+from dataclasses import MISSING, fields, is_dataclass
+from typing import Annotated, Any, ClassVar, Final, Literal, TypeAlias, get_args
 
-from two_link_env.actuators import Actuator
+from pydantic import BeforeValidator, ConfigDict, Field, Tag, TypeAdapter, model_validator
+
+from two_link_env.actuators import MAX_DELAY, MAX_RATE_LIMIT, MAX_TIME_CONSTANT, Actuator
 from two_link_env.disturbances import BandLimitedNoise, Disturbance, Impulse, Sinusoid, Step
-from two_link_env.joint_limits import JointLimits
+from two_link_env.joint_limits import (
+    MAX_PENALTY,
+    MAX_STOP_TIME_CONSTANT,
+    MIN_STOP_TIME_CONSTANT,
+    JointLimits,
+)
 from two_link_env.params import (
     ArmParams,
     Distribution,
     ParamRandomization,
+    PerJointDist,
     UniformAbsolute,
     UniformScale,
     as_items,
+    is_number,
 )
-from two_link_env.sensors import Sensor
-from two_link_env.tasks import TASKS, SetpointTask, Task, TrackingTask, random_targets
+from two_link_env.schema import (
+    Built,
+    Flag,
+    Integer,
+    NoneIsEmpty,
+    ReadAs,
+    Real,
+    SchemaError,
+    SchemaRange,
+    StrictModel,
+    chosen_by,
+    fail,
+    validate,
+)
+from two_link_env.sensors import (
+    MAX_ENCODER_COUNTS,
+    MAX_FILTER,
+    MAX_SENSOR_DELAY,
+    MIN_ENCODER_COUNTS,
+    Sensor,
+)
+from two_link_env.tasks import (
+    MAX_ANGLE,
+    MAX_REFERENCE_FREQUENCY,
+    MAX_SPEED,
+    TASKS,
+    SetpointTask,
+    Task,
+    TrackingTask,
+    random_targets,
+)
 
-DISTRIBUTION_KINDS: Final[dict[str, type[Distribution]]] = {
-    "uniform_scale": UniformScale,
-    "uniform_absolute": UniformAbsolute,
-}
-"""Keys of a sampled value's mapping, ``{kind: [low, high]}``."""
 
-DISTURBANCE_KINDS: Final[dict[str, type[Disturbance]]] = {
-    "sinusoid": Sinusoid,
-    "step": Step,
-    "impulse": Impulse,
-    "noise": BandLimitedNoise,
-}
-"""The ``kind`` of a disturbance's mapping (``{"kind": "sinusoid", ...}``)."""
+class EnvDataError(SchemaError):
+    """Plain data of the env's configuration that does not follow its form or range.
 
-TASK_KINDS: Final[dict[str, type[Task]]] = {"setpoint": SetpointTask, "tracking": TrackingTask}
-"""The ``kind`` of a task's mapping; ``kind: random`` (:func:`random_targets`) is the third."""
+    The message starts with the path of the value (``disturbance[1].kind``) and says what is
+    allowed.
+    """
 
-RANDOM_TASK_KEYS: Final = ("low", "high", "move_time")
-"""Keys of a ``kind: random`` task besides ``kind``."""
+
+class EnvDataTypeError(EnvDataError, TypeError):
+    """An :class:`EnvDataError` about the type of an input: a ``TypeError`` as well.
+
+    A string for a number, a list for a mapping: Python's convention makes that a type error.
+    """
+
 
 DisturbanceData: TypeAlias = Disturbance | Mapping[str, Any]
 """One disturbance as an object or as its mapping."""
-
-_KIND_OF: Final[dict[type, str]] = {
-    cls: kind for kind, cls in (*DISTURBANCE_KINDS.items(), *TASK_KINDS.items())
-}
-
-
-def located(where: str, exc: Exception) -> TypeError | ValueError:
-    """``exc`` as a ``TypeError`` or ``ValueError`` whose message starts with ``where``."""
-    cls = TypeError if isinstance(exc, TypeError) else ValueError
-    return cls(f"{where}: {exc}" if where else str(exc))
-
-
-def _join(where: str, key: Any) -> str:
-    return f"{where}.{key}" if where else str(key)
-
 
 # --------------------------------------------------------------------------- plain data out
 
@@ -99,12 +128,12 @@ def to_data(value: Any) -> Any:
     if isinstance(value, (UniformScale, UniformAbsolute)):
         kind = "uniform_scale" if isinstance(value, UniformScale) else "uniform_absolute"
         return {kind: [value.low, value.high]}
+    if isinstance(value, (tuple, list)):
+        return [to_data(v) for v in value]
     if type(value) in _KIND_OF:
         return {"kind": _KIND_OF[type(value)], **_fields_to_data(value)}
     if isinstance(value, (ParamRandomization, Actuator, Sensor, JointLimits)):
         return _fields_to_data(value)
-    if isinstance(value, (tuple, list)):
-        return [to_data(v) for v in value]
     if hasattr(value, "to_dict"):
         return value.to_dict()
     raise TypeError(f"no plain-data form for {type(value).__name__}: {value!r}")
@@ -114,265 +143,609 @@ def _fields_to_data(obj: Any) -> dict[str, Any]:
     return {f.name: to_data(getattr(obj, f.name)) for f in fields(obj)}
 
 
-# --------------------------------------------------------------------------- plain data in
+# --------------------------------------------------------------------------- numbers and pairs
 
 
-def distribution_from_data(value: Any, where: str) -> Distribution:
-    """A distribution from ``{uniform_scale: [low, high]}`` or ``{uniform_absolute: ...}``.
+def optional(**field: Any) -> Any:
+    """A key that may be left out: the config class's own default then applies.
 
-    A ``UniformScale``/``UniformAbsolute`` object is returned as it is.
-
-    Raises:
-        ValueError: For another mapping, or bounds that are not a valid ``[low, high]``.
-        TypeError: For bounds that are not numbers.
+    The JSON Schema shows that default (:class:`ClassData`); ``field`` goes to pydantic's
+    ``Field`` (an ``alias``).
     """
-    if isinstance(value, (UniformScale, UniformAbsolute)):
-        return value
-    kind = next(iter(value)) if isinstance(value, Mapping) and len(value) == 1 else None
-    if kind not in DISTRIBUTION_KINDS:
-        raise ValueError(
-            f"{where}: a sampled value is one of "
-            f"{', '.join(f'{{{k}: [low, high]}}' for k in DISTRIBUTION_KINDS)}, got {value!r}"
-        )
-    bounds = as_items(value[kind])
-    if bounds is None or len(bounds) != 2:
-        raise ValueError(f"{where}.{kind}: needs [low, high], got {value[kind]!r}")
-    try:
-        return DISTRIBUTION_KINDS[kind](*bounds)
-    except (TypeError, ValueError) as exc:
-        raise located(f"{where}.{kind}", exc) from None
+    return Field(None, **field)
 
 
-def value_from_data(value: Any, where: str) -> Any:
-    """A field value of a task, disturbance or randomization: numbers stay as they are.
+Num = Annotated[float, Real()]
+"""A finite number (NumPy's too; not a string or a boolean)."""
+NonNegativeNum = Annotated[Num, SchemaRange(0.0)]
+PositiveNum = Annotated[Num, SchemaRange(0.0, low_open=True)]
 
-    A mapping becomes a distribution (:func:`distribution_from_data`) and a list-like becomes a
-    tuple of such values; anything else is left to the field's own validation.
+
+def _pair_of(what: str) -> BeforeValidator:
+    """A list of two as a tuple; a list of another length fails with ``{what}, got [...]``."""
+
+    def check(value: Any) -> Any:
+        if not isinstance(value, list | tuple):
+            return value  # the tuple's own error: expected a list
+        if len(value) != 2:
+            raise fail(f"{what}, got {list(value)!r}")
+        return tuple(value)
+
+    return BeforeValidator(check)
+
+
+_PAIR: Final = "expected a pair (joint 1, joint 2)"
+_SAMPLED: Final = (
+    "a sampled value ({uniform_scale: [low, high]} or {uniform_absolute: [low, high]})"
+)
+
+Bounds = Annotated[tuple[Num, Num], _pair_of("needs [low, high]")]
+"""The ``[low, high]`` of a sampled value."""
+
+
+def _one_key(schema: dict[str, Any]) -> None:
+    """The JSON Schema of a mapping with one key of those listed."""
+    schema.update(minProperties=1, maxProperties=1)
+    for prop in schema["properties"].values():
+        prop.pop("default", None)
+
+
+class SampledData(StrictModel):
+    """A value drawn at every reset from ``[low, high]``.
+
+    ``{uniform_scale: [low, high]}`` is a multiple of the nominal value,
+    ``{uniform_absolute: [low, high]}`` a value in the parameter's own unit.
     """
-    if isinstance(value, Mapping):
-        return distribution_from_data(value, where)
-    items = as_items(value)
-    if items is not None:
-        return tuple(value_from_data(v, f"{where}[{i}]") for i, v in enumerate(items))
-    return value
+
+    model_config = ConfigDict(json_schema_extra=_one_key)
+
+    uniform_scale: Annotated[UniformScale, Built(Bounds, lambda b: UniformScale(*b))] = optional()
+    uniform_absolute: Annotated[UniformAbsolute, Built(Bounds, lambda b: UniformAbsolute(*b))] = (
+        optional()
+    )
+
+    @model_validator(mode="after")
+    def _one_kind(self) -> SampledData:
+        if len(self.model_fields_set) != 1:
+            got = "both" if self.model_fields_set else "an empty mapping"
+            raise fail(
+                "a sampled value is one of {uniform_scale: [low, high]} or "
+                f"{{uniform_absolute: [low, high]}}, got {got}"
+            )
+        return self
+
+    def value(self) -> Distribution:
+        """The distribution."""
+        if "uniform_scale" in self.model_fields_set:
+            return self.uniform_scale
+        return self.uniform_absolute
 
 
-def _fields_from_data(data: Mapping, cls: type, where: str, skip: tuple[str, ...] = ()) -> Any:
-    """``cls(**data)``, unknown keys rejected, each value read by :func:`value_from_data`."""
-    allowed = [f.name for f in fields(cls)]
-    unknown = sorted((k for k in data if k not in allowed and k not in skip), key=str)
-    if unknown:
-        raise ValueError(
-            f"{where}: unknown key(s) {unknown} for {cls.__name__}; allowed: {[*skip, *allowed]}"
-        )
-    kwargs = {k: value_from_data(v, _join(where, k)) for k, v in data.items() if k not in skip}
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise located(where, exc) from None
+Sampled = Annotated[Distribution, Built(SampledData, SampledData.value)]
+"""A sampled value (or a ``UniformScale``/``UniformAbsolute``, taken as it is)."""
 
 
-def params_from_data(value: Any, where: str = "params") -> ArmParams:
-    """The arm's parameters from an ``ArmParams``, a mapping of its fields or ``None`` (defaults).
+def _number_or_sampled(value: Any) -> str | None:
+    if isinstance(value, Mapping | UniformScale | UniformAbsolute):
+        return "sampled"
+    return "number" if is_number(value) else None
 
-    Raises:
-        TypeError: For another type, or a field of the wrong type.
-        ValueError: For unknown keys or invalid values (the message starts with ``where``).
+
+def _number_sampled_or_pair(value: Any) -> str | None:
+    return "pair" if isinstance(value, list | tuple) else _number_or_sampled(value)
+
+
+def _number_or_pair(value: Any) -> str | None:
+    if isinstance(value, list | tuple):
+        return "pair"
+    return "number" if is_number(value) else None
+
+
+def _two(item: Any) -> Any:
+    """``tuple[item, item]``, a pair of a type built at run time."""
+    pair: Any = tuple
+    return pair[item, item]
+
+
+def _ranged(low: float | None, high: float | None, low_open: bool) -> Any:
+    return Annotated[Num, SchemaRange(low, high, low_open=low_open)]
+
+
+def _one_value(low: float | None, high: float | None, low_open: bool) -> Any:
+    return Annotated[
+        Annotated[_ranged(low, high, low_open), Tag("number")] | Annotated[Sampled, Tag("sampled")],
+        chosen_by(_number_or_sampled, f"a number or {_SAMPLED}"),
+    ]
+
+
+def one_value(low: float | None = None, high: float | None = None, *, low_open: bool = False):
+    """The form of a number or a sampled value (the number within ``[low, high]`` in the schema).
+
+    Bounds (``low_open``: ``low`` excluded) are the JSON Schema's; the config class checks them.
     """
-    if value is None:
-        return ArmParams()
-    if isinstance(value, ArmParams):
-        return value
-    if not isinstance(value, Mapping):
-        raise TypeError(
-            f"{where} must be an ArmParams or a mapping of its fields, got {type(value).__name__}"
-        )
-    try:
-        return ArmParams.from_dict(value)
-    except (TypeError, ValueError) as exc:
-        raise located(where, exc) from None
+    return ReadAs(_one_value(low, high, low_open))
 
 
-def task_from_data(value: Any, where: str = "task") -> Task:
-    """A task from its name, a task object or a mapping with a ``kind``.
+def per_joint(low: float | None = None, high: float | None = None, *, low_open: bool = False):
+    """The form of a per-joint value: a number or a sampled value for both joints, or a pair.
 
-    Names are :data:`~two_link_env.tasks.TASKS` (``"thesis"``, ``"random"``, ``"tracking"``);
-    a mapping has ``kind: setpoint`` or ``kind: tracking`` and the task's fields, or
-    ``kind: random`` and the arguments of :func:`~two_link_env.tasks.random_targets`.
-
-    Raises:
-        TypeError: For another type, or a field of the wrong type.
-        ValueError: For an unknown name, kind or key, or an invalid value.
+    Bounds (``low_open``: ``low`` excluded) are the JSON Schema's; the config class checks them.
     """
-    if isinstance(value, (SetpointTask, TrackingTask)):
-        return value
+    one = _one_value(low, high, low_open)
+    return ReadAs(
+        Annotated[
+            Annotated[_ranged(low, high, low_open), Tag("number")]
+            | Annotated[Sampled, Tag("sampled")]
+            | Annotated[_two(one), _pair_of(_PAIR), Tag("pair")],
+            chosen_by(_number_sampled_or_pair, f"a number, {_SAMPLED} or a pair of them"),
+        ]
+    )
+
+
+def number_or_pair(low: float | None = None, high: float | None = None, *, low_open: bool = False):
+    """The form of a per-joint number: one for both joints, or a pair (joint 1, joint 2)."""
+    number = _ranged(low, high, low_open)
+    return ReadAs(
+        Annotated[
+            Annotated[number, Tag("number")]
+            | Annotated[_two(number), _pair_of(_PAIR), Tag("pair")],
+            chosen_by(_number_or_pair, "a number or a pair of numbers (joint 1, joint 2)"),
+        ]
+    )
+
+
+# --------------------------------------------------------------------------- config classes
+
+
+def defaults_of(target: Callable[..., Any]) -> dict[str, Any]:
+    """The defaults of a config class's fields (or a function's arguments), by name."""
+    if is_dataclass(target):
+        return {
+            f.name: f.default_factory() if callable(f.default_factory) else f.default
+            for f in fields(target)
+            if callable(f.default_factory) or f.default is not MISSING
+        }
+    parameters = inspect.signature(target).parameters.values()
+    return {p.name: p.default for p in parameters if p.default is not inspect.Parameter.empty}
+
+
+def _show_defaults(schema: dict[str, Any], model: type[ClassData]) -> None:
+    """The JSON Schema's default of each key: the config class's own, as plain data."""
+    defaults = defaults_of(model.target)
+    for name, spec in model.model_fields.items():
+        key = spec.alias or name
+        if name in defaults and key in schema["properties"]:
+            schema["properties"][key]["default"] = to_data(defaults[name])
+
+
+class ClassData(StrictModel):
+    """The plain data of a config class: its fields by name.
+
+    Each key may be left out (:func:`optional`) unless the class has no default for it; an
+    unknown key is refused naming the class (or :attr:`keys_of`).
+    """
+
+    model_config = ConfigDict(json_schema_extra=_show_defaults)
+
+    target: ClassVar[Callable[..., Any]]
+    """The config class (or function) the data is passed to."""
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs: Any) -> None:
+        super().__pydantic_init_subclass__(**kwargs)
+        if "keys_of" not in cls.__dict__:
+            cls.keys_of = cls.target.__name__
+
+    def build(self) -> Any:
+        """The config object: ``target`` called with the keys given (``kind`` left out)."""
+        given = {name: getattr(self, name) for name in self.model_fields_set if name != "kind"}
+        return type(self).target(**given)
+
+
+def _build(data: ClassData) -> Any:
+    return data.build()
+
+
+class ArmParamsData(ClassData):
+    """The arm's physical parameters (:class:`~two_link_env.params.ArmParams`)."""
+
+    target: ClassVar = ArmParams
+    m1: PositiveNum = optional()
+    m2: PositiveNum = optional()
+    l1: PositiveNum = optional()
+    l2: PositiveNum = optional()
+    g: NonNegativeNum = optional()
+    friction: Annotated[float | tuple[float, float], number_or_pair(0.0)] = optional()
+    coulomb: Annotated[float | tuple[float, float], number_or_pair(0.0)] = optional()
+    lc1: NonNegativeNum | None = optional()
+    lc2: NonNegativeNum | None = optional()
+    I1: NonNegativeNum = optional()
+    I2: NonNegativeNum = optional()
+
+
+ParamsForm = Annotated[ArmParams, Built(ArmParamsData, _build)]
+"""The arm's parameters: an ``ArmParams``, or the mapping of its fields."""
+
+PlantValue = Annotated[float | Distribution, one_value(0.0)]
+PositivePlantValue = Annotated[float | Distribution, one_value(0.0, low_open=True)]
+
+
+class ParamRandomizationData(ClassData):
+    """Which plant parameters are drawn at every reset, and from what.
+
+    As :class:`~two_link_env.params.ParamRandomization`: ``null`` keeps the nominal value, a
+    number fixes it, a sampled value draws it.
+    """
+
+    target: ClassVar = ParamRandomization
+    m1: PositivePlantValue | None = optional()
+    m2: PositivePlantValue | None = optional()
+    l1: PositivePlantValue | None = optional()
+    l2: PositivePlantValue | None = optional()
+    friction: PlantValue | None = optional()
+    coulomb: PlantValue | None = optional()
+    lc1: PlantValue | None = optional()
+    lc2: PlantValue | None = optional()
+    I1: PlantValue | None = optional()
+    I2: PlantValue | None = optional()
+
+
+RandomizationForm = Annotated[ParamRandomization, Built(ParamRandomizationData, _build)] | None
+"""``null`` (no randomization), a ``ParamRandomization`` or the mapping of its fields."""
+
+Angle = Annotated[PerJointDist, per_joint(-MAX_ANGLE, MAX_ANGLE)]
+"""A per-joint angle (rad)."""
+
+
+class SetpointTaskData(ClassData):
+    """``kind: setpoint``: move from ``q0`` to the target ``qd`` (a ``SetpointTask``)."""
+
+    target: ClassVar = SetpointTask
+    kind: Literal["setpoint"]
+    q0: Angle = optional()
+    qd: Angle = optional()
+    dq0: Annotated[PerJointDist, per_joint(-MAX_SPEED, MAX_SPEED)] = optional()
+    move_time: NonNegativeNum = optional()
+
+
+class TrackingTaskData(ClassData):
+    """``kind: tracking``: follow ``center + amplitude sin(2π f t + phase)`` (``TrackingTask``)."""
+
+    target: ClassVar = TrackingTask
+    kind: Literal["tracking"]
+    center: Angle = optional()
+    amplitude: Angle = optional()
+    frequency: Annotated[PerJointDist, per_joint(0.0, MAX_REFERENCE_FREQUENCY)] = optional()
+    phase: Angle = optional()
+    start_offset: Angle = optional()
+
+
+class RandomTaskData(ClassData):
+    """``kind: random``: start and target uniform in ``[low, high]`` (``random_targets``)."""
+
+    target: ClassVar = random_targets
+    kind: Literal["random"]
+    low: Annotated[Num, SchemaRange(-MAX_ANGLE, MAX_ANGLE)] = optional()
+    high: Annotated[Num, SchemaRange(-MAX_ANGLE, MAX_ANGLE)] = optional()
+    move_time: NonNegativeNum = optional()
+
+
+TaskName = Literal["thesis", "random", "tracking"]
+"""The names of :data:`~two_link_env.tasks.TASKS`."""
+
+
+def _task_form(value: Any) -> str | None:
     if isinstance(value, str):
-        if value not in TASKS:
-            raise ValueError(
-                f"unknown {where} {value!r}; allowed: {sorted(TASKS)} or a task object"
-            )
-        return TASKS[value]()
-    if not isinstance(value, Mapping):
-        raise TypeError(
-            f"{where} must be one of {sorted(TASKS)}, a SetpointTask/TrackingTask or a mapping "
-            f"with 'kind' in {[*TASK_KINDS, 'random']}, got {type(value).__name__}"
-        )
-    kind = value.get("kind")
-    if kind == "random":
-        unknown = sorted((k for k in value if k not in ("kind", *RANDOM_TASK_KEYS)), key=str)
-        if unknown:
-            raise ValueError(
-                f"{where}: unknown key(s) {unknown} for kind 'random'; "
-                f"allowed: {['kind', *RANDOM_TASK_KEYS]}"
-            )
-        try:
-            return random_targets(**{k: v for k, v in value.items() if k != "kind"})
-        except (TypeError, ValueError) as exc:
-            raise located(where, exc) from None
-    if not isinstance(kind, str) or kind not in TASK_KINDS:
-        raise ValueError(
-            f"{_join(where, 'kind')} must be one of {[*TASK_KINDS, 'random']}, got {kind!r}"
-        )
-    return _fields_from_data(value, TASK_KINDS[kind], where, skip=("kind",))
+        return "name"
+    return "mapping" if isinstance(value, Mapping) else None
 
 
-def randomization_from_data(value: Any, where: str = "randomization") -> ParamRandomization | None:
-    """``None``, a ``ParamRandomization``, or a mapping of its fields (numbers or sampled values).
-
-    Raises:
-        TypeError: For another type, or a field of the wrong type.
-        ValueError: For unknown keys or invalid values.
-    """
-    if value is None or isinstance(value, ParamRandomization):
-        return value
-    if not isinstance(value, Mapping):
-        raise TypeError(
-            f"{where} must be None or a ParamRandomization (or a mapping of its fields), got "
-            f"{type(value).__name__}"
-        )
-    return _fields_from_data(value, ParamRandomization, where)
+def _task(data: str | ClassData) -> Task:
+    return TASKS[data]() if isinstance(data, str) else data.build()
 
 
-def disturbance_from_data(value: Any, where: str) -> Disturbance:
-    """One disturbance from an object or a mapping ``{"kind": ..., **fields}``.
+TaskForm = Annotated[
+    Task,
+    Built(
+        Annotated[
+            Annotated[TaskName, Tag("name")]
+            | Annotated[
+                SetpointTaskData | TrackingTaskData | RandomTaskData,
+                Field(discriminator="kind"),
+                Tag("mapping"),
+            ],
+            chosen_by(
+                _task_form,
+                "a task name ('thesis', 'random' or 'tracking'), a mapping with kind (setpoint, "
+                "tracking or random) or a SetpointTask/TrackingTask",
+            ),
+        ],
+        _task,
+    ),
+]
+"""A task: its name, a ``SetpointTask``/``TrackingTask``, or a mapping with its ``kind``."""
 
-    Raises:
-        TypeError: For another type, or a field of the wrong type.
-        ValueError: For a missing or unknown kind, an unknown key or an invalid value.
-    """
-    if isinstance(value, (Sinusoid, Step, Impulse, BandLimitedNoise)):
-        return value
-    if not isinstance(value, Mapping):
-        raise TypeError(
-            f"{where} must be a disturbance object or a mapping with 'kind' in "
-            f"{list(DISTURBANCE_KINDS)}, got {type(value).__name__}"
-        )
-    kind = value.get("kind")
-    if not isinstance(kind, str) or kind not in DISTURBANCE_KINDS:
-        raise ValueError(
-            f"{where}: unknown disturbance kind {kind!r}; allowed: {list(DISTURBANCE_KINDS)}"
-        )
-    return _fields_from_data(value, DISTURBANCE_KINDS[kind], where, skip=("kind",))
+Torque = Annotated[PerJointDist, per_joint()]
+"""A per-joint torque (N·m)."""
+Onset = Annotated[PerJointDist, per_joint(0.0)]
+"""A per-joint time (s), >= 0."""
 
 
-def disturbances_from_data(value: Any, where: str = "disturbance") -> tuple[Disturbance, ...]:
-    """``None``, one disturbance (object or mapping) or a sequence of them, as a tuple.
+class SinusoidData(ClassData):
+    """``kind: sinusoid``: ``amplitude sin(2π frequency t + phase)`` (a ``Sinusoid``)."""
 
-    A mapping (an OmegaConf ``DictConfig`` too) is one disturbance, never a sequence of keys.
+    target: ClassVar = Sinusoid
+    kind: Literal["sinusoid"]
+    amplitude: Torque = optional()
+    frequency: Annotated[PerJointDist, per_joint(0.0)] = optional()
+    phase: Annotated[PerJointDist, per_joint()] = optional()
 
-    Raises:
-        TypeError: For another type, or a field of the wrong type.
-        ValueError: For a string, a missing or unknown kind, an unknown key or an invalid value.
-    """
+
+class StepData(ClassData):
+    """``kind: step``: a constant torque from ``time`` on (a ``Step``)."""
+
+    target: ClassVar = Step
+    kind: Literal["step"]
+    amplitude: Torque = optional()
+    time: Onset = optional()
+
+
+class ImpulseData(ClassData):
+    """``kind: impulse``: a pulse from ``time`` for ``duration`` seconds (an ``Impulse``)."""
+
+    target: ClassVar = Impulse
+    kind: Literal["impulse"]
+    amplitude: Torque = optional()
+    time: Onset = optional()
+    duration: PositiveNum = optional()
+
+
+class BandLimitedNoiseData(ClassData):
+    """``kind: noise``: zero-mean noise below ``cutoff`` Hz (a ``BandLimitedNoise``)."""
+
+    target: ClassVar = BandLimitedNoise
+    kind: Literal["noise"]
+    std: Annotated[PerJointDist, per_joint(0.0)] = optional()
+    cutoff: PositiveNum = optional()
+    n_components: Annotated[int, Integer(), SchemaRange(1)] = optional()
+
+
+OneDisturbance = Annotated[
+    Disturbance,
+    Built(
+        Annotated[
+            SinusoidData | StepData | ImpulseData | BandLimitedNoiseData,
+            Field(discriminator="kind"),
+        ],
+        _build,
+    ),
+]
+"""One disturbance: an object, or a mapping with its ``kind``."""
+
+
+def _disturbances_form(value: Any) -> str | None:
+    if value is None:
+        return "none"
+    if isinstance(value, list | tuple):
+        return "many"
+    return (
+        "one" if isinstance(value, Mapping | Sinusoid | Step | Impulse | BandLimitedNoise) else None
+    )
+
+
+def _disturbance_tuple(value: Any) -> tuple[Disturbance, ...]:
     if value is None:
         return ()
-    if isinstance(value, (Mapping, Sinusoid, Step, Impulse, BandLimitedNoise)):
-        return (disturbance_from_data(value, where),)
-    if isinstance(value, str):
-        raise ValueError(
-            f"{where} must be None, a disturbance (object or mapping) or a sequence of them; "
-            f"got the string {value!r} (kinds: {list(DISTURBANCE_KINDS)})"
-        )
-    items = as_items(value)
-    if items is None:
-        raise TypeError(
-            f"{where} must be None, a disturbance (object or mapping) or a sequence of them, "
-            f"got {type(value).__name__}"
-        )
-    return tuple(disturbance_from_data(d, f"{where}[{i}]") for i, d in enumerate(items))
+    return tuple(value) if isinstance(value, list) else (value,)
 
 
-def _spec_from_data(value: Any, cls: type, where: str) -> Any:
-    """``None`` (the default ``cls()``), a ``cls`` or a mapping of its fields."""
-    if value is None:
-        return cls()
-    if isinstance(value, cls):
-        return value
-    if not isinstance(value, Mapping):
-        raise TypeError(
-            f"{where} must be None, a {cls.__name__} or a mapping of its fields, got "
-            f"{type(value).__name__}"
-        )
-    return _fields_from_data(value, cls, where)
+DisturbancesForm = Annotated[
+    tuple[Disturbance, ...],
+    Built(
+        Annotated[
+            Annotated[None, Tag("none")]
+            | Annotated[OneDisturbance, Tag("one")]
+            | Annotated[list[OneDisturbance], Tag("many")],
+            chosen_by(
+                _disturbances_form,
+                "null, a disturbance (a mapping with kind: sinusoid, step, impulse or noise) or "
+                "a list of them",
+            ),
+        ],
+        _disturbance_tuple,
+    ),
+]
+"""The disturbances (summed): ``null``, one, or a list of them."""
 
 
-def actuator_from_data(value: Any, where: str = "actuator") -> Actuator:
-    """``None`` (the ideal actuator), an :class:`~two_link_env.actuators.Actuator` or a mapping.
+class ActuatorData(ClassData):
+    """The joint actuators: delay, motor lag, rate limit (an ``Actuator``)."""
 
-    Raises:
-        TypeError, ValueError: For another type, an unknown key or an invalid value (the message
-            starts with ``where``).
-    """
-    return _spec_from_data(value, Actuator, where)
-
-
-def sensor_from_data(value: Any, where: str = "sensor") -> Sensor:
-    """``None`` (the ideal sensor), a :class:`~two_link_env.sensors.Sensor` or a mapping.
-
-    Raises:
-        TypeError, ValueError: For another type, an unknown key or an invalid value.
-    """
-    return _spec_from_data(value, Sensor, where)
+    target: ClassVar = Actuator
+    delay: Annotated[int, Integer(), SchemaRange(0, MAX_DELAY)] = optional()
+    time_constant: Annotated[PerJointDist, per_joint(0.0, MAX_TIME_CONSTANT)] = optional()
+    rate_limit: Annotated[PerJointDist, per_joint(0.0, MAX_RATE_LIMIT, low_open=True)] | None = (
+        optional()
+    )
 
 
-def joint_limits_from_data(value: Any, where: str = "joint_limits") -> JointLimits | None:
-    """Joint limits from ``None`` (no stops), a ``JointLimits``, its mapping, or the bounds.
+ActuatorForm = Annotated[Actuator, Built(ActuatorData, _build), NoneIsEmpty]
+"""``null`` (the ideal actuator), an ``Actuator`` or the mapping of its fields."""
 
-    The bounds alone are ``((lo1, hi1), (lo2, hi2))`` (rad); see
-    :class:`~two_link_env.joint_limits.JointLimits`.
 
-    Raises:
-        TypeError, ValueError: For another type, an unknown key or an invalid value.
-    """
-    if value is None or isinstance(value, JointLimits):
-        return value
+class SensorData(ClassData):
+    """The joint sensors: encoder, velocity estimate, delay (a ``Sensor``)."""
+
+    target: ClassVar = Sensor
+    encoder_counts: (
+        Annotated[int, Integer(), SchemaRange(MIN_ENCODER_COUNTS, MAX_ENCODER_COUNTS)] | None
+    ) = optional()
+    velocity: Literal["measured", "difference"] = optional()
+    velocity_filter: Annotated[Num, SchemaRange(0.0, MAX_FILTER)] = optional()
+    delay: Annotated[int, Integer(), SchemaRange(0, MAX_SENSOR_DELAY)] = optional()
+
+
+SensorForm = Annotated[Sensor, Built(SensorData, _build), NoneIsEmpty]
+"""``null`` (the ideal sensor), a ``Sensor`` or the mapping of its fields."""
+
+JointBounds = Annotated[
+    tuple[
+        Annotated[tuple[Num, Num], _pair_of("expected (low, high) in rad or null (no limit)")]
+        | None,
+        Annotated[tuple[Num, Num], _pair_of("expected (low, high) in rad or null (no limit)")]
+        | None,
+    ],
+    _pair_of("expected ((lo1, hi1), (lo2, hi2)) in rad (null for a free joint)"),
+]
+"""``((lo1, hi1), (lo2, hi2))`` in rad, ``null`` in place of a free joint's pair."""
+
+
+class JointLimitsData(ClassData):
+    """The stops of both joints (:class:`~two_link_env.joint_limits.JointLimits`)."""
+
+    target: ClassVar = JointLimits
+    bounds: JointBounds
+    margin: NonNegativeNum = optional()
+    stop_time_constant: Annotated[
+        Num, SchemaRange(MIN_STOP_TIME_CONSTANT, MAX_STOP_TIME_CONSTANT)
+    ] = optional()
+    terminate: Flag = optional()
+    penalty: Annotated[Num, SchemaRange(0.0, MAX_PENALTY)] = optional()
+
+
+def _joint_limits_form(value: Any) -> str | None:
     if isinstance(value, Mapping):
-        return _fields_from_data(value, JointLimits, where)
-    if as_items(value) is None:
-        raise TypeError(
-            f"{where} must be None, ((lo1, hi1), (lo2, hi2)) in rad, a JointLimits or a mapping "
-            f"of its fields, got {type(value).__name__}"
-        )
-    try:
-        return JointLimits(bounds=value_from_data(value, where))
-    except (TypeError, ValueError) as exc:
-        raise located("", exc) from None
+        return "mapping"
+    return "pairs" if isinstance(value, list | tuple) else None
+
+
+def _joint_limits(data: Any) -> JointLimits:
+    return JointLimits(bounds=data) if isinstance(data, tuple) else data.build()
+
+
+JointLimitsForm = (
+    Annotated[
+        JointLimits,
+        Built(
+            Annotated[
+                Annotated[JointLimitsData, Tag("mapping")] | Annotated[JointBounds, Tag("pairs")],
+                chosen_by(
+                    _joint_limits_form,
+                    "null, ((lo1, hi1), (lo2, hi2)) in rad or a mapping with bounds",
+                ),
+            ],
+            _joint_limits,
+        ),
+    ]
+    | None
+)
+"""``null`` (no stops), a ``JointLimits``, the mapping of its fields, or the bounds alone."""
+
+# --------------------------------------------------------------------------- reading and writing
+
+_KIND_MODELS: Final = (
+    SetpointTaskData,
+    TrackingTaskData,
+    SinusoidData,
+    StepData,
+    ImpulseData,
+    BandLimitedNoiseData,
+)
+_KIND_OF: Final[dict[Any, str]] = {
+    model.target: get_args(model.model_fields["kind"].annotation)[0] for model in _KIND_MODELS
+}
+"""The ``kind`` a task or disturbance object is written with."""
+
+_FORMS: Final[dict[Any, TypeAdapter[Any]]] = {
+    ArmParams: TypeAdapter(ParamsForm),
+    ParamRandomization: TypeAdapter(RandomizationForm),
+    Task: TypeAdapter(TaskForm),
+    Disturbance: TypeAdapter(OneDisturbance),
+    Distribution: TypeAdapter(Sampled),
+    Actuator: TypeAdapter(ActuatorForm),
+    Sensor: TypeAdapter(SensorForm),
+    JointLimits: TypeAdapter(JointLimitsForm),
+}
+
+
+def plain(value: Any) -> Any:
+    """``value`` with plain containers: mappings as dicts, list-likes as lists, all the way down.
+
+    List-likes are those of :func:`~two_link_env.params.as_items` (tuples, OmegaConf's
+    ``ListConfig``, one-dimensional NumPy arrays); an OmegaConf ``DictConfig`` is read through
+    ``OmegaConf.to_object``. Config objects, numbers and strings are left as they are.
+    """
+    if isinstance(value, Mapping):
+        if type(value).__module__.startswith("omegaconf."):
+            from omegaconf import OmegaConf  # only reached with an OmegaConf value
+
+            value = OmegaConf.to_object(value)
+            if not isinstance(value, Mapping):  # a structured config: its object
+                return value
+        return {key: plain(item) for key, item in value.items()}
+    items = as_items(value)
+    return value if items is None else [plain(item) for item in items]
+
+
+def from_data(kind: Any, data: Any, where: str = "") -> Any:
+    """The config value of ``kind`` read from its plain data (the inverse of :func:`to_data`).
+
+    Args:
+        kind: What ``data`` describes: ``ArmParams``, ``ParamRandomization``, ``Task`` (a set
+            point or tracking task), ``Disturbance`` (one), ``Distribution``, ``Actuator``,
+            ``Sensor`` or ``JointLimits``. An object of that kind is returned as it is.
+        data: Plain data, or the object.
+        where: The path of ``data``, written before each key's path in the message.
+
+    Raises:
+        EnvDataTypeError: For an input of the wrong type (a ``TypeError``).
+        EnvDataError: For an unknown key or kind, or an invalid value (a ``ValueError``).
+    """
+    return validate(
+        _FORMS[kind],
+        plain(data),
+        None,
+        prefix=where or None,
+        error=EnvDataError,
+        type_error=EnvDataTypeError,
+    )
 
 
 __all__ = [
-    "DISTRIBUTION_KINDS",
-    "DISTURBANCE_KINDS",
-    "TASK_KINDS",
+    "ActuatorData",
+    "ActuatorForm",
+    "ArmParamsData",
+    "BandLimitedNoiseData",
+    "ClassData",
     "DisturbanceData",
-    "actuator_from_data",
-    "distribution_from_data",
-    "disturbance_from_data",
-    "disturbances_from_data",
-    "joint_limits_from_data",
-    "params_from_data",
-    "randomization_from_data",
-    "sensor_from_data",
-    "task_from_data",
+    "DisturbancesForm",
+    "EnvDataError",
+    "EnvDataTypeError",
+    "ImpulseData",
+    "JointLimitsData",
+    "JointLimitsForm",
+    "Num",
+    "OneDisturbance",
+    "ParamRandomizationData",
+    "ParamsForm",
+    "RandomTaskData",
+    "RandomizationForm",
+    "Sampled",
+    "SampledData",
+    "SensorData",
+    "SensorForm",
+    "SetpointTaskData",
+    "SinusoidData",
+    "StepData",
+    "TaskForm",
+    "TaskName",
+    "TrackingTaskData",
+    "defaults_of",
+    "from_data",
+    "number_or_pair",
+    "one_value",
+    "optional",
+    "per_joint",
+    "plain",
     "to_data",
-    "value_from_data",
 ]

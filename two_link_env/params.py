@@ -7,7 +7,7 @@ Everything here is plain data. Randomness never lives in these objects: sampling
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Annotated, Any, Final, TypeVar, cast
 
@@ -218,27 +218,11 @@ class ArmParams:
         """Whether both links are point masses at their tips (``lc = l``, ``I = 0``)."""
         return self.com1 == self.l1 and self.com2 == self.l2 and self.I1 == 0.0 and self.I2 == 0.0
 
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any] | ArmParams) -> ArmParams:
-        """Build from a mapping, rejecting unknown keys (the inverse of :meth:`to_dict`).
-
-        Raises:
-            TypeError: If ``data`` is neither an ``ArmParams`` nor a mapping, or a value has the
-                wrong type.
-            ValueError: For unknown keys (the allowed ones are listed) or invalid values.
-        """
-        if isinstance(data, ArmParams):
-            return data
-        if not isinstance(data, Mapping):
-            raise TypeError(f"params must be an ArmParams or a mapping, got {type(data).__name__}")
-        allowed = [f.name for f in fields(cls)]
-        unknown = sorted((k for k in data if k not in allowed), key=str)
-        if unknown:
-            raise ValueError(f"unknown ArmParams key(s) {unknown}; allowed: {allowed}")
-        return cls(**{str(k): v for k, v in data.items()})
-
     def to_dict(self) -> dict[str, Any]:
-        """Plain-Python dictionary (JSON/YAML friendly); pairs as lists, unset ``lc`` as None."""
+        """Plain-Python dictionary (JSON/YAML friendly); pairs as lists, unset ``lc`` as None.
+
+        :func:`two_link_env.config_data.from_data` (``from_data(ArmParams, data)``) reads it back.
+        """
         return {
             f.name: list(v) if isinstance(v := getattr(self, f.name), tuple) else v
             for f in fields(self)

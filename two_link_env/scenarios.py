@@ -11,7 +11,9 @@ A :class:`Scenario` is plain, frozen data. It fixes
   disturbances (common random numbers).
 
 Built-in scenarios are listed in :data:`BUILTIN_SCENARIOS`; users add their own as YAML files
-(see :func:`load_scenario` for the format). Unknown keys are errors that name the file and key.
+(see :func:`load_scenario` for the format, :class:`ScenarioFile` for its model and
+``two-link-arm schema scenario`` for its JSON Schema). Unknown keys are errors that name the
+file, the path to the key and the closest valid one.
 
 The thesis has no torque limits; its scenarios use :data:`NON_BINDING_TORQUE` (1e4 N·m), far
 above the peaks any of its controllers reach, so the limit never binds (the reports print each
@@ -24,15 +26,27 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Final
+from typing import Annotated, Any, ClassVar, Final
+
+from pydantic import BeforeValidator, TypeAdapter
 
 from two_link_env.actuators import Actuator
-from two_link_env.config_data import params_from_data
+from two_link_env.config_data import ClassData, Num, ParamsForm, from_data, optional, plain
 from two_link_env.disturbances import Sinusoid, Step
 from two_link_env.joint_limits import JointLimits
 from two_link_env.params import ArmParams, ParamRandomization, UniformAbsolute, UniformScale
+from two_link_env.schema import (
+    Built,
+    Integer,
+    Name,
+    NoneIsEmpty,
+    SchemaError,
+    SchemaRange,
+    did_you_mean,
+    validate,
+)
 from two_link_env.sensors import Sensor
-from two_link_env.simulation import ENV_KEYS, EnvConfig
+from two_link_env.simulation import ENV_KEYS, EnvConfig, EnvSection
 from two_link_env.tasks import SetpointTask, TrackingTask, random_targets
 
 NON_BINDING_TORQUE: Final = 1.0e4
@@ -41,14 +55,11 @@ NON_BINDING_TORQUE: Final = 1.0e4
 THESIS_DURATION: Final = 10.0
 """Length of the thesis's simulations (s): 1000 control periods at the default ``dt``."""
 
-SCENARIO_KEYS: Final = ("name", "description", "env", "nominal", "duration", "episodes", "seed")
-"""Top-level keys of a scenario YAML file."""
-
 MAX_STEPS: Final = 10_000_000
 """Longest episode a scenario may ask for (control steps), e.g. 1000 s at dt = 0.1 ms."""
 
 
-class ScenarioError(ValueError):
+class ScenarioError(SchemaError):
     """A scenario name, file or key is invalid; the message names the file and key."""
 
 
@@ -82,7 +93,7 @@ class Scenario:
         if self.nominal is None:
             object.__setattr__(self, "nominal", self.config.params)
         elif isinstance(self.nominal, dict):
-            object.__setattr__(self, "nominal", ArmParams.from_dict(self.nominal))
+            object.__setattr__(self, "nominal", from_data(ArmParams, self.nominal, "nominal"))
         if not isinstance(self.nominal, ArmParams):
             raise TypeError(f"nominal must be ArmParams, got {type(self.nominal).__name__}")
         if isinstance(self.duration, bool) or not isinstance(self.duration, (int, float)):
@@ -156,74 +167,58 @@ def _check_int(name: str, value: Any, minimum: int) -> None:
         raise ScenarioError(f"{name} must be an int >= {minimum}, got {value}")
 
 
-# --------------------------------------------------------------------------- env settings
-
-config_to_dict = EnvConfig.to_dict
-"""Alias of :meth:`EnvConfig.to_dict <two_link_env.simulation.EnvConfig.to_dict>`."""
+# --------------------------------------------------------------------------- scenario files
 
 
-def config_from_dict(data: Any, source: str = "<scenario>") -> EnvConfig:
-    """A scenario's ``env`` section as an :class:`EnvConfig` (``None``: the defaults).
+def _null_is_empty_text(value: Any) -> Any:
+    return "" if value is None else value
 
-    :meth:`EnvConfig.from_dict <two_link_env.simulation.EnvConfig.from_dict>`, with its errors
-    raised as :class:`ScenarioError`.
 
-    Raises:
-        ScenarioError: For unknown keys or invalid values; the message names ``source`` and key.
+class ScenarioFile(ClassData):
+    """A scenario file: a named env configuration, the controllers' model and the episodes.
+
+    ``env`` holds the env's keywords in their plain-data form (:class:`EnvSection`), ``nominal``
+    the controllers' :class:`~two_link_env.params.ArmParams` (``null``: the plant's own). Every
+    key but ``name`` may be left out. :class:`Scenario` checks the ranges (and the env's
+    :class:`EnvConfig` its own) when the file is read.
     """
-    if data is None:
-        return EnvConfig()
-    try:
-        return EnvConfig.from_dict(data)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{_where(source, 'env')}: {exc}") from None
+
+    target: ClassVar = Scenario
+    keys_of: ClassVar[str] = "scenario"
+    name: Name
+    description: Annotated[str, BeforeValidator(_null_is_empty_text)] = ""
+    config: Annotated[EnvConfig, Built(EnvSection, EnvSection.build), NoneIsEmpty] = optional(
+        alias="env"
+    )
+    nominal: ParamsForm | None = None
+    duration: Annotated[Num, SchemaRange(0.0, low_open=True)] = optional()
+    episodes: Annotated[int, Integer(), SchemaRange(1)] = optional()
+    seed: Annotated[int, Integer(), SchemaRange(0)] = optional()
+
+    def build(self) -> Scenario:
+        """The :class:`Scenario` of the keys given (the others take their defaults)."""
+        given = {name: getattr(self, name) for name in self.model_fields_set}
+        return Scenario(**{"description": self.description, **given})
 
 
-def _where(source: str, key: str) -> str:
-    return f"{source}: key {key!r}"
+_SCENARIO: Final = TypeAdapter(Annotated[Scenario, Built(ScenarioFile, ScenarioFile.build)])
 
 
 def scenario_from_dict(data: Any, source: str = "<scenario>") -> Scenario:
     """Build a :class:`Scenario` from plain data (the inverse of :meth:`Scenario.to_dict`).
 
     Raises:
-        ScenarioError: For a missing ``name``, unknown keys or invalid values (file and key named).
+        ScenarioError: For a missing ``name``, an unknown key or an invalid value; the message
+            names ``source``, the path to the key and what is allowed.
     """
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{source}: a scenario must be a mapping, got {type(data).__name__}")
-    unknown = sorted(set(data) - set(SCENARIO_KEYS))
-    if unknown:
-        raise ScenarioError(f"{source}: unknown key(s) {unknown}; allowed: {sorted(SCENARIO_KEYS)}")
-    if "name" not in data:
-        raise ScenarioError(f"{source}: key 'name' is missing")
-    config = config_from_dict(data.get("env"), source)
-    nominal = data.get("nominal")
-    if nominal is not None:
-        try:
-            nominal = params_from_data(nominal, "nominal")
-        except (TypeError, ValueError) as exc:
-            raise ScenarioError(f"{source}: {exc}") from None
-    kwargs = {k: data[k] for k in ("duration", "episodes", "seed") if k in data}
-    for key, value in kwargs.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{_where(source, key)}: expected a number, got {value!r}")
-    try:
-        return Scenario(
-            name=data["name"],
-            description=str(data.get("description", "")),
-            config=config,
-            nominal=nominal,
-            **kwargs,
-        )
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"{source}: {exc}") from None
+    return validate(_SCENARIO, plain(data), source, error=ScenarioError)
 
 
 def load_scenario(path: str | Path) -> Scenario:
     """Read a scenario from a YAML file.
 
-    The file holds one mapping with the keys of :data:`SCENARIO_KEYS`; ``env`` takes the env's
-    keywords (:data:`~two_link_env.simulation.ENV_KEYS`) in their plain-data form
+    The file holds one mapping, a :class:`ScenarioFile`; ``env`` takes the env's keywords
+    (:data:`~two_link_env.simulation.ENV_KEYS`) in their plain-data form
     (:mod:`two_link_env.config_data`): tasks and disturbances are mappings with a ``kind``, and
     a sampled value is ``{uniform_scale: [low, high]}`` or ``{uniform_absolute: [low, high]}``::
 
@@ -449,10 +444,7 @@ def get_scenario(name: str) -> Scenario:
         return BUILTIN_SCENARIOS[name]
     if name.endswith((".yaml", ".yml")) or Path(name).is_file():
         return load_scenario(name)
-    import difflib
-
-    close = difflib.get_close_matches(name, list(BUILTIN_SCENARIOS), n=1, cutoff=0.6)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    hint = did_you_mean(name, list(BUILTIN_SCENARIOS))
     raise ScenarioError(
         f"unknown scenario {name!r}{hint}; valid: {', '.join(BUILTIN_SCENARIOS)} "
         "or a path to a .yaml file"
@@ -466,9 +458,8 @@ __all__ = [
     "THESIS_SCENARIOS",
     "Scenario",
     "ScenarioError",
+    "ScenarioFile",
     "available",
-    "config_from_dict",
-    "config_to_dict",
     "get_scenario",
     "load_scenario",
     "scenario_from_dict",

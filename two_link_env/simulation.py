@@ -7,27 +7,36 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 
 from __future__ import annotations
 
-import difflib
 import math
+import numbers
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Final, TypedDict, cast
+from typing import Annotated, Any, ClassVar, Final, TypedDict, cast
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import PlainValidator, WithJsonSchema
 
 from two_link_env import _jit, dynamics, kernel
 from two_link_env.actuators import Actuator
 from two_link_env.config_data import (
+    ActuatorForm,
+    ClassData,
     DisturbanceData,
-    actuator_from_data,
-    disturbances_from_data,
-    joint_limits_from_data,
-    params_from_data,
-    randomization_from_data,
-    sensor_from_data,
-    task_from_data,
+    DisturbancesForm,
+    EnvDataError,
+    EnvDataTypeError,
+    JointLimitsForm,
+    Num,
+    ParamsForm,
+    RandomizationForm,
+    SensorForm,
+    TaskForm,
+    from_data,
+    number_or_pair,
+    optional,
+    plain,
     to_data,
 )
 from two_link_env.cpu_load import FreeCpus
@@ -46,6 +55,8 @@ from two_link_env.params import (
     check_range,
     pair,
 )
+from two_link_env.schema import NoneIsEmpty, SchemaRange, did_you_mean, fail, validate
+from two_link_env.schema.errors import WRONG_TYPE
 from two_link_env.sensors import Sensor
 from two_link_env.tasks import (
     MAX_ANGLE,
@@ -60,26 +71,6 @@ NOISE_BLOCK: Final = 128
 """Measurement noise is drawn in blocks of this many control steps per arm."""
 
 RESET_OPTION_KEYS: Final = ("q0", "dq0", "qd", "params")
-
-ENV_KEYS: Final = {
-    "dt": "dt",
-    "substeps": "substeps",
-    "params": "params",
-    "max_torque": "max_torque",
-    "task": "task",
-    "randomization": "randomization",
-    "disturbance": "disturbances",
-    "observation_noise": "observation_noise",
-    "reward_tracking_weight": "reward_tracking_weight",
-    "reward_velocity_weight": "reward_velocity_weight",
-    "reward_control_weight": "reward_control_weight",
-    "divergence_penalty": "divergence_penalty",
-    "max_speed": "max_speed",
-    "actuator": "actuator",
-    "sensor": "sensor",
-    "joint_limits": "joint_limits",
-}
-"""The env's configuration keywords (the keys of :meth:`EnvConfig.to_dict`) -> field names."""
 
 
 class EnvKwargs(TypedDict, total=False):
@@ -185,22 +176,15 @@ class EnvConfig:
     joint_limits: JointLimits | None = None
 
     def __post_init__(self) -> None:
+        section = _read_section({key: getattr(self, attr) for key, attr in ENV_KEYS.items()})
+        for attr in ENV_KEYS.values():
+            object.__setattr__(self, attr, getattr(section, attr))
         object.__setattr__(self, "dt", check_range("dt", self.dt, *DT_RANGE, "s"))
-        if self.substeps != AUTO:
-            if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)):
-                raise TypeError(
-                    f"substeps must be an int in [1, {MAX_SUBSTEPS}] or 'auto', got "
-                    f"{self.substeps!r}"
-                )
-            if not 1 <= self.substeps <= MAX_SUBSTEPS:
-                raise ValueError(
-                    f"substeps must be an int in [1, {MAX_SUBSTEPS}] or 'auto', got {self.substeps}"
-                )
-            object.__setattr__(self, "substeps", int(self.substeps))
-        object.__setattr__(self, "params", params_from_data(self.params))
+        if self.substeps != AUTO and not 1 <= cast(int, self.substeps) <= MAX_SUBSTEPS:
+            raise ValueError(
+                f"substeps must be an int in [1, {MAX_SUBSTEPS}] or 'auto', got {self.substeps}"
+            )
         object.__setattr__(self, "max_torque", pair("max_torque", self.max_torque, _positive))
-        object.__setattr__(self, "task", task_from_data(self.task))
-        object.__setattr__(self, "randomization", randomization_from_data(self.randomization))
         if isinstance(getattr(self.randomization, "friction", None), UniformScale) and (
             0.0 in self.params.friction
         ):
@@ -209,7 +193,6 @@ class EnvConfig:
                 "always 0; use UniformAbsolute(low, high) (N·m·s/rad)"
             )
         _check_scaled_ranges(self.randomization, self.params)
-        object.__setattr__(self, "disturbances", disturbances_from_data(self.disturbances))
         noise = pair("observation_noise", self.observation_noise)
         for j, (std, unit) in enumerate(zip(noise, ("rad", "rad/s"), strict=True)):
             check_range(f"observation_noise[{j}]", std, 0.0, NOISE_RANGE[j], unit)
@@ -226,15 +209,12 @@ class EnvConfig:
         if max_speed > MAX_SPEED:
             raise ValueError(f"max_speed must be > 0 and <= {MAX_SPEED:g} rad/s, got {max_speed:g}")
         object.__setattr__(self, "max_speed", max_speed)
-        object.__setattr__(self, "actuator", actuator_from_data(self.actuator))
-        object.__setattr__(self, "sensor", sensor_from_data(self.sensor))
         if self.sensor.velocity == "difference" and self.observation_noise[1] != 0.0:
             raise ValueError(
                 "observation_noise[1] is the noise of a measured velocity; with "
                 "sensor.velocity='difference' the velocity comes from the measured angle (set "
                 f"observation_noise[1] to 0), got {self.observation_noise[1]:g} rad/s"
             )
-        object.__setattr__(self, "joint_limits", joint_limits_from_data(self.joint_limits))
         if self.joint_limits is not None:
             _check_starts_within(self.task, self.joint_limits)
 
@@ -252,16 +232,14 @@ class EnvConfig:
         Values are config objects or their plain data, as for the constructor.
 
         Raises:
-            TypeError: If ``data`` is not a mapping, or a value has the wrong type.
-            ValueError: For an unknown key (the allowed ones are listed) or an invalid value;
-                the message names the key.
+            TypeError: If ``data`` is not a mapping, or a value has the wrong type
+                (:class:`~two_link_env.config_data.EnvDataTypeError`).
+            ValueError: For an unknown key (the allowed ones are listed, with the closest) or an
+                invalid value; the message starts with the path of the value.
         """
         if not isinstance(data, Mapping):
             raise TypeError(f"env settings must be a mapping, got {type(data).__name__}")
-        unknown = sorted((k for k in data if k not in ENV_KEYS), key=str)
-        if unknown:
-            raise ValueError(f"unknown env key(s) {unknown}; allowed: {list(ENV_KEYS)}")
-        return cls(**{ENV_KEYS[key]: value for key, value in data.items()})
+        return _read_section(data).build()
 
     @classmethod
     def from_kwargs(cls, owner: str, kwargs: Mapping[str, Any]) -> EnvConfig:
@@ -275,8 +253,7 @@ class EnvConfig:
         """
         for key in kwargs:
             if key not in ENV_KEYS:
-                close = difflib.get_close_matches(str(key), list(ENV_KEYS), n=1)
-                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                hint = did_you_mean(key, list(ENV_KEYS))
                 raise TypeError(
                     f"{owner}() got an unexpected keyword argument {key!r}{hint}; allowed: "
                     f"{[*ENV_KEYS, 'render_mode']}"
@@ -345,6 +322,68 @@ class EnvConfig:
     def fixed_substeps(self) -> int:
         """The kernel's ``substeps`` argument (for ``"auto"``: the count an episode starts with)."""
         return AUTO_MIN_SUBSTEPS if self.substeps == AUTO else int(self.substeps)
+
+
+def _substeps(value: Any) -> int | str:
+    if value == AUTO:
+        return AUTO
+    if isinstance(value, numbers.Integral) and not isinstance(value, bool):
+        return int(value)
+    raise fail(f"expected an int in [1, {MAX_SUBSTEPS}] or {AUTO!r}, got {value!r}", WRONG_TYPE)
+
+
+Substeps = Annotated[
+    int | str,
+    PlainValidator(_substeps),
+    WithJsonSchema(
+        {"anyOf": [{"type": "integer", "minimum": 1, "maximum": MAX_SUBSTEPS}, {"const": AUTO}]}
+    ),
+]
+"""RK4 steps per control period, or ``"auto"``."""
+
+RewardWeight = Annotated[Num, SchemaRange(0.0, MAX_REWARD_WEIGHT)]
+
+
+class EnvSection(ClassData):
+    """The env's keywords as plain data (every key optional; its default is :class:`EnvConfig`'s).
+
+    The keywords of ``gym.make("TwoLinkArm-v0", **kwargs)``, the ``env`` section of a scenario
+    file and an experiment config's ``env_kwargs``: each takes a config object or its plain data
+    (:mod:`two_link_env.config_data`). :class:`EnvConfig` checks the ranges and the relations
+    between the settings when it is built.
+    """
+
+    target: ClassVar = EnvConfig
+    keys_of: ClassVar[str] = "env"
+    dt: Annotated[Num, SchemaRange(*DT_RANGE)] = optional()
+    substeps: Substeps = optional()
+    params: Annotated[ParamsForm, NoneIsEmpty] = optional()
+    max_torque: Annotated[float | tuple[float, float], number_or_pair(0.0, low_open=True)] = (
+        optional()
+    )
+    task: TaskForm = optional()
+    randomization: RandomizationForm = optional()
+    disturbances: DisturbancesForm = optional(alias="disturbance")
+    observation_noise: Annotated[
+        float | tuple[float, float], number_or_pair(0.0, min(NOISE_RANGE))
+    ] = optional()
+    reward_tracking_weight: RewardWeight = optional()
+    reward_velocity_weight: RewardWeight = optional()
+    reward_control_weight: RewardWeight = optional()
+    divergence_penalty: RewardWeight = optional()
+    max_speed: Annotated[Num, SchemaRange(0.0, MAX_SPEED, low_open=True)] = optional()
+    actuator: ActuatorForm = optional()
+    sensor: SensorForm = optional()
+    joint_limits: JointLimitsForm = optional()
+
+
+ENV_KEYS: Final = {field.alias or name: name for name, field in EnvSection.model_fields.items()}
+"""The env's configuration keywords (the keys of :meth:`EnvConfig.to_dict`) -> field names."""
+
+
+def _read_section(data: Mapping[str, Any]) -> EnvSection:
+    """``data`` (env keywords, objects or plain data) read as an :class:`EnvSection`."""
+    return validate(EnvSection, plain(data), None, error=EnvDataError, type_error=EnvDataTypeError)
 
 
 def _bounds(value: float | Distribution) -> tuple[float, float]:
@@ -462,7 +501,7 @@ def parse_options(
         if key in options:
             parsed[key] = _option_pair(options, key)
     if "params" in options:
-        parsed["params"] = ArmParams.from_dict(options["params"])
+        parsed["params"] = from_data(ArmParams, options["params"], "options['params']")
     if config is not None and config.joint_limits is not None and "q0" in parsed:
         config.joint_limits.check_inside("options['q0']", parsed["q0"])
     return parsed

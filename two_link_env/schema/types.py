@@ -152,17 +152,15 @@ class Integer(_Range):
         if isinstance(value, str):
             hint = _number_string(value, integer=True)
             raise fail(f"expected {what}, got the string {value!r}{hint}", WRONG_TYPE)
-        if (
-            _is_real(value)
-            and not isinstance(value, numbers.Integral)
-            and float(value).is_integer()
-        ):
-            value = int(value)
-        if not _is_real(value) or not isinstance(value, numbers.Integral):
+        integral = isinstance(value, numbers.Integral) or (
+            _is_real(value) and float(value).is_integer()  # YAML's 2.0e6
+        )
+        if not _is_real(value) or not integral:
             raise fail(f"expected {what}, got {value!r}", WRONG_TYPE)
-        if not self.holds(value):
-            raise fail(f"expected {what}, got {value}")
-        return int(value)
+        number = int(value)
+        if not self.holds(number):
+            raise fail(f"expected {what}, got {number}")
+        return number
 
 
 @dataclass(frozen=True)
