@@ -12,7 +12,8 @@ import yaml
 from pydantic import Discriminator, Field, Tag
 
 from agents.cli import app as cli
-from agents.schema import (
+from two_link_env.scenarios import BUILTIN_SCENARIOS, scenario_from_dict
+from two_link_env.schema import (
     Count,
     Flag,
     NonNegative,
@@ -22,6 +23,7 @@ from agents.schema import (
     did_you_mean,
     validate,
 )
+from two_link_env.simulation import EnvConfig
 
 
 class Inner(StrictModel):
@@ -136,6 +138,7 @@ SHIPPED = {
                    *sorted((ROOT / "agents" / "shipped").glob("*/config.yml"))],
     "search-space": sorted((ROOT / "agents" / "configs" / "search_spaces").glob("*.yaml")),
     "agent": sorted((ROOT / "agents" / "shipped").glob("*/agent.json")),
+    "scenario": sorted((ROOT / "agents" / "configs" / "scenarios").glob("*.yaml")),
 }  # fmt: skip
 
 
@@ -157,6 +160,41 @@ def test_the_json_schema_of_each_kind_accepts_the_shipped_files(tmp_path, kind) 
         assert not list(validator.iter_errors(_read(path))), path
 
 
+def _env_sections() -> list[tuple[str, dict]]:
+    """Every env section the project holds: built-in scenarios, scenario files, experiments."""
+    sections = [(f"{name} (built in)", s.to_dict()["env"]) for name, s in BUILTIN_SCENARIOS.items()]
+    sections += [(p.name, _read(p).get("env") or {}) for p in SHIPPED["scenario"]]
+    for path in SHIPPED["experiment"]:
+        body = _read(path)["TwoLinkArm-v0"]
+        groups = [body, *(body.get("env_mixture") or [])]
+        sections += [(path.name, g["env_kwargs"]) for g in groups if g.get("env_kwargs")]
+    return [(label, json.loads(json.dumps(data))) for label, data in sections]
+
+
+def test_the_scenario_and_env_schemas_accept_the_built_ins_and_every_env_section() -> None:
+    from agents.cli.schema import schema_of
+
+    scenario = jsonschema.Draft202012Validator(schema_of("scenario"))
+    for name, s in BUILTIN_SCENARIOS.items():
+        assert not list(scenario.iter_errors(json.loads(json.dumps(s.to_dict())))), name
+    env = jsonschema.Draft202012Validator(schema_of("env"))
+    sections = _env_sections()
+    assert len(sections) > len(BUILTIN_SCENARIOS) + len(SHIPPED["scenario"])  # experiments too
+    for label, data in [*sections, ("EnvConfig()", EnvConfig().to_dict())]:
+        assert not list(env.iter_errors(data)), label
+
+
+def _hardware_env() -> dict:
+    return json.loads(json.dumps(BUILTIN_SCENARIOS["hardware-random"].to_dict()["env"]))
+
+
+LOADERS = {
+    "scenario": lambda data: scenario_from_dict(data, "f"),
+    "env": EnvConfig.from_dict,
+}
+"""The loaders of the kinds whose model reads the form and whose class checks the ranges."""
+
+
 @pytest.mark.parametrize(
     ("kind", "change"),
     [
@@ -166,16 +204,38 @@ def test_the_json_schema_of_each_kind_accepts_the_shipped_files(tmp_path, kind) 
         ("experiment", lambda d: d["TwoLinkArm-v0"].update(learning_rate={"kind": "cosine"})),
         ("search-space", lambda d: d["space"].update(gamma={"normal": [0, 1]})),
         ("agent", lambda d: d.update(max_torque=[1.0, -2.0])),
+        ("scenario", lambda d: d.update(colour="red")),
+        ("scenario", lambda d: d.update(episodes=0)),
+        ("scenario", lambda d: d.update(seed="7")),
+        ("scenario", lambda d: d.pop("name")),
+        ("scenario", lambda d: d["env"]["task"].update(kind="randm")),
+        ("scenario", lambda d: d["env"]["task"].update(move_time=-1.0)),
+        ("scenario", lambda d: d["env"]["randomization"]["m1"].update(uniform_absolute=[1, 2])),
+        ("scenario", lambda d: d["env"]["randomization"].update(m1={"uniform_scal": [0.8, 1.2]})),
+        ("scenario", lambda d: d.update(nominal={"m1": 0.0})),
+        ("env", lambda d: d["params"].update(m1=-1.0)),
+        ("env", lambda d: d["params"].update(friction=[0.1, 0.1, 0.1])),
+        ("env", lambda d: d["sensor"].update(velocity="tacho")),
+        ("env", lambda d: d["actuator"].update(delay=1.5)),
+        ("env", lambda d: d["actuator"].update(time_constant=11.0)),
+        ("env", lambda d: d.update(substeps=0)),
+        ("env", lambda d: d.update(dt="0.01")),
+        ("env", lambda d: d.update(max_speed=1e300)),
+        ("env", lambda d: d.update(disturbance=[{"kind": "sinusoid", "frequency": -1.0}])),
+        ("env", lambda d: d.update(disturbance=[{"kind": "gust"}])),
+        ("env", lambda d: d.update(joint_limits=[[-1.0, 1.0]])),
+        ("env", lambda d: d["task"]["q0"][0].update(uniform_absolute=[1.0])),
+        ("env", lambda d: d.update(max_torq=5.0)),
     ],
 )
 def test_the_json_schema_refuses_what_the_loader_refuses(kind, change) -> None:
     from agents.cli.schema import KINDS, schema_of
 
-    data = _read(SHIPPED[kind][0])
+    data = _hardware_env() if kind == "env" else _read(SHIPPED[kind][0])
     change(data)
     assert list(jsonschema.Draft202012Validator(schema_of(kind)).iter_errors(data))
-    with pytest.raises(SchemaError):
-        validate(KINDS[kind].model, data, "f")
+    with pytest.raises((ValueError, TypeError)):
+        LOADERS.get(kind, lambda d: validate(KINDS[kind].model, d, "f"))(data)
 
 
 def test_schema_prints_and_never_overwrites_without_force(tmp_path, capsys) -> None:

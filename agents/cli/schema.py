@@ -1,14 +1,15 @@
 """``two-link-arm schema KIND``: the JSON Schema of a file format, for editors.
 
 An editor with a JSON Schema plugin (VS Code's YAML extension, for one) then checks an
-experiment config, a search space or an ``agent.json`` as it is typed::
+experiment config, a search space, an ``agent.json``, a scenario file or the env's settings as
+they are typed::
 
     two-link-arm schema experiment --out experiment.schema.json
     # in the YAML file:  # yaml-language-server: $schema=experiment.schema.json
 
-The schemas are generated from the models that read the files (:mod:`agents.schema`), so they
-say what the loaders accept; the loaders' messages add what a schema cannot (the closest valid
-key, the checks that need the env).
+The schemas are generated from the models that read the files (:mod:`two_link_env.schema`), so
+they say what the loaders accept; the loaders' messages add what a schema cannot (the closest
+valid key, the checks that relate several settings).
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ from agents.policy.agent_file import AgentFile
 from agents.rl.config import ExperimentFile
 from agents.rl.search_space import SearchSpaceFile
 from agents.schema import json_schema
+from two_link_env.scenarios import ScenarioFile
+from two_link_env.simulation import EnvSection
 
 
 @dataclass(frozen=True)
@@ -45,7 +48,8 @@ KINDS: Final = {
         "two-link-arm experiment config",
         "A PPO experiment on TwoLinkArm-v0, read by `two-link-arm train --config` "
         "(agents/configs/ppo_two_link_arm.yaml is one). env_kwargs and a mixture group's "
-        "env_kwargs are the env's keywords, checked by the env when the config is resolved.",
+        "env_kwargs are the env's keywords (`two-link-arm schema env`), checked by the env when "
+        "the config is resolved.",
     ),
     "search-space": FileKind(
         SearchSpaceFile,
@@ -58,6 +62,20 @@ KINDS: Final = {
         "two-link-arm agent.json",
         "What a trained policy expects: written by `two-link-arm train` into every agent "
         "folder, read by agents.load.",
+    ),
+    "scenario": FileKind(
+        ScenarioFile,
+        "two-link-arm scenario file",
+        "A named evaluation setting, read by every command that takes --scenario "
+        "(agents/configs/scenarios/*.yaml are examples): the env's settings, the controllers' "
+        "model of the arm, the episode length, the number of episodes and the base seed.",
+    ),
+    "env": FileKind(
+        EnvSection,
+        "two-link-arm env settings",
+        "The env's keywords as plain data: gym.make('TwoLinkArm-v0', **settings), the env "
+        "section of a scenario file, an experiment config's env_kwargs. Every key may be left "
+        "out (its default applies).",
     ),
 }
 """The file kinds, by the name ``schema`` takes."""
@@ -76,8 +94,9 @@ def add_parser(subparsers: Any) -> None:
         "schema",
         help="the JSON Schema of a file format (for editors)",
         description="Write the JSON Schema (draft 2020-12) of a file format: an experiment "
-        "config (train --config), a search space (tune --space) or an agent.json. Editors with "
-        "a JSON Schema plugin then check the file as it is typed.",
+        "config (train --config), a search space (tune --space), an agent.json, a scenario "
+        "file (--scenario) or the env's settings (a scenario's env section, env_kwargs). "
+        "Editors with a JSON Schema plugin then check the file as it is typed.",
         epilog=f"example:\n  {PROG} schema experiment --out experiment.schema.json",
     )
     p.add_argument("kind", choices=list(KINDS), help="the file format")
