@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Final
 
-from pydantic import BeforeValidator, TypeAdapter
+from pydantic import TypeAdapter
 
 from two_link_env.actuators import Actuator
 from two_link_env.config_data import ClassData, Num, ParamsForm, from_data, optional, plain
@@ -170,10 +170,6 @@ def _check_int(name: str, value: Any, minimum: int) -> None:
 # --------------------------------------------------------------------------- scenario files
 
 
-def _null_is_empty_text(value: Any) -> Any:
-    return "" if value is None else value
-
-
 class ScenarioFile(ClassData):
     """A scenario file: a named env configuration, the controllers' model and the episodes.
 
@@ -186,7 +182,7 @@ class ScenarioFile(ClassData):
     target: ClassVar = Scenario
     keys_of: ClassVar[str] = "scenario"
     name: Name
-    description: Annotated[str, BeforeValidator(_null_is_empty_text)] = ""
+    description: str | None = ""
     config: Annotated[EnvConfig, Built(EnvSection, EnvSection.build), NoneIsEmpty] = optional(
         alias="env"
     )
@@ -198,7 +194,7 @@ class ScenarioFile(ClassData):
     def build(self) -> Scenario:
         """The :class:`Scenario` of the keys given (the others take their defaults)."""
         given = {name: getattr(self, name) for name in self.model_fields_set}
-        return Scenario(**{"description": self.description, **given})
+        return Scenario(**{**given, "description": self.description or ""})
 
 
 _SCENARIO: Final = TypeAdapter(Annotated[Scenario, Built(ScenarioFile, ScenarioFile.build)])
