@@ -11,6 +11,10 @@ Two commands never write into the same ``--out`` at once: each holds a lock on
 the kernel holds it, so it cannot be taken twice, and it is gone when its holder's process is,
 however it ended).
 
+A run that is killed outright (SIGKILL) cannot clean up after itself: the next run into the same
+``--out`` removes its staging folder and, if it died while renaming, puts the earlier output
+back (:func:`recover_output`).
+
 A run card (``run_card.json``) records what is needed to redo a run: the command line, every
 setting, the seeds, the package version, the git commit (if any) and the library versions.
 """
@@ -203,8 +207,24 @@ class OutputDir:
             )
         if self.path.exists() and not self.path.is_dir():
             raise OutputExistsError(f"--out {str(self.path)!r} is a file, not a folder")
+        self.force = force
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = contextlib.ExitStack()
+        self._lock.enter_context(output_lock(self.path))
+        try:
+            recover_output(self.path)
+            self._check_replaceable()
+            self.staging = Path(
+                tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
+            )
+            make_public(self.staging)
+        except BaseException:
+            self._lock.close()
+            raise
+
+    def _check_replaceable(self) -> None:
         if self.path.is_dir() and any(self.path.iterdir()):
-            if not force:
+            if not self.force:
                 raise OutputExistsError(
                     f"--out {str(self.path)!r} exists and is not empty; pass --force to replace it "
                     "or choose another folder"
@@ -214,18 +234,6 @@ class OutputDir:
                     f"--out {str(self.path)!r} is not empty and has no {RUN_CARD}; refusing to "
                     "replace a folder that two-link-arm did not write, even with --force"
                 )
-        self.force = force
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = contextlib.ExitStack()
-        self._lock.enter_context(output_lock(self.path))
-        try:
-            self.staging = Path(
-                tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
-            )
-            make_public(self.staging)
-        except BaseException:
-            self._lock.close()
-            raise
 
     def __truediv__(self, name: str) -> Path:
         """A path inside the staging folder."""
@@ -281,6 +289,31 @@ class OutputDir:
                 self.discard()
         finally:
             self._lock.close()
+
+
+def recover_output(path: str | Path) -> list[Path]:
+    """Clean up after a run into ``path`` that was killed (SIGKILL, power loss) while it worked.
+
+    Call it while holding :func:`output_lock` of ``path``: no other run is then writing into
+    ``path``, so the staging folders beside it (``.<name>.partial-*``) are left over from
+    dead runs and are removed. A run killed between the two renames of
+    :meth:`OutputDir.commit` left the previous output in ``.<name>.old-*/out`` and no
+    ``path``: it is put back, so the earlier output survives any interruption.
+
+    Returns:
+        The leftover folders removed (a restored output is moved, not removed).
+    """
+    path = Path(path)
+    removed = []
+    for old in sorted(path.parent.glob(f".{path.name}.old-*")):
+        if (old / "out").is_dir() and not path.exists():
+            os.replace(old / "out", path)
+        shutil.rmtree(old, ignore_errors=True)
+        removed.append(old)
+    for staging in sorted(path.parent.glob(f".{path.name}.partial-*")):
+        shutil.rmtree(staging, ignore_errors=True)
+        removed.append(staging)
+    return removed
 
 
 def _lock_path(path: Path) -> Path:

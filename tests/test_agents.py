@@ -281,9 +281,11 @@ def test_cli_errors_are_one_line_exit_2(tiny_run, tmp_path, capsys):
 # ----------------------------------------------------------------------------- load errors
 
 
-def _copy_agent(src: Path, dst: Path) -> Path:
+def _copy_agent(
+    src: Path, dst: Path, names: tuple[str, ...] = ("model.zip", "vecnormalize.pkl", "agent.json")
+) -> Path:
     dst.mkdir()
-    for name in ("model.zip", "vecnormalize.pkl", "agent.json"):
+    for name in names:
         (dst / name).write_bytes((src / name).read_bytes())
     return dst
 
@@ -296,23 +298,23 @@ def test_missing_agent_raises_file_not_found(tmp_path):
         ppo.load(tmp_path / "empty")
 
 
-def test_corrupt_model_raises_value_error(tiny_run, tmp_path):
+def test_corrupt_pickled_model_raises_value_error_when_trusted(tiny_run, tmp_path):
     agent = _copy_agent(tiny_run, tmp_path / "a")
     (agent / "model.zip").write_bytes(b"this is not a zip file")
     with pytest.raises(ValueError, match=r"cannot load PPO model .*model\.zip"):
-        ppo.load(agent / "model.zip")
+        ppo.load(agent / "model.zip", trust_pickle=True)
     agent = _copy_agent(tiny_run, tmp_path / "b")
     (agent / "vecnormalize.pkl").write_bytes(b"\x00garbage")
     with pytest.raises(ValueError, match="VecNormalize"):
-        ppo.load(agent)
-    agent = _copy_agent(tiny_run, tmp_path / "c")
+        ppo.load(agent, trust_pickle=True)
+    agent = _copy_agent(tiny_run, tmp_path / "c", ("agent.json", "policy.npz"))
     (agent / "agent.json").write_text("{not json")
     with pytest.raises(ValueError, match=r"agent\.json"):
         ppo.load(agent)
 
 
 def test_mismatched_agent_raises_value_error(tiny_run, tmp_path):
-    agent = _copy_agent(tiny_run, tmp_path / "a")
+    agent = _copy_agent(tiny_run, tmp_path / "a", ("agent.json", "policy.npz"))
     meta = json.loads((agent / "agent.json").read_text())
     meta["observation"] = meta["observation"][::-1]
     (agent / "agent.json").write_text(json.dumps(meta))
@@ -326,7 +328,7 @@ def test_mismatched_agent_raises_value_error(tiny_run, tmp_path):
     meta = json.loads((tiny_run / "agent.json").read_text())
     meta["features"]["error_scales"] = [0.1, 0.01]  # the network takes 20 inputs, not 22
     (agent / "agent.json").write_text(json.dumps(meta))
-    with pytest.raises(ValueError, match=r"\(22,\)"):
+    with pytest.raises(ValueError, match=r"policy\.npz. does not fit .*agent\.json.*needs 22"):
         ppo.load(agent)
 
 

@@ -101,13 +101,17 @@ def test_network_refuses_layers_that_do_not_chain():
         nw.PolicyNetwork(w[:1], b[:1], "sigmoid")
 
 
-def test_folder_without_network_file_is_read_through_sb3_and_exported(tmp_path):
+def test_folder_without_network_file_is_read_through_sb3_only_when_trusted(tmp_path):
     folder = tmp_path / "agent"
     shutil.copytree(ROOT / "agents" / "shipped" / "ppo", folder)
     (folder / NETWORK_FILE).unlink()
+    with pytest.raises(FileNotFoundError, match=r"has no policy\.npz.*export-policy"):
+        load(folder)
     obs = np.random.default_rng(4).normal(0, 1, (50, 16)).astype(np.float32)
-    via_sb3 = load(folder).predict(obs)[0]
+    via_sb3 = load(folder, trust_pickle=True).predict(obs)[0]
     export_network(folder)
+    shipped = (ROOT / "agents" / "shipped" / "ppo" / NETWORK_FILE).read_bytes()
+    assert (folder / NETWORK_FILE).read_bytes() == shipped  # the export is what train wrote
     assert (folder / NETWORK_FILE).is_file()
     assert np.array_equal(load(folder).predict(obs)[0], via_sb3)
     assert np.array_equal(load("ppo").predict(obs)[0], via_sb3)

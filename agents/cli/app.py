@@ -15,14 +15,25 @@ import sys
 from collections.abc import Sequence
 from typing import Final
 
-from agents.cli import compare, evaluate, listing, reproduce, schema, sweep, train, tune
-from agents.cli.errors import EXIT_INTERRUPTED, guarded
+from agents.cli import (
+    compare,
+    evaluate,
+    export,
+    listing,
+    reproduce,
+    schema,
+    sweep,
+    train,
+    tune,
+)
+from agents.cli.errors import EXIT_INTERRUPTED, EXIT_TERMINATED, guarded
 from agents.cli.parser import PROG, Formatter, Parser
 from agents.eval import policies as policy_names
 from agents.policy.threads import THREADS_VARIABLE
+from agents.processes import Terminated, sigterm_as_interrupt
 from two_link_env import __version__
 
-COMMANDS: Final = (listing, evaluate, compare, sweep, reproduce, train, tune, schema)
+COMMANDS: Final = (listing, evaluate, compare, sweep, reproduce, train, tune, schema, export)
 """The subcommands' modules, in the order of the help."""
 
 EPILOG = f"""\
@@ -39,7 +50,8 @@ Policies are baseline names ({", ".join(policy_names.baseline_names()) or "none 
 `ppo` and `ppo-robust` (the shipped agents) or `ppo:PATH`. Scenarios are built-in names or
 YAML files.
 Every policy in a run meets the same seeds: episode i of a scenario is reset with seed + i.
-Exit status: 0 on success, 2 on a usage error, 130 when interrupted.
+Exit status: 0 on success, 2 on a usage error, 1 if a worker process died, 130 when
+interrupted (Ctrl-C), 143 when terminated (SIGTERM).
 """
 
 
@@ -63,18 +75,23 @@ def build_parser() -> Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``two-link-arm`` console script; returns the exit status.
 
-    Exit status 0 on success; 2 for every error in the user's input, printed as one line; 130
-    when interrupted (Ctrl-C or SIGTERM), with no output left behind.
+    Exit status 0 on success; 2 for every error in the user's input, printed as one line; 1
+    when a worker process died; 130 when interrupted by Ctrl-C and 143 by SIGTERM, with no
+    output left behind and no worker process left running.
     """
     # torch (a loaded agent, training) runs one thread unless told otherwise: on a shared
     # machine two threads collapse when another process holds a core
     os.environ.setdefault(THREADS_VARIABLE, "1")
-    try:
-        args = build_parser().parse_args(argv)
-    except KeyboardInterrupt:
-        print(f"{PROG}: interrupted; no output was written", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    return guarded(f"{PROG} {args.command}", lambda: args.handler(args))
+    with sigterm_as_interrupt() as sigterm:
+        try:
+            args = build_parser().parse_args(argv)
+        except KeyboardInterrupt as exc:
+            stopped = "terminated (SIGTERM)" if isinstance(exc, Terminated) else "interrupted"
+            print(f"{PROG}: {stopped}; no output was written", file=sys.stderr)
+            return EXIT_TERMINATED if sigterm.terminated else EXIT_INTERRUPTED
+        code = guarded(f"{PROG} {args.command}", lambda: args.handler(args))
+    # a subcommand that handles its own interrupt (train saves a checkpoint) returns 130
+    return EXIT_TERMINATED if sigterm.terminated and code == EXIT_INTERRUPTED else code
 
 
 if __name__ == "__main__":

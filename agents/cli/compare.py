@@ -14,6 +14,7 @@ from agents.cli.runs import (
     backend_of,
     check_policies,
     output_facts,
+    policy_specs,
     progress,
     run_all_logged,
     scenarios_named,
@@ -79,6 +80,7 @@ def add_parser(subparsers: Any) -> None:
         epilog=f"example:\n  {PROG} compare --policies pid smc smc-bl --scenarios thesis-nominal",
         parents=[
             _arguments(),
+            options.agents(),
             options.trajectories(),
             options.video(scenarios=True),
             options.episodes("runs/compare"),
@@ -103,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if not names:
         raise UsageError("no policies available (is the baselines package installed?)")
-    check_policies(names)
+    check_policies(names, args.trust_pickle)
     scenarios = [
         s.with_overrides(episodes=args.episodes, seed=args.seed, dt=args.dt)
         for s in scenarios_named(args.scenarios)
@@ -114,11 +116,12 @@ def run(args: argparse.Namespace) -> int:
     with out, backend_of(args) as backend:
         total = total_episodes(len(names), scenarios, None)
         pairs = [(name, scenario) for scenario in scenarios for name in names]
+        specs = dict(zip(names, policy_specs(args, names), strict=True))
         with progress(total, not args.no_progress, "compare") as bar:
             ran = run_all_logged(
                 out,
                 backend,
-                pairs,
+                [(specs[name], scenario) for name, scenario in pairs],
                 args.trajectories,
                 keep_first=not args.no_figures or args.video is not None,
                 on_progress=bar.update,

@@ -2,8 +2,11 @@
 
 Every check of the user's input in this project raises ``ValueError`` or ``TypeError`` (or one
 of the errors below) with a message that names the setting; :func:`guarded` prints it as
-``two-link-arm SUBCOMMAND: error: ...`` and returns 2. An interrupt (Ctrl-C, SIGTERM) returns
-130. ``TWO_LINK_ARM_DEBUG=1`` shows the traceback of an error instead.
+``two-link-arm SUBCOMMAND: error: ...`` and returns 2. A worker process that died (of the
+local pool, or of Ray after its retries) returns 1, also as one line. An interrupt returns 130
+for Ctrl-C and 143 for SIGTERM (:func:`agents.processes.sigterm_as_interrupt` turns it into an
+interrupt), after the same cleanup. ``TWO_LINK_ARM_DEBUG=1`` shows the traceback of an error
+instead.
 """
 
 from __future__ import annotations
@@ -13,13 +16,19 @@ import sys
 from collections.abc import Callable
 from typing import Any, Final
 
-from agents.eval.jobs import BackendUnavailableError
+from agents.eval.jobs import BackendUnavailableError, WorkerFailedError
 from agents.eval.policies import UnknownPolicyError
 from agents.io import OutputExistsError
+from agents.processes import Terminated
 from two_link_env.scenarios import ScenarioError
 
+EXIT_FAILED: Final = 1
+"""A worker process died during the work (not the user's input)."""
 EXIT_USAGE: Final = 2
 EXIT_INTERRUPTED: Final = 130
+"""Ctrl-C (SIGINT): 128 + 2."""
+EXIT_TERMINATED: Final = 143
+"""SIGTERM: 128 + 15."""
 
 DEBUG_VARIABLE: Final = "TWO_LINK_ARM_DEBUG"
 """Set to 1 to get the traceback of an error that the CLI would print as one line."""
@@ -41,13 +50,22 @@ def guarded(prog: str, action: Callable[[], int]) -> int:
 
     Exit status 2 for every error in the user's input, whatever stage finds it (arguments,
     files, settings refused by the env, the controllers or the trainer), printed as one line;
-    130 when interrupted, with no output left behind.
+    1 when a worker process died; 130 when interrupted by Ctrl-C and 143 by SIGTERM, with no
+    output left behind.
     """
     try:
         return int(action())
+    except Terminated:
+        print(f"{prog}: terminated (SIGTERM); no output was written", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print(f"{prog}: interrupted; no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except WorkerFailedError as exc:
+        if os.environ.get(DEBUG_VARIABLE):
+            raise
+        print(f"{prog}: failed: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_FAILED
     except (
         UsageError,
         ScenarioError,
@@ -67,4 +85,13 @@ def guarded(prog: str, action: Callable[[], int]) -> int:
         return fail(prog, f"cannot write{where}: {exc.strerror or exc}")
 
 
-__all__ = ["DEBUG_VARIABLE", "EXIT_INTERRUPTED", "EXIT_USAGE", "UsageError", "fail", "guarded"]
+__all__ = [
+    "DEBUG_VARIABLE",
+    "EXIT_FAILED",
+    "EXIT_INTERRUPTED",
+    "EXIT_TERMINATED",
+    "EXIT_USAGE",
+    "UsageError",
+    "fail",
+    "guarded",
+]

@@ -12,6 +12,7 @@ from agents.cli.runs import (
     backend_of,
     check_policies,
     output_facts,
+    policy_specs,
     progress,
     run_all_logged,
     settings,
@@ -44,7 +45,13 @@ def add_parser(subparsers: Any) -> None:
         epilog=f"example:\n  {PROG} evaluate --policy pid --scenario thesis-heavy --out runs/pid"
         f"\n  {PROG} evaluate --policy ppo --scenario random-targets --episodes 10000 "
         "--trajectories none --out runs/ppo",
-        parents=[_arguments(), options.trajectories(), options.episodes(None), options.backend()],
+        parents=[
+            _arguments(),
+            options.agents(),
+            options.trajectories(),
+            options.episodes(None),
+            options.backend(),
+        ],
     )
     p.set_defaults(handler=run)
 
@@ -52,15 +59,16 @@ def add_parser(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``evaluate``."""
     started = time.perf_counter()
-    check_policies([args.policy])
+    check_policies([args.policy], args.trust_pickle)
     scenario = get_scenario(args.scenario).with_overrides(
         episodes=args.episodes, seed=args.seed, dt=args.dt
     )
     out = OutputDir(args.out, args.force)
     with out, backend_of(args) as backend:
         with progress(scenario.episodes, not args.no_progress, args.policy) as bar:
+            [policy] = policy_specs(args, [args.policy])
             [result] = run_all_logged(
-                out, backend, [(args.policy, scenario)], args.trajectories, on_progress=bar.update
+                out, backend, [(policy, scenario)], args.trajectories, on_progress=bar.update
             )
         atomic_write_csv(out / "metrics.csv", result.header(), result.rows())
         atomic_write_json(out / "summary.json", result.summary())

@@ -114,6 +114,19 @@ def video(scenarios: bool) -> argparse.ArgumentParser:
     return p
 
 
+def agents() -> argparse.ArgumentParser:
+    """``--trust-pickle``: read trained agents from their pickles (folders without policy.npz)."""
+    p = _parent()
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="read an agent folder (ppo:PATH) that has no policy.npz from its model.zip and "
+        "vecnormalize.pkl: pickles, which run code when read; only for folders you trust "
+        "(without it, only agent.json and policy.npz are read, as data)",
+    )
+    return p
+
+
 def backend(*, shards: bool = True, workers: bool = True) -> argparse.ArgumentParser:
     """``--backend`` and ``--address``, and ``--workers`` and ``--shard-episodes`` if asked for."""
     p = _parent()
@@ -156,4 +169,4 @@ def backend(*, shards: bool = True, workers: bool = True) -> argparse.ArgumentPa
     return p
 
 
-__all__ = ["backend", "episodes", "output", "trajectories", "video"]
+__all__ = ["agents", "backend", "episodes", "output", "trajectories", "video"]

@@ -52,11 +52,21 @@ def scenarios_named(names: Sequence[str]) -> list[Scenario]:
     return scenarios
 
 
-def check_policies(names: Sequence[str]) -> None:
-    """Refuse a policy name that does not resolve, or one given twice."""
+def check_policies(names: Sequence[str], trust_pickle: bool = False) -> None:
+    """Refuse a policy name that does not resolve, one given twice, or an unreadable agent.
+
+    A trained agent is loaded once here, so that a missing or damaged file (or, without
+    ``trust_pickle``, a folder without ``policy.npz``) is reported before any work starts.
+    """
     unique("policy", names)
     for name in names:
-        policy_names.check_name(name)
+        policy_names.check_agent(name, trust_pickle)
+
+
+def policy_specs(args: argparse.Namespace, names: Sequence[str]) -> list[Any]:
+    """What the engine gets for each of ``names`` (``--trust-pickle`` travels with ``ppo:PATH``)."""
+    trust = bool(getattr(args, "trust_pickle", False))
+    return [policy_names.policy_spec(name, trust) for name in names]
 
 
 def settings(args: argparse.Namespace, backend: Any = None, **extra: Any) -> dict[str, Any]:
@@ -236,6 +246,7 @@ __all__ = [
     "backend_of",
     "check_policies",
     "output_facts",
+    "policy_specs",
     "progress",
     "run_all_logged",
     "scenarios_named",

@@ -10,7 +10,15 @@ from agents.cli import options
 from agents.cli.argtypes import non_negative_float, positive_float
 from agents.cli.errors import UsageError
 from agents.cli.parser import PROG, add_command, say
-from agents.cli.runs import backend_of, check_policies, output_facts, progress, settings, write_card
+from agents.cli.runs import (
+    backend_of,
+    check_policies,
+    output_facts,
+    policy_specs,
+    progress,
+    settings,
+    write_card,
+)
 from agents.eval.sweep import (
     DEFAULT_AMPLITUDES,
     DEFAULT_MASS_SCALES,
@@ -78,7 +86,7 @@ def add_parser(subparsers: Any) -> None:
         "sweep.csv and heatmaps/<metric>__<policy>.png.",
         epilog=f"example:\n  {PROG} sweep --policies pid smc-bl --mass-scales 0.5 1 2 "
         "--amplitudes 0 2 5",
-        parents=[_arguments(), options.episodes("runs/sweep"), options.backend()],
+        parents=[_arguments(), options.agents(), options.episodes("runs/sweep"), options.backend()],
     )
     p.set_defaults(handler=run)
 
@@ -86,7 +94,7 @@ def add_parser(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``sweep``."""
     started = time.perf_counter()
-    check_policies(args.policies)
+    check_policies(args.policies, args.trust_pickle)
     args.mass_scales = list(dict.fromkeys(args.mass_scales))  # a repeated cell adds nothing
     args.amplitudes = list(dict.fromkeys(args.amplitudes))
     unknown = [m for m in args.metrics if m not in METRIC_NAMES]
@@ -99,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
         total = len(args.policies) * len(args.mass_scales) * len(args.amplitudes) * n_ep
         with progress(total, not args.no_progress, "sweep") as bar:
             results = run_sweep(
-                args.policies,
+                policy_specs(args, args.policies),
                 base,
                 args.mass_scales,
                 args.amplitudes,

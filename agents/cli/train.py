@@ -27,6 +27,7 @@ from agents.cli.errors import EXIT_INTERRUPTED, UsageError, guarded
 from agents.cli.parser import Formatter, Parser, add_command
 from agents.eval.backends import import_ray
 from agents.eval.seeds import SUMMARY_MD, summarize_runs
+from agents.io import output_lock
 from agents.rl.config import VEC_ENVS
 
 PROG: Final = "two-link-arm train"
@@ -168,8 +169,16 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--out DIR is required (or --resume DIR)")
     if args.backend == "ray":
         import_ray()  # before anything is written
+    # one run at a time writes into a run folder (a lock left by a killed run is taken over)
+    with output_lock(args.resume if args.resume is not None else args.out):
+        return _run(args, log, progress)
+
+
+def _run(args: argparse.Namespace, log: Any, progress: bool) -> int:
+    """Train or resume, one seed or several, holding the run folder's lock."""
     from agents.rl import multiseed, training  # stable-baselines3 and torch
 
+    quiet = bool(getattr(args, "quiet", False))
     if (
         args.seeds is not None
         or args.backend == "ray"

@@ -28,13 +28,15 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Final
 
 import numba
 
 from agents.eval.engine import MAX_BLOCK, evaluate_many
-from agents.eval.jobs import Backend, BackendUnavailableError, EvalJob
+from agents.eval.jobs import Backend, BackendUnavailableError, EvalJob, WorkerFailedError
 from agents.eval.results import EvalResult
+from agents.processes import die_with_parent, stop_processes
 
 BACKENDS: Final = ("local", "ray")
 """Names accepted by :func:`open_backend` (``--backend``)."""
@@ -121,8 +123,9 @@ def _run_job(job: EvalJob, on_progress: Callable[[int], None] | None = None) -> 
     )
 
 
-def _worker_start() -> None:
-    """A pool worker: Ctrl-C is the parent's to handle, and every library gets one thread."""
+def _worker_start(parent_pid: int) -> None:
+    """A pool worker: it dies with its parent, Ctrl-C is the parent's, every library one thread."""
+    die_with_parent(parent_pid)
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     numba.set_num_threads(1)
 
@@ -215,7 +218,10 @@ class LocalBackend:
         order = sorted(range(len(jobs)), key=lambda i: -job_steps(jobs[i]))
         results: list[list[EvalResult] | None] = [None] * len(jobs)
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start)
+        before = set(multiprocessing.active_children())
+        pool = ProcessPoolExecutor(
+            workers, mp_context=context, initializer=_worker_start, initargs=(os.getpid(),)
+        )
         try:
             futures = [pool.submit(_indexed_job, (i, jobs[i])) for i in order]
             for future in as_completed(futures):
@@ -223,12 +229,17 @@ class LocalBackend:
                 results[index] = result
                 if on_progress is not None:
                     on_progress(jobs[index].episodes())
-        except BaseException:
-            # Ctrl-C or a failed job: the other jobs' results are not wanted, so their workers
-            # stop now instead of finishing (they ignore Ctrl-C themselves)
+        except BaseException as exc:
+            # Ctrl-C, SIGTERM or a failed job: the other jobs' results are not wanted, so the
+            # workers stop now instead of finishing (they ignore Ctrl-C themselves), and this
+            # process waits until they are gone
             pool.shutdown(wait=False, cancel_futures=True)
-            for child in multiprocessing.active_children():
-                child.terminate()
+            stop_processes(set(multiprocessing.active_children()) - before)
+            if isinstance(exc, BrokenProcessPool):
+                raise WorkerFailedError(
+                    f"a worker process ended while evaluating ({exc}); nothing was written "
+                    "(out of memory? run with --workers 1 to see the error in this process)"
+                ) from None
             raise
         pool.shutdown()
         return [r for r in results if r is not None]

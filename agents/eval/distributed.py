@@ -22,6 +22,8 @@ import contextlib
 import logging
 import math
 import os
+import signal
+import threading
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,10 +32,11 @@ from typing import Any, Final
 import ray
 
 from agents.eval.engine import MAX_BLOCK, TrajectoryMode, evaluate_blocks, group_key
-from agents.eval.jobs import BackendUnavailableError, EvalJob
+from agents.eval.jobs import BackendUnavailableError, EvalJob, WorkerFailedError
 from agents.eval.policies import PPO_PREFIX, NamedPolicy
 from agents.eval.results import EvalResult, merge_results
 from agents.policy.threads import one_thread
+from agents.processes import owned_processes
 
 MAX_RETRIES: Final = 3
 """How often Ray reruns a task whose worker process died."""
@@ -188,6 +191,7 @@ def gather(
     Raises:
         Exception: The first task error, unwrapped from Ray's ``RayTaskError`` (the remaining
             tasks are cancelled first).
+        WorkerFailedError: If a task's worker (or its node) died on every try.
         KeyboardInterrupt: On Ctrl-C (the remaining tasks are cancelled first).
     """
     pending = list(refs)
@@ -202,6 +206,12 @@ def gather(
                     if isinstance(cause, Exception):
                         raise cause from None
                     raise
+                except ray.exceptions.RayError as exc:  # the worker or its node died
+                    lines = str(exc).strip().splitlines()
+                    raise WorkerFailedError(
+                        f"a Ray worker died running task {refs[ref]} and its {MAX_RETRIES} "
+                        f"retries ({type(exc).__name__}: {lines[0] if lines else 'no message'})"
+                    ) from None
                 on_done(refs[ref], value)
     except BaseException:
         for ref in pending:
@@ -295,7 +305,9 @@ def ray_session(address: str | None = None) -> Iterator[None]:
     ``address=None`` lets ``ray.init`` read ``RAY_ADDRESS`` and otherwise start a local
     instance with this machine's CPUs, whose workers run at normal priority (see
     :data:`WORKER_NICENESS`); ``"auto"``, ``HOST:PORT`` and ``ray://...`` join a running
-    cluster. A Ray instance started here is shut down at the end.
+    cluster. A Ray instance started here is shut down at the end, also after Ctrl-C or SIGTERM
+    (the SIGTERM handler in place before ``ray.init`` is kept), and each of its processes ends
+    with this process even if that is killed outright (:func:`agents.processes.owned_processes`).
 
     Raises:
         BackendUnavailableError: If the cluster cannot be reached.
@@ -304,6 +316,7 @@ def ray_session(address: str | None = None) -> Iterator[None]:
         yield
         return
     kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
+    owner = contextlib.ExitStack()
     if address is not None:
         kwargs["address"] = address
     elif not os.environ.get("RAY_ADDRESS"):
@@ -311,12 +324,25 @@ def ray_session(address: str | None = None) -> Iterator[None]:
         # priority (Ray's default niceness of 15 lets any other process of the machine starve
         # them); RAY_worker_niceness set by the user wins.
         os.environ.setdefault(WORKER_NICENESS, "0")
+        # and its processes, every one, end with this command however it ends
+        owner.enter_context(owned_processes())
+    with owner:
+        yield from _connected(kwargs, address)
+
+
+def _connected(kwargs: dict[str, Any], address: str | None) -> Iterator[None]:
+    sigterm = signal.getsignal(signal.SIGTERM)
     try:
         ray.init(**kwargs)
     except (ConnectionError, ValueError, RuntimeError) as exc:
         where = address or os.environ.get("RAY_ADDRESS") or "a new local instance"
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise BackendUnavailableError(f"cannot start or join Ray ({where}): {message}") from None
+    finally:
+        # ray.init sets a SIGTERM handler that exits at once; the one in place before (the
+        # command line's, which stops the run like Ctrl-C and removes its output) stays
+        if sigterm is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, sigterm)
     try:
         yield
     finally:

@@ -20,6 +20,10 @@ class BackendUnavailableError(RuntimeError):
     """A backend whose optional dependency is not installed (the message says how to add it)."""
 
 
+class WorkerFailedError(RuntimeError):
+    """A worker process (of the local pool, or of Ray after its retries) died during the work."""
+
+
 @dataclass(frozen=True)
 class EvalJob:
     """One policy evaluated on some scenarios (one :func:`~agents.eval.engine.evaluate_many` call).
@@ -58,4 +62,4 @@ class Backend(Protocol):
         ...
 
 
-__all__ = ["Backend", "BackendUnavailableError", "EvalJob"]
+__all__ = ["Backend", "BackendUnavailableError", "EvalJob", "WorkerFailedError"]

@@ -5,8 +5,10 @@ Names:
 * a baseline factory name (``baselines.available()``: ``pid``, ``smc``, ``smc-bl``, ...), built
   for the env by ``baselines.make(name, env, nominal=...)`` with the scenario's nominal model;
 * ``ppo:PATH``: a trained agent (run folder or ``model.zip``) saved by ``two-link-arm train``,
-  loaded by :func:`agents.policy.load` (which acts in NumPy from the folder's ``policy.npz``;
-  only a folder without that file needs stable-baselines3 and torch, imported then);
+  loaded by :func:`agents.policy.load`, which reads only the folder's ``agent.json`` and
+  ``policy.npz`` and acts in NumPy; a folder without ``policy.npz`` is refused unless its
+  pickles are trusted (:func:`policy_spec` with ``trust_pickle``, ``--trust-pickle``: then
+  stable-baselines3 and torch read its ``model.zip`` and ``vecnormalize.pkl``);
 * ``ppo`` and ``ppo-robust``: the agents shipped with the package, if this install has them
   (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo`` trained on set points of the nominal
   arm, ``ppo-robust`` on a task mixture (set points, moving references, randomized masses,
@@ -183,9 +185,9 @@ RL_MODULES: Final = ("stable_baselines3", "torch")
 """What an agent folder without ``policy.npz`` needs to be read (the RL extra)."""
 
 
-def _load_ppo(name: str, path: Path) -> Any:
-    try:  # stable-baselines3 and torch are imported only for a folder without policy.npz
-        return load(path)
+def _load_ppo(name: str, path: Path, trust_pickle: bool = False) -> Any:
+    try:  # stable-baselines3 and torch are imported only to read pickles (trust_pickle)
+        return load(path, trust_pickle=trust_pickle)
     except ModuleNotFoundError as exc:
         if exc.name not in RL_MODULES:
             raise
@@ -193,8 +195,53 @@ def _load_ppo(name: str, path: Path) -> Any:
             f"policy {name!r} needs the RL extra ({exc.name} is missing): "
             "pip install 'two-link-arm[rl]'"
         ) from None
-    except (FileNotFoundError, ValueError) as exc:  # missing or corrupt agent files
+    except (FileNotFoundError, ValueError) as exc:  # missing or damaged agent files
         raise UnknownPolicyError(f"policy {name!r}: {exc}") from None
+
+
+def check_agent(name: str, trust_pickle: bool = False) -> None:
+    """Load the agent ``name`` once if it is a learned one, so that a bad file fails up front.
+
+    Raises:
+        UnknownPolicyError: If the name does not resolve, or the agent's files are missing or
+            damaged, or (without ``trust_pickle``) its folder has no ``policy.npz`` (the
+            message names the file and says how to export it).
+    """
+    check_name(name)
+    path = agent_path(name) if is_learned_name(name) else None
+    if path is not None:
+        _load_ppo(name, path, trust_pickle)
+
+
+@dataclass(frozen=True)
+class PickledAgent:
+    """Builds the agent of ``path``, reading its pickles (see :func:`policy_spec`).
+
+    Attributes:
+        name: The policy's name (``ppo:PATH``), for messages.
+        path: The agent folder or model, absolute (workers may run elsewhere).
+    """
+
+    name: str
+    path: str
+
+    def __call__(self, env: Any, nominal: ArmParams | None = None) -> Any:
+        """The agent (the engine adapts it to ``env``'s torque limit)."""
+        return _load_ppo(self.name, Path(self.path), trust_pickle=True)
+
+
+def policy_spec(name: str, trust_pickle: bool = False) -> str | NamedPolicy:
+    """What the engine and its workers get for the policy ``name``.
+
+    The name itself, except ``ppo:PATH`` with ``trust_pickle``: then a :class:`NamedPolicy`
+    of that name whose factory reads the folder's pickles if it has no ``policy.npz``. The
+    trust travels with the policy to every worker process and Ray task, and the results carry
+    the name as given.
+    """
+    if not trust_pickle or not name.startswith(PPO_PREFIX):
+        return name
+    path = Path(name[len(PPO_PREFIX) :]).resolve()
+    return NamedPolicy(name, PickledAgent(name, str(path)))
 
 
 def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:

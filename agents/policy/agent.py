@@ -16,13 +16,16 @@ then the saved observation normalization (frozen), then the deterministic policy
 are ``action_scale * clip(policy output)`` in units of its own torque limit
 (:attr:`PPOAgent.max_torque`), which the policy resolver converts to another env's limit.
 
-The network runs in NumPy: loading a folder with ``policy.npz`` imports neither torch nor
-stable-baselines3. A folder without it (written before the file existed) is read through
-stable-baselines3 and torch (:mod:`agents.policy.sb3`); its ``export_network`` adds the file to
-such a folder.
+The network runs in NumPy: loading a folder imports neither torch nor stable-baselines3.
 
-The ``.zip`` and ``.pkl`` files are pickles underneath (as in stable-baselines3): load only files
-you trust. ``policy.npz`` is read without unpickling.
+**Agent folders are data.** :func:`load` reads only ``agent.json`` (JSON, checked against its
+schema) and ``policy.npz`` (arrays, read with ``allow_pickle=False``), so an agent folder from
+anyone can be evaluated without running any of its code; a damaged or mislabelled file is a
+``ValueError`` naming it. The ``.zip`` and ``.pkl`` files are pickles underneath (as in
+stable-baselines3), and unpickling runs whatever code the file names: they are read only when
+asked for by name (``trust_pickle=True``, ``--trust-pickle``) for a folder without
+``policy.npz`` (:mod:`agents.policy.sb3`, which also exports that file), by ``train --resume``
+(the run's own checkpoints) and by the rl-zoo3 exporter (the zoo run's files).
 """
 
 from __future__ import annotations
@@ -34,8 +37,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.policy.agent_file import AgentFile, read_agent_file
-from agents.policy.folder import MODEL_FILE, agent_files
-from agents.policy.network import PolicyNetwork, read_network
+from agents.policy.folder import AGENT_FILE, MODEL_FILE, VECNORMALIZE_FILE, agent_files
+from agents.policy.network import NETWORK_FILE, PolicyNetwork, read_network
 from agents.policy.shipped import SHIPPED_AGENTS, shipped_agent_path
 from two_link_env.observation import OBS_DIM
 
@@ -145,23 +148,36 @@ class PPOAgent:
         return f"PPOAgent(steps={self.meta.num_timesteps}{where})"
 
 
-def load(path: str | Path) -> PPOAgent:
-    """Load a trained agent from an agent folder or its ``model.zip``.
+def load(path: str | Path, *, trust_pickle: bool = False) -> PPOAgent:
+    """Load a trained agent from an agent folder: its ``agent.json`` and ``policy.npz``.
+
+    Only those two files are read, as JSON and as arrays (``allow_pickle=False``): loading an
+    agent folder from anyone runs none of its code. A folder without ``policy.npz`` (written
+    before the file existed) holds the agent only in stable-baselines3's ``model.zip`` and
+    ``vecnormalize.pkl``, which are pickles: unpickling runs whatever code the file names, so
+    they are read only with ``trust_pickle=True``, or once by ``two-link-arm export-policy``,
+    which writes the folder's ``policy.npz``.
 
     Args:
         path: A folder written by ``two-link-arm train`` (a run folder, its ``best/`` folder, a
-            checkpoint folder, a shipped agent), the ``.zip`` model inside one, or the name of
+            checkpoint folder, a shipped agent), the ``model.zip`` inside one, or the name of
             a shipped agent (:data:`~agents.policy.shipped.SHIPPED_AGENTS`: ``"ppo"``,
-            ``"ppo-robust"``; an existing path of that name wins).
+            ``"ppo-robust"``; an existing path of that name wins). With ``trust_pickle``, also
+            a stable-baselines3 model of another name (its folder's ``agent.json`` and
+            ``vecnormalize.pkl`` beside it).
+        trust_pickle: Read ``model.zip`` and ``vecnormalize.pkl`` (with stable-baselines3 and
+            torch) when the folder has no ``policy.npz``. Only for files you trust.
 
     Returns:
         A :class:`PPOAgent` (``predict``/``reset``), its actions in units of
         :attr:`PPOAgent.max_torque`.
 
     Raises:
-        FileNotFoundError: If the model, its ``agent.json`` or its statistics are missing.
-        ValueError: If a file is corrupt, or the agent was trained for another env, observation
-            layout or feature transform (the message names the file).
+        FileNotFoundError: If ``agent.json`` or ``policy.npz`` is missing (the message says how
+            to export the latter), or with ``trust_pickle`` the model or its statistics.
+        ValueError: If a file is damaged or not what its name says, or the agent was trained
+            for another env, observation layout or feature transform (the message names the
+            file).
     """
     if isinstance(path, str) and path in SHIPPED_AGENTS and not Path(path).exists():
         shipped = shipped_agent_path(path)
@@ -171,28 +187,56 @@ def load(path: str | Path) -> PPOAgent:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no PPO agent at {str(path)!r}")
+    if path.name in (NETWORK_FILE, AGENT_FILE) and not path.is_dir():
+        path = path.parent  # a file of the folder names the folder
     model_path, vecnorm_path, meta_path, network_path = agent_files(path)
-    for p in (model_path, meta_path):
-        if not p.is_file():
-            raise FileNotFoundError(f"PPO agent file not found: {str(p)!r}")
+    folder = meta_path.parent
+    pickled_model = model_path.name != MODEL_FILE  # a model.zip of another name
+    if pickled_model or not network_path.exists():
+        if not trust_pickle:
+            raise FileNotFoundError(
+                f"{str(folder)!r} has no {NETWORK_FILE}: its agent is only in "
+                f"stable-baselines3's {model_path.name} and {VECNORMALIZE_FILE}, pickles that run "
+                "code when read; if you trust them, export the agent once with `two-link-arm "
+                f"export-policy {folder} --trust-pickle` (or read them on every run with "
+                "--trust-pickle, trust_pickle=True in Python)"
+            )
+        require_file(model_path, "PPO model")
+    require_file(meta_path, "agent file")
     meta = read_agent_file(meta_path)
-    if model_path.name == MODEL_FILE and network_path.is_file():
+    if not pickled_model and network_path.exists():
+        require_file(network_path, "network file")
         network, mean, var = read_network(network_path)
-    else:  # a folder written before policy.npz: read through stable-baselines3
+        where = network_path
+    else:  # trusted: read through stable-baselines3 and torch
         from agents.policy.sb3 import read_sb3_folder
 
         network, mean, var = read_sb3_folder(model_path, vecnorm_path, meta)
+        where = model_path
     if not meta.norm_obs:
         mean = var = None
     elif mean is None or var is None:
         raise ValueError(
-            f"{str(network_path)!r}: the agent normalizes observations but the file holds no "
-            f"statistics"
+            f"{str(where)!r}: the agent normalizes observations (agent.json says norm_obs) but "
+            "the file holds no statistics"
         )
     try:
         return PPOAgent(network, meta, mean, var, path=path)
     except ValueError as exc:
-        raise ValueError(f"PPO agent {str(path)!r}: {exc}") from None
+        raise ValueError(f"{str(where)!r} does not fit {str(meta_path)!r}: {exc}") from None
 
 
-__all__ = ["PPOAgent", "load"]
+def require_file(path: Path, what: str) -> None:
+    """Raise unless ``path`` is a regular file (not a folder, a pipe or a device).
+
+    Raises:
+        FileNotFoundError: If nothing is there.
+        ValueError: If something other than a regular file is there.
+    """
+    if not path.exists():
+        raise FileNotFoundError(f"{what} not found: {str(path)!r}")
+    if not path.is_file():
+        raise ValueError(f"{what} {str(path)!r} is not a regular file")
+
+
+__all__ = ["PPOAgent", "load", "require_file"]

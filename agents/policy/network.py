@@ -188,33 +188,72 @@ def read_network(
 ) -> tuple[PolicyNetwork, NDArray[np.float64] | None, NDArray[np.float64] | None]:
     """Read a ``policy.npz``: the network, and the observation mean and variance (or ``None``).
 
+    The file is read as arrays only (``allow_pickle=False``): whatever it holds, reading it
+    runs no code.
+
     Raises:
-        ValueError: If the file is not a readable network file of this layout (names the file).
+        ValueError: If the file is not a readable network file of this layout: not a NumPy
+            archive, truncated, or with an array missing, of the wrong kind or shape, or not
+            finite (the message names the file).
     """
     where = f"network file {str(path)!r}"
     try:
         with np.load(path, allow_pickle=False) as data:
             arrays = {k: data[k] for k in data.files}
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"cannot read {where}: {exc}") from None
+    except Exception as exc:  # truncated or foreign files fail in zipfile, zlib or NumPy
+        raise ValueError(f"cannot read {where} ({type(exc).__name__}: {exc})") from None
+    if not isinstance(arrays, dict) or not arrays:
+        raise ValueError(f"cannot read {where}: not a NumPy .npz archive of arrays")
     try:
         if int(arrays["format"]) != NETWORK_FORMAT:
             raise ValueError(f"layout {int(arrays['format'])}, expected {NETWORK_FORMAT}")
         n = int(arrays["n_layers"])
+        if not 1 <= n <= MAX_LAYERS:
+            raise ValueError(f"n_layers must be in [1, {MAX_LAYERS}], got {n}")
         network = PolicyNetwork(
-            tuple(arrays[f"weight_{i}"].astype(np.float32) for i in range(n)),
-            tuple(arrays[f"bias_{i}"].astype(np.float32) for i in range(n)),
+            tuple(
+                _real(arrays[f"weight_{i}"], f"weight_{i}", 2).astype(np.float32) for i in range(n)
+            ),
+            tuple(_real(arrays[f"bias_{i}"], f"bias_{i}", 1).astype(np.float32) for i in range(n)),
             str(arrays["activation"]),
         )
     except KeyError as exc:
         raise ValueError(f"{where} lacks array {exc}") from None
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, OverflowError) as exc:
         raise ValueError(f"{where}: {exc}") from None
     mean = arrays.get("obs_mean")
     var = arrays.get("obs_var")
     if (mean is None) != (var is None):
         raise ValueError(f"{where} holds only one of obs_mean and obs_var")
+    if mean is None or var is None:
+        return network, None, None
+    try:
+        mean = _real(mean, "obs_mean", 1).astype(np.float64)
+        var = _real(var, "obs_var", 1).astype(np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+    if mean.shape != var.shape or np.any(var < 0):
+        raise ValueError(
+            f"{where}: obs_var must be >= 0 and of obs_mean's shape {mean.shape}, got "
+            f"shape {var.shape}"
+        )
     return network, mean, var
+
+
+MAX_LAYERS: Final = 64
+"""Most layers a network file may declare."""
+
+
+def _real(array: NDArray[Any], name: str, ndim: int) -> NDArray[Any]:
+    """``array`` itself if it is a finite array of real numbers with ``ndim`` dimensions."""
+    if array.dtype.kind not in "fiu" or array.ndim != ndim:
+        raise ValueError(
+            f"array {name} must be a {ndim}-D array of real numbers, got dtype {array.dtype} "
+            f"and shape {array.shape}"
+        )
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"array {name} has non-finite values")
+    return array
 
 
 __all__ = [

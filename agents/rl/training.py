@@ -26,16 +26,13 @@ own fixed seeds (``eval.seed + i``), the same at every evaluation.
 
 from __future__ import annotations
 
-import contextlib
 import json
 import os
 import shutil
-import signal
 import sys
 import tempfile
-import threading
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Final
 
@@ -46,6 +43,7 @@ from stable_baselines3.common.utils import set_random_seed
 from agents import io as aio
 from agents.policy.folder import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from agents.policy.threads import torch_threads
+from agents.processes import sigterm_as_interrupt
 from agents.rl.config import ENV_ID, ExperimentConfig, default_config, dump_config, load_config
 from agents.rl.envs import make_training_venv
 from agents.rl.experiment import Experiment, resolve
@@ -385,7 +383,7 @@ def _learn(
     remaining = config.n_timesteps - model.num_timesteps
     try:
         if remaining > 0:
-            with _sigterm_as_interrupt():
+            with sigterm_as_interrupt():  # SIGTERM saves a checkpoint too
                 model.learn(
                     total_timesteps=remaining,
                     callback=callback,
@@ -417,23 +415,6 @@ def _learn(
         )
     log(f"done: {n} steps in {run.wall():.0f} s; agent in {run_dir}")
     return run_dir
-
-
-@contextlib.contextmanager
-def _sigterm_as_interrupt() -> Iterator[None]:
-    """Treat SIGTERM like Ctrl-C while training (a checkpoint is saved either way)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def handler(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
-
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _check_seed(seed: int) -> None:

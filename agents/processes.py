@@ -1,0 +1,278 @@
+"""Every process has an owner: workers die with their command, SIGTERM acts like Ctrl-C.
+
+Three pieces, used by the command line and the local worker pool
+(:mod:`agents.eval.backends`):
+
+* :func:`sigterm_as_interrupt` turns SIGTERM into :class:`Terminated`, a
+  :class:`KeyboardInterrupt`, for the length of a block: whatever cleans up after Ctrl-C
+  (the staging folder, the output lock, the worker pool, a Ray instance, a training
+  checkpoint) then runs after SIGTERM too, and the command exits with status 143 instead of
+  130 (:mod:`agents.cli.errors`);
+* :func:`die_with_parent`, called first thing in a worker process, ends the worker the moment
+  its parent process ends, however it ended (SIGKILL included): on Linux the kernel sends the
+  worker SIGKILL (``prctl(PR_SET_PDEATHSIG)``); elsewhere a thread waits on the
+  :mod:`multiprocessing` sentinel of the parent (a pipe or a process handle that becomes ready
+  when the parent is gone) and ends the worker then;
+* :func:`stop_processes` ends worker processes and waits until they are gone;
+* :func:`owned_processes` tags every process started within a block (an environment variable
+  they inherit, down to their own children) and starts a small reaper process that, once this
+  process has ended or left the block, however it ended, kills every process still carrying
+  the tag (Linux, where ``/proc`` shows each process's environment). A local Ray instance is
+  started within it (:func:`agents.eval.distributed.ray_session`): Ray ties its own daemons to
+  the driver, but its helper processes (the dashboard and runtime-env agents) can take many
+  seconds to notice that the driver is gone. (Elsewhere Ray's own reaper ends its process
+  group when the driver dies.)
+
+Run as ``python -m agents.processes TAG``, this module is that reaper.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import multiprocessing
+import multiprocessing.connection
+import os
+import secrets
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterable, Iterator
+from typing import Any, Final
+
+PR_SET_PDEATHSIG: Final = 1
+"""``prctl`` option: the signal the kernel sends this process when its parent thread ends."""
+
+STOP_GRACE_S: Final = 1.0
+"""How long :func:`stop_processes` waits after SIGTERM before it sends SIGKILL."""
+
+OWNER_VARIABLE: Final = "TWO_LINK_ARM_OWNER"
+"""The environment variable that tags the processes of an :func:`owned_processes` block."""
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: raised in the main thread, as Ctrl-C raises ``KeyboardInterrupt``."""
+
+
+class SigtermHandler:
+    """The SIGTERM handler of :func:`sigterm_as_interrupt`; it records what it received.
+
+    The first SIGTERM raises :class:`Terminated`; later ones (while the cleanup it started
+    runs) are recorded and otherwise ignored, so a second SIGTERM cannot cut the cleanup short.
+
+    Attributes:
+        received: How many SIGTERMs arrived.
+    """
+
+    def __init__(self) -> None:
+        self.received = 0
+
+    @property
+    def terminated(self) -> bool:
+        """Whether a SIGTERM arrived."""
+        return self.received > 0
+
+    def __call__(self, signum: int, frame: Any) -> None:
+        """Raise :class:`Terminated` on the first SIGTERM."""
+        self.received += 1
+        if self.received == 1:
+            raise Terminated
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[SigtermHandler]:
+    """Within the block, SIGTERM raises :class:`Terminated` (a ``KeyboardInterrupt``).
+
+    Nested blocks share the outer handler, so the outermost caller learns of every SIGTERM.
+    Outside the main thread (where handlers cannot be set) the block runs as it is and the
+    handler yielded never records anything.
+
+    Yields:
+        The handler; its :attr:`~SigtermHandler.terminated` says whether SIGTERM arrived.
+    """
+    current = signal.getsignal(signal.SIGTERM)
+    if isinstance(current, SigtermHandler):
+        yield current
+        return
+    handler = SigtermHandler()
+    if threading.current_thread() is not threading.main_thread() or current is None:
+        yield handler  # None: a handler set outside Python, left alone
+        return
+    signal.signal(signal.SIGTERM, handler)
+    try:
+        yield handler
+    finally:
+        signal.signal(signal.SIGTERM, current)
+
+
+def _set_parent_death_signal(signum: int) -> bool:
+    """``prctl(PR_SET_PDEATHSIG, signum)`` through the C library; ``False`` where unavailable."""
+    if not sys.platform.startswith("linux"):
+        return False
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name, use_errno=True)
+        return bool(libc.prctl(PR_SET_PDEATHSIG, signum, 0, 0, 0) == 0)
+    except (OSError, AttributeError):
+        return False
+
+
+def _watch_parent(sentinel: Any) -> None:
+    multiprocessing.connection.wait([sentinel])
+    os._exit(1)
+
+
+def die_with_parent(parent_pid: int) -> str:
+    """End this process as soon as its parent ``parent_pid`` ends, however it ends.
+
+    Call it first thing in a worker process. On Linux the kernel kills the worker with
+    SIGKILL when its parent ends (``PR_SET_PDEATHSIG``); elsewhere a daemon thread waits on
+    the parent's :mod:`multiprocessing` sentinel and ends the worker when it becomes ready.
+    If the parent has already gone by the time of the call, the worker ends at once.
+
+    Args:
+        parent_pid: The PID of the process that started this one (``os.getpid()`` in the
+            parent).
+
+    Returns:
+        ``"pdeathsig"`` or ``"sentinel"``: how this process watches its parent.
+
+    Raises:
+        RuntimeError: Where neither works (not a :mod:`multiprocessing` child on a system
+            without ``PR_SET_PDEATHSIG``).
+    """
+    if _set_parent_death_signal(signal.SIGKILL):
+        if os.getppid() != parent_pid:  # the parent ended before the signal was set
+            os._exit(1)
+        return "pdeathsig"
+    parent = multiprocessing.parent_process()
+    sentinel = getattr(parent, "sentinel", None)
+    if sentinel is None:
+        raise RuntimeError(
+            "cannot watch the parent process: no PR_SET_PDEATHSIG here and this process was "
+            "not started by multiprocessing"
+        )
+    threading.Thread(target=_watch_parent, args=(sentinel,), daemon=True).start()
+    return "sentinel"
+
+
+def stop_processes(
+    processes: Iterable[multiprocessing.process.BaseProcess], grace_s: float = STOP_GRACE_S
+) -> None:
+    """End ``processes`` and wait until each is gone: SIGTERM, then SIGKILL after ``grace_s``."""
+    procs = [p for p in processes if p.is_alive()]
+    for p in procs:
+        with contextlib.suppress(OSError, ValueError):
+            p.terminate()
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        p.join(max(deadline - time.monotonic(), 0.0))
+    for p in procs:
+        if p.is_alive():
+            with contextlib.suppress(OSError, ValueError):
+                p.kill()
+            p.join()
+
+
+def tagged_processes(tag: str) -> list[int]:
+    """PIDs of the live processes whose environment holds ``OWNER_VARIABLE=tag`` (not this one).
+
+    Read from ``/proc`` (Linux); elsewhere the list is empty.
+    """
+    entry = f"{OWNER_VARIABLE}={tag}".encode()
+    me = os.getpid()
+    found: list[int] = []
+    if not os.path.isdir("/proc/self"):
+        return found
+    for name in os.listdir("/proc"):
+        if not name.isdigit() or int(name) == me:
+            continue
+        try:
+            with open(f"/proc/{name}/environ", "rb") as fh:
+                environ = fh.read().split(b"\0")
+            with open(f"/proc/{name}/stat", "rb") as fh:
+                state = fh.read().rpartition(b")")[2].split()[0]
+        except (OSError, IndexError):
+            continue  # gone meanwhile, or not ours to read
+        if entry in environ and state not in (b"Z", b"X"):
+            found.append(int(name))
+    return found
+
+
+def kill_tagged(tag: str, rounds: int = 20) -> int:
+    """SIGKILL every process tagged ``tag`` until none is left; returns how many were killed."""
+    killed = 0
+    quiet = 0
+    for _ in range(rounds):
+        pids = tagged_processes(tag)
+        if not pids:
+            quiet += 1
+            if quiet == 2:  # none twice in a row: nothing was starting meanwhile
+                break
+        for pid in pids:
+            with contextlib.suppress(OSError):
+                os.kill(pid, signal.SIGKILL)
+                killed += 1
+        time.sleep(0.02)
+    return killed
+
+
+@contextlib.contextmanager
+def owned_processes() -> Iterator[str]:
+    """Every process started in the block dies by the time this process has left it or ended.
+
+    The block's processes (and theirs) inherit :data:`OWNER_VARIABLE` with a tag of this
+    block. A reaper process waits for this process to end the block (or to die, SIGKILL
+    included: it reads the end of a pipe that only this process holds), then kills every
+    process still tagged (:func:`kill_tagged`) and exits.
+
+    Yields:
+        The tag.
+    """
+    tag = f"{os.getpid()}-{secrets.token_hex(8)}"
+    path = os.pathsep.join(p for p in sys.path if p)
+    reaper = subprocess.Popen(
+        [sys.executable, "-m", "agents.processes", tag],
+        stdin=subprocess.PIPE,
+        env={**os.environ, "PYTHONPATH": path},
+    )
+    previous = os.environ.get(OWNER_VARIABLE)
+    os.environ[OWNER_VARIABLE] = tag
+    try:
+        yield tag
+    finally:
+        if previous is None:
+            os.environ.pop(OWNER_VARIABLE, None)
+        else:
+            os.environ[OWNER_VARIABLE] = previous
+        if reaper.stdin is not None:
+            reaper.stdin.close()
+        reaper.wait()
+
+
+def _reap(tag: str) -> None:
+    """The reaper of :func:`owned_processes`: wait for the end of stdin, then kill the tagged."""
+    for sig in (signal.SIGINT, signal.SIGTERM):  # a signal to the whole group: finish the job
+        signal.signal(sig, signal.SIG_IGN)
+    sys.stdin.buffer.read()  # returns when the owner closed the pipe or died
+    kill_tagged(tag)
+
+
+__all__ = [
+    "OWNER_VARIABLE",
+    "STOP_GRACE_S",
+    "SigtermHandler",
+    "Terminated",
+    "die_with_parent",
+    "kill_tagged",
+    "owned_processes",
+    "sigterm_as_interrupt",
+    "stop_processes",
+    "tagged_processes",
+]
+
+if __name__ == "__main__":
+    _reap(sys.argv[1])
