@@ -108,6 +108,16 @@ def sigterm_as_interrupt() -> Iterator[SigtermHandler]:
         signal.signal(signal.SIGTERM, current)
 
 
+def sigterm_received() -> bool:
+    """Whether the SIGTERM handler of an enclosing :func:`sigterm_as_interrupt` block has fired.
+
+    A library may catch the :class:`Terminated` it raised and raise a plain
+    ``KeyboardInterrupt`` instead (Ray's ``ray.wait`` does); this tells the two apart.
+    """
+    handler = signal.getsignal(signal.SIGTERM)
+    return isinstance(handler, SigtermHandler) and handler.terminated
+
+
 def _set_parent_death_signal(signum: int) -> bool:
     """``prctl(PR_SET_PDEATHSIG, signum)`` through the C library; ``False`` where unavailable."""
     if not sys.platform.startswith("linux"):
@@ -157,6 +167,16 @@ def die_with_parent(parent_pid: int) -> str:
         )
     threading.Thread(target=_watch_parent, args=(sentinel,), daemon=True).start()
     return "sentinel"
+
+
+def start_worker(parent_pid: int) -> None:
+    """A worker process's first act: die with ``parent_pid``, leave Ctrl-C to the parent.
+
+    A pool's ``initializer``. It imports nothing heavy, so that it runs within a fraction of
+    a second of the worker's start, before the worker imports what its work needs.
+    """
+    die_with_parent(parent_pid)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def stop_processes(
@@ -270,6 +290,8 @@ __all__ = [
     "kill_tagged",
     "owned_processes",
     "sigterm_as_interrupt",
+    "sigterm_received",
+    "start_worker",
     "stop_processes",
     "tagged_processes",
 ]

@@ -2,7 +2,7 @@
 
 import sys
 
-from agents.cli.app import main
+if __name__ == "__main__":  # not when a worker process imports it: it starts light
+    from agents.cli import main
 
-if __name__ == "__main__":  # not when a worker process imports it
     sys.exit(main())

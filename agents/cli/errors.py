@@ -19,7 +19,7 @@ from typing import Any, Final
 from agents.eval.jobs import BackendUnavailableError, WorkerFailedError
 from agents.eval.policies import UnknownPolicyError
 from agents.io import OutputExistsError
-from agents.processes import Terminated
+from agents.processes import Terminated, sigterm_received
 from two_link_env.scenarios import ScenarioError
 
 EXIT_FAILED: Final = 1
@@ -55,10 +55,10 @@ def guarded(prog: str, action: Callable[[], int]) -> int:
     """
     try:
         return int(action())
-    except Terminated:
-        print(f"{prog}: terminated (SIGTERM); no output was written", file=sys.stderr)
-        return EXIT_TERMINATED
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, Terminated) or sigterm_received():
+            print(f"{prog}: terminated (SIGTERM); no output was written", file=sys.stderr)
+            return EXIT_TERMINATED
         print(f"{prog}: interrupted; no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except WorkerFailedError as exc:

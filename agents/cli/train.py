@@ -23,11 +23,12 @@ from typing import Any, Final
 
 from agents.cli import options
 from agents.cli.argtypes import positive_int, timesteps, training_seed
-from agents.cli.errors import EXIT_INTERRUPTED, UsageError, guarded
+from agents.cli.errors import EXIT_INTERRUPTED, EXIT_TERMINATED, UsageError, guarded
 from agents.cli.parser import Formatter, Parser, add_command
 from agents.eval.backends import import_ray
 from agents.eval.seeds import SUMMARY_MD, summarize_runs
 from agents.io import output_lock
+from agents.processes import sigterm_as_interrupt, sigterm_received
 from agents.rl.config import VEC_ENVS
 
 PROG: Final = "two-link-arm train"
@@ -209,13 +210,13 @@ def _run(args: argparse.Namespace, log: Any, progress: bool) -> int:
             )
     except training.TrainingInterrupted as exc:
         print(
-            f"{PROG}: interrupted; checkpoint saved in {exc.checkpoint}; continue with "
+            f"{PROG}: {_stopped()}; checkpoint saved in {exc.checkpoint}; continue with "
             f"`{PROG} --resume {exc.run_dir}`",
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted before training started; nothing to resume", file=sys.stderr)
+        print(f"{PROG}: {_stopped()} before training started; nothing to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     if not quiet:
         print(Path(run_dir))
@@ -261,7 +262,7 @@ def _run_seeds(args: argparse.Namespace, log: Any) -> int:
     except KeyboardInterrupt:
         where = args.resume or args.out
         print(
-            f"{PROG}: interrupted; the seeds saved checkpoints; continue with "
+            f"{PROG}: {_stopped()}; the seeds saved checkpoints; continue with "
             f"`{PROG} --resume {where}`",
             file=sys.stderr,
         )
@@ -269,6 +270,11 @@ def _run_seeds(args: argparse.Namespace, log: Any) -> int:
     if not args.quiet:
         print(Path(out))
     return 0
+
+
+def _stopped() -> str:
+    """What stopped the run, for its last line: Ctrl-C or SIGTERM."""
+    return "terminated (SIGTERM)" if sigterm_received() else "interrupted"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -280,7 +286,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parents=[make() for make in PARENTS],
     )
     args = parser.parse_args(argv)
-    return guarded(PROG, lambda: run(args))
+    with sigterm_as_interrupt() as sigterm:
+        code = guarded(PROG, lambda: run(args))
+    return EXIT_TERMINATED if sigterm.terminated and code == EXIT_INTERRUPTED else code
 
 
 if __name__ == "__main__":

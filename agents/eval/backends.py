@@ -23,7 +23,6 @@ import math
 import multiprocessing
 import os
 import pickle
-import signal
 import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -36,7 +35,7 @@ import numba
 from agents.eval.engine import MAX_BLOCK, evaluate_many
 from agents.eval.jobs import Backend, BackendUnavailableError, EvalJob, WorkerFailedError
 from agents.eval.results import EvalResult
-from agents.processes import die_with_parent, stop_processes
+from agents.processes import start_worker, stop_processes
 
 BACKENDS: Final = ("local", "ray")
 """Names accepted by :func:`open_backend` (``--backend``)."""
@@ -123,14 +122,9 @@ def _run_job(job: EvalJob, on_progress: Callable[[int], None] | None = None) -> 
     )
 
 
-def _worker_start(parent_pid: int) -> None:
-    """A pool worker: it dies with its parent, Ctrl-C is the parent's, every library one thread."""
-    die_with_parent(parent_pid)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    numba.set_num_threads(1)
-
-
 def _indexed_job(item: tuple[int, EvalJob]) -> tuple[int, list[EvalResult]]:
+    """One job in a pool worker (started by :func:`agents.processes.start_worker`), one thread."""
+    numba.set_num_threads(1)
     index, job = item
     results = _run_job(job)
     for result in results:  # the bootstrap intervals, computed in the worker (and cached)
@@ -220,7 +214,7 @@ class LocalBackend:
         context = multiprocessing.get_context("spawn")
         before = set(multiprocessing.active_children())
         pool = ProcessPoolExecutor(
-            workers, mp_context=context, initializer=_worker_start, initargs=(os.getpid(),)
+            workers, mp_context=context, initializer=start_worker, initargs=(os.getpid(),)
         )
         try:
             futures = [pool.submit(_indexed_job, (i, jobs[i])) for i in order]
