@@ -401,3 +401,54 @@ def test_two_seeds_on_ray_stop_on_ctrl_c_resume_and_are_summarized(
     before = cards[0].read_text()
     assert cli.main(["train", "--resume", str(out), "--backend", "ray", "-q"]) == 0
     assert cards[0].read_text() == before  # a finished seed is left alone
+
+
+def test_a_worker_that_dies_on_every_retry_is_one_line_exit_1_and_no_output(
+    ray_instance, tmp_path, scenario_file, capfd
+):
+    from agents.eval.distributed import MAX_RETRIES
+
+    scenario = scenario_file(tmp_path / "slow.yaml", name="slow", duration=10.0, episodes=4)
+    out = tmp_path / "out"
+    killed: set[int] = set()
+    stop = threading.Event()
+
+    def killer():  # every try of every shard dies, as under a persistent fault
+        while not stop.is_set():
+            for pid in set(_shard_pids()) - killed:
+                os.kill(pid, signal.SIGKILL)
+                killed.add(pid)
+            time.sleep(0.005)
+
+    thread = threading.Thread(target=killer, daemon=True)
+    thread.start()
+    capfd.readouterr()
+    try:
+        code = cli.main(
+            [
+                "evaluate",
+                "--policy",
+                "pid",
+                "--scenario",
+                str(scenario),
+                "--backend",
+                "ray",
+                "--shard-episodes",
+                "4",
+                "--no-progress",
+                "--out",
+                str(out),
+            ]
+        )
+    finally:
+        stop.set()
+        thread.join()
+    err = capfd.readouterr().err
+    ours = [line for line in err.splitlines() if line.startswith("two-link-arm")]
+    assert code == 1, err
+    assert len(killed) == MAX_RETRIES + 1  # the first try and every retry
+    assert len(ours) == 1, err
+    assert f"died running task 0 and its {MAX_RETRIES} retries" in ours[0]
+    assert "Traceback" not in err
+    assert not out.exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out")]

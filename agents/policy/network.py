@@ -197,13 +197,15 @@ def read_network(
             finite (the message names the file).
     """
     where = f"network file {str(path)!r}"
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            arrays = {k: data[k] for k in data.files}
+    try:  # opened here: NumPy leaves its own handle open when the archive is damaged
+        with open(path, "rb") as fh:
+            data = np.load(fh, allow_pickle=False)
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise ValueError("a single array, not an .npz archive")
+            with data:
+                arrays = {k: data[k] for k in data.files}
     except Exception as exc:  # truncated or foreign files fail in zipfile, zlib or NumPy
         raise ValueError(f"cannot read {where} ({type(exc).__name__}: {exc})") from None
-    if not isinstance(arrays, dict) or not arrays:
-        raise ValueError(f"cannot read {where}: not a NumPy .npz archive of arrays")
     try:
         if int(arrays["format"]) != NETWORK_FORMAT:
             raise ValueError(f"layout {int(arrays['format'])}, expected {NETWORK_FORMAT}")
