@@ -38,7 +38,7 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Final
+from typing import IO, Any, Final
 
 import numpy as np
 from filelock import FileLock, Timeout
@@ -117,12 +117,31 @@ def interrupts_held() -> Iterator[None]:
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    with atomic_file(path, "wb") as fh:
+        fh.write(data)
+    return Path(path)
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
+    """A file that appears at ``path`` only once the block has written it whole.
+
+    The block writes into a temporary file beside ``path`` (``mode`` ``"w"``: UTF-8 text,
+    ``"wb"``: bytes), which is flushed to disk and renamed into place when the block ends; if
+    the block raises, the temporary file is removed and ``path`` is left as it was. A writer
+    can so stream any amount of data without holding it in memory.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        fh: IO[Any] = (
+            os.fdopen(fd, "w", encoding="utf-8", newline="") if mode == "w" else os.fdopen(fd, "wb")
+        )
+        with fh:
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         make_public(tmp)
@@ -130,7 +149,6 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return path
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
@@ -161,12 +179,32 @@ def atomic_write_csv(
     path: str | Path, header: Sequence[str], rows: Iterable[Sequence[Any]]
 ) -> Path:
     """Write a CSV with ``header`` and ``rows`` atomically (floats with full precision)."""
+    with atomic_file(path) as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow([_csv_cell(v) for v in row])
+    return Path(path)
+
+
+def atomic_write_csv_lines(path: str | Path, header: Sequence[str], chunks: Iterable[str]) -> Path:
+    """Write a CSV from ready text: ``header``, then ``chunks`` of whole lines, streamed.
+
+    For rows formatted in bulk (:meth:`agents.eval.results.EvalResult.csv_lines`), which give
+    the bytes :func:`atomic_write_csv` would write for the same rows, many times faster.
+    """
+    with atomic_file(path) as fh:
+        fh.write(csv_row(header) + "\n")
+        for chunk in chunks:
+            fh.write(chunk)
+    return Path(path)
+
+
+def csv_row(cells: Sequence[Any]) -> str:
+    """One row as :func:`atomic_write_csv` writes it, without the line end (quoted as needed)."""
     buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
-    for row in rows:
-        writer.writerow([_csv_cell(v) for v in row])
-    return atomic_write_text(path, buf.getvalue())
+    csv.writer(buf, lineterminator="").writerow([_csv_cell(v) for v in cells])
+    return buf.getvalue()
 
 
 def _csv_cell(value: Any) -> Any:

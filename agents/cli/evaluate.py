@@ -20,7 +20,7 @@ from agents.cli.runs import (
 )
 from agents.eval.compare import comparison_table
 from agents.eval.tables import text_table
-from agents.io import OutputDir, atomic_write_csv, atomic_write_json
+from agents.io import OutputDir, atomic_write_csv_lines, atomic_write_json
 from two_link_env.scenarios import get_scenario
 
 
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             [result] = run_all_logged(
                 out, backend, [(policy, scenario)], args.trajectories, on_progress=bar.update
             )
-        atomic_write_csv(out / "metrics.csv", result.header(), result.rows())
+        atomic_write_csv_lines(out / "metrics.csv", result.header(), result.csv_lines())
         atomic_write_json(out / "summary.json", result.summary())
         facts = settings(
             args,

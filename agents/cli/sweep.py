@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 from typing import Any
 
@@ -23,14 +24,14 @@ from agents.eval.sweep import (
     DEFAULT_AMPLITUDES,
     DEFAULT_MASS_SCALES,
     DEFAULT_METRICS,
+    CellMeans,
     grid,
+    iter_sweep,
     plot_heatmaps,
-    run_sweep,
     tidy_header,
-    tidy_rows,
 )
 from agents.eval.tables import text_table
-from agents.io import OutputDir, atomic_write_csv
+from agents.io import OutputDir, atomic_file, csv_row
 from two_link_env.metrics import METRIC_NAMES
 from two_link_env.scenarios import get_scenario
 
@@ -83,7 +84,8 @@ def add_parser(subparsers: Any) -> None:
         help="grid: plant mass scale x disturbance amplitude",
         description="Scale both plant masses (the controllers' model stays the base scenario's) "
         "and add a sinusoidal disturbance on both joints; every cell uses the same seeds. Writes "
-        "sweep.csv and heatmaps/<metric>__<policy>.png.",
+        "sweep.csv (streamed as the cells finish: rows by policy, amplitude, mass scale, episode "
+        "and joint) and heatmaps/<metric>__<policy>.png.",
         epilog=f"example:\n  {PROG} sweep --policies pid smc-bl --mass-scales 0.5 1 2 "
         "--amplitudes 0 2 5",
         parents=[_arguments(), options.agents(), options.episodes("runs/sweep"), options.backend()],
@@ -105,8 +107,13 @@ def run(args: argparse.Namespace) -> int:
     with out, backend_of(args) as backend:
         n_ep = base.episodes if args.episodes is None else args.episodes
         total = len(args.policies) * len(args.mass_scales) * len(args.amplitudes) * n_ep
-        with progress(total, not args.no_progress, "sweep") as bar:
-            results = run_sweep(
+        results: dict[tuple[str, float, float], CellMeans] = {}
+        with (
+            progress(total, not args.no_progress, "sweep") as bar,
+            atomic_file(out / "sweep.csv") as csv_file,
+        ):
+            csv_file.write(csv_row(tidy_header()) + "\n")
+            cells = iter_sweep(
                 policy_specs(args, args.policies),
                 base,
                 args.mass_scales,
@@ -118,7 +125,10 @@ def run(args: argparse.Namespace) -> int:
                 on_progress=bar.update,
                 backend=backend,
             )
-        atomic_write_csv(out / "sweep.csv", tidy_header(), tidy_rows(results))
+            with contextlib.closing(cells):
+                for key, result in cells:  # each cell's rows go to disk as its job ends
+                    csv_file.writelines(result.csv_lines(key))
+                    results[key] = CellMeans.of(result)
         if not args.no_figures:
             plot_heatmaps(results, args.policies, args.metrics, out.staging / "heatmaps")
         facts = settings(args, backend, base_resolved=base.to_dict(), **output_facts("none"))

@@ -29,11 +29,11 @@ from numpy.typing import ArrayLike, NDArray
 from agents.eval.figures import LINE_STYLES
 from agents.eval.results import Results
 from agents.eval.stats import (
-    BOOTSTRAP_BATCH,
     BOOTSTRAP_RESAMPLES,
     BOOTSTRAP_SEED,
     CONFIDENCE,
     Estimate,
+    bootstrap_batch,
 )
 from agents.eval.summary import episode_score
 from agents.eval.tables import estimate
@@ -68,7 +68,7 @@ def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> Estimate:
         confidence_level=CONFIDENCE,
         method="percentile",
         vectorized=True,
-        batch=BOOTSTRAP_BATCH,
+        batch=bootstrap_batch(a.size + b.size),
         rng=np.random.default_rng(BOOTSTRAP_SEED),
     )
     ci = res.confidence_interval

@@ -25,7 +25,7 @@ import os
 import pickle
 import sys
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Final
@@ -181,18 +181,37 @@ class LocalBackend:
                 module-level factory).
             RuntimeError: With more than one worker in a program read from standard input
                 (:func:`workers_can_start`).
+            WorkerFailedError: If a worker process died.
+        """
+        with contextlib.closing(self.iter_run(jobs, on_progress, workers=workers)) as stream:
+            return list(stream)
+
+    def iter_run(
+        self,
+        jobs: Sequence[EvalJob],
+        on_progress: Callable[[int], None] | None = None,
+        *,
+        workers: int | None = None,
+    ) -> Generator[list[EvalResult], None, None]:
+        """Each job's results, in job order, as soon as it and every job before it are done.
+
+        What :meth:`run` returns, one job at a time, so that a caller can write each job's
+        results and drop them before the next arrive. Close the iterator (or run it to its
+        end): closing it early stops the workers.
         """
         if workers is None:
             workers = self.workers_for(jobs)
         self.last_workers = workers
         if workers == 1:
-            return [_run_job(job, on_progress) for job in jobs]
-        return self._run_pool(jobs, workers, on_progress)
+            for job in jobs:
+                yield _run_job(job, on_progress)
+            return
+        yield from self._run_pool(jobs, workers, on_progress)
 
     @staticmethod
     def _run_pool(
         jobs: Sequence[EvalJob], workers: int, on_progress: Callable[[int], None] | None
-    ) -> list[list[EvalResult]]:
+    ) -> Generator[list[EvalResult], None, None]:
         if not workers_can_start():
             raise RuntimeError(
                 "worker processes cannot start from a program read from standard input (they "
@@ -210,7 +229,8 @@ class LocalBackend:
                 ) from None
         # the longest jobs first, so that no worker is left with a long one at the end
         order = sorted(range(len(jobs)), key=lambda i: -job_steps(jobs[i]))
-        results: list[list[EvalResult] | None] = [None] * len(jobs)
+        done: dict[int, list[EvalResult]] = {}
+        following = 0  # the next job to hand out, in job order
         context = multiprocessing.get_context("spawn")
         before = set(multiprocessing.active_children())
         pool = ProcessPoolExecutor(
@@ -220,13 +240,16 @@ class LocalBackend:
             futures = [pool.submit(_indexed_job, (i, jobs[i])) for i in order]
             for future in as_completed(futures):
                 index, result = future.result()
-                results[index] = result
+                done[index] = result
                 if on_progress is not None:
                     on_progress(jobs[index].episodes())
+                while following in done:
+                    yield done.pop(following)
+                    following += 1
         except BaseException as exc:
-            # Ctrl-C, SIGTERM or a failed job: the other jobs' results are not wanted, so the
-            # workers stop now instead of finishing (they ignore Ctrl-C themselves), and this
-            # process waits until they are gone
+            # Ctrl-C, SIGTERM, a failed job or a caller that stopped reading: the other jobs'
+            # results are not wanted, so the workers stop now instead of finishing (they ignore
+            # Ctrl-C themselves), and this process waits until they are gone
             pool.shutdown(wait=False, cancel_futures=True)
             stop_processes(set(multiprocessing.active_children()) - before)
             if isinstance(exc, BrokenProcessPool):
@@ -236,7 +259,6 @@ class LocalBackend:
                 ) from None
             raise
         pool.shutdown()
-        return [r for r in results if r is not None]
 
 
 def check_backend_name(name: str) -> None:

@@ -24,7 +24,7 @@ import math
 import os
 import signal
 import threading
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final
@@ -194,6 +194,19 @@ def gather(
         WorkerFailedError: If a task's worker (or its node) died on every try.
         KeyboardInterrupt: On Ctrl-C (the remaining tasks are cancelled first).
     """
+    with contextlib.closing(completed(refs, cancel_force=cancel_force, grace_s=grace_s)) as done:
+        for key, value in done:
+            on_done(key, value)
+
+
+def completed(
+    refs: dict[Any, Any], *, cancel_force: bool = True, grace_s: float = 0.0
+) -> Generator[tuple[Any, Any], None, None]:
+    """``(key, value)`` of each Ray task of ``refs`` (``{object_ref: key}``) as it finishes.
+
+    Closing the iterator early, an error or Ctrl-C cancels the tasks still pending (see
+    :func:`gather` for the arguments and the errors).
+    """
     pending = list(refs)
     try:
         while pending:
@@ -212,7 +225,7 @@ def gather(
                         f"a Ray worker died running task {refs[ref]} and its {MAX_RETRIES} "
                         f"retries ({type(exc).__name__}: {lines[0] if lines else 'no message'})"
                     ) from None
-                on_done(refs[ref], value)
+                yield refs[ref], value
     except BaseException:
         for ref in pending:
             ray.cancel(ref, force=cancel_force)
@@ -253,6 +266,16 @@ class RayBackend:
         self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
     ) -> list[list[EvalResult]]:
         """Run ``jobs`` as shards on Ray; the results equal the local backend's."""
+        with contextlib.closing(self.iter_run(jobs, on_progress)) as stream:
+            return list(stream)
+
+    def iter_run(
+        self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
+    ) -> Generator[list[EvalResult], None, None]:
+        """Each job's results, in job order, once its shards and every earlier job's are done.
+
+        Closing the iterator early cancels the shards still pending.
+        """
         specs = [portable_policy(job.policy) for job in jobs]
         shards = self.plan(jobs)
         refs = {}
@@ -269,18 +292,33 @@ class RayBackend:
             )
             refs[ref] = shard.id
         done: dict[int, list[EvalResult]] = {}
-
-        def store(shard_id: int, value: tuple[int, list[EvalResult]]) -> None:
-            returned_id, results = value
-            if returned_id != shard_id or len(results) != len(shards[shard_id].blocks):
-                raise RuntimeError(f"shard {shard_id} returned the result of shard {returned_id}")
-            if shard_id not in done:  # a shard is counted once, however often it ran
+        seen: set[int] = set()
+        missing = [0] * len(jobs)
+        for shard in shards:
+            missing[shard.job] += 1
+        following = 0  # the next job to hand out
+        with contextlib.closing(completed(refs)) as finished:
+            for shard_id, (returned_id, results) in finished:
+                if returned_id != shard_id or len(results) != len(shards[shard_id].blocks):
+                    raise RuntimeError(
+                        f"shard {shard_id} returned the result of shard {returned_id}"
+                    )
+                if shard_id in seen:  # a shard is counted once, however often it ran
+                    continue
+                seen.add(shard_id)
                 done[shard_id] = results
+                missing[shards[shard_id].job] -= 1
                 if on_progress is not None:
                     on_progress(shards[shard_id].episodes)
-
-        gather(refs, store)
-        return [self._merge(j, job, shards, done) for j, job in enumerate(jobs)]
+                while following < len(jobs) and missing[following] == 0:
+                    yield self._merge(following, jobs[following], shards, done)
+                    for shard in shards:  # what a job merged is not kept
+                        if shard.job == following:
+                            done.pop(shard.id, None)
+                    following += 1
+        while following < len(jobs):  # jobs without shards (no episodes)
+            yield self._merge(following, jobs[following], shards, done)
+            following += 1
 
     @staticmethod
     def _merge(
@@ -354,6 +392,7 @@ __all__ = [
     "RayBackend",
     "Shard",
     "auto_shard_episodes",
+    "completed",
     "gather",
     "plan_shards",
     "portable_policy",

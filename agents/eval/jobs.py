@@ -7,7 +7,7 @@ from here.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -59,6 +59,12 @@ class Backend(Protocol):
         self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
     ) -> list[list[EvalResult]]:
         """Run ``jobs``; ``on_progress`` gets the number of episodes each finished piece held."""
+        ...
+
+    def iter_run(
+        self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
+    ) -> Generator[list[EvalResult], None, None]:
+        """What :meth:`run` returns, one job at a time, in job order, as the jobs finish."""
         ...
 
 

@@ -12,7 +12,7 @@ and the torque applied (and the disturbance acting) over ``[t_k, t_k + dt)``; an
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Final
 
@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.eval.summary import summarize
+from agents.io import csv_row
 from two_link_env.metrics import METRIC_NAMES
 from two_link_env.params import ArmParams
 from two_link_env.scenarios import Scenario
@@ -35,6 +36,9 @@ EPISODE_COLUMNS: Final = ("episode", "seed", "joint", "diverged", "steps", "retu
 
 BOOLEAN_METRICS: Final = ("settled_rel", "settled_abs", "success")
 """Metrics that hold or not per episode and joint (a table shows them as a count)."""
+
+CSV_EPISODES: Final = 4096
+"""Episodes formatted at a time by :meth:`EvalResult.csv_lines`."""
 
 
 @dataclass(frozen=True)
@@ -172,6 +176,40 @@ class EvalResult:
                 out.append([*head, j + 1, *tail, *(c[i, j].item() for c in columns)])
         return out
 
+    def csv_lines(self, prefix: Sequence[Any] = (), episodes: int = CSV_EPISODES) -> Iterator[str]:
+        """:meth:`rows` as CSV text, ``prefix`` cells first: the bytes ``atomic_write_csv`` writes.
+
+        Formatted a column at a time, ``episodes`` episodes per chunk (each chunk whole lines),
+        so that a million episodes stream to disk in a few seconds and little memory.
+        """
+        head = csv_row(prefix) + "," if len(prefix) else ""
+        columns = [self.metrics[name] for name in METRIC_NAMES]
+        for lo in range(0, self.episodes, episodes):
+            hi = min(lo + episodes, self.episodes)
+            front = [
+                _texts(np.arange(lo, hi)),
+                _texts(self.seeds[lo:hi]),
+            ]
+            back = [
+                _texts(self.diverged[lo:hi]),
+                _texts(self.steps[lo:hi]),
+                _texts(self.returns[lo:hi]),
+                _texts(self.fallbacks[lo:hi]),
+            ]
+            start = [f"{head}{a},{b}," for a, b in zip(*front, strict=True)]
+            middle = [",".join(cells) for cells in zip(*back, strict=True)]
+            joints = [
+                [
+                    ",".join(cells)
+                    for cells in zip(*(_texts(c[lo:hi, j]) for c in columns), strict=True)
+                ]
+                for j in range(2)
+            ]
+            yield "".join(
+                f"{s}1,{m},{j1}\n{s}2,{m},{j2}\n"
+                for s, m, j1, j2 in zip(start, middle, joints[0], joints[1], strict=True)
+            )
+
     def summary(self) -> dict[str, Any]:
         """The aggregate view with intervals (:func:`agents.eval.summary.summarize`; cached)."""
         cached = self.__dict__.get("_summary")
@@ -190,6 +228,15 @@ class EvalResult:
     def relabel(self, name: str) -> EvalResult:
         """The same result under another policy name (reports, tables)."""
         return replace(self, policy=name)
+
+
+def _texts(values: NDArray[Any]) -> list[str]:
+    """Cells of a CSV column as ``atomic_write_csv`` writes them (floats: shortest round trip)."""
+    if values.dtype == np.bool_:
+        return ["True" if v else "False" for v in values.tolist()]
+    if values.dtype.kind in "iu":
+        return list(map(str, values.tolist()))
+    return list(map(repr, values.astype(np.float64).tolist()))
 
 
 def merge_results(parts: Sequence[EvalResult], scenario: Scenario) -> EvalResult:

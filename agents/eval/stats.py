@@ -33,7 +33,19 @@ BOOTSTRAP_RESAMPLES: Final = 2000
 BOOTSTRAP_SEED: Final = 0
 """Seed of the bootstrap's generator (each interval starts from it)."""
 BOOTSTRAP_BATCH: Final = 250
-"""Resamples drawn at a time: memory stays at 250 x episodes values, whatever their number."""
+"""Most resamples drawn at a time."""
+BOOTSTRAP_VALUES: Final = 2**21
+"""Most resampled values held at a time (with their indices, 32 MiB), whatever the episodes."""
+
+
+def bootstrap_batch(values: int) -> int:
+    """Resamples drawn at a time for data of ``values`` values: memory stays bounded.
+
+    :data:`BOOTSTRAP_BATCH`, fewer for more than ``BOOTSTRAP_VALUES / BOOTSTRAP_BATCH`` values
+    (8192 episodes) so that a batch holds at most :data:`BOOTSTRAP_VALUES` values. The
+    resamples are drawn from one generator in order, so the interval does not depend on it.
+    """
+    return max(1, min(BOOTSTRAP_BATCH, BOOTSTRAP_VALUES // max(values, 1)))
 
 
 @dataclass(frozen=True)
@@ -186,7 +198,7 @@ def bootstrap(
         confidence_level=confidence,
         method="percentile",
         vectorized=True,
-        batch=BOOTSTRAP_BATCH,
+        batch=bootstrap_batch(data.size),
         rng=np.random.default_rng(seed),
     )
     ci = res.confidence_interval

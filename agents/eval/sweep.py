@@ -5,21 +5,30 @@ controllers' nominal model stays the base scenario's) and a sinusoidal disturban
 amplitude added on both joints, in phase. Every cell and every policy is reset with the same
 seeds, so differences between cells are the effect of the grid variables alone. The cells of one
 amplitude differ only in the plant, so the engine runs them together as arms of one vector env
-(:func:`agents.eval.engine.evaluate_many`).
+(:func:`agents.eval.engine.evaluate_many`): each such batch of one policy is one job.
+
+**Streaming.** :func:`iter_sweep` hands on each job's cells as the job finishes, in a fixed
+order (policy, amplitude, mass scale); ``two-link-arm sweep`` writes their rows to
+``sweep.csv`` at once (formatted a column at a time, :meth:`EvalResult.csv_lines
+<agents.eval.results.EvalResult.csv_lines>`) and keeps only each cell's means
+(:class:`CellMeans`) for the heatmaps. Its memory therefore holds one job's episodes (and the
+jobs that finished before an earlier one), not the sweep's, whatever its size.
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Final
+from typing import Any, Final, Protocol
 
 import numpy as np
 
 from agents.eval.backends import LocalBackend
-from agents.eval.engine import PolicySpec, TrajectoryMode
+from agents.eval.engine import PolicySpec, TrajectoryMode, group_key
 from agents.eval.figures import finite_range, plot_heatmap
 from agents.eval.jobs import Backend, EvalJob
 from agents.eval.results import EPISODE_COLUMNS, EvalResult
@@ -99,7 +108,33 @@ def sweep_cells(
     ]
 
 
-def run_sweep(
+def sweep_jobs(
+    policies: Sequence[PolicySpec],
+    cells: Sequence[tuple[float, float, Scenario]],
+    trajectories: TrajectoryMode = "none",
+) -> list[tuple[EvalJob, list[tuple[float, float]]]]:
+    """One job per policy and batch of cells, with the ``(mass_scale, amplitude)`` of each cell.
+
+    A batch is the cells the engine runs as arms of one vector env (:func:`group_key`: those of
+    one disturbance amplitude), in mass-scale order; a cell that cannot share (its randomization
+    is relative to its own plant) is a batch of its own. Jobs are policy-major, batches in the
+    order of their first cell.
+    """
+    batches: dict[Any, list[tuple[float, float, Scenario]]] = {}
+    for k, (m, a, scenario) in enumerate(cells):
+        key = group_key(scenario)
+        batches.setdefault(("alone", k) if key is None else key, []).append((m, a, scenario))
+    return [
+        (
+            EvalJob(policy, tuple(c for _, _, c in batch), trajectories),
+            [(m, a) for m, a, _ in batch],
+        )
+        for policy in policies
+        for batch in batches.values()
+    ]
+
+
+def iter_sweep(
     policies: Sequence[PolicySpec],
     base: Scenario,
     mass_scales: Sequence[float] = DEFAULT_MASS_SCALES,
@@ -112,21 +147,40 @@ def run_sweep(
     trajectories: TrajectoryMode = "none",
     on_progress: Callable[[int], None] | None = None,
     backend: Backend | None = None,
-) -> SweepResults:
-    """Evaluate every policy in every cell; results keyed ``(policy, mass_scale, amplitude)``.
+) -> Generator[tuple[tuple[str, float, float], EvalResult], None, None]:
+    """``((policy, mass_scale, amplitude), result)`` of every cell, job by job as they finish.
 
-    ``backend`` runs the evaluations (default: :class:`~agents.eval.backends.LocalBackend`, in
-    this process); every backend gives the same results.
+    The order is fixed (:func:`sweep_jobs`: policy, then amplitude, then mass scale), whatever
+    the backend; a job's results are handed on as soon as it and the jobs before it are done,
+    so a caller that writes and drops them holds one job's episodes at a time, not the sweep's.
+    Closing the iterator early stops the backend's work.
     """
     cells = sweep_cells(
         base, mass_scales, amplitudes, frequency, episodes=episodes, seed=seed, dt=dt
     )
-    jobs = [EvalJob(policy, tuple(c for _, _, c in cells), trajectories) for policy in policies]
-    out: SweepResults = {}
-    for results in (backend or LocalBackend()).run(jobs, on_progress):
-        for (m, a, _), r in zip(cells, results, strict=True):
-            out[(r.policy, m, a)] = r
-    return out
+    planned = sweep_jobs(policies, cells, trajectories)
+    backend = backend or LocalBackend()
+    stream = backend.iter_run([job for job, _ in planned], on_progress)
+    with contextlib.closing(stream):
+        for (_, keys), results in zip(planned, stream, strict=True):
+            for (m, a), r in zip(keys, results, strict=True):
+                yield (r.policy, m, a), r
+
+
+def run_sweep(
+    policies: Sequence[PolicySpec],
+    base: Scenario,
+    mass_scales: Sequence[float] = DEFAULT_MASS_SCALES,
+    amplitudes: Sequence[float] = DEFAULT_AMPLITUDES,
+    **options: Any,
+) -> SweepResults:
+    """Evaluate every policy in every cell; results keyed ``(policy, mass_scale, amplitude)``.
+
+    Takes :func:`iter_sweep`'s keywords: ``backend`` runs the evaluations (default:
+    :class:`~agents.eval.backends.LocalBackend`, in this process); every backend gives the
+    same results.
+    """
+    return dict(iter_sweep(policies, base, mass_scales, amplitudes, **options))
 
 
 def tidy_header() -> list[str]:
@@ -142,8 +196,36 @@ def tidy_rows(results: SweepResults) -> list[list[Any]]:
     return rows
 
 
+@dataclass(frozen=True)
+class CellMeans:
+    """What the heatmaps and tables read of a cell: each metric's episode mean per joint.
+
+    Attributes:
+        means: ``{metric: (joint 1, joint 2)}``.
+    """
+
+    means: dict[str, tuple[float, float]]
+
+    @classmethod
+    def of(cls, result: EvalResult) -> CellMeans:
+        """The means of every metric of ``result``."""
+        return cls({m: (result.mean(m, 1), result.mean(m, 2)) for m in METRIC_NAMES})
+
+    def mean(self, metric: str, joint: int) -> float:
+        """The episode mean of ``metric`` for ``joint`` (1 or 2)."""
+        return self.means[metric][joint - 1]
+
+
+class HasMeans(Protocol):
+    """A cell's result or its :class:`CellMeans`."""
+
+    def mean(self, metric: str, joint: int) -> float:
+        """The episode mean of ``metric`` for ``joint``."""
+        ...
+
+
 def grid(
-    results: SweepResults, policy: str, metric: str
+    results: Mapping[tuple[str, float, float], HasMeans], policy: str, metric: str
 ) -> tuple[list[float], list[float], np.ndarray]:
     """``(mass_scales, amplitudes, values)``: the episode mean of ``metric`` per joint and cell.
 
@@ -162,7 +244,10 @@ def grid(
 
 
 def plot_heatmaps(
-    results: SweepResults, policies: Sequence[str], metrics: Sequence[str], folder: Path
+    results: Mapping[tuple[str, float, float], HasMeans],
+    policies: Sequence[str],
+    metrics: Sequence[str],
+    folder: Path,
 ) -> list[Path]:
     """``<metric>__<policy>.png`` for every metric and policy, one colour scale per metric."""
     paths = []
