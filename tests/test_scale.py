@@ -52,12 +52,41 @@ def test_streamed_rows_are_the_bytes_of_the_row_writer(tmp_path):
     assert "nan" in rows.read_text()
 
 
+@pytest.mark.parametrize("trajectories", ["none", "all"])
+def test_evaluate_streamed_in_chunks_writes_the_files_of_the_whole_result(
+    tmp_path, monkeypatch, trajectories, tiny
+):
+    import agents.eval.engine as engine
+    from agents.io import atomic_write_json
+
+    scenario = load_scenario(tiny).with_overrides(episodes=23)
+    whole = evaluate("smc", scenario, trajectories="none")
+    atomic_write_csv(tmp_path / "rows.csv", whole.header(), whole.rows())
+    atomic_write_json(tmp_path / "summary.json", whole.summary())
+    monkeypatch.setattr(engine, "CHUNK_EPISODES", 5)  # five chunks, the last of three
+    argv = ["evaluate", "--policy", "smc", "--scenario", tiny, "--episodes", "23"]
+    argv += ["--trajectories", trajectories, "--no-progress", "-q", "--out", str(tmp_path / "e")]
+    assert cli.main(argv) == 0
+    out = tmp_path / "e"
+    assert (out / "metrics.csv").read_bytes() == (tmp_path / "rows.csv").read_bytes()
+    assert (out / "summary.json").read_bytes() == (tmp_path / "summary.json").read_bytes()
+    if trajectories == "all":
+        [written] = (out / "trajectories").iterdir()
+        if written.suffix == ".csv":
+            episodes = {int(line.split(",")[0]) for line in written.read_text().splitlines()[1:]}
+        else:
+            import pyarrow.parquet as pq
+
+            episodes = set(pq.read_table(written).column("episode").to_pylist())
+        assert episodes == set(range(23))  # numbered in the whole run, every chunk's
+
+
 def test_an_interval_does_not_depend_on_the_resamples_per_batch(monkeypatch):
     x = np.random.default_rng(3).lognormal(size=400)
     x[::97] = math.inf  # the median's inf handling too
     wide = [stats.bootstrap(x, s) for s in ("mean", "median")]
-    monkeypatch.setattr(stats, "BOOTSTRAP_VALUES", 7 * x.size)  # 7 resamples at a time
-    assert stats.bootstrap_batch(x.size) == 7
+    monkeypatch.setattr(stats, "BOOTSTRAP_VALUES", 50 * x.size)  # 50 resamples at a time
+    assert stats.bootstrap_batch(x.size) == 50
     assert [stats.bootstrap(x, s) for s in ("mean", "median")] == wide
     assert stats.bootstrap_batch(10**6) * 10**6 <= 2**21 * 2  # bounded for a million episodes
 

@@ -16,9 +16,10 @@ from agents.cli.runs import (
     progress,
     run_all_logged,
     settings,
+    stream_evaluation,
     write_card,
 )
-from agents.eval.compare import comparison_table
+from agents.eval.compare import COMPARISON_HEADER, comparison_row
 from agents.eval.tables import text_table
 from agents.io import OutputDir, atomic_write_csv_lines, atomic_write_json
 from two_link_env.scenarios import get_scenario
@@ -64,26 +65,32 @@ def run(args: argparse.Namespace) -> int:
         episodes=args.episodes, seed=args.seed, dt=args.dt
     )
     out = OutputDir(args.out, args.force)
+    [policy] = policy_specs(args, [args.policy])
     with out, backend_of(args) as backend:
         with progress(scenario.episodes, not args.no_progress, args.policy) as bar:
-            [policy] = policy_specs(args, [args.policy])
-            [result] = run_all_logged(
-                out, backend, [(policy, scenario)], args.trajectories, on_progress=bar.update
-            )
-        atomic_write_csv_lines(out / "metrics.csv", result.header(), result.csv_lines())
-        atomic_write_json(out / "summary.json", result.summary())
+            if backend.name == "local":  # in this process, in bounded memory
+                backend.last_workers = 1
+                summary = stream_evaluation(
+                    out, policy, scenario, args.trajectories, on_progress=bar.update
+                )
+            else:
+                [result] = run_all_logged(
+                    out, backend, [(policy, scenario)], args.trajectories, on_progress=bar.update
+                )
+                atomic_write_csv_lines(out / "metrics.csv", result.header(), result.csv_lines())
+                summary = result.summary()
+        atomic_write_json(out / "summary.json", summary)
         facts = settings(
             args,
             backend,
             scenario_resolved=scenario.to_dict(),
             first_seed=scenario.seed,
             episodes_resolved=scenario.episodes,
-            policy_max_torque=list(result.max_torque),
+            policy_max_torque=list(summary["max_torque"]),
             **output_facts(args.trajectories),
         )
         write_card(out, "evaluate", facts, started)
-    header, rows = comparison_table({(result.policy, scenario.name): result})
-    say(args, text_table(header, rows))
+    say(args, text_table(list(COMPARISON_HEADER), [comparison_row(summary)]))
     wrote = "metrics.csv, summary.json, run_card.json"
     if args.trajectories != "none":
         wrote += ", trajectories/"

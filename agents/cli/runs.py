@@ -7,6 +7,7 @@ the videos, and the run card.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import time
 from collections.abc import Sequence
 from dataclasses import replace
@@ -18,13 +19,13 @@ from tqdm import tqdm
 from agents.cli.errors import UsageError
 from agents.eval import policies as policy_names
 from agents.eval.backends import open_backend
-from agents.eval.engine import TrajectoryMode, evaluate
+from agents.eval.engine import TrajectoryMode, evaluate, evaluate_chunks
 from agents.eval.jobs import EvalJob
 from agents.eval.outputs import TrajectoryWriter, file_stem, trajectory_format
 from agents.eval.results import EvalResult, Results, Trajectory
-from agents.eval.summary import interval_settings
+from agents.eval.summary import RunningSummary, interval_settings
 from agents.eval.video import write_video
-from agents.io import RUN_CARD, OutputDir, atomic_write_json, run_card
+from agents.io import RUN_CARD, OutputDir, atomic_file, atomic_write_json, csv_row, run_card
 from agents.schema import did_you_mean
 from two_link_env.scenarios import Scenario, get_scenario
 
@@ -158,6 +159,51 @@ def _run_logged(
     return replace(result, trajectories=kept)
 
 
+def stream_evaluation(
+    out: OutputDir,
+    policy: Any,
+    scenario: Scenario,
+    mode: str,
+    *,
+    on_progress: Any = None,
+) -> dict[str, Any]:
+    """Evaluate in this process, streaming ``metrics.csv`` and the trajectories into ``out``.
+
+    The episodes run in chunks (:func:`agents.eval.engine.evaluate_chunks`): each chunk's rows
+    are written and its per-episode records dropped before the next, and the summary is built
+    as they go (:class:`agents.eval.summary.RunningSummary`), so that memory does not grow with
+    the number of episodes but by the 24 bytes of episode scores the bootstrap needs.
+
+    Returns:
+        The summary (what ``summary.json`` holds), equal to the whole result's.
+    """
+    name = policy if isinstance(policy, str) else getattr(policy, "name", type(policy).__name__)
+    writer = _trajectory_sink(out, name, scenario.name, mode)
+    running = RunningSummary(name, scenario.name)
+    with contextlib.ExitStack() as stack:
+        if writer is not None:
+            stack.enter_context(writer)
+        csv_file = stack.enter_context(atomic_file(out / "metrics.csv"))
+        chunks = evaluate_chunks(
+            policy,
+            scenario,
+            trajectories=_engine_mode(mode, False),
+            sink=None if writer is None else writer.write,
+            on_progress=on_progress,
+        )
+        header_written = False
+        first = 0
+        for part in chunks:
+            if not header_written:
+                csv_file.write(csv_row(part.header()) + "\n")
+                header_written = True
+            csv_file.writelines(part.csv_lines(first_episode=first))
+            running.add(part)
+            first += part.episodes
+            del part
+    return running.finish()
+
+
 def run_all_logged(
     out: OutputDir,
     backend: Any,
@@ -251,6 +297,7 @@ __all__ = [
     "run_all_logged",
     "scenarios_named",
     "settings",
+    "stream_evaluation",
     "unique",
     "video_policies",
     "write_card",

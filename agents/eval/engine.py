@@ -31,7 +31,7 @@ and how block results merge are in :mod:`agents.eval.results`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Final, Literal
 
@@ -537,15 +537,67 @@ def evaluate_blocks(
     return [r for r in out if r is not None]
 
 
+CHUNK_EPISODES: Final = 16 * MAX_BLOCK
+"""Episodes of one result of :func:`evaluate_chunks` (about 4.5 MB of per-episode records)."""
+
+
+def evaluate_chunks(
+    policy: PolicySpec,
+    scenario: Scenario,
+    *,
+    chunk: int | None = None,
+    metric_options: dict[str, float] | None = None,
+    trajectories: TrajectoryMode = "first",
+    sink: Callable[[int, Trajectory], None] | None = None,
+    on_progress: Callable[[int], None] | None = None,
+) -> Iterator[EvalResult]:
+    """:func:`evaluate` of ``scenario`` as consecutive results of ``chunk`` episodes each.
+
+    ``chunk`` defaults to :data:`CHUNK_EPISODES`.
+
+    Chunk ``c`` holds episodes ``[c * chunk, (c + 1) * chunk)`` (:func:`episode_block`), so the
+    chunks, merged, are :func:`evaluate`'s result bit for bit; a caller that writes each and
+    drops it evaluates any number of episodes in the memory of one chunk. Kept trajectories
+    (or those handed to ``sink``) are numbered as episodes of the whole scenario.
+    """
+    chunk = CHUNK_EPISODES if chunk is None else chunk
+    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
+        raise ValueError(f"chunk must be an int >= 1, got {chunk!r}")
+    for lo in range(0, scenario.episodes, chunk):
+        hi = min(lo + chunk, scenario.episodes)
+        mode = _block_mode(trajectories, lo, hi)
+        offset = None if sink is None else _offset_sink(sink, lo)
+        part = evaluate(
+            policy,
+            episode_block(scenario, lo, hi),
+            metric_options=metric_options,
+            trajectories=mode,
+            sink=offset,
+            on_progress=on_progress,
+        )
+        yield replace(part, trajectories={lo + k: t for k, t in part.trajectories.items()})
+
+
+def _offset_sink(
+    sink: Callable[[int, Trajectory], None], lo: int
+) -> Callable[[int, Trajectory], None]:
+    def shifted(episode: int, trajectory: Trajectory) -> None:
+        sink(lo + episode, trajectory)
+
+    return shifted
+
+
 def total_episodes(scenarios: Sequence[Scenario]) -> int:
     """Episodes of one policy over ``scenarios`` (for progress bars)."""
     return int(sum(s.episodes for s in scenarios))
 
 
 __all__ = [
+    "CHUNK_EPISODES",
     "TRAJECTORY_CHOICES",
     "episode_block",
     "evaluate",
     "evaluate_blocks",
+    "evaluate_chunks",
     "evaluate_many",
 ]

@@ -176,18 +176,21 @@ class EvalResult:
                 out.append([*head, j + 1, *tail, *(c[i, j].item() for c in columns)])
         return out
 
-    def csv_lines(self, prefix: Sequence[Any] = (), episodes: int = CSV_EPISODES) -> Iterator[str]:
+    def csv_lines(
+        self, prefix: Sequence[Any] = (), episodes: int = CSV_EPISODES, first_episode: int = 0
+    ) -> Iterator[str]:
         """:meth:`rows` as CSV text, ``prefix`` cells first: the bytes ``atomic_write_csv`` writes.
 
         Formatted a column at a time, ``episodes`` episodes per chunk (each chunk whole lines),
-        so that a million episodes stream to disk in a few seconds and little memory.
+        so that a million episodes stream to disk in seconds and little memory. The episode
+        column counts from ``first_episode`` (a chunk of a larger run).
         """
         head = csv_row(prefix) + "," if len(prefix) else ""
         columns = [self.metrics[name] for name in METRIC_NAMES]
         for lo in range(0, self.episodes, episodes):
             hi = min(lo + episodes, self.episodes)
             front = [
-                _texts(np.arange(lo, hi)),
+                _texts(np.arange(first_episode + lo, first_episode + hi)),
                 _texts(self.seeds[lo:hi]),
             ]
             back = [

@@ -17,7 +17,6 @@ The per-joint view (mean, spread, min and max of every metric per joint) is in
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from typing import Any, Final, Protocol
 
@@ -105,31 +104,9 @@ def summarize(result: Scored) -> dict[str, Any]:
         ``mean`` and ``median`` with bootstrap intervals, plus the ``per_joint`` view and how the
         intervals were made (``intervals``).
     """
-    n = result.episodes
-    k = int(np.sum(result.success()))
-    scores = {}
-    for name in EPISODE_SCORES:
-        values = episode_score(result, name)
-        scores[name] = {
-            "unit": SCORE_UNITS[name],
-            "mean": bootstrap(values, "mean").to_dict(),
-            "median": bootstrap(values, "median").to_dict(),
-        }
-    return {
-        "policy": result.policy,
-        "scenario": result.scenario.name,
-        "episodes": n,
-        "first_seed": int(result.seeds[0]),
-        "diverged": int(np.sum(result.diverged)),
-        "fallbacks": int(np.sum(result.fallbacks)),
-        "max_torque": list(result.max_torque),
-        "peak_torque": float(np.max(result.metrics["peak_torque"])),
-        "success": {"count": k, **wilson(k, n).to_dict()},
-        "scores": scores,
-        "per_joint": per_joint(result),
-        "metric_options": dict(result.metric_options),
-        "intervals": interval_settings(),
-    }
+    running = RunningSummary(result.policy, result.scenario.name)
+    running.add(result)
+    return running.finish()
 
 
 def interval_settings() -> dict[str, Any]:
@@ -147,20 +124,166 @@ def per_joint(result: Scored) -> list[dict[str, dict[str, float]]]:
     """Per joint, every metric's mean, standard deviation, min and max over the episodes.
 
     Booleans (``settled_*``, ``success``) are the fraction of episodes where they hold for that
-    joint. A mean involving a run that never settled is ``inf``.
+    joint. A mean involving a run that never settled is ``inf`` (and its deviation ``nan``).
+    The statistics are combined from consecutive chunks of :data:`STATS_CHUNK` episodes
+    (:class:`JointStats`), so that a summary built block by block is the same, bit for bit.
     """
-    joints = []
-    for j in range(2):
-        stats = {}
-        for name in METRIC_NAMES:
-            values = result.metrics[name][:, j].astype(np.float64)
-            with np.errstate(invalid="ignore"):
-                std = float(np.std(values)) if np.all(np.isfinite(values)) else math.nan
-            stats[name] = {
-                "mean": float(np.mean(values)),
-                "std": std,
-                "min": float(np.min(values)),
-                "max": float(np.max(values)),
+    stats = JointStats()
+    stats.add(result.metrics)
+    return stats.finish()
+
+
+STATS_CHUNK: Final = 4096
+"""Episodes whose statistics :class:`JointStats` computes at once, before combining them."""
+
+
+class JointStats:
+    """Every metric's mean, deviation, min and max per joint, from blocks of episodes in order.
+
+    The values are gathered into chunks of :data:`STATS_CHUNK` consecutive episodes whatever
+    the blocks they came in; each chunk's sum, sum of squared deviations, min and max are
+    computed on the chunk at once and combined in order (Chan, Golub & LeVeque's pairwise
+    update), so the result depends on the episodes only, not on how they were handed in.
+    """
+
+    def __init__(self) -> None:
+        self._pending: list[dict[str, NDArray[Any]]] = []  # blocks not yet folded, in order
+        self._offset = 0  # episodes of the first pending block already folded
+        self._held = 0
+        self._n = 0
+        shape = (len(METRIC_NAMES), 2)
+        self._sum = np.zeros(shape)
+        self._m2 = np.zeros(shape)
+        self._min = np.full(shape, np.inf)
+        self._max = np.full(shape, -np.inf)
+        self._finite = np.ones(shape, dtype=bool)
+
+    def add(self, metrics: dict[str, NDArray[Any]]) -> None:
+        """The next episodes' ``{metric: (episodes, 2)}``."""
+        self._pending.append(metrics)
+        self._held += len(metrics[METRIC_NAMES[0]])
+        while self._held >= STATS_CHUNK:
+            self._fold(STATS_CHUNK)
+
+    def finish(self) -> list[dict[str, dict[str, float]]]:
+        """The statistics of every episode added (call once)."""
+        if self._held:
+            self._fold(self._held)
+        if self._n == 0:
+            raise ValueError("no episodes were added")
+        with np.errstate(invalid="ignore"):
+            mean = self._sum / self._n
+            std = np.where(self._finite, np.sqrt(self._m2 / self._n), np.nan)
+        return [
+            {
+                name: {
+                    "mean": float(mean[k, j]),
+                    "std": float(std[k, j]),
+                    "min": float(self._min[k, j]),
+                    "max": float(self._max[k, j]),
+                }
+                for k, name in enumerate(METRIC_NAMES)
             }
-        joints.append(stats)
-    return joints
+            for j in range(2)
+        ]
+
+    def _fold(self, size: int) -> None:
+        """Take the next ``size`` held episodes as one chunk."""
+        chunk = np.empty((len(METRIC_NAMES), 2, size))
+        filled = 0
+        while filled < size:
+            block = self._pending[0]
+            rows = len(block[METRIC_NAMES[0]])
+            take = min(size - filled, rows - self._offset)
+            for k, name in enumerate(METRIC_NAMES):
+                part = block[name][self._offset : self._offset + take]
+                chunk[k, :, filled : filled + take] = np.asarray(part, dtype=np.float64).T
+            filled += take
+            self._offset += take
+            if self._offset == rows:
+                self._pending.pop(0)
+                self._offset = 0
+        self._held -= size
+        with np.errstate(invalid="ignore", over="ignore"):
+            total = np.sum(chunk, axis=2)
+            mean = total / size
+            m2 = np.sum((chunk - mean[..., None]) ** 2, axis=2)
+            n = self._n
+            delta = mean - (self._sum / n if n else 0.0)
+            self._m2 = self._m2 + m2 + (delta**2 * (n * size / (n + size)) if n else 0.0)
+        self._sum = self._sum + total
+        self._min = np.minimum(self._min, np.min(chunk, axis=2))
+        self._max = np.maximum(self._max, np.max(chunk, axis=2))
+        self._finite &= np.all(np.isfinite(chunk), axis=2)
+        self._n += size
+
+
+class RunningSummary:
+    """:func:`summarize` of a run handed in block by block, in episode order.
+
+    An evaluation of any size can so be summarized while its blocks are written and dropped:
+    what is kept is the three episode scores (8 bytes an episode each, for the bootstrap) and
+    the running :class:`JointStats`. ``finish()`` returns exactly what :func:`summarize` returns
+    for the whole run.
+
+    Args:
+        policy: The policy's name.
+        scenario: The scenario's name.
+    """
+
+    def __init__(self, policy: str, scenario: str) -> None:
+        self.policy = policy
+        self.scenario = scenario
+        self._episodes = 0
+        self._first_seed: int | None = None
+        self._successes = 0
+        self._diverged = 0
+        self._fallbacks = 0
+        self._peak = -np.inf
+        self._max_torque: list[float] = []
+        self._options: dict[str, float] = {}
+        self._scores: dict[str, list[NDArray[np.float64]]] = {n: [] for n in EPISODE_SCORES}
+        self._joints = JointStats()
+
+    def add(self, block: Scored) -> None:
+        """The next episodes of the run (a result of consecutive episodes)."""
+        if self._first_seed is None:
+            self._first_seed = int(block.seeds[0])
+            self._max_torque = list(block.max_torque)
+            self._options = dict(block.metric_options)
+        self._episodes += block.episodes
+        self._successes += int(np.sum(block.success()))
+        self._diverged += int(np.sum(block.diverged))
+        self._fallbacks += int(np.sum(block.fallbacks))
+        self._peak = float(np.max([self._peak, np.max(block.metrics["peak_torque"])]))
+        for name in EPISODE_SCORES:
+            self._scores[name].append(episode_score(block, name))
+        self._joints.add(block.metrics)
+
+    def finish(self) -> dict[str, Any]:
+        """The summary of every episode added (see :func:`summarize`; call once)."""
+        n, k = self._episodes, self._successes
+        scores = {}
+        for name in EPISODE_SCORES:
+            values = np.concatenate(self._scores.pop(name))
+            scores[name] = {
+                "unit": SCORE_UNITS[name],
+                "mean": bootstrap(values, "mean").to_dict(),
+                "median": bootstrap(values, "median").to_dict(),
+            }
+            del values
+        return {
+            "policy": self.policy,
+            "scenario": self.scenario,
+            "episodes": n,
+            "first_seed": self._first_seed,
+            "diverged": self._diverged,
+            "fallbacks": self._fallbacks,
+            "max_torque": self._max_torque,
+            "peak_torque": self._peak,
+            "success": {"count": k, **wilson(k, n).to_dict()},
+            "scores": scores,
+            "per_joint": self._joints.finish(),
+            "metric_options": self._options,
+            "intervals": interval_settings(),
+        }
