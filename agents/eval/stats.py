@@ -34,8 +34,8 @@ BOOTSTRAP_SEED: Final = 0
 """Seed of the bootstrap's generator (each interval starts from it)."""
 BOOTSTRAP_BATCH: Final = 250
 """Most resamples drawn at a time."""
-BOOTSTRAP_VALUES: Final = 2**21
-"""Most resampled values held at a time (with their indices, 32 MiB), whatever the episodes."""
+BOOTSTRAP_VALUES: Final = 2**20
+"""Most resampled values held at a time (with their indices, 16 MiB), whatever the episodes."""
 
 
 def bootstrap_batch(values: int) -> int:
