@@ -28,6 +28,7 @@ nav:
   - PPO: ppo.md
   - Benchmarks: benchmarks.md
   - Scale-out: scale-out.md
+  - Guarantees: guarantees.md
 
 exclude_docs: |
   make_cli_reference.py

@@ -3,9 +3,9 @@
 Read from the source (``ast``), not from ``sys.modules``: an import inside a function, under
 ``TYPE_CHECKING`` or through ``importlib`` counts as much as one at the top of a module.
 
-* The sub-packages form layers: ``schema`` and ``io`` at the bottom, then ``policy`` (the policy
-  runtime), then ``eval``, then ``rl`` and ``thesis``, then ``cli``. A module imports only from
-  its own layer or below: nothing in ``eval`` imports ``rl``.
+* The sub-packages form layers: ``schema``, ``io`` and ``processes`` at the bottom, then
+  ``policy`` (the policy runtime), then ``eval``, then ``rl`` and ``thesis``, then ``cli``. A
+  module imports only from its own layer or below: nothing in ``eval`` imports ``rl``.
 * No circle between modules, and none between sub-packages.
 * An import inside a function is one of a heavy, optional library (torch, stable-baselines3,
   Ray, CasADi, Matplotlib, pygame), or of a project module whose import imports one of them,
@@ -48,7 +48,16 @@ ENTRY_POINTS = {
 DYNAMIC_IMPORTERS = {("agents.eval.video", "_require"): "imports one video library by name"}
 """Functions allowed to call ``importlib.import_module`` with a name not written out."""
 
-LAYERS = {"schema": 0, "io": 0, "policy": 1, "eval": 2, "rl": 3, "thesis": 3, "cli": 4}
+LAYERS = {
+    "schema": 0,
+    "io": 0,
+    "processes": 0,
+    "policy": 1,
+    "eval": 2,
+    "rl": 3,
+    "thesis": 3,
+    "cli": 4,
+}
 """The sub-packages, by layer: a module imports only from its own layer or below."""
 
 
