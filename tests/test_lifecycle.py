@@ -449,7 +449,7 @@ def busy(run: Run, backend: str) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("backend", ["local", "ray"])
+@pytest.mark.parametrize("backend", ["local", pytest.param("ray", marks=pytest.mark.ray)])
 @pytest.mark.parametrize("command", ["compare", "sweep"])
 @pytest.mark.parametrize("signum", SIGNALS, ids=lambda s: signal.Signals(s).name)
 def test_a_stopped_evaluation_leaves_no_process_and_the_earlier_output(
@@ -476,7 +476,7 @@ def test_a_stopped_evaluation_leaves_no_process_and_the_earlier_output(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("backend", ["local", "ray"])
+@pytest.mark.parametrize("backend", ["local", pytest.param("ray", marks=pytest.mark.ray)])
 @pytest.mark.parametrize("signum", SIGNALS, ids=lambda s: signal.Signals(s).name)
 def test_stopped_training_seeds_leave_no_process_and_the_finished_seed(
     tmp_path, tiny_ppo, backend, signum
