@@ -11,6 +11,10 @@ Two commands never write into the same ``--out`` at once: each holds a lock on
 the kernel holds it, so it cannot be taken twice, and it is gone when its holder's process is,
 however it ended).
 
+A run that is killed outright (SIGKILL) cannot clean up after itself: the next run into the same
+``--out`` removes its staging folder and, if it died while renaming, puts the earlier output
+back (:func:`recover_output`).
+
 A run card (``run_card.json``) records what is needed to redo a run: the command line, every
 setting, the seeds, the package version, the git commit (if any) and the library versions.
 """
@@ -34,7 +38,7 @@ import time
 from collections.abc import Iterable, Iterator, Sequence
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Final
+from typing import IO, Any, Final
 
 import numpy as np
 from filelock import FileLock, Timeout
@@ -113,12 +117,31 @@ def interrupts_held() -> Iterator[None]:
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary file and an atomic rename."""
+    with atomic_file(path, "wb") as fh:
+        fh.write(data)
+    return Path(path)
+
+
+@contextlib.contextmanager
+def atomic_file(path: str | Path, mode: str = "w") -> Iterator[IO[Any]]:
+    """A file that appears at ``path`` only once the block has written it whole.
+
+    The block writes into a temporary file beside ``path`` (``mode`` ``"w"``: UTF-8 text,
+    ``"wb"``: bytes), which is flushed to disk and renamed into place when the block ends; if
+    the block raises, the temporary file is removed and ``path`` is left as it was. A writer
+    can so stream any amount of data without holding it in memory.
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"mode must be 'w' or 'wb', got {mode!r}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        fh: IO[Any] = (
+            os.fdopen(fd, "w", encoding="utf-8", newline="") if mode == "w" else os.fdopen(fd, "wb")
+        )
+        with fh:
+            yield fh
             fh.flush()
             os.fsync(fh.fileno())
         make_public(tmp)
@@ -126,7 +149,6 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
-    return path
 
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
@@ -157,12 +179,32 @@ def atomic_write_csv(
     path: str | Path, header: Sequence[str], rows: Iterable[Sequence[Any]]
 ) -> Path:
     """Write a CSV with ``header`` and ``rows`` atomically (floats with full precision)."""
+    with atomic_file(path) as fh:
+        writer = csv.writer(fh, lineterminator="\n")
+        writer.writerow(header)
+        for row in rows:
+            writer.writerow([_csv_cell(v) for v in row])
+    return Path(path)
+
+
+def atomic_write_csv_lines(path: str | Path, header: Sequence[str], chunks: Iterable[str]) -> Path:
+    """Write a CSV from ready text: ``header``, then ``chunks`` of whole lines, streamed.
+
+    For rows formatted in bulk (:meth:`agents.eval.results.EvalResult.csv_lines`), which give
+    the bytes :func:`atomic_write_csv` would write for the same rows, many times faster.
+    """
+    with atomic_file(path) as fh:
+        fh.write(csv_row(header) + "\n")
+        for chunk in chunks:
+            fh.write(chunk)
+    return Path(path)
+
+
+def csv_row(cells: Sequence[Any]) -> str:
+    """One row as :func:`atomic_write_csv` writes it, without the line end (quoted as needed)."""
     buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(header)
-    for row in rows:
-        writer.writerow([_csv_cell(v) for v in row])
-    return atomic_write_text(path, buf.getvalue())
+    csv.writer(buf, lineterminator="").writerow([_csv_cell(v) for v in cells])
+    return buf.getvalue()
 
 
 def _csv_cell(value: Any) -> Any:
@@ -203,8 +245,24 @@ class OutputDir:
             )
         if self.path.exists() and not self.path.is_dir():
             raise OutputExistsError(f"--out {str(self.path)!r} is a file, not a folder")
+        self.force = force
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._lock = contextlib.ExitStack()
+        self._lock.enter_context(output_lock(self.path))
+        try:
+            recover_output(self.path)
+            self._check_replaceable()
+            self.staging = Path(
+                tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
+            )
+            make_public(self.staging)
+        except BaseException:
+            self._lock.close()
+            raise
+
+    def _check_replaceable(self) -> None:
         if self.path.is_dir() and any(self.path.iterdir()):
-            if not force:
+            if not self.force:
                 raise OutputExistsError(
                     f"--out {str(self.path)!r} exists and is not empty; pass --force to replace it "
                     "or choose another folder"
@@ -214,18 +272,6 @@ class OutputDir:
                     f"--out {str(self.path)!r} is not empty and has no {RUN_CARD}; refusing to "
                     "replace a folder that two-link-arm did not write, even with --force"
                 )
-        self.force = force
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._lock = contextlib.ExitStack()
-        self._lock.enter_context(output_lock(self.path))
-        try:
-            self.staging = Path(
-                tempfile.mkdtemp(prefix=f".{self.path.name}.partial-", dir=self.path.parent)
-            )
-            make_public(self.staging)
-        except BaseException:
-            self._lock.close()
-            raise
 
     def __truediv__(self, name: str) -> Path:
         """A path inside the staging folder."""
@@ -281,6 +327,31 @@ class OutputDir:
                 self.discard()
         finally:
             self._lock.close()
+
+
+def recover_output(path: str | Path) -> list[Path]:
+    """Clean up after a run into ``path`` that was killed (SIGKILL, power loss) while it worked.
+
+    Call it while holding :func:`output_lock` of ``path``: no other run is then writing into
+    ``path``, so the staging folders beside it (``.<name>.partial-*``) are left over from
+    dead runs and are removed. A run killed between the two renames of
+    :meth:`OutputDir.commit` left the previous output in ``.<name>.old-*/out`` and no
+    ``path``: it is put back, so the earlier output survives any interruption.
+
+    Returns:
+        The leftover folders removed (a restored output is moved, not removed).
+    """
+    path = Path(path)
+    removed = []
+    for old in sorted(path.parent.glob(f".{path.name}.old-*")):
+        if (old / "out").is_dir() and not path.exists():
+            os.replace(old / "out", path)
+        shutil.rmtree(old, ignore_errors=True)
+        removed.append(old)
+    for staging in sorted(path.parent.glob(f".{path.name}.partial-*")):
+        shutil.rmtree(staging, ignore_errors=True)
+        removed.append(staging)
+    return removed
 
 
 def _lock_path(path: Path) -> Path:

@@ -12,14 +12,16 @@ from agents.cli.runs import (
     backend_of,
     check_policies,
     output_facts,
+    policy_specs,
     progress,
     run_all_logged,
     settings,
+    stream_evaluation,
     write_card,
 )
-from agents.eval.compare import comparison_table
+from agents.eval.compare import COMPARISON_HEADER, comparison_row
 from agents.eval.tables import text_table
-from agents.io import OutputDir, atomic_write_csv, atomic_write_json
+from agents.io import OutputDir, atomic_write_csv_lines, atomic_write_json
 from two_link_env.scenarios import get_scenario
 
 
@@ -44,7 +46,13 @@ def add_parser(subparsers: Any) -> None:
         epilog=f"example:\n  {PROG} evaluate --policy pid --scenario thesis-heavy --out runs/pid"
         f"\n  {PROG} evaluate --policy ppo --scenario random-targets --episodes 10000 "
         "--trajectories none --out runs/ppo",
-        parents=[_arguments(), options.trajectories(), options.episodes(None), options.backend()],
+        parents=[
+            _arguments(),
+            options.agents(),
+            options.trajectories(),
+            options.episodes(None),
+            options.backend(),
+        ],
     )
     p.set_defaults(handler=run)
 
@@ -52,30 +60,37 @@ def add_parser(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``evaluate``."""
     started = time.perf_counter()
-    check_policies([args.policy])
+    check_policies([args.policy], args.trust_pickle)
     scenario = get_scenario(args.scenario).with_overrides(
         episodes=args.episodes, seed=args.seed, dt=args.dt
     )
     out = OutputDir(args.out, args.force)
+    [policy] = policy_specs(args, [args.policy])
     with out, backend_of(args) as backend:
         with progress(scenario.episodes, not args.no_progress, args.policy) as bar:
-            [result] = run_all_logged(
-                out, backend, [(args.policy, scenario)], args.trajectories, on_progress=bar.update
-            )
-        atomic_write_csv(out / "metrics.csv", result.header(), result.rows())
-        atomic_write_json(out / "summary.json", result.summary())
+            if backend.name == "local":  # in this process, in bounded memory
+                backend.last_workers = 1
+                summary = stream_evaluation(
+                    out, policy, scenario, args.trajectories, on_progress=bar.update
+                )
+            else:
+                [result] = run_all_logged(
+                    out, backend, [(policy, scenario)], args.trajectories, on_progress=bar.update
+                )
+                atomic_write_csv_lines(out / "metrics.csv", result.header(), result.csv_lines())
+                summary = result.summary()
+        atomic_write_json(out / "summary.json", summary)
         facts = settings(
             args,
             backend,
             scenario_resolved=scenario.to_dict(),
             first_seed=scenario.seed,
             episodes_resolved=scenario.episodes,
-            policy_max_torque=list(result.max_torque),
+            policy_max_torque=list(summary["max_torque"]),
             **output_facts(args.trajectories),
         )
         write_card(out, "evaluate", facts, started)
-    header, rows = comparison_table({(result.policy, scenario.name): result})
-    say(args, text_table(header, rows))
+    say(args, text_table(list(COMPARISON_HEADER), [comparison_row(summary)]))
     wrote = "metrics.csv, summary.json, run_card.json"
     if args.trajectories != "none":
         wrote += ", trajectories/"

@@ -23,10 +23,12 @@ from typing import Any, Final
 
 from agents.cli import options
 from agents.cli.argtypes import positive_int, timesteps, training_seed
-from agents.cli.errors import EXIT_INTERRUPTED, UsageError, guarded
+from agents.cli.errors import EXIT_INTERRUPTED, EXIT_TERMINATED, UsageError, guarded
 from agents.cli.parser import Formatter, Parser, add_command
 from agents.eval.backends import import_ray
 from agents.eval.seeds import SUMMARY_MD, summarize_runs
+from agents.io import output_lock
+from agents.processes import sigterm_as_interrupt, sigterm_received
 from agents.rl.config import VEC_ENVS
 
 PROG: Final = "two-link-arm train"
@@ -168,8 +170,16 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("--out DIR is required (or --resume DIR)")
     if args.backend == "ray":
         import_ray()  # before anything is written
+    # one run at a time writes into a run folder (a lock left by a killed run is taken over)
+    with output_lock(args.resume if args.resume is not None else args.out):
+        return _run(args, log, progress)
+
+
+def _run(args: argparse.Namespace, log: Any, progress: bool) -> int:
+    """Train or resume, one seed or several, holding the run folder's lock."""
     from agents.rl import multiseed, training  # stable-baselines3 and torch
 
+    quiet = bool(getattr(args, "quiet", False))
     if (
         args.seeds is not None
         or args.backend == "ray"
@@ -200,13 +210,13 @@ def run(args: argparse.Namespace) -> int:
             )
     except training.TrainingInterrupted as exc:
         print(
-            f"{PROG}: interrupted; checkpoint saved in {exc.checkpoint}; continue with "
+            f"{PROG}: {_stopped()}; checkpoint saved in {exc.checkpoint}; continue with "
             f"`{PROG} --resume {exc.run_dir}`",
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
     except KeyboardInterrupt:
-        print(f"{PROG}: interrupted before training started; nothing to resume", file=sys.stderr)
+        print(f"{PROG}: {_stopped()} before training started; nothing to resume", file=sys.stderr)
         return EXIT_INTERRUPTED
     if not quiet:
         print(Path(run_dir))
@@ -252,7 +262,7 @@ def _run_seeds(args: argparse.Namespace, log: Any) -> int:
     except KeyboardInterrupt:
         where = args.resume or args.out
         print(
-            f"{PROG}: interrupted; the seeds saved checkpoints; continue with "
+            f"{PROG}: {_stopped()}; the seeds saved checkpoints; continue with "
             f"`{PROG} --resume {where}`",
             file=sys.stderr,
         )
@@ -260,6 +270,11 @@ def _run_seeds(args: argparse.Namespace, log: Any) -> int:
     if not args.quiet:
         print(Path(out))
     return 0
+
+
+def _stopped() -> str:
+    """What stopped the run, for its last line: Ctrl-C or SIGTERM."""
+    return "terminated (SIGTERM)" if sigterm_received() else "interrupted"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -271,7 +286,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         parents=[make() for make in PARENTS],
     )
     args = parser.parse_args(argv)
-    return guarded(PROG, lambda: run(args))
+    with sigterm_as_interrupt() as sigterm:
+        code = guarded(PROG, lambda: run(args))
+    return EXIT_TERMINATED if sigterm.terminated and code == EXIT_INTERRUPTED else code
 
 
 if __name__ == "__main__":

@@ -23,17 +23,19 @@ import math
 import multiprocessing
 import os
 import pickle
-import signal
 import sys
-from collections.abc import Callable, Iterator, Sequence
+import time
+from collections.abc import Callable, Generator, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any, Final
 
 import numba
 
 from agents.eval.engine import MAX_BLOCK, evaluate_many
-from agents.eval.jobs import Backend, BackendUnavailableError, EvalJob
+from agents.eval.jobs import Backend, BackendUnavailableError, EvalJob, WorkerFailedError
 from agents.eval.results import EvalResult
+from agents.processes import start_worker, stop_processes
 from two_link_env.cpu_load import idle_cpus
 
 BACKENDS: Final = ("local", "ray")
@@ -89,13 +91,9 @@ def _run_job(job: EvalJob, on_progress: Callable[[int], None] | None = None) -> 
     )
 
 
-def _worker_start() -> None:
-    """A pool worker: Ctrl-C is the parent's to handle, and every library gets one thread."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    numba.set_num_threads(1)
-
-
 def _indexed_job(item: tuple[int, EvalJob]) -> tuple[int, list[EvalResult]]:
+    """One job in a pool worker (started by :func:`agents.processes.start_worker`), one thread."""
+    numba.set_num_threads(1)
     index, job = item
     results = _run_job(job)
     for result in results:  # the bootstrap intervals, computed in the worker (and cached)
@@ -152,18 +150,37 @@ class LocalBackend:
                 module-level factory).
             RuntimeError: With more than one worker in a program read from standard input
                 (:func:`workers_can_start`).
+            WorkerFailedError: If a worker process died.
+        """
+        with contextlib.closing(self.iter_run(jobs, on_progress, workers=workers)) as stream:
+            return list(stream)
+
+    def iter_run(
+        self,
+        jobs: Sequence[EvalJob],
+        on_progress: Callable[[int], None] | None = None,
+        *,
+        workers: int | None = None,
+    ) -> Generator[list[EvalResult], None, None]:
+        """Each job's results, in job order, as soon as it and every job before it are done.
+
+        What :meth:`run` returns, one job at a time, so that a caller can write each job's
+        results and drop them before the next arrive. Close the iterator (or run it to its
+        end): closing it early stops the workers.
         """
         if workers is None:
             workers = self.workers_for(jobs)
         self.last_workers = workers
         if workers == 1:
-            return [_run_job(job, on_progress) for job in jobs]
-        return self._run_pool(jobs, workers, on_progress)
+            for job in jobs:
+                yield _run_job(job, on_progress)
+            return
+        yield from self._run_pool(jobs, workers, on_progress)
 
     @staticmethod
     def _run_pool(
         jobs: Sequence[EvalJob], workers: int, on_progress: Callable[[int], None] | None
-    ) -> list[list[EvalResult]]:
+    ) -> Generator[list[EvalResult], None, None]:
         if not workers_can_start():
             raise RuntimeError(
                 "worker processes cannot start from a program read from standard input (they "
@@ -181,25 +198,36 @@ class LocalBackend:
                 ) from None
         # the longest jobs first, so that no worker is left with a long one at the end
         order = sorted(range(len(jobs)), key=lambda i: -job_steps(jobs[i]))
-        results: list[list[EvalResult] | None] = [None] * len(jobs)
+        done: dict[int, list[EvalResult]] = {}
+        following = 0  # the next job to hand out, in job order
         context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_worker_start)
+        before = set(multiprocessing.active_children())
+        pool = ProcessPoolExecutor(
+            workers, mp_context=context, initializer=start_worker, initargs=(os.getpid(),)
+        )
         try:
             futures = [pool.submit(_indexed_job, (i, jobs[i])) for i in order]
             for future in as_completed(futures):
                 index, result = future.result()
-                results[index] = result
+                done[index] = result
                 if on_progress is not None:
                     on_progress(jobs[index].episodes())
-        except BaseException:
-            # Ctrl-C or a failed job: the other jobs' results are not wanted, so their workers
-            # stop now instead of finishing (they ignore Ctrl-C themselves)
+                while following in done:
+                    yield done.pop(following)
+                    following += 1
+        except BaseException as exc:
+            # Ctrl-C, SIGTERM, a failed job or a caller that stopped reading: the other jobs'
+            # results are not wanted, so the workers stop now instead of finishing (they ignore
+            # Ctrl-C themselves), and this process waits until they are gone
             pool.shutdown(wait=False, cancel_futures=True)
-            for child in multiprocessing.active_children():
-                child.terminate()
+            stop_processes(set(multiprocessing.active_children()) - before)
+            if isinstance(exc, BrokenProcessPool):
+                raise WorkerFailedError(
+                    f"a worker process ended while evaluating ({exc}); nothing was written "
+                    "(out of memory? run with --workers 1 to see the error in this process)"
+                ) from None
             raise
         pool.shutdown()
-        return [r for r in results if r is not None]
 
 
 def check_backend_name(name: str) -> None:

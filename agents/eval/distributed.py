@@ -22,7 +22,9 @@ import contextlib
 import logging
 import math
 import os
-from collections.abc import Callable, Iterator, Sequence
+import signal
+import threading
+from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Final
@@ -30,10 +32,11 @@ from typing import Any, Final
 import ray
 
 from agents.eval.engine import MAX_BLOCK, TrajectoryMode, evaluate_blocks, group_key
-from agents.eval.jobs import BackendUnavailableError, EvalJob
+from agents.eval.jobs import BackendUnavailableError, EvalJob, WorkerFailedError
 from agents.eval.policies import PPO_PREFIX, NamedPolicy
 from agents.eval.results import EvalResult, merge_results
 from agents.policy.threads import one_thread
+from agents.processes import owned_processes
 
 MAX_RETRIES: Final = 3
 """How often Ray reruns a task whose worker process died."""
@@ -188,7 +191,21 @@ def gather(
     Raises:
         Exception: The first task error, unwrapped from Ray's ``RayTaskError`` (the remaining
             tasks are cancelled first).
+        WorkerFailedError: If a task's worker (or its node) died on every try.
         KeyboardInterrupt: On Ctrl-C (the remaining tasks are cancelled first).
+    """
+    with contextlib.closing(completed(refs, cancel_force=cancel_force, grace_s=grace_s)) as done:
+        for key, value in done:
+            on_done(key, value)
+
+
+def completed(
+    refs: dict[Any, Any], *, cancel_force: bool = True, grace_s: float = 0.0
+) -> Generator[tuple[Any, Any], None, None]:
+    """``(key, value)`` of each Ray task of ``refs`` (``{object_ref: key}``) as it finishes.
+
+    Closing the iterator early, an error or Ctrl-C cancels the tasks still pending (see
+    :func:`gather` for the arguments and the errors).
     """
     pending = list(refs)
     try:
@@ -202,7 +219,13 @@ def gather(
                     if isinstance(cause, Exception):
                         raise cause from None
                     raise
-                on_done(refs[ref], value)
+                except ray.exceptions.RayError as exc:  # the worker or its node died
+                    lines = str(exc).strip().splitlines()
+                    raise WorkerFailedError(
+                        f"a Ray worker died running task {refs[ref]} and its {MAX_RETRIES} "
+                        f"retries ({type(exc).__name__}: {lines[0] if lines else 'no message'})"
+                    ) from None
+                yield refs[ref], value
     except BaseException:
         for ref in pending:
             ray.cancel(ref, force=cancel_force)
@@ -243,6 +266,16 @@ class RayBackend:
         self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
     ) -> list[list[EvalResult]]:
         """Run ``jobs`` as shards on Ray; the results equal the local backend's."""
+        with contextlib.closing(self.iter_run(jobs, on_progress)) as stream:
+            return list(stream)
+
+    def iter_run(
+        self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
+    ) -> Generator[list[EvalResult], None, None]:
+        """Each job's results, in job order, once its shards and every earlier job's are done.
+
+        Closing the iterator early cancels the shards still pending.
+        """
         specs = [portable_policy(job.policy) for job in jobs]
         shards = self.plan(jobs)
         refs = {}
@@ -259,18 +292,33 @@ class RayBackend:
             )
             refs[ref] = shard.id
         done: dict[int, list[EvalResult]] = {}
-
-        def store(shard_id: int, value: tuple[int, list[EvalResult]]) -> None:
-            returned_id, results = value
-            if returned_id != shard_id or len(results) != len(shards[shard_id].blocks):
-                raise RuntimeError(f"shard {shard_id} returned the result of shard {returned_id}")
-            if shard_id not in done:  # a shard is counted once, however often it ran
+        seen: set[int] = set()
+        missing = [0] * len(jobs)
+        for shard in shards:
+            missing[shard.job] += 1
+        following = 0  # the next job to hand out
+        with contextlib.closing(completed(refs)) as finished:
+            for shard_id, (returned_id, results) in finished:
+                if returned_id != shard_id or len(results) != len(shards[shard_id].blocks):
+                    raise RuntimeError(
+                        f"shard {shard_id} returned the result of shard {returned_id}"
+                    )
+                if shard_id in seen:  # a shard is counted once, however often it ran
+                    continue
+                seen.add(shard_id)
                 done[shard_id] = results
+                missing[shards[shard_id].job] -= 1
                 if on_progress is not None:
                     on_progress(shards[shard_id].episodes)
-
-        gather(refs, store)
-        return [self._merge(j, job, shards, done) for j, job in enumerate(jobs)]
+                while following < len(jobs) and missing[following] == 0:
+                    yield self._merge(following, jobs[following], shards, done)
+                    for shard in shards:  # what a job merged is not kept
+                        if shard.job == following:
+                            done.pop(shard.id, None)
+                    following += 1
+        while following < len(jobs):  # jobs without shards (no episodes)
+            yield self._merge(following, jobs[following], shards, done)
+            following += 1
 
     @staticmethod
     def _merge(
@@ -295,7 +343,9 @@ def ray_session(address: str | None = None) -> Iterator[None]:
     ``address=None`` lets ``ray.init`` read ``RAY_ADDRESS`` and otherwise start a local
     instance with this machine's CPUs, whose workers run at normal priority (see
     :data:`WORKER_NICENESS`); ``"auto"``, ``HOST:PORT`` and ``ray://...`` join a running
-    cluster. A Ray instance started here is shut down at the end.
+    cluster. A Ray instance started here is shut down at the end, also after Ctrl-C or SIGTERM
+    (the SIGTERM handler in place before ``ray.init`` is kept), and each of its processes ends
+    with this process even if that is killed outright (:func:`agents.processes.owned_processes`).
 
     Raises:
         BackendUnavailableError: If the cluster cannot be reached.
@@ -304,6 +354,7 @@ def ray_session(address: str | None = None) -> Iterator[None]:
         yield
         return
     kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
+    owner = contextlib.ExitStack()
     if address is not None:
         kwargs["address"] = address
     elif not os.environ.get("RAY_ADDRESS"):
@@ -311,12 +362,25 @@ def ray_session(address: str | None = None) -> Iterator[None]:
         # priority (Ray's default niceness of 15 lets any other process of the machine starve
         # them); RAY_worker_niceness set by the user wins.
         os.environ.setdefault(WORKER_NICENESS, "0")
+        # and its processes, every one, end with this command however it ends
+        owner.enter_context(owned_processes())
+    with owner:
+        yield from _connected(kwargs, address)
+
+
+def _connected(kwargs: dict[str, Any], address: str | None) -> Iterator[None]:
+    sigterm = signal.getsignal(signal.SIGTERM)
     try:
         ray.init(**kwargs)
     except (ConnectionError, ValueError, RuntimeError) as exc:
         where = address or os.environ.get("RAY_ADDRESS") or "a new local instance"
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise BackendUnavailableError(f"cannot start or join Ray ({where}): {message}") from None
+    finally:
+        # ray.init sets a SIGTERM handler that exits at once; the one in place before (the
+        # command line's, which stops the run like Ctrl-C and removes its output) stays
+        if sigterm is not None and threading.current_thread() is threading.main_thread():
+            signal.signal(signal.SIGTERM, sigterm)
     try:
         yield
     finally:
@@ -328,6 +392,7 @@ __all__ = [
     "RayBackend",
     "Shard",
     "auto_shard_episodes",
+    "completed",
     "gather",
     "plan_shards",
     "portable_policy",

@@ -7,7 +7,7 @@ from here.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Generator, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -18,6 +18,10 @@ from two_link_env.scenarios import Scenario
 
 class BackendUnavailableError(RuntimeError):
     """A backend whose optional dependency is not installed (the message says how to add it)."""
+
+
+class WorkerFailedError(RuntimeError):
+    """A worker process (of the local pool, or of Ray after its retries) died during the work."""
 
 
 @dataclass(frozen=True)
@@ -57,5 +61,11 @@ class Backend(Protocol):
         """Run ``jobs``; ``on_progress`` gets the number of episodes each finished piece held."""
         ...
 
+    def iter_run(
+        self, jobs: Sequence[EvalJob], on_progress: Callable[[int], None] | None = None
+    ) -> Generator[list[EvalResult], None, None]:
+        """What :meth:`run` returns, one job at a time, in job order, as the jobs finish."""
+        ...
 
-__all__ = ["Backend", "BackendUnavailableError", "EvalJob"]
+
+__all__ = ["Backend", "BackendUnavailableError", "EvalJob", "WorkerFailedError"]
