@@ -33,10 +33,10 @@ from two_link_env import (
 )
 from two_link_env import config_data as cd
 from two_link_env.actuators import Actuator
-from two_link_env.joint_limits import JointLimits
-from two_link_env.sensors import Sensor
 from two_link_env.disturbances import Disturbance
+from two_link_env.joint_limits import JointLimits
 from two_link_env.params import Distribution
+from two_link_env.sensors import Sensor
 from two_link_env.simulation import ENV_KEYS
 from two_link_env.tasks import MAX_ANGLE, Task
 
