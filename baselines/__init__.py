@@ -68,8 +68,11 @@ How to add a controller
                tau = -kp * obs["e"] - kd * obs["dq"] + gravity(obs["q"], self.nominal)
                return tau, memory
 
-2. Register it with :func:`register`; ``make`` then validates the overrides (the gains
-   fields, ``nominal``, ``gains`` and the ``options``) for you::
+2. Register it with :func:`register`. The plain form, ``baselines.register("pd-gravity",
+   PDGravity)``, takes the class (or any factory ``f(env, nominal)``, see
+   :func:`build_policy`); ``make`` then takes ``nominal=``. With a gains type, ``make``
+   validates the gains fields as overrides too (``nominal``, ``gains``, each field, the
+   ``options``)::
 
        import baselines
 
@@ -99,7 +102,7 @@ from baselines.adaptive import (
 )
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
-from baselines.factory import available, describe, env_config, make, register
+from baselines.factory import available, build_policy, describe, env_config, make, register
 from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
 from baselines.mpc_cost import MPCCost
 from baselines.mpc_ipopt import IPOPT_MPC_GAINS, IpoptMPC, IpoptMPCGains
@@ -157,6 +160,7 @@ __all__ = [
     "SuperTwistingController",
     "SuperTwistingGains",
     "available",
+    "build_policy",
     "describe",
     "design_switching_gains",
     "discrete_boundary_layer",

@@ -1,7 +1,19 @@
-"""``make(name, env, **overrides)``: build a named controller for an env's configuration."""
+"""``make(name, env, **overrides)``: build a named controller for an env's configuration.
+
+A name is added with :func:`register`, in one of two forms:
+
+* **plain**: ``register(name, factory)``. The factory is a :class:`~baselines.base.Controller`
+  subclass, another class with ``predict``/``reset``, or a function ``factory(env, nominal)``;
+  :func:`build_policy` says how each is called.
+* **with gains** (the built-in controllers): ``register(name, build, gains_type=...,
+  default_gains=...)``, where ``build(config, nominal, gains, **options)`` takes the env's
+  :class:`~two_link_env.simulation.EnvConfig`; the gains' fields become keyword overrides of
+  :func:`make`.
+"""
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any, Final
@@ -29,13 +41,15 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class _Entry:
     summary: str
-    gains_type: type[DataclassInstance]
+    gains_type: type[DataclassInstance] | None
     default_gains: Any
     options: dict[str, Any]
-    build: Callable[..., Controller]
+    build: Callable[..., Any]
 
     @property
     def allowed(self) -> list[str]:
+        if self.gains_type is None:
+            return sorted({"nominal", *self.options})
         gain_fields = [f.name for f in fields(self.gains_type)]
         return sorted({"nominal", "gains", *gain_fields, *self.options})
 
@@ -159,37 +173,116 @@ REGISTRY: Final[dict[str, _Entry]] = {
 
 def register(
     name: str,
-    build: Callable[..., Controller],
+    build: Callable[..., Any],
     *,
-    gains_type: type[DataclassInstance],
-    default_gains: Any,
-    summary: str,
+    summary: str | None = None,
+    gains_type: type[DataclassInstance] | None = None,
+    default_gains: Any = None,
     options: dict[str, Any] | None = None,
 ) -> None:
     """Add a controller to the factory (see "How to add a controller" in :mod:`baselines`).
 
+    Plain form, ``register(name, factory)``: ``factory`` is built by :func:`build_policy` (a
+    :class:`~baselines.base.Controller` subclass, a class with ``predict``/``reset``, or
+    ``factory(env, nominal)``); :func:`make` then takes ``nominal=`` and the ``options``.
+
+    With gains: ``build(config, nominal, gains, **options)`` gets the env's
+    :class:`~two_link_env.simulation.EnvConfig` (``config.dt``, ``config.max_torque``), the
+    nominal model and a ``gains_type`` instance; :func:`make` takes ``gains=`` and each gains
+    field as a keyword too.
+
     Args:
         name: The new factory name (must not be taken).
-        build: ``build(config, nominal, gains, **options) -> Controller``; take ``config.dt``
-            and ``config.max_torque`` from the :class:`~two_link_env.simulation.EnvConfig`.
+        build: The factory (plain form) or ``build(config, nominal, gains, **options)``.
+        summary: One line for :func:`describe` (default: the first line of ``build``'s
+            docstring).
         gains_type: The frozen gains dataclass; its fields become keyword overrides.
-        default_gains: The gains used when ``make`` gets none.
-        summary: One line for :func:`describe`.
+        default_gains: The gains used when ``make`` gets none (needs ``gains_type``).
         options: Extra keyword options of ``build`` with their defaults.
 
     Raises:
         ValueError: If ``name`` is taken or empty.
-        TypeError: If ``default_gains`` is not a ``gains_type``.
+        TypeError: If ``build`` is not callable, ``default_gains`` is not a ``gains_type``, or
+            only one of the two is given.
     """
     if not isinstance(name, str) or not name:
         raise ValueError(f"name must be a non-empty string, got {name!r}")
     if name in REGISTRY:
         raise ValueError(f"controller name {name!r} is taken; taken: {available()}")
-    if not isinstance(default_gains, gains_type):
+    if not callable(build):
+        raise TypeError(f"build must be a class or a function, got {type(build).__name__}")
+    if (gains_type is None) != (default_gains is None):
+        raise TypeError("gains_type and default_gains go together: give both or neither")
+    if gains_type is not None and not isinstance(default_gains, gains_type):
         raise TypeError(
             f"default_gains must be {gains_type.__name__}, got {type(default_gains).__name__}"
         )
+    if summary is None:
+        doc = inspect.getdoc(build) or ""
+        summary = doc.strip().splitlines()[0] if doc.strip() else f"{name} (registered)"
     REGISTRY[name] = _Entry(summary, gains_type, default_gains, dict(options or {}), build)
+
+
+def build_policy(factory: Any, env: Any, nominal: ArmParams, **options: Any) -> Any:
+    """Build a policy from ``factory`` for ``env``, with the controller's model ``nominal``.
+
+    ``factory`` is one of:
+
+    * a :class:`~baselines.base.Controller` subclass: built as ``factory(dt=..., max_torque=...,
+      nominal=nominal, **options)`` with the env's control period and torque limit;
+    * another class with ``predict`` and ``reset``: ``factory(env, nominal, **options)``, or
+      ``factory()`` if its constructor takes no argument;
+    * a function: ``factory(env, nominal, **options)``.
+
+    ``env`` is the env the policy will drive, as given (a Gymnasium env or vector env, an
+    ``EnvConfig``, ...); :func:`env_config` reads its ``dt`` and ``max_torque``.
+
+    Returns:
+        The policy: an object with ``predict`` and ``reset``.
+
+    Raises:
+        TypeError: If ``factory`` is not callable, a class's constructor takes neither
+            ``(env, nominal)`` nor nothing, or what it built lacks ``predict`` or ``reset``.
+    """
+    if isinstance(factory, type) and issubclass(factory, Controller):
+        config = env_config(env)
+        policy = factory(dt=config.dt, max_torque=config.max_torque, nominal=nominal, **options)
+    elif isinstance(factory, type):
+        missing = [m for m in ("predict", "reset") if not callable(getattr(factory, m, None))]
+        if missing:
+            raise TypeError(f"class {factory.__name__} has no {' or '.join(missing)}() method")
+        signature = inspect.signature(factory)
+        if _accepts(signature, (env, nominal), options):
+            policy = factory(env, nominal, **options)
+        elif _accepts(signature, (), options):
+            policy = factory(**options)
+        else:
+            raise TypeError(
+                f"class {factory.__name__} must be constructed as {factory.__name__}(env, "
+                f"nominal) or {factory.__name__}(); its constructor is {signature}"
+            )
+    elif callable(factory):
+        policy = factory(env, nominal, **options)
+    else:
+        raise TypeError(
+            "a policy factory must be a class or a function factory(env, nominal), got "
+            f"{type(factory).__name__}"
+        )
+    missing = [m for m in ("predict", "reset") if not callable(getattr(policy, m, None))]
+    if missing:
+        raise TypeError(
+            f"{getattr(factory, '__name__', repr(factory))} built a {type(policy).__name__}, "
+            f"which has no {' or '.join(missing)}() method"
+        )
+    return policy
+
+
+def _accepts(signature: inspect.Signature, args: tuple[Any, ...], kwargs: dict[str, Any]) -> bool:
+    try:
+        signature.bind(*args, **kwargs)
+    except TypeError:
+        return False
+    return True
 
 
 def available() -> list[str]:
@@ -249,7 +342,7 @@ def _first_config(venv: Any) -> Any:
     return values[0] if isinstance(values, (list, tuple)) and values else None
 
 
-def make(name: str, env: Any, **overrides: Any) -> Controller:
+def make(name: str, env: Any, **overrides: Any) -> Any:
     """Build the controller ``name`` for ``env``.
 
     The control period, the torque limit and the **nominal** model come from the env's
@@ -266,7 +359,8 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
             ``gravity_compensation=`` for the PIDs).
 
     Returns:
-        The controller, ready for ``predict``.
+        The controller, ready for ``predict`` (a :class:`~baselines.base.Controller` for every
+        built-in name; what the factory builds for a name registered in the plain form).
 
     Raises:
         ValueError: For an unknown name or override key (the message lists the valid ones).
@@ -286,6 +380,8 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
         nominal = ArmParams.from_dict(nominal)
     if not isinstance(nominal, ArmParams):
         raise TypeError(f"nominal must be ArmParams or a dict, got {type(nominal).__name__}")
+    if entry.gains_type is None:
+        return build_policy(entry.build, env, nominal, **{**entry.options, **overrides})
     gains = overrides.pop("gains", entry.default_gains)
     if not isinstance(gains, entry.gains_type):
         raise TypeError(

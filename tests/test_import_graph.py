@@ -45,7 +45,10 @@ ENTRY_POINTS = {
 }
 """Modules whose lazy imports of the project are their point (the reason given)."""
 
-DYNAMIC_IMPORTERS = {("agents.eval.video", "_require"): "imports one video library by name"}
+DYNAMIC_IMPORTERS = {
+    ("agents.eval.video", "_require"): "imports one video library by name",
+    ("agents.eval.plugins", "_import_module"): "imports a plug-in's module by the name given",
+}
 """Functions allowed to call ``importlib.import_module`` with a name not written out."""
 
 LAYERS = {"schema": 0, "io": 0, "policy": 1, "eval": 2, "rl": 3, "thesis": 3, "cli": 4}

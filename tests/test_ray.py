@@ -105,6 +105,24 @@ def test_compare_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
     assert local == remote
 
 
+def test_a_plugin_file_runs_on_ray_as_it_runs_here(ray_instance, tmp_path, tiny, monkeypatch):
+    # each Ray task imports the plug-in by its name (the file's path made absolute)
+    (tmp_path / "my_pd.py").write_text(
+        "import numpy as np\n"
+        "from baselines.base import Controller\n"
+        "class PD(Controller):\n"
+        "    def _law(self, obs, memory):\n"
+        "        return -np.array([400.0, 150.0]) * obs['e'] - 40.0 * obs['dq'], memory\n"
+    )
+    monkeypatch.chdir(tmp_path)
+    local, remote = run_both(
+        tmp_path,
+        ["compare", "--policies", "my_pd.py:PD", "pid", "--scenarios", tiny, "--no-figures"],
+    )
+    assert "my_pd.py:PD" in local["summary.md"].decode()
+    assert local == remote
+
+
 def test_sweep_on_ray_writes_the_local_files(ray_instance, tmp_path, tiny):
     local, remote = run_both(
         tmp_path,

@@ -451,8 +451,8 @@ def get_scenario(name: str) -> Scenario:
         return load_scenario(name)
     import difflib
 
-    close = difflib.get_close_matches(name, list(BUILTIN_SCENARIOS), n=1, cutoff=0.6)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    close = difflib.get_close_matches(name.lower(), list(BUILTIN_SCENARIOS), n=1, cutoff=0.6)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""  # built-in names are lower case
     raise ScenarioError(
         f"unknown scenario {name!r}{hint}; valid: {', '.join(BUILTIN_SCENARIOS)} "
         "or a path to a .yaml file"

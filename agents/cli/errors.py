@@ -14,7 +14,7 @@ from collections.abc import Callable
 from typing import Any, Final
 
 from agents.eval.jobs import BackendUnavailableError
-from agents.eval.policies import UnknownPolicyError
+from agents.eval.policy_errors import UnknownPolicyError
 from agents.io import OutputExistsError
 from two_link_env.scenarios import ScenarioError
 

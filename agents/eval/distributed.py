@@ -24,14 +24,13 @@ import math
 import os
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
-from pathlib import Path
 from typing import Any, Final
 
 import ray
 
 from agents.eval.engine import MAX_BLOCK, TrajectoryMode, evaluate_blocks, group_key
 from agents.eval.jobs import BackendUnavailableError, EvalJob
-from agents.eval.policies import PPO_PREFIX, NamedPolicy
+from agents.eval.policies import NamedPolicy, portable_name
 from agents.eval.results import EvalResult, merge_results
 from agents.policy.threads import one_thread
 
@@ -123,16 +122,17 @@ def plan_shards(jobs: Sequence[EvalJob], shard_episodes: int) -> list[Shard]:
 
 
 def portable_policy(policy: Any) -> str | NamedPolicy:
-    """The policy spec as sent to workers: a name (``ppo:PATH`` made absolute) or a NamedPolicy.
+    """The policy spec as sent to workers: a name or a NamedPolicy.
+
+    ``ppo:PATH`` and a plug-in file's path are made absolute
+    (:func:`agents.eval.policies.portable_name`): a worker imports a plug-in by its name.
 
     Raises:
         TypeError: For a policy object or a bare factory (build it in the worker instead: wrap
             the factory in a :class:`NamedPolicy`).
     """
     if isinstance(policy, str):
-        if policy.startswith(PPO_PREFIX):
-            return PPO_PREFIX + str(Path(policy[len(PPO_PREFIX) :]).resolve())
-        return policy
+        return portable_name(policy)
     if isinstance(policy, NamedPolicy):
         return policy
     raise TypeError(
@@ -283,7 +283,7 @@ class RayBackend:
             for (s, _, _), result in zip(shard.blocks, done[shard.id], strict=True):
                 parts[s].append(result)
         merged = [merge_results(p, sc) for p, sc in zip(parts, job.scenarios, strict=True)]
-        if isinstance(job.policy, str):  # the name as given (ppo:PATH not made absolute)
+        if isinstance(job.policy, str):  # the name as given (paths not made absolute)
             merged = [replace(r, policy=job.policy) for r in merged]
         return merged
 

@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.eval.policies import NamedPolicy, adapt_to_env, make_policy, policy_max_torque
+from agents.eval.policy_errors import PolicyError
 from agents.eval.results import BOOLEAN_METRICS, EvalResult, Trajectory
 from two_link_env.metrics import METRIC_NAMES, batch_joint_metrics
 from two_link_env.params import ArmParams
@@ -103,6 +104,28 @@ def policy_fallbacks(policy: Any, state: Any, n_arms: int) -> NDArray[np.int64]:
     return values.reshape(n_arms).astype(np.int64)
 
 
+def check_actions(name: str, action: Any, n_arms: int) -> None:
+    """Refuse actions that are not a numeric ``(n_arms, 2)`` array, naming the policy.
+
+    Raises:
+        PolicyError: For another shape, or a dtype that is neither float nor integer.
+    """
+    if isinstance(action, np.ndarray) and action.shape == (n_arms, 2):
+        if action.dtype.kind in "fiu":
+            return
+        raise PolicyError(
+            f"policy {name!r} returned actions of dtype {action.dtype}; expected floats in "
+            "[-1, 1] (the torque over the torque limit)"
+        )
+    shape = np.shape(action) if isinstance(action, (np.ndarray, list, tuple)) else None
+    what = f"shape {shape}" if shape is not None else f"a {type(action).__name__}"
+    raise PolicyError(
+        f"policy {name!r} returned actions of {what} for {n_arms} observations; expected an "
+        f"array of shape ({n_arms}, 2): predict() gets a batch of observations (N, 16) and "
+        "returns (actions (N, 2), state)"
+    )
+
+
 def _check_mode(trajectories: str) -> None:
     if trajectories not in TRAJECTORY_CHOICES:
         raise ValueError(
@@ -141,6 +164,7 @@ class _Block:
 
 
 def _run_block(
+    name: str,
     policy: Any,
     venv: TwoLinkArmVectorEnv,
     seeds: Sequence[int],
@@ -149,7 +173,10 @@ def _run_block(
     params: Sequence[ArmParams] | None = None,
     record_state: bool = False,
 ) -> _Block:
-    """Roll out one episode per arm of ``venv`` (seeds ``seeds``), ``keep``: local arm indices."""
+    """Roll out one episode per arm of ``venv`` (seeds ``seeds``), ``keep``: local arm indices.
+
+    ``name`` is the policy's name in the errors about its actions.
+    """
     n_arms = venv.num_envs
     options = None if params is None else {"params": [p.to_dict() for p in params]}
     obs, info = venv.reset(seed=[int(s) for s in seeds], options=options)
@@ -181,9 +208,21 @@ def _run_block(
         np.subtract(q, qd, out=e_buf[c])
         if keep:
             full["q"][k], full["dq"][k], full["qd"][k] = q[keep], info["dq"][keep], qd[keep]
-        action, state = policy.predict(
+        out = policy.predict(
             obs, state=state, episode_start=start if k == 0 else not_start, deterministic=True
         )
+        if type(out) is not tuple or len(out) != 2:
+            raise PolicyError(
+                f"policy {name!r}: predict() returned a {type(out).__name__}; it must return "
+                "(actions, state), as stable-baselines3's predict does (state may be None)"
+            )
+        action, state = out
+        if (
+            type(action) is not np.ndarray
+            or action.shape != zero.shape
+            or action.dtype.kind not in "fiu"
+        ):
+            check_actions(name, action, n_arms)
         if record_state and keep and state is not None:
             if states is None:
                 states = np.zeros((steps, len(keep), np.shape(state)[-1]))
@@ -415,7 +454,7 @@ def _evaluate_group(
             seeds = [scenarios[s].seed + i for s, i in chunk]
             keep = [k for k, (s, i) in enumerate(chunk) if i in _kept(mode, scenarios[s].episodes)]
             plants = [scenarios[s].config.params for s, _ in chunk] if fixed_plants else None
-            block = _run_block(built, venv, seeds, steps, keep, plants, record_state)
+            block = _run_block(name, built, venv, seeds, steps, keep, plants, record_state)
             metrics = _block_metrics(block, first.config.dt, limit, options)
             for k, (s, i) in enumerate(chunk):
                 per[s].add(i, k, block, metrics)

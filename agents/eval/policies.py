@@ -10,7 +10,9 @@ Names:
 * ``ppo`` and ``ppo-robust``: the agents shipped with the package, if this install has them
   (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo`` trained on set points of the nominal
   arm, ``ppo-robust`` on a task mixture (set points, moving references, randomized masses,
-  disturbances).
+  disturbances);
+* plug-ins (:mod:`agents.eval.plugins`): ``module.path:attr``, ``path/to/file.py:attr``, and the
+  names that installed distributions add through the ``two_link_arm.policies`` entry points.
 
 A policy returns actions normalized to the torque limit *it* was built for (its ``max_torque``
 attribute, which every baseline and loaded agent has). When that differs from the env's limit —
@@ -30,6 +32,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 import baselines
+from agents.eval import plugins
+from agents.eval.policy_errors import PolicyError, UnknownPolicyError
 from agents.policy import load
 from agents.policy.network import NETWORK_FILE
 from agents.policy.shipped import SHIPPED_AGENTS, shipped_agent_path
@@ -38,10 +42,6 @@ from two_link_env.actions import action_to_torque, torque_to_action
 from two_link_env.params import ArmParams
 
 PPO_PREFIX: Final = "ppo:"
-
-
-class UnknownPolicyError(ValueError):
-    """A policy name that is neither a baseline, a shipped agent nor ``ppo:PATH`` of a file."""
 
 
 def is_learned_name(name: str) -> bool:
@@ -63,6 +63,38 @@ def baseline_names() -> list[str]:
     return list(baselines.available())
 
 
+def entry_point_names() -> list[str]:
+    """The names installed distributions add (``two_link_arm.policies``), but the built-in ones.
+
+    A built-in name (a baseline or a shipped agent) hides an entry point of the same name.
+    """
+    taken = {*baseline_names(), *SHIPPED_AGENTS}
+    return [n for n in plugins.entry_points() if n not in taken]
+
+
+def is_plugin(name: str) -> bool:
+    """Whether ``name`` is a plug-in: ``module:attr``, ``file.py:attr`` or an entry point's name."""
+    if is_learned_name(name) or name in baseline_names():
+        return False
+    return plugins.is_reference(name) or name in entry_point_names()
+
+
+def policy_kind(name: str) -> str:
+    """``"classical"`` (a baseline), ``"agent"`` (a trained agent) or ``"plug-in"``."""
+    if is_learned_name(name):
+        return "agent"
+    return "plug-in" if is_plugin(name) else "classical"
+
+
+def portable_name(name: str) -> str:
+    """``name`` as sent to other processes: ``ppo:PATH`` and plug-in files made absolute."""
+    if name.startswith(PPO_PREFIX):
+        return PPO_PREFIX + str(Path(name[len(PPO_PREFIX) :]).resolve())
+    if is_plugin(name) and plugins.is_reference(name):
+        return plugins.portable_name(name)
+    return name
+
+
 NOT_BY_DEFAULT: Final = ("mpc-ipopt",)
 """Policies ``compare`` leaves out unless named: ``mpc-ipopt``, the reference MPC, runs IPOPT
 per arm and step (about 6-14 ms each here), minutes for the default comparison's thousands of
@@ -70,9 +102,10 @@ episodes; the batched ``mpc`` and ``mpc-of`` solve the same problem in microseco
 
 
 def available() -> list[str]:
-    """Every name :func:`make_policy` accepts except ``ppo:PATH``."""
+    """Every name :func:`make_policy` accepts except ``ppo:PATH`` and ``module:attr``."""
     names = baseline_names()
     names += [n for n in SHIPPED_AGENTS if shipped_agent_path(n) is not None]
+    names += entry_point_names()
     return names
 
 
@@ -89,10 +122,11 @@ def rl_available() -> bool:
 def can_act(name: str) -> bool:
     """Whether policy ``name`` can be built in this install.
 
-    A baseline always can; a shipped agent can when its folder holds ``policy.npz`` (it acts in
-    NumPy) or the RL extra is installed (stable-baselines3 and torch read its ``model.zip``).
+    A baseline or a plug-in always can (a plug-in that fails to load says why when it is
+    built); a shipped agent can when its folder holds ``policy.npz`` (it acts in NumPy) or the
+    RL extra is installed (stable-baselines3 and torch read its ``model.zip``).
     """
-    if is_classical(name):
+    if is_classical(name) or is_plugin(name):
         return True
     path = agent_path(name) if name in SHIPPED_AGENTS else None
     if path is None:
@@ -110,14 +144,22 @@ def default_policies() -> list[str]:
 
 def describe_valid() -> str:
     """One line listing the valid policy names (for error messages)."""
-    return ", ".join([*available(), "ppo:PATH"])
+    return ", ".join([*available(), "ppo:PATH", "module.path:attr", "path/to/file.py:attr"])
 
 
 def check_name(name: str) -> None:
     """Raise :class:`UnknownPolicyError` (listing the valid names) unless ``name`` resolves.
 
     ``ppo:PATH`` is checked for the file's existence only; loading happens in :func:`make_policy`.
+    A plug-in is imported (in this process) and its target checked
+    (:func:`agents.eval.plugins.load_reference`).
+
+    Raises:
+        UnknownPolicyError: For a name that does not resolve.
+        PolicyError: For a plug-in that fails to import or is no policy factory.
     """
+    if not isinstance(name, str) or not name:
+        raise UnknownPolicyError(f"a policy name must be a non-empty string, got {name!r}")
     if name.startswith(PPO_PREFIX):
         path = Path(name[len(PPO_PREFIX) :])
         if not path.exists():
@@ -129,10 +171,25 @@ def check_name(name: str) -> None:
                 f"policy {name!r}: this install does not ship that agent; valid: {describe_valid()}"
             )
         return
-    if name not in baseline_names():
-        raise UnknownPolicyError(
-            f"unknown policy {name!r}{did_you_mean(name, available())}; valid: {describe_valid()}"
-        )
+    if name in baseline_names():
+        return
+    if plugins.is_reference(name):
+        plugins.load_reference(name)
+        return
+    eps = plugins.entry_points()
+    if name in eps:
+        plugins.load_entry_point(name, eps[name])
+        return
+    raise UnknownPolicyError(
+        f"unknown policy {name!r}{did_you_mean(name, available())}; valid: {describe_valid()}"
+    )
+
+
+def _load_plugin(name: str) -> Any:
+    """The target of the plug-in ``name`` (a reference or an entry point's name)."""
+    if plugins.is_reference(name):
+        return plugins.load_reference(name)
+    return plugins.load_entry_point(name, plugins.entry_points()[name])
 
 
 @dataclass
@@ -201,7 +258,8 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
     """Build the policy called ``name`` for ``env``.
 
     Args:
-        name: A baseline factory name, ``ppo``, ``ppo-robust`` or ``ppo:PATH``.
+        name: A baseline factory name, ``ppo``, ``ppo-robust``, ``ppo:PATH`` or a plug-in
+            (``module:attr``, ``file.py:attr``, an entry point's name).
         env: The (wrapped) TwoLinkArm env the policy will act in; baselines take ``dt`` and the
             torque limit from ``env.unwrapped.config``.
         nominal: The controller's model of the plant (a scenario's ``nominal``); ``None`` keeps
@@ -212,8 +270,11 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
 
     Raises:
         UnknownPolicyError: For a name that does not resolve (the valid names are listed).
+        PolicyError: For a plug-in that cannot be imported or built.
     """
     check_name(name)
+    if is_plugin(name):
+        return adapt_to_env(plugins.build_plugin(name, _load_plugin(name), env, nominal), env)
     if is_learned_name(name):
         path = agent_path(name)
         if path is None:  # check_name refused a shipped name this install lacks
@@ -239,7 +300,9 @@ def adapt_to_env(policy: Any, env: Any) -> Any:
     """
     own_dt = getattr(policy, "dt", None)
     env_dt = float(env.unwrapped.config.dt)
-    if own_dt is not None and not np.isclose(float(own_dt), env_dt, rtol=1e-9, atol=0.0):
+    if isinstance(own_dt, (int, float)) and not np.isclose(
+        float(own_dt), env_dt, rtol=1e-9, atol=0.0
+    ):
         raise UnknownPolicyError(
             f"policy {policy!r} acts at dt={float(own_dt):g} s, the scenario at dt={env_dt:g} s; "
             "evaluate it at its own control period"
@@ -259,3 +322,31 @@ def _pair(value: Any) -> tuple[float, float]:
     """A per-joint pair of floats from a scalar or a pair."""
     a, b = np.broadcast_to(np.asarray(value, dtype=float), (2,))
     return (float(a), float(b))
+
+
+__all__ = [
+    "NOT_BY_DEFAULT",
+    "PPO_PREFIX",
+    "RL_MODULES",
+    "NamedPolicy",
+    "PolicyError",
+    "TorqueRescaled",
+    "UnknownPolicyError",
+    "adapt_to_env",
+    "agent_path",
+    "available",
+    "baseline_names",
+    "can_act",
+    "check_name",
+    "default_policies",
+    "describe_valid",
+    "entry_point_names",
+    "is_classical",
+    "is_learned_name",
+    "is_plugin",
+    "make_policy",
+    "policy_kind",
+    "policy_max_torque",
+    "portable_name",
+    "rl_available",
+]

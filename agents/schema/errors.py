@@ -26,12 +26,15 @@ class SchemaError(ValueError):
 
 
 def did_you_mean(name: Any, choices: Sequence[Any]) -> str:
-    """``" (did you mean 'x'?)"`` for the closest of ``choices``, or ``""`` if none is close."""
+    """``" (did you mean 'x'?)"`` for the closest of ``choices``, or ``""`` if none is close.
+
+    Case is ignored in the comparison (``PID`` finds ``pid``); the choice is shown as it is.
+    """
     if not isinstance(name, str):
         return ""
-    strings = [str(c) for c in choices]
-    close = difflib.get_close_matches(name, strings, n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+    strings = {str(c).lower(): str(c) for c in reversed(choices)}
+    close = difflib.get_close_matches(name.lower(), list(strings), n=1, cutoff=0.6)
+    return f" (did you mean {strings[close[0]]!r}?)" if close else ""
 
 
 def location(loc: Sequence[str | int], data: Any) -> str:
