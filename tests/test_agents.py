@@ -487,6 +487,20 @@ def test_resume_with_the_budget_already_done_evaluates_without_learning(tiny_run
     assert card["evaluations"][-1]["success_rate"] == last["success_rate"]
 
 
+def test_resume_of_a_finished_run_says_there_is_nothing_to_do(tiny_run, tmp_path):
+    import shutil
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    before = {p: p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    lines: list[str] = []
+    assert tr.resume(run, log=lines.append) == run
+    assert len(lines) == 1
+    assert lines[0].startswith(f"nothing to do: {run} finished its ")
+    assert "--timesteps N" in lines[0]
+    assert {p: p.read_bytes() for p in run.rglob("*") if p.is_file()} == before
+
+
 def test_interrupts_held_deliver_ctrl_c_after_the_block():
     import signal
 

@@ -25,7 +25,11 @@ from two_link_env.scenarios import get_scenario
 
 def _arguments() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
-    p.add_argument("--policy", required=True, help="baseline name, ppo or ppo:PATH")
+    p.add_argument(
+        "--policy",
+        required=True,
+        help="baseline name, ppo, ppo-robust, ppo:PATH, or a plug-in module:attr or file.py:attr",
+    )
     p.add_argument("--scenario", required=True, help="scenario name or YAML file")
     return p
 

@@ -176,13 +176,20 @@ def plot_heatmap(
                 for k in range(len(amps)):
                     v = values[j][i, k]
                     text = "never" if math.isinf(v) else "n/a" if math.isnan(v) else f"{v:.3g}"
-                    color = "w" if math.isfinite(v) else "k"
-                    ax.text(k, i, text, ha="center", va="center", fontsize=7, color=color)
+                    color = label_colour(image.cmap(image.norm(v))) if math.isfinite(v) else "k"
+                    ax.text(k, i, text, ha="center", va="center", fontsize=8, color=color)
     fig.colorbar(image, ax=list(axes), label=label)
     fig.suptitle(title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
     return path
+
+
+def label_colour(rgba: Sequence[float]) -> str:
+    """Black on a light cell, white on a dark one (relative luminance of the sRGB colour)."""
+    r, g, b = (float(c) for c in rgba[:3])
+    luminance = 0.2126 * r + 0.7152 * g + 0.0722 * b
+    return "k" if luminance > 0.45 else "w"
 
 
 def finite_range(values: Any) -> tuple[float, float]:

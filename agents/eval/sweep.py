@@ -29,7 +29,13 @@ from two_link_env.scenarios import Scenario
 
 DEFAULT_MASS_SCALES: Final = (0.5, 1.0, 2.0, 5.0, 10.0)
 DEFAULT_AMPLITUDES: Final = (0.0, 2.0, 5.0, 10.0)
-DEFAULT_METRICS: Final = ("iae", "settling_time_rel", "peak_torque", "torque_variation")
+DEFAULT_METRICS: Final = (
+    "iae",
+    "settling_time_rel",
+    "peak_torque",
+    "torque_variation",
+    "spectral_smoothness",
+)
 
 GRID_COLUMNS: Final = ("mass_scale", "amplitude")
 

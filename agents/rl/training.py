@@ -282,6 +282,9 @@ def resume(
 ) -> Path:
     """Continue a run from its last checkpoint (model, optimizer, step count, normalization).
 
+    A finished run whose budget is reached is left as it is (the log says there is nothing to
+    do); a larger ``timesteps`` trains it on.
+
     Args:
         run_dir: A run folder written by :func:`train`.
         timesteps: New total step budget (default: the config's ``n_timesteps``).
@@ -315,6 +318,14 @@ def resume(
     if not found:
         raise FileNotFoundError(f"--resume {str(run_dir)!r}: no checkpoint in {CHECKPOINT_DIR}/")
     steps, ckpt = found[-1]
+    evaluations = card.get("evaluations") or [{}]
+    evaluated = config.eval.freq <= 0 or evaluations[-1].get("num_timesteps") == steps
+    if card.get("status") == "finished" and steps >= config.n_timesteps and evaluated:
+        log(
+            f"nothing to do: {run_dir} finished its {steps} steps (to train on, give a larger "
+            f"budget: --resume {run_dir} --timesteps N with N > {steps})"
+        )
+        return run_dir
     card.setdefault("resumed", []).append(
         {
             "from_checkpoint": str(ckpt.relative_to(run_dir)),
