@@ -153,6 +153,13 @@ def test_compare_cli(tmp_path, tiny, capsys):
         "tiny.png",
         "thesis-nominal.png",
         "thesis-nominal@200Nm.png",
+        "pareto",
+        "pareto.png",
+    }
+    assert {p.name for p in (out / "figures" / "pareto").iterdir()} == {
+        "tiny.png",
+        "thesis-nominal.png",
+        "thesis-nominal@200Nm.png",
     }
     # a second run into the same folder is refused, nothing touched
     before = (out / "metrics.csv").read_bytes()

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from agents.eval.figures import LINE_STYLES
+from agents.eval.palette import by_family, colours
 from agents.eval.results import Results
 from agents.eval.stats import (
     BOOTSTRAP_BATCH,
@@ -85,22 +86,35 @@ def best_classical(results: Results, scenario: str, classical: Sequence[str]) ->
     return max(scored)[2] if scored else None
 
 
+MIN_EPISODES: Final = 20
+"""Fewest episodes on both sides for a probability of improvement to be reported."""
+
+
 def improvement_table(
-    results: Results, agents: Sequence[str], classical: Sequence[str]
+    results: Results,
+    agents: Sequence[str],
+    classical: Sequence[str],
+    min_episodes: int = MIN_EPISODES,
 ) -> tuple[list[str], list[list[str]], list[dict[str, Any]]]:
-    """Per scenario and agent: P(agent's IAE < the best classical controller's IAE).
+    """Per scenario and policy: P(its IAE < the best classical controller's IAE).
+
+    ``agents`` are the policies compared (trained agents and plug-ins), ``classical`` the
+    controllers the best is chosen from. A scenario where either side has fewer than
+    ``min_episodes`` episodes is left out: with one episode the probability is a bare 0 or 1.
 
     Returns:
         ``(header, rows, records)``: a table for the terminal/Markdown and the plain data.
     """
-    header = ["scenario", "agent", "best classical", "P(agent IAE < classical IAE) [95% CI]"]
+    header = ["scenario", "policy", "best classical", "P(policy IAE < classical IAE) [95% CI]"]
     rows, records = [], []
     for scenario in dict.fromkeys(s for _, s in results):
         best = best_classical(results, scenario, classical)
-        if best is None:
+        if best is None or results[(best, scenario)].episodes < min_episodes:
             continue
         for agent in agents:
             if (agent, scenario) not in results:
+                continue
+            if results[(agent, scenario)].episodes < min_episodes:
                 continue
             est = probability_of_improvement(
                 episode_score(results[(agent, scenario)], "iae"),
@@ -108,7 +122,7 @@ def improvement_table(
             )
             rows.append([scenario, agent, best, estimate(est.to_dict())])
             records.append(
-                {"scenario": scenario, "agent": agent, "classical": best, **est.to_dict()}
+                {"scenario": scenario, "policy": agent, "classical": best, **est.to_dict()}
             )
     return header, rows, records
 
@@ -137,33 +151,76 @@ def performance_profile(
 
 
 def plot_performance_profiles(
-    results: Results, policies: Sequence[str], reference: str, path: Any
+    results: Results,
+    policies: Sequence[str],
+    reference: str,
+    path: Any,
+    colour: dict[str, str] | None = None,
 ) -> Any:
-    """Performance profiles of ``policies`` (IAE normalized by ``reference``'s), one figure."""
+    """Performance profiles of ``policies`` (IAE normalized by ``reference``'s), one figure.
+
+    Small multiples: one panel per family (:func:`agents.eval.palette.by_family`), its members
+    in their colours over every other policy's profile in light grey, all panels on the same
+    axes.
+    """
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8.5, 4.8), layout="constrained")
-    ax = fig.subplots()
-    for i, policy in enumerate(policies):
+    colour = colour or colours(list(policies))
+    profiles = {}
+    counts = {}
+    for policy in policies:
         ratios = normalized_iae(results, policy, reference)
-        if ratios.size == 0:
-            continue
-        ax.plot(
-            PROFILE_THRESHOLDS,
-            performance_profile(ratios),
-            color=f"C{i % 10}",
-            ls=LINE_STYLES[i % len(LINE_STYLES)],
-            lw=1.5,
-            label=f"{policy} ({ratios.size} ep.)",
-        )
-    ax.axvline(1.0, color="k", lw=0.8, ls=":")
-    ax.set_xscale("log")
-    ax.set_ylim(0, 1.02)
-    ax.set_xlabel(f"τ: IAE / IAE of {reference} on the same episode")
-    ax.set_ylabel("fraction of episodes with normalized IAE ≤ τ")
-    ax.set_title(f"Performance profiles over every scenario (reference: {reference})")
-    ax.grid(True, which="both", lw=0.3)
-    fig.legend(loc="outside right upper", fontsize="small")
+        if ratios.size:
+            profiles[policy] = performance_profile(ratios)
+            counts[policy] = ratios.size
+    families = [(f, [m for m in members if m in profiles]) for f, members in by_family(policies)]
+    families = [(f, m) for f, m in families if m]
+    ncols = min(3, max(1, len(families)))
+    nrows = math.ceil(len(families) / ncols) if families else 1
+    width, height = 0.8 + 3.9 * ncols, 0.9 + 3.0 * nrows
+    fig = Figure(figsize=(width, height))
+    fig.subplots_adjust(
+        left=0.7 / width,
+        right=1 - 0.15 / width,
+        bottom=0.6 / height,
+        top=1 - 0.8 / height,
+        wspace=0.08,
+        hspace=0.3,
+    )
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True, sharey=True)
+    for ax, (family, members) in zip(axes.flat, families, strict=False):
+        for other, curve in profiles.items():
+            if other not in members:
+                ax.plot(PROFILE_THRESHOLDS, curve, color="0.82", lw=0.8, zorder=1)
+        for i, policy in enumerate(members):
+            ax.plot(
+                PROFILE_THRESHOLDS,
+                profiles[policy],
+                color=colour.get(policy, "0.2"),
+                ls=LINE_STYLES[i % len(LINE_STYLES)],
+                lw=1.6,
+                label=policy,
+                zorder=2,
+            )
+        ax.axvline(1.0, color="k", lw=0.8, ls=":")
+        ax.set_title(family, fontsize=9)
+        ax.legend(fontsize=7, loc="lower right", frameon=False)
+        ax.grid(True, which="both", lw=0.3)
+        ax.set_xscale("log")
+        ax.set_ylim(0, 1.02)
+        ax.tick_params(labelsize=7)
+    for ax in axes.flat[len(families) :]:
+        ax.set_visible(False)
+    for ax in axes[-1, :]:
+        ax.set_xlabel(f"τ: IAE / IAE of {reference}, same episode", fontsize=8)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("fraction of episodes ≤ τ", fontsize=8)
+    n = max(counts.values(), default=0)
+    fig.suptitle(
+        f"Performance profiles over every scenario ({n} episodes per policy; reference "
+        f"{reference}; grey: the other policies)",
+        fontsize=10,
+    )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)

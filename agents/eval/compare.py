@@ -20,8 +20,10 @@ from agents.eval.aggregate import improvement_table
 from agents.eval.backends import LocalBackend
 from agents.eval.engine import PolicySpec, TrajectoryMode
 from agents.eval.jobs import Backend, EvalJob
-from agents.eval.policies import agent_path, is_classical
+from agents.eval.pareto import fronts
+from agents.eval.policies import agent_path, is_classical, policy_kind
 from agents.eval.results import BOOLEAN_METRICS, EPISODE_COLUMNS, Results
+from agents.eval.scoreboard import Board, scoreboard, smoothness_board
 from agents.eval.summary import SCORE_TITLES, SCORE_UNITS
 from agents.policy.agent_file import AgentFile, read_agent_file
 from agents.policy.folder import AGENT_FILE
@@ -37,6 +39,7 @@ KEY_METRICS: Final = (
     "peak_torque",
     "torque_variation",
     "hf_power_share",
+    "spectral_smoothness",
     "success",
 )
 """Metrics shown in the per-joint tables (all are in the CSV)."""
@@ -70,6 +73,9 @@ COMPARISON_HEADER: Final = (
     "IAE median",
     "settle median (s)",
     "TV(τ)/s mean [95% CI]",
+    "TV(τ)/s median",
+    "HF share",
+    "Sm (N·m)",
     "peak |τ| (N·m)",
     "limit (N·m)",
 )
@@ -166,6 +172,9 @@ def comparison_row(summary: dict[str, Any]) -> list[str]:
         tables.number(scores["iae"]["median"]["value"]),
         tables.estimate(scores["settling_time"]["median"], never=True),
         tables.estimate(scores["torque_variation"]["mean"]),
+        tables.number(scores["torque_variation"]["median"]["value"]),
+        tables.number(summary["smoothness"]["hf_power_share"]["median"]),
+        tables.number(summary["smoothness"]["spectral_smoothness"]["median"]),
         tables.number(summary["peak_torque"]),
         _limit(summary["max_torque"]),
     ]
@@ -182,11 +191,17 @@ def policy_notes(results: Results) -> str:
     for name in dict.fromkeys(p for p, _ in results):
         limits = sorted({tuple(r.max_torque) for (p, _), r in results.items() if p == name})
         limit = ", ".join(_limit(m) for m in limits)
-        if is_classical(name):
+        kind = policy_kind(name)
+        if kind == "classical":
             lines.append(
                 f"- `{name}`: classical controller; observes the observation vector (angles, "
                 "velocities, reference and its derivatives) and uses its own nominal model and dt; "
                 f"acts under the scenario's torque limit ({limit} N·m)."
+            )
+        elif kind == "plug-in":
+            lines.append(
+                f"- `{name}`: plug-in policy; gets the observation vector, the scenario's nominal "
+                f"model and dt when it is built; acts under a torque limit of {limit} N·m."
             )
         else:
             meta = _agent_meta(name)
@@ -222,8 +237,17 @@ def comparison_legend() -> str:
         f"- IAE: {SCORE_TITLES['iae']}, mean with a 95 % bootstrap interval over episodes, and "
         "the median.\n"
         f"- settle: {SCORE_TITLES['settling_time']}, median with its 95 % bootstrap interval "
-        "(never: the median episode does not settle).\n"
-        f"- TV(τ)/s: {SCORE_TITLES['torque_variation']}, the chattering measure.\n"
+        "(never: the median episode does not settle). This band (0.01 rad, from the settling "
+        "time to the end) is narrower than the success band (0.02 rad over the last 10 %), so a "
+        "successful episode may never settle.\n"
+        f"- TV(τ)/s: {SCORE_TITLES['torque_variation']}, the chattering measure: mean with its "
+        "95 % bootstrap interval, and the median.\n"
+        f"- HF share: {SCORE_TITLES['hf_power_share']}, median over episodes.\n"
+        f"- Sm: {SCORE_TITLES['spectral_smoothness']}, median over episodes: "
+        "`Sm = 2/(n f_s) Σ_i M_i f_i` over the one-sided amplitude spectrum `M_i` at the "
+        "frequencies `f_i` of the n torque samples taken at f_s = 1/dt (Mysore et al., "
+        '"Regularizing action policies for smooth control with reinforcement learning", '
+        "ICRA 2021); lower is smoother.\n"
         "- peak |τ|: largest applied torque over episodes and joints; limit: the torque limit "
         "the policy acted under.\n"
         "- A scenario of one episode (the thesis's fixed moves) has no interval.\n"
@@ -280,14 +304,21 @@ class Comparison:
     """The tables of a comparison and its ``summary.md``.
 
     Attributes:
-        header: Columns of the comparison table (:data:`COMPARISON_HEADER`).
+        scoreboard: Success and mean IAE per scenario and policy, best and front marked.
+        smoothness: Torque variation, high-frequency share and CAPS smoothness per cell.
+        fronts: Per scenario, the policies on the front of IAE against torque variation.
+        header: Columns of the long comparison table (:data:`COMPARISON_HEADER`).
         rows: One row per scenario and policy.
         improvement_header: Columns of the probability-of-improvement table.
-        improvement_rows: Its rows (none when no agent or no classical controller was compared).
+        improvement_rows: Its rows (none without a policy to compare with the best classical
+            controller, or where either has fewer than 20 episodes).
         improvement: Its plain data (``summary.json``).
         markdown: ``summary.md``.
     """
 
+    scoreboard: Board
+    smoothness: Board
+    fronts: dict[str, list[str]]
     header: list[str]
     rows: list[list[str]]
     improvement_header: list[str]
@@ -296,56 +327,143 @@ class Comparison:
     markdown: str
 
 
-def comparison(results: Results, policies: Sequence[str], *, profile: bool) -> Comparison:
+PARETO_FIGURE: Final = "figures/pareto.png"
+"""Every scenario's front in one figure (small multiples), relative to the output folder."""
+
+
+def pareto_figure(scenario: str) -> str:
+    """Where the Pareto figure of ``scenario`` is, relative to the output folder."""
+    return f"figures/pareto/{scenario}.png"
+
+
+def trajectory_figure(scenario: str) -> str:
+    """Where the trajectory figure of ``scenario`` is, relative to the output folder."""
+    return f"figures/{scenario}.png"
+
+
+def comparison(
+    results: Results, policies: Sequence[str], *, profile: bool, figures: bool = False
+) -> Comparison:
     """The comparison of ``policies`` in ``results``: its tables and its Markdown report.
 
     Args:
         results: The evaluations, keyed ``(policy, scenario)``.
-        policies: The compared policies, in order (learned agents are compared with the best
-            classical controller of each scenario).
+        policies: The compared policies, in order (trained agents and plug-ins are compared
+            with the best classical controller of each scenario).
         profile: Whether the report shows the performance profile figure
             (``figures/performance_profile.png``, against :data:`PROFILE_REFERENCE`).
+        figures: Whether the report shows the trajectory and Pareto figures (written by the
+            caller where :func:`trajectory_figure`, :func:`pareto_figure` and
+            :data:`PARETO_FIGURE` say).
     """
+    board = scoreboard(results, policies)
+    smooth = smoothness_board(results, policies)
+    front = fronts(results)
     header, rows = comparison_table(results)
     jh, jrows = per_joint_table(results)
-    agents = [n for n in policies if not is_classical(n)]
+    others = [n for n in policies if not is_classical(n)]
     classical = [n for n in policies if is_classical(n)]
-    ih, irows, improvement = improvement_table(results, agents, classical)
-    aggregates = ""
+    ih, irows, improvement = improvement_table(results, others, classical)
+    scenarios = list(dict.fromkeys(s for _, s in results))
+    counts = sorted({r.episodes for r in results.values()})
+    md = [
+        "# Comparison",
+        "",
+        f"{len(policies)} policies on {len(scenarios)} scenarios "
+        f"({', '.join(str(c) for c in counts)} episodes per scenario); every policy meets the "
+        "same seeds, plants, starts and disturbances on each scenario.",
+        "",
+        "## Scoreboard",
+        "",
+        board.legend,
+        "",
+        *_grouping(board),
+        board.markdown(),
+        "## Smoothness",
+        "",
+        smooth.legend,
+        "",
+        smooth.markdown(),
+        "## Tracking error against torque variation",
+        "",
+        "Each policy is a point per scenario: its median IAE against its median torque "
+        "variation (both joints, log-log), with 95 % bootstrap intervals as whiskers. The "
+        "non-dominated front (no other policy has both a lower IAE and a lower torque "
+        "variation) is dashed; along it, smoother torques cost tracking error.",
+        "",
+    ]
+    if figures:
+        md += [f"![IAE against torque variation, every scenario]({PARETO_FIGURE})", ""]
+    md += ["| scenario | on the front (by increasing torque variation) |", "|---|---|"]
+    for s in scenarios:
+        on = ", ".join(f"`{p}`" for p in front.get(s, []))
+        md.append(f"| `{s}` | {on} |")
+    md += ["", "## What each policy observes and acts under", "", policy_notes(results)]
     if irows:
-        aggregates = (
-            "\n## Probability of improvement\n\nThe probability that an agent's IAE on a "
-            "random episode is lower than the best classical controller's (highest success "
-            "rate, then lowest mean IAE) on a random episode of the same scenario; 0.5 is no "
-            "difference. 95 % bootstrap intervals.\n\n" + tables.markdown_table(ih, irows)
-        )
+        md += [
+            "## Probability of improvement",
+            "",
+            "The probability that a policy's IAE on a random episode is lower than the best "
+            "classical controller's (highest success rate, then lowest mean IAE) on a random "
+            "episode of the same scenario; 0.5 is no difference. 95 % bootstrap intervals; "
+            "only scenarios with at least 20 episodes on both sides.",
+            "",
+            tables.markdown_table(ih, irows),
+        ]
     if profile:
-        aggregates += (
-            "\n## Performance profile\n\n![performance profile](figures/"
-            f"performance_profile.png)\n\nEach policy's per-episode IAE divided by "
-            f"`{PROFILE_REFERENCE}`'s IAE on the same episode, pooled over every scenario: the "
-            "fraction of episodes at or below each ratio.\n"
-        )
-    markdown = (
-        "# Comparison\n\nEvery policy meets the same seeds, plants, starts and disturbances "
-        "on each scenario.\n\n"
-        + tables.markdown_table(header, rows)
-        + "\n"
-        + comparison_legend()
-        + "\n## Policies\n\n"
-        + policy_notes(results)
-        + aggregates
-        + "\n## Per joint (mean ± std over the episodes)\n\n"
-        + tables.markdown_table(jh, jrows)
-        + "\n"
-        + metric_legend()
-    )
-    return Comparison(header, rows, ih, irows, improvement, markdown)
+        md += [
+            "## Performance profile",
+            "",
+            "![performance profile](figures/performance_profile.png)",
+            "",
+            f"Each policy's per-episode IAE divided by `{PROFILE_REFERENCE}`'s IAE on the same "
+            "episode, pooled over every scenario: the fraction of episodes at or below each "
+            "ratio.",
+            "",
+        ]
+    if figures:
+        md += [
+            "## Per scenario",
+            "",
+            "Each scenario's Pareto figure, then its first episode: per policy the error and the "
+            "torque of both joints, every panel on the same axes.",
+            "",
+        ]
+        for s in scenarios:
+            names = ", ".join(front.get(s, []))
+            md += [
+                f"<details><summary><code>{s}</code> (front: {names})</summary>",
+                "",
+                f'<img src="{pareto_figure(s)}" alt="{s}: IAE against torque variation">',
+                f'<img src="{trajectory_figure(s)}" alt="{s}: error and torque per policy">',
+                "",
+                "</details>",
+                "",
+            ]
+    md += [
+        "## All numbers",
+        "",
+        tables.markdown_table(header, rows),
+        comparison_legend(),
+        "## Per joint (mean ± std over the episodes)",
+        "",
+        tables.markdown_table(jh, jrows),
+        metric_legend(),
+    ]
+    markdown = "\n".join(md)
+    return Comparison(board, smooth, front, header, rows, ih, irows, improvement, markdown)
+
+
+def _grouping(board: Board) -> list[str]:
+    """The board's column groups in words (a Markdown table has no spanning header)."""
+    parts = [f"{title}: {', '.join(f'`{p}`' for p in members)}" for title, members in board.groups]
+    return ["Columns: " + "; ".join(parts) + ".", ""]
 
 
 __all__ = [
     "COMPARISON_HEADER",
     "KEY_METRICS",
+    "PARETO_FIGURE",
     "PROFILE_REFERENCE",
     "SCORE_UNITS",
     "Comparison",
@@ -354,8 +472,10 @@ __all__ = [
     "comparison_legend",
     "comparison_table",
     "metric_legend",
+    "pareto_figure",
     "per_joint_table",
     "run_compare",
     "tidy_header",
     "tidy_rows",
+    "trajectory_figure",
 ]

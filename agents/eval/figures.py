@@ -1,4 +1,10 @@
-"""Figures of evaluation results: overlaid trajectories per scenario, sweep heatmaps.
+"""Figures of evaluation results: trajectories per scenario, sweep heatmaps.
+
+A comparison's trajectories are small multiples (:func:`plot_small_multiples`): one pair of
+panels per policy (its error and its torque on both joints), the policies in rows by family,
+every panel on the same axes, each policy in its colour of :mod:`agents.eval.palette`; no
+trace can hide another. :func:`plot_overlay` overlays a few policies in one set of panels (the
+thesis report's figures).
 
 Figures use Matplotlib's object API (:class:`matplotlib.figure.Figure`), never ``pyplot``, so no
 global backend state is touched; Matplotlib is imported only when a figure is drawn.
@@ -12,7 +18,9 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
+from numpy.typing import NDArray
 
+from agents.eval.palette import by_family, colours
 from agents.eval.results import EvalResult
 
 PANELS: Final = ("angle", "error", "torque")
@@ -43,15 +51,34 @@ def plot_overlay(
     Returns:
         ``path``.
     """
+    fig = overlay_figure(results, title=title, episode=episode, panels=panels, t_max=t_max)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=90)
+    return path
+
+
+def overlay_figure(
+    results: Sequence[EvalResult],
+    *,
+    title: str,
+    episode: int = 0,
+    panels: Sequence[str] = PANELS,
+    t_max: float | None = None,
+) -> Any:
+    """The :class:`~matplotlib.figure.Figure` that :func:`plot_overlay` saves."""
     from matplotlib.figure import Figure
 
     units = {"angle": "q (rad)", "error": "e = q - qd (rad)", "torque": "τ (N·m)"}
-    # fixed margins (no constrained layout: it measures every tick label, seconds per figure)
-    fig = Figure(figsize=(12.5, 2.6 * len(panels) + 0.8))
+    # fixed margins (no constrained layout: it measures every tick label, seconds per figure);
+    # the legend gets the width its longest label needs, so that no label is cut
+    legend_w = legend_width([r.policy for r in results] + ["reference"])
+    width = 10.4 + legend_w
+    fig = Figure(figsize=(width, 2.6 * len(panels) + 0.8))
     axes = fig.subplots(len(panels), 2, sharex=True, squeeze=False)
     fig.subplots_adjust(
-        left=0.07,
-        right=0.83,
+        left=0.85 / width,
+        right=1 - (legend_w + 0.15) / width,
         bottom=0.9 / fig.get_figheight(),
         top=1 - 0.75 / fig.get_figheight(),
         wspace=0.22,
@@ -105,19 +132,215 @@ def plot_overlay(
         [h for _, h in legend],
         [lab for lab, _ in legend],
         loc="upper left",
-        bbox_to_anchor=(0.84, 1 - 0.75 / fig.get_figheight()),
+        bbox_to_anchor=(1 - legend_w / width, 1 - 0.75 / fig.get_figheight()),
         fontsize="small",
         frameon=False,
     )
     fig.suptitle(title)
+    return fig
+
+
+def legend_width(labels: Sequence[str], fontsize: float = 8.0) -> float:
+    """Inches a legend of ``labels`` needs beside its handles (an estimate that errs wide)."""
+    longest = max((len(label) for label in labels), default=0)
+    return 0.75 + longest * fontsize * 0.62 / 72
+
+
+SUCCESS_BAND: Final = 0.02
+"""The success tolerance (rad): shaded in the error panels, where their scale turns logarithmic."""
+
+ERROR_TICKS: Final = (-1.0, -0.1, 0.0, 0.1, 1.0)
+"""Ticks of the error panels (rad), those inside the shared range."""
+
+MAX_COLUMNS: Final = 5
+"""Most policies side by side in one row of :func:`plot_small_multiples`."""
+
+
+def plot_small_multiples(
+    results: Sequence[EvalResult],
+    path: str | Path,
+    *,
+    title: str,
+    colour: dict[str, str] | None = None,
+    episode: int = 0,
+) -> Path:
+    """Per policy, the error and the torque of both joints in panels of their own.
+
+    The policies run in rows by family (:func:`agents.eval.palette.by_family`), at most
+    :data:`MAX_COLUMNS` to a row. Every error panel shares one y-axis, every torque panel
+    another, and all share the time axis; joint 1 is drawn solid, joint 2 dashed, in the
+    policy's colour. Each panel pair is titled with the policy and the episode's IAE and torque
+    variation (both joints).
+
+    Args:
+        results: One result per policy, each with the trajectory of ``episode`` kept.
+        path: Where to save the figure (PNG).
+        title: Figure title.
+        colour: Colour of each policy (default: :func:`agents.eval.palette.colours`).
+        episode: Which episode to draw.
+
+    Returns:
+        ``path``.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+    by_name = {r.policy: r for r in results}
+    colour = colour or colours(list(by_name))
+    rows = pack_families(by_family(list(by_name)), MAX_COLUMNS)
+    ncols = max(len(row) for row in rows)
+    cell_w, pair_h = 2.75, 2.2
+    width, height = 1.0 + ncols * cell_w, 1.2 + len(rows) * pair_h
+    fig = Figure(figsize=(width, height))
+    outer = fig.add_gridspec(
+        len(rows),
+        ncols,
+        left=0.75 / width,
+        right=1 - 0.2 / width,
+        bottom=0.5 / height,
+        top=1 - 1.05 / height,
+        wspace=0.08,
+        hspace=0.55,
+    )
+    trajectories = {name: r.trajectory(episode) for name, r in by_name.items()}
+    # the shared axes are set by hand: ticks (and their labels) only on the outer panels, the
+    # grid of the inner ones as plain lines (Matplotlib's ticks cost most of a figure's time)
+    t_max = max(float(tr.t[-1]) for tr in trajectories.values())
+    limits = {
+        "e": _span(np.concatenate([tr.error.ravel() for tr in trajectories.values()])),
+        "tau": _span(np.concatenate([tr.tau.ravel() for tr in trajectories.values()])),
+    }
+    y_ticks = {
+        "e": [v for v in ERROR_TICKS if limits["e"][0] <= v <= limits["e"][1]],
+        "tau": [v for v in MaxNLocator(3).tick_values(*limits["tau"]) if _inside(v, limits["tau"])],
+    }
+    x_ticks = [v for v in MaxNLocator(3).tick_values(0.0, t_max) if 0.0 <= v <= t_max]
+    for i, row in enumerate(rows):
+        for k, (family, name) in enumerate(row):
+            result, tr = by_name[name], trajectories[name]
+            inner = outer[i, k].subgridspec(2, 1, hspace=0.06)
+            panels = {"e": fig.add_subplot(inner[0]), "tau": fig.add_subplot(inner[1])}
+            c = colour.get(name, "0.3")
+            for j, ls in enumerate(("-", "--")):
+                panels["e"].plot(tr.t, tr.error[:, j], color=c, ls=ls, lw=1.0)
+                panels["tau"].plot(tr.t, tr.tau[:, j], color=c, ls=ls, lw=0.8)
+            bottom = not any(k < len(r) for r in rows[i + 1 :])
+            panels["e"].set_yscale("symlog", linthresh=SUCCESS_BAND, linscale=0.6)
+            panels["e"].axhspan(-SUCCESS_BAND, SUCCESS_BAND, color="0.9", lw=0, zorder=0)
+            for key, ax in panels.items():
+                ax.set_xlim(0.0, t_max)
+                ax.set_ylim(*limits[key])
+                ax.hlines(y_ticks[key], 0.0, t_max, colors="0.85", lw=0.4, zorder=0)
+                ax.vlines(x_ticks, *limits[key], colors="0.85", lw=0.4, zorder=0)
+                ax.tick_params(labelsize=6.5, pad=1.5, length=2)
+                ax.set_yticks(y_ticks[key] if k == 0 else [])
+                if k == 0:
+                    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                ax.set_xticks(x_ticks if key == "tau" and bottom else [])
+            if k == 0:
+                panels["e"].set_ylabel("e (rad)", fontsize=7)
+                panels["tau"].set_ylabel("τ (N·m)", fontsize=7)
+            if bottom:
+                panels["tau"].set_xlabel("t (s)", fontsize=7)
+            iae = float(np.sum(result.metrics["iae"][episode]))
+            tv = float(np.sum(result.metrics["torque_variation"][episode]))
+            # titles at a fixed height: an automatic one measures every tick label
+            panels["e"].set_title(
+                f"{name}\nIAE {iae:.3g} rad·s · TV {tv:.3g} N·m/s",
+                fontsize=7.5,
+                color=c,
+                pad=3,
+                y=1.0,
+            )
+            if family:
+                panels["e"].annotate(
+                    family,
+                    (0.0, 1.0),
+                    xycoords="axes fraction",
+                    xytext=(0, 25),
+                    textcoords="offset points",
+                    fontsize=7.5,
+                    color="0.35",
+                    fontstyle="italic",
+                )
+    fig.legend(
+        handles=[
+            Line2D([], [], color="0.2", ls="-", lw=1.0, label="joint 1"),
+            Line2D([], [], color="0.2", ls="--", lw=1.0, label="joint 2"),
+        ],
+        loc="upper right",
+        bbox_to_anchor=(1 - 0.2 / width, 1 - 0.12 / height),
+        ncols=2,
+        fontsize=8,
+        frameon=False,
+    )
+    fig.suptitle(title, x=0.75 / width, y=1 - 0.12 / height, ha="left", fontsize=11)
+    fig.text(
+        0.75 / width,
+        1 - 0.5 / height,
+        "per policy: the tracking error e = q - qd (top; linear within the shaded ±0.02 rad "
+        "success band, logarithmic beyond) and the applied torque (bottom); every panel on the "
+        "same axes",
+        fontsize=8,
+        color="0.3",
+    )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
     return path
 
 
-def plot_scenarios(results: dict[tuple[str, str], EvalResult], folder: str | Path) -> list[Path]:
-    """One overlay figure per scenario (first episode of every policy), ``<scenario>.png``."""
+def _inside(v: float, limits: tuple[float, float]) -> bool:
+    return limits[0] <= v <= limits[1]
+
+
+def _span(values: NDArray[np.float64]) -> tuple[float, float]:
+    """Axis limits around the finite ``values``, 5 % margins (symmetric when there is no range)."""
+    v = values[np.isfinite(values)]
+    lo, hi = (float(v.min()), float(v.max())) if v.size else (-1.0, 1.0)
+    if hi - lo < 1e-12:
+        lo, hi = lo - 1.0, hi + 1.0
+    margin = 0.05 * (hi - lo)
+    return lo - margin, hi + margin
+
+
+def pack_families(
+    families: Sequence[tuple[str, Sequence[str]]], columns: int
+) -> list[list[tuple[str, str]]]:
+    """Rows of at most ``columns`` cells, each family's members side by side (first fit).
+
+    A family is placed in the first row with room for all its members, a family larger than a
+    row fills rows of its own. Each cell is ``(family, policy)``, the family named in its first
+    member's cell only.
+
+    Returns:
+        The rows, in order.
+    """
+    rows: list[list[tuple[str, str]]] = []
+    for family, members in families:
+        chunks = [list(members[lo : lo + columns]) for lo in range(0, len(members), columns)]
+        for n, chunk in enumerate(chunks):
+            cells = [(family if (n == 0 and k == 0) else "", p) for k, p in enumerate(chunk)]
+            row = next((r for r in rows if len(r) + len(cells) <= columns), None)
+            if row is None:
+                rows.append(cells)
+            else:
+                row.extend(cells)
+    return rows
+
+
+def plot_scenarios(
+    results: dict[tuple[str, str], EvalResult],
+    folder: str | Path,
+    colour: dict[str, str] | None = None,
+) -> list[Path]:
+    """One small-multiples figure per scenario (first episode of every policy), ``<scenario>.png``.
+
+    ``colour`` gives each policy's colour (default: :func:`agents.eval.palette.colours` of the
+    policies in ``results``, the same in every figure).
+    """
+    colour = colour or colours(list(dict.fromkeys(p for p, _ in results)))
     by_scenario: dict[str, list[EvalResult]] = {}
     for (_, scenario), r in results.items():
         if 0 in r.trajectories:
@@ -126,8 +349,11 @@ def plot_scenarios(results: dict[tuple[str, str], EvalResult], folder: str | Pat
     for scenario, rs in by_scenario.items():
         seed = int(rs[0].seeds[0])
         paths.append(
-            plot_overlay(
-                rs, Path(folder) / f"{scenario}.png", title=f"{scenario} (episode seed {seed})"
+            plot_small_multiples(
+                rs,
+                Path(folder) / f"{scenario}.png",
+                title=f"{scenario}: episode seed {seed}",
+                colour=colour,
             )
         )
     return paths

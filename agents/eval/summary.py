@@ -11,6 +11,11 @@ An episode is scored as a whole (both joints):
   (N·m/s), the chattering measure.
 
 Each score gets its mean and median with 95 % bootstrap intervals (:mod:`agents.eval.stats`).
+Two more measures of how the torque moves are summarized by their mean and median over the
+episodes, without intervals (:data:`SMOOTHNESS_SCORES`): the **high-frequency power share**
+(the share of the torque's power above the cut-off, 10 Hz by default; mean of the two joints)
+and the **CAPS smoothness** ``Sm`` of Mysore et al. (ICRA 2021; summed over both joints, N·m):
+:func:`two_link_env.metrics.spectral_smoothness`.
 The per-joint view (mean, spread, min and max of every metric per joint) is in
 :func:`per_joint` and is labelled per joint wherever it is shown.
 """
@@ -78,20 +83,36 @@ EPISODE_SCORES: Final[dict[str, Callable[[Any], NDArray[np.float64]]]] = {
 }
 """Episode scores (both joints) that the tables aggregate."""
 
-SCORE_UNITS: Final = {"iae": "rad·s", "settling_time": "s", "torque_variation": "N·m/s"}
+SMOOTHNESS_SCORES: Final[dict[str, Callable[[Any], NDArray[np.float64]]]] = {
+    "hf_power_share": lambda r: np.mean(r.metrics["hf_power_share"], axis=1),
+    "spectral_smoothness": lambda r: np.sum(r.metrics["spectral_smoothness"], axis=1),
+}
+"""Episode measures of the torque's smoothness summarized without intervals (mean, median)."""
+
+SCORE_UNITS: Final = {
+    "iae": "rad·s",
+    "settling_time": "s",
+    "torque_variation": "N·m/s",
+    "hf_power_share": "-",
+    "spectral_smoothness": "N·m",
+}
 
 SCORE_TITLES: Final = {
     "iae": "IAE, both joints (rad·s)",
     "settling_time": "settling time to 0.01 rad, later joint (s)",
-    "torque_variation": "torque variation, both joints (N·m/s)",
+    "torque_variation": "torque variation TV(τ)/s, both joints (N·m/s)",
+    "hf_power_share": "share of the torque's power above 10 Hz, mean of the joints",
+    "spectral_smoothness": "CAPS smoothness Sm of the torque spectrum, both joints (N·m)",
 }
 
 
 def episode_score(result: Scored, name: str) -> NDArray[np.float64]:
-    """Per-episode values of the score ``name`` (one of :data:`EPISODE_SCORES`)."""
-    if name not in EPISODE_SCORES:
-        raise ValueError(f"unknown score {name!r}; known: {list(EPISODE_SCORES)}")
-    return EPISODE_SCORES[name](result)
+    """Per-episode values of the score ``name`` (in EPISODE_SCORES or SMOOTHNESS_SCORES)."""
+    if name in EPISODE_SCORES:
+        return EPISODE_SCORES[name](result)
+    if name in SMOOTHNESS_SCORES:
+        return SMOOTHNESS_SCORES[name](result)
+    raise ValueError(f"unknown score {name!r}; known: {[*EPISODE_SCORES, *SMOOTHNESS_SCORES]}")
 
 
 def summarize(result: Scored) -> dict[str, Any]:
@@ -102,8 +123,8 @@ def summarize(result: Scored) -> dict[str, Any]:
         which the policy fell back, summed over the episodes), ``max_torque`` (the limit the policy
         acted under), ``peak_torque`` (largest ``|τ|`` over episodes and joints), ``success``
         (rate with its Wilson interval and the count), and for each episode score its
-        ``mean`` and ``median`` with bootstrap intervals, plus the ``per_joint`` view and how the
-        intervals were made (``intervals``).
+        ``mean`` and ``median`` with bootstrap intervals, the ``smoothness`` measures' mean and
+        median, plus the ``per_joint`` view and how the intervals were made (``intervals``).
     """
     n = result.episodes
     k = int(np.sum(result.success()))
@@ -126,6 +147,14 @@ def summarize(result: Scored) -> dict[str, Any]:
         "peak_torque": float(np.max(result.metrics["peak_torque"])),
         "success": {"count": k, **wilson(k, n).to_dict()},
         "scores": scores,
+        "smoothness": {
+            name: {
+                "unit": SCORE_UNITS[name],
+                "mean": float(np.mean(values)),
+                "median": float(np.median(values)),
+            }
+            for name, values in ((n, episode_score(result, n)) for n in SMOOTHNESS_SCORES)
+        },
         "per_joint": per_joint(result),
         "metric_options": dict(result.metric_options),
         "intervals": interval_settings(),

@@ -4,7 +4,8 @@
 :mod:`agents.thesis.claims` with their numbers and verdicts, the peak torques, one figure and
 per-joint table per thesis figure (:data:`FIGURES`), the boundary-layer experiment, the section
 beyond the thesis (:mod:`agents.thesis.beyond`), and ``claims.csv``/``claims.json``/
-``metrics.csv``. HTML is written when the ``markdown`` package is installed.
+``metrics.csv``. ``report.html`` (the report with its figures embedded, one file) is written
+when the ``markdown`` package is installed.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from agents.eval.compare import (
     tidy_rows,
 )
 from agents.eval.figures import plot_overlay
+from agents.eval.report_html import standalone_html
 from agents.eval.results import EvalResult, Results
 from agents.eval.tables import markdown_table
 from agents.io import atomic_write_csv, atomic_write_json, atomic_write_text
@@ -169,7 +171,7 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
     ]
     text = "\n".join(md)
     atomic_write_text(folder / "report.md", text)
-    html = _html(text)
+    html = standalone_html(text, folder, "Thesis reproduction")
     if html is not None:
         atomic_write_text(folder / "report.html", html)
     atomic_write_csv(folder / "claims.csv", CLAIM_HEADER, [c.row() for c in claims])
@@ -212,24 +214,6 @@ def _scaling_note(results: Results) -> str:
 
 def _relabel(r: EvalResult, name: str) -> EvalResult:
     return r.relabel(name)
-
-
-def _html(markdown_text: str) -> str | None:
-    """The report as standalone HTML, if the ``markdown`` package is installed."""
-    try:
-        import markdown
-    except ModuleNotFoundError:
-        return None
-    body = markdown.markdown(markdown_text, extensions=["tables"])
-    style = (
-        "body{font-family:sans-serif;max-width:1100px;margin:auto;padding:1em}"
-        "table{border-collapse:collapse;font-size:90%}td,th{border:1px solid #ccc;padding:3px}"
-        "img{max-width:100%}"
-    )
-    return (
-        "<!doctype html><html><head><meta charset='utf-8'><title>Thesis reproduction</title>"
-        f"<style>{style}</style></head><body>{body}</body></html>\n"
-    )
 
 
 __all__ = ["FIGURES", "write_report"]
