@@ -182,113 +182,164 @@ def plot_small_multiples(
     Returns:
         ``path``.
     """
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-    from matplotlib.ticker import FuncFormatter, MaxNLocator
+    names = [r.policy for r in results]
+    grid = TrajectoryGrid(names, colour or colours(names))
+    return grid.save(results, path, title=title, episode=episode)
 
-    by_name = {r.policy: r for r in results}
-    colour = colour or colours(list(by_name))
-    rows = pack_families(by_family(list(by_name)), MAX_COLUMNS)
-    ncols = max(len(row) for row in rows)
-    cell_w, pair_h = 2.75, 2.2
-    width, height = 1.0 + ncols * cell_w, 1.2 + len(rows) * pair_h
-    fig = Figure(figsize=(width, height))
-    outer = fig.add_gridspec(
-        len(rows),
-        ncols,
-        left=0.75 / width,
-        right=1 - 0.2 / width,
-        bottom=0.5 / height,
-        top=1 - 1.05 / height,
-        wspace=0.08,
-        hspace=0.55,
-    )
-    trajectories = {name: r.trajectory(episode) for name, r in by_name.items()}
-    # the shared axes are set by hand: ticks (and their labels) only on the outer panels, the
-    # grid of the inner ones as plain lines (Matplotlib's ticks cost most of a figure's time)
-    t_max = max(float(tr.t[-1]) for tr in trajectories.values())
-    limits = {
-        "e": _span(np.concatenate([tr.error.ravel() for tr in trajectories.values()])),
-        "tau": _span(np.concatenate([tr.tau.ravel() for tr in trajectories.values()])),
-    }
-    y_ticks = {
-        "e": [v for v in ERROR_TICKS if limits["e"][0] <= v <= limits["e"][1]],
-        "tau": [v for v in MaxNLocator(3).tick_values(*limits["tau"]) if _inside(v, limits["tau"])],
-    }
-    x_ticks = [v for v in MaxNLocator(3).tick_values(0.0, t_max) if 0.0 <= v <= t_max]
-    for i, row in enumerate(rows):
-        for k, (family, name) in enumerate(row):
+
+class TrajectoryGrid:
+    """The figure of :func:`plot_small_multiples` for a fixed set of policies, drawn many times.
+
+    The panels are made once; :meth:`save` sets each scenario's curves, limits, ticks and titles
+    and writes the PNG (making the axes of 26 panels costs more than drawing them).
+
+    Args:
+        names: The policies, one panel pair each.
+        colour: Each policy's colour.
+    """
+
+    def __init__(self, names: Sequence[str], colour: dict[str, str]) -> None:
+        """See the class docstring."""
+        from matplotlib.figure import Figure
+        from matplotlib.lines import Line2D
+        from matplotlib.ticker import NullLocator
+
+        self.names = list(names)
+        self.rows = pack_families(by_family(self.names), MAX_COLUMNS)
+        ncols = max(len(row) for row in self.rows)
+        width, height = 1.0 + ncols * 2.75, 1.2 + len(self.rows) * 2.2
+        fig = Figure(figsize=(width, height))
+        outer = fig.add_gridspec(
+            len(self.rows),
+            ncols,
+            left=0.75 / width,
+            right=1 - 0.2 / width,
+            bottom=0.5 / height,
+            top=1 - 1.05 / height,
+            wspace=0.08,
+            hspace=0.55,
+        )
+        self.cells: dict[str, dict[str, Any]] = {}
+        for i, row in enumerate(self.rows):
+            for k, (family, name) in enumerate(row):
+                inner = outer[i, k].subgridspec(2, 1, hspace=0.06)
+                e, tau = fig.add_subplot(inner[0]), fig.add_subplot(inner[1])
+                c = colour.get(name, "0.3")
+                e.set_yscale("symlog", linthresh=SUCCESS_BAND, linscale=0.6)
+                e.axhspan(-SUCCESS_BAND, SUCCESS_BAND, color="0.9", lw=0, zorder=0)
+                cell = {
+                    "e": e,
+                    "tau": tau,
+                    "left": k == 0,
+                    "bottom": not any(k < len(r) for r in self.rows[i + 1 :]),
+                    "lines": {
+                        key: [
+                            ax.plot([], [], color=c, ls=ls, lw=lw)[0]
+                            for ls in ("-", "--")  # joint 1, joint 2
+                        ]
+                        for key, ax, lw in (("e", e, 1.0), ("tau", tau, 0.8))
+                    },
+                    "grid": {key: [] for key in ("e", "tau")},
+                    # titles at a fixed height: an automatic one measures every tick label
+                    "title": e.set_title("", fontsize=7.5, color=c, pad=3, y=1.0),
+                }
+                for ax in (e, tau):
+                    ax.tick_params(labelsize=6.5, pad=1.5, length=2)
+                    ax.yaxis.set_minor_locator(NullLocator())
+                    ax.set_xticks([])
+                    ax.set_yticks([])
+                if k == 0:
+                    e.set_ylabel("e (rad)", fontsize=7)
+                    tau.set_ylabel("τ (N·m)", fontsize=7)
+                if cell["bottom"]:
+                    tau.set_xlabel("t (s)", fontsize=7)
+                if family:
+                    e.annotate(
+                        family,
+                        (0.0, 1.0),
+                        xycoords="axes fraction",
+                        xytext=(0, 25),
+                        textcoords="offset points",
+                        fontsize=7.5,
+                        color="0.35",
+                        fontstyle="italic",
+                    )
+                self.cells[name] = cell
+        fig.legend(
+            handles=[
+                Line2D([], [], color="0.2", ls="-", lw=1.0, label="joint 1"),
+                Line2D([], [], color="0.2", ls="--", lw=1.0, label="joint 2"),
+            ],
+            loc="upper right",
+            bbox_to_anchor=(1 - 0.2 / width, 1 - 0.12 / height),
+            ncols=2,
+            fontsize=8,
+            frameon=False,
+        )
+        self.title = fig.suptitle("", x=0.75 / width, y=1 - 0.12 / height, ha="left", fontsize=11)
+        fig.text(
+            0.75 / width,
+            1 - 0.5 / height,
+            "per policy: the tracking error e = q - qd (top; linear within the shaded ±0.02 rad "
+            "success band, logarithmic beyond) and the applied torque (bottom); every panel on "
+            "the same axes",
+            fontsize=8,
+            color="0.3",
+        )
+        self.fig = fig
+
+    def save(
+        self, results: Sequence[EvalResult], path: str | Path, *, title: str, episode: int = 0
+    ) -> Path:
+        """Draw ``results`` (one per policy of the grid, in any order) and write ``path``."""
+        from matplotlib.ticker import FuncFormatter, MaxNLocator
+
+        by_name = {r.policy: r for r in results}
+        if sorted(by_name) != sorted(self.names):
+            raise ValueError(f"the grid draws {self.names}, got {sorted(by_name)}")
+        trajectories = {name: r.trajectory(episode) for name, r in by_name.items()}
+        # the shared axes are set by hand: ticks and their labels only on the outer panels, the
+        # grid of the inner ones as plain lines (Matplotlib's ticks cost most of a figure)
+        t_max = max(float(tr.t[-1]) for tr in trajectories.values())
+        limits = {
+            "e": _span(np.concatenate([tr.error.ravel() for tr in trajectories.values()])),
+            "tau": _span(np.concatenate([tr.tau.ravel() for tr in trajectories.values()])),
+        }
+        y_ticks = {
+            "e": [v for v in ERROR_TICKS if _inside(v, limits["e"])],
+            "tau": [
+                v for v in MaxNLocator(3).tick_values(*limits["tau"]) if _inside(v, limits["tau"])
+            ],
+        }
+        x_ticks = [v for v in MaxNLocator(3).tick_values(0.0, t_max) if 0.0 <= v <= t_max]
+        plain = FuncFormatter(lambda v, _: f"{v:g}")
+        for name, cell in self.cells.items():
             result, tr = by_name[name], trajectories[name]
-            inner = outer[i, k].subgridspec(2, 1, hspace=0.06)
-            panels = {"e": fig.add_subplot(inner[0]), "tau": fig.add_subplot(inner[1])}
-            c = colour.get(name, "0.3")
-            for j, ls in enumerate(("-", "--")):
-                panels["e"].plot(tr.t, tr.error[:, j], color=c, ls=ls, lw=1.0)
-                panels["tau"].plot(tr.t, tr.tau[:, j], color=c, ls=ls, lw=0.8)
-            bottom = not any(k < len(r) for r in rows[i + 1 :])
-            panels["e"].set_yscale("symlog", linthresh=SUCCESS_BAND, linscale=0.6)
-            panels["e"].axhspan(-SUCCESS_BAND, SUCCESS_BAND, color="0.9", lw=0, zorder=0)
-            for key, ax in panels.items():
+            for key, values in (("e", tr.error), ("tau", tr.tau)):
+                ax = cell[key]
+                for j, line in enumerate(cell["lines"][key]):
+                    line.set_data(tr.t, values[:, j])
                 ax.set_xlim(0.0, t_max)
                 ax.set_ylim(*limits[key])
-                ax.hlines(y_ticks[key], 0.0, t_max, colors="0.85", lw=0.4, zorder=0)
-                ax.vlines(x_ticks, *limits[key], colors="0.85", lw=0.4, zorder=0)
-                ax.tick_params(labelsize=6.5, pad=1.5, length=2)
-                ax.set_yticks(y_ticks[key] if k == 0 else [])
-                if k == 0:
-                    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-                ax.set_xticks(x_ticks if key == "tau" and bottom else [])
-            if k == 0:
-                panels["e"].set_ylabel("e (rad)", fontsize=7)
-                panels["tau"].set_ylabel("τ (N·m)", fontsize=7)
-            if bottom:
-                panels["tau"].set_xlabel("t (s)", fontsize=7)
+                for old in cell["grid"][key]:
+                    old.remove()
+                cell["grid"][key] = [
+                    ax.hlines(y_ticks[key], 0.0, t_max, colors="0.85", lw=0.4, zorder=0),
+                    ax.vlines(x_ticks, *limits[key], colors="0.85", lw=0.4, zorder=0),
+                ]
+                if cell["left"]:
+                    ax.set_yticks(y_ticks[key])
+                    ax.yaxis.set_major_formatter(plain)
+                if key == "tau" and cell["bottom"]:
+                    ax.set_xticks(x_ticks)
             iae = float(np.sum(result.metrics["iae"][episode]))
             tv = float(np.sum(result.metrics["torque_variation"][episode]))
-            # titles at a fixed height: an automatic one measures every tick label
-            panels["e"].set_title(
-                f"{name}\nIAE {iae:.3g} rad·s · TV {tv:.3g} N·m/s",
-                fontsize=7.5,
-                color=c,
-                pad=3,
-                y=1.0,
-            )
-            if family:
-                panels["e"].annotate(
-                    family,
-                    (0.0, 1.0),
-                    xycoords="axes fraction",
-                    xytext=(0, 25),
-                    textcoords="offset points",
-                    fontsize=7.5,
-                    color="0.35",
-                    fontstyle="italic",
-                )
-    fig.legend(
-        handles=[
-            Line2D([], [], color="0.2", ls="-", lw=1.0, label="joint 1"),
-            Line2D([], [], color="0.2", ls="--", lw=1.0, label="joint 2"),
-        ],
-        loc="upper right",
-        bbox_to_anchor=(1 - 0.2 / width, 1 - 0.12 / height),
-        ncols=2,
-        fontsize=8,
-        frameon=False,
-    )
-    fig.suptitle(title, x=0.75 / width, y=1 - 0.12 / height, ha="left", fontsize=11)
-    fig.text(
-        0.75 / width,
-        1 - 0.5 / height,
-        "per policy: the tracking error e = q - qd (top; linear within the shaded ±0.02 rad "
-        "success band, logarithmic beyond) and the applied torque (bottom); every panel on the "
-        "same axes",
-        fontsize=8,
-        color="0.3",
-    )
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=90)
-    return path
+            cell["title"].set_text(f"{name}\nIAE {iae:.3g} rad·s · TV {tv:.3g} N·m/s")
+        self.title.set_text(title)
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.fig.savefig(path, dpi=90)
+        return path
 
 
 def _inside(v: float, limits: tuple[float, float]) -> bool:
@@ -346,14 +397,14 @@ def plot_scenarios(
         if 0 in r.trajectories:
             by_scenario.setdefault(scenario, []).append(r)
     paths = []
+    grids: dict[tuple[str, ...], TrajectoryGrid] = {}
     for scenario, rs in by_scenario.items():
+        names = tuple(r.policy for r in rs)
+        grid = grids.get(names) or grids.setdefault(names, TrajectoryGrid(names, colour))
         seed = int(rs[0].seeds[0])
         paths.append(
-            plot_small_multiples(
-                rs,
-                Path(folder) / f"{scenario}.png",
-                title=f"{scenario}: episode seed {seed}",
-                colour=colour,
+            grid.save(
+                rs, Path(folder) / f"{scenario}.png", title=f"{scenario}: episode seed {seed}"
             )
         )
     return paths

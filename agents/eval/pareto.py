@@ -117,6 +117,8 @@ def draw(
     fontsize: float = 7.0,
 ) -> list[ParetoPoint]:
     """Draw ``pts`` on the log-log axes ``ax``: whiskers, points, the front; returns the front."""
+    from matplotlib.collections import LineCollection
+
     shown = [p for p in pts if p.tv > 0 and p.iae > 0 and math.isfinite(p.tv * p.iae)]
     best = front(shown)
     if len(best) > 1:
@@ -124,36 +126,39 @@ def draw(
         ys = [p.iae for p in best]
         ax.step(xs, ys, where="post", color="0.35", lw=1.0, ls="--", zorder=1)
     on_front = {p.policy for p in best}
+    # the whiskers of every point as one collection (an errorbar per point costs more)
+    segments, segment_colours = [], []
     for p in shown:
-        colour = colours.get(p.policy, "0.5")
         if p.episodes > 1:
-            ax.errorbar(
-                p.tv,
-                p.iae,
-                xerr=[[max(p.tv - p.tv_low, 0.0)], [max(p.tv_high - p.tv, 0.0)]],
-                yerr=[[max(p.iae - p.iae_low, 0.0)], [max(p.iae_high - p.iae, 0.0)]],
-                fmt="none",
-                ecolor=colour,
-                elinewidth=0.9,
-                capsize=0,
-                zorder=2,
+            colour = colours.get(p.policy, "0.5")
+            segments += [[(p.tv_low, p.iae), (p.tv_high, p.iae)]]
+            segments += [[(p.tv, p.iae_low), (p.tv, p.iae_high)]]
+            segment_colours += [colour, colour]
+    if segments:
+        ax.add_collection(LineCollection(segments, colors=segment_colours, lw=0.9, zorder=2))
+    for weak in (False, True):
+        group = [p for p in shown if (p.success < WEAK_SUCCESS) == weak]
+        for marker, members in (
+            ("D", [p for p in group if p.policy in on_front]),
+            ("o", [p for p in group if p.policy not in on_front]),
+        ):
+            if not members:
+                continue
+            edge = [colours.get(p.policy, "0.5") for p in members]
+            ax.scatter(
+                [p.tv for p in members],
+                [p.iae for p in members],
+                marker=marker,
+                s=36 if marker == "D" else 26,
+                edgecolors=edge,
+                facecolors="white" if weak else edge,
+                linewidths=1.3,
+                zorder=3,
             )
-        weak = p.success < WEAK_SUCCESS
-        ax.plot(
-            p.tv,
-            p.iae,
-            marker="D" if p.policy in on_front else "o",
-            ms=6 if p.policy in on_front else 5,
-            mec=colour,
-            mfc="white" if weak else colour,
-            mew=1.3,
-            ls="none",
-            zorder=3,
-        )
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.margins(0.08)
     ax.grid(True, which="major", lw=0.3)
-    ax.grid(True, which="minor", lw=0.15, alpha=0.5)
     log_ticks(ax, 10 if labels else 6)
     if labels:
         place_labels(ax, shown, colours, on_front, fontsize)
@@ -165,7 +170,7 @@ def log_ticks(ax: Any, most: int = 8) -> None:
 
     Written as plain numbers (``0.5``, ``200``), at most about ``most`` per axis.
     """
-    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullLocator
 
     ax.autoscale_view()
     for axis, limits in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
@@ -174,7 +179,7 @@ def log_ticks(ax: Any, most: int = 8) -> None:
         subs = (1.0, 2.0, 5.0) if 3 * decades <= most else (1.0,)
         axis.set_major_locator(LogLocator(base=10, subs=subs))
         axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-        axis.set_minor_formatter(NullFormatter())
+        axis.set_minor_locator(NullLocator())  # minor ticks cost a third of the figure
 
 
 OFFSETS: Final = ((5, 3), (5, -11), (-5, 3), (-5, -11), (0, 9), (0, -17), (9, -4), (-9, -4))
@@ -191,8 +196,8 @@ def place_labels(
     """Label every point (coinciding ones once), each where it overlaps no other label or point.
 
     Labels are placed greedily, front first, at the first of :data:`OFFSETS` whose box (an
-    estimate from the text's length) meets no box placed before and no marker; a label with
-    no free place takes the first offset.
+    estimate from the text's length) stays inside the axes and meets no box placed before and
+    no marker; a label with no free place takes the first offset.
     """
     ax.autoscale_view()
     to_px = ax.transData.transform
@@ -212,7 +217,11 @@ def place_labels(
             x0 = x + dx * scale - (w if dx < 0 else (w / 2 if dx == 0 else 0.0))
             y0 = y + dy * scale
             box = (x0, y0, x0 + w, y0 + h)
-            hits_box = any(_overlap(box, b) for b in boxes)
+            frame = ax.bbox
+            outside = (
+                box[0] < frame.x0 or box[2] > frame.x1 or box[1] < frame.y0 or box[3] > frame.y1
+            )
+            hits_box = outside or any(_overlap(box, b) for b in boxes)
             hits_mark = any(
                 box[0] - 4 <= mx <= box[2] + 4 and box[1] - 4 <= my <= box[3] + 4
                 for mx, my in marks
@@ -258,12 +267,13 @@ def plot_pareto(
     ax.set_ylabel(Y_LABEL)
     n = max((p.episodes for p in pts), default=0)
     fig.suptitle(f"{scenario}: tracking error against torque variation", y=0.97)
-    ax.set_title(
+    ax.set_title(  # at a fixed height: an automatic one measures the tick labels
         f"median of {n} episode{'s' if n != 1 else ''} per policy"
         + (", 95 % bootstrap whiskers" if n > 1 else "")
         + "; ◆ and dashes: the non-dominated front; hollow: success < "
         + f"{WEAK_SUCCESS:.0%}\nfront: {', '.join(p.policy for p in best)}",
         fontsize=8,
+        y=1.0,
     )
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -293,7 +303,7 @@ def plot_pareto_grid(
     axes = fig.subplots(nrows, ncols, squeeze=False)
     for ax, scenario in zip(axes.flat, scenarios, strict=False):
         best = draw(ax, points(results, scenario), colours, labels=False)
-        ax.set_title(f"{scenario} ({len(best)} on the front)", fontsize=9)
+        ax.set_title(f"{scenario} ({len(best)} on the front)", fontsize=9, y=1.0)
         ax.tick_params(labelsize=7)
     for ax in axes.flat[len(scenarios) :]:
         ax.set_visible(False)
