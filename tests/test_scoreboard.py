@@ -18,7 +18,7 @@ from agents.eval.compare import comparison, run_compare
 from agents.eval.figures import label_colour, overlay_figure, pack_families
 from agents.eval.palette import by_family, colours, family
 from agents.eval.pareto import ParetoPoint, front, fronts, points
-from agents.eval.scoreboard import scoreboard, smoothness_board
+from agents.eval.scoreboard import scoreboard, smoothness_board, success_text
 from agents.eval.summary import episode_score
 from two_link_env.scenarios import get_scenario
 
@@ -82,6 +82,16 @@ def test_the_scoreboard_cells_and_the_best_of_each_row(results):
             assert math.isclose(float(cell.split()[1]), mean_iae[name], rel_tol=5e-3)
             assert ("*" in marks) == (name == best), (scenario, name)
             assert ("+" in marks) == (name in on_front[scenario]), (scenario, name)
+
+
+def test_success_is_never_rounded_to_all_or_nothing():
+    assert success_text(199, 200) == "99.5%"  # not 100 %: one episode failed
+    assert success_text(1, 200) == "0.5%"
+    assert success_text(200, 200) == "100%"
+    assert success_text(0, 200) == "0%"
+    assert success_text(127, 200) == "64%"
+    assert success_text(9999, 10000) == ">99.9%"
+    assert success_text(1, 1) == "1/1"
 
 
 def test_the_smoothness_board_holds_the_medians(results):

@@ -197,13 +197,17 @@ def write_figures(results: Results, names: list[str], out: OutputDir, profile: b
         )
 
 
+def _count(n: int, one: str, many: str | None = None) -> str:
+    return f"{n} {one if n == 1 else (many or one + 's')}"
+
+
 def terminal_report(tables: Comparison, names: list[str], *, scenarios_count: int) -> str:
     """What ``compare`` prints: the scoreboard, the smoothness board, the improvements."""
     width = shutil.get_terminal_size((160, 24)).columns
     board, smooth = tables.scoreboard, tables.smoothness
     lines = [
-        f"{len(names)} policies on {scenarios_count} scenarios, every policy on the same "
-        "seeds, plants, starts and disturbances",
+        f"{_count(len(names), 'policy', 'policies')} on {_count(scenarios_count, 'scenario')}, "
+        "every policy on the same seeds, plants, starts and disturbances",
         "",
         "SCOREBOARD: success rate and mean IAE (rad·s, both joints); * best of the row (highest "
         "success, then lowest IAE); + on the scenario's front of IAE against torque variation",

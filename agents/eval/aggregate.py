@@ -193,14 +193,16 @@ def plot_performance_profiles(
             if other not in members:
                 ax.plot(PROFILE_THRESHOLDS, curve, color="0.82", lw=0.8, zorder=1)
         for i, policy in enumerate(members):
+            # each later curve drawn thinner: one that coincides with an earlier one lies
+            # inside it, and both stay visible
             ax.plot(
                 PROFILE_THRESHOLDS,
                 profiles[policy],
                 color=colour.get(policy, "0.2"),
                 ls=LINE_STYLES[i % len(LINE_STYLES)],
-                lw=1.6,
+                lw=max(2.8 - 0.5 * i, 0.9),
                 label=policy,
-                zorder=2,
+                zorder=2 + i,
             )
         ax.axvline(1.0, color="k", lw=0.8, ls=":")
         ax.set_title(family, fontsize=9)

@@ -369,8 +369,9 @@ def comparison(
     md = [
         "# Comparison",
         "",
-        f"{len(policies)} policies on {len(scenarios)} scenarios "
-        f"({', '.join(str(c) for c in counts)} episodes per scenario); every policy meets the "
+        f"{len(policies)} {'policy' if len(policies) == 1 else 'policies'} on "
+        f"{len(scenarios)} scenario{'' if len(scenarios) == 1 else 's'} "
+        f"({' or '.join(str(c) for c in counts)} episodes per scenario); every policy meets the "
         "same seeds, plants, starts and disturbances on each scenario.",
         "",
         "## Scoreboard",

@@ -31,7 +31,9 @@ and how block results merge are in :mod:`agents.eval.results`.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+import contextlib
+import warnings
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Final, Literal
 
@@ -44,6 +46,7 @@ from agents.eval.results import BOOLEAN_METRICS, EvalResult, Trajectory
 from two_link_env.metrics import METRIC_NAMES, batch_joint_metrics
 from two_link_env.params import ArmParams
 from two_link_env.scenarios import Scenario
+from two_link_env.simulation import WARN_ANGLE_ERROR, IntegrationWarning
 from two_link_env.vector import TwoLinkArmVectorEnv
 
 TRAJECTORY_CHOICES: Final = ("none", "first", "all")
@@ -398,22 +401,42 @@ def evaluate_many(
         groups.setdefault(("alone", index) if key is None else key, []).append(index)
     results: list[EvalResult | None] = [None] * len(scenarios)
     for members in groups.values():
-        for index, result in zip(
-            members,
-            _evaluate_group(
-                policy,
-                [scenarios[i] for i in members],
-                options,
-                trajectories,
-                sink,
-                max_block,
-                on_progress,
-                record_state,
-            ),
-            strict=True,
-        ):
+        group = [scenarios[i] for i in members]
+        with _one_integration_warning(group):
+            ran = _evaluate_group(
+                policy, group, options, trajectories, sink, max_block, on_progress, record_state
+            )
+        for index, result in zip(members, ran, strict=True):
             results[index] = result
     return [r for r in results if r is not None]
+
+
+@contextlib.contextmanager
+def _one_integration_warning(scenarios: Sequence[Scenario]) -> Iterator[None]:
+    """The env's warnings that the fixed RK4 step is too coarse, as one per scenario group.
+
+    Every batch of arms warns on its own (a scenario of many blocks, every policy); the text
+    said once per group, naming the scenarios and not the policy, is shown once per process
+    by Python's default filter. Other warnings pass unchanged.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    coarse = [w for w in caught if issubclass(w.category, IntegrationWarning)]
+    for w in caught:
+        if not issubclass(w.category, IntegrationWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    if coarse:
+        names = ", ".join(s.name for s in scenarios)
+        step = scenarios[0].config.dt / scenarios[0].config.fixed_substeps
+        warnings.warn(
+            f"scenario {names}: the fixed RK4 step dt/substeps = {step:g} s is too coarse for "
+            f"some episodes' motion (an error estimate above {WARN_ANGLE_ERROR:g} rad); their "
+            "trajectories carry that integration error (substeps: auto in the scenario's env "
+            "removes it)",
+            IntegrationWarning,
+            stacklevel=3,
+        )
 
 
 def _evaluate_group(

@@ -186,10 +186,18 @@ def _rows(results: Results) -> tuple[list[str], list[str]]:
 
 
 def success_text(count: int, episodes: int) -> str:
-    """``k/1`` for a single episode, else the rate in percent (no decimals)."""
+    """``k/1`` for a single episode, else the rate in percent.
+
+    Whole percent, but one decimal where rounding would say 0 % or 100 % of a rate that is
+    neither (199 of 200 is ``99.5%``, not ``100%``).
+    """
     if episodes == 1:
         return f"{count}/1"
-    return f"{100 * count / episodes:.0f}%"
+    rate = 100 * count / episodes
+    text = f"{rate:.0f}%"
+    if text in ("0%", "100%") and 0 < count < episodes:
+        text = f"{rate:.1f}%" if 0.05 <= rate <= 99.95 else ("<0.1%" if rate < 1 else ">99.9%")
+    return text
 
 
 def scoreboard(results: Results, policies: Sequence[str]) -> Board:
