@@ -23,11 +23,14 @@ nav:
       - "API: tasks, disturbances, parameters": api/config.md
       - "API: physics and metrics": api/physics.md
   - Controllers: controllers.md
+  - Your own controller: plugins.md
+  - Comparing policies: comparison.md
   - Command line: cli.md
   - Thesis reproduction: thesis.md
   - PPO: ppo.md
   - Benchmarks: benchmarks.md
   - Scale-out: scale-out.md
+  - Development: development.md
 
 exclude_docs: |
   make_cli_reference.py
@@ -75,6 +78,8 @@ plugins:
           paths: ["."]
           options:
             docstring_style: google
+            docstring_options:
+              warn_missing_types: false  # the Numba kernels take untyped arrays
             extensions:
               - docs/griffe_roles.py:QualifyRoleTargets
             docstring_section_style: table
