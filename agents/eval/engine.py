@@ -415,9 +415,9 @@ def evaluate_many(
 def _one_integration_warning(scenarios: Sequence[Scenario]) -> Iterator[None]:
     """The env's warnings that the fixed RK4 step is too coarse, as one per scenario group.
 
-    Every batch of arms warns on its own (a scenario of many blocks, every policy); the text
-    said once per group, naming the scenarios and not the policy, is shown once per process
-    by Python's default filter. Other warnings pass unchanged.
+    Every batch of arms warns on its own (a scenario of many blocks, every policy); this says
+    it once per scenario group and process, naming the scenarios. Other warnings pass
+    unchanged.
     """
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -426,8 +426,9 @@ def _one_integration_warning(scenarios: Sequence[Scenario]) -> Iterator[None]:
     for w in caught:
         if not issubclass(w.category, IntegrationWarning):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
-    if coarse:
-        names = ", ".join(s.name for s in scenarios)
+    names = ", ".join(s.name for s in scenarios)
+    if coarse and names not in _COARSE_REPORTED:
+        _COARSE_REPORTED.add(names)
         step = scenarios[0].config.dt / scenarios[0].config.fixed_substeps
         warnings.warn(
             f"scenario {names}: the fixed RK4 step dt/substeps = {step:g} s is too coarse for "
@@ -437,6 +438,12 @@ def _one_integration_warning(scenarios: Sequence[Scenario]) -> Iterator[None]:
             IntegrationWarning,
             stacklevel=3,
         )
+
+
+_COARSE_REPORTED: set[str] = set()
+"""Scenario groups whose too-coarse step this process has warned about (each is said once:
+Python's own once-per-location registry is reset whenever warning filters change, which every
+``catch_warnings`` does)."""
 
 
 def _evaluate_group(
