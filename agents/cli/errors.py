@@ -17,7 +17,7 @@ from collections.abc import Callable
 from typing import Any, Final
 
 from agents.eval.jobs import BackendUnavailableError, WorkerFailedError
-from agents.eval.policies import UnknownPolicyError
+from agents.eval.policy_errors import UnknownPolicyError
 from agents.io import OutputExistsError
 from agents.processes import Terminated, sigterm_received
 from two_link_env.scenarios import ScenarioError

@@ -31,6 +31,8 @@ and how block results merge are in :mod:`agents.eval.results`.
 
 from __future__ import annotations
 
+import contextlib
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Final, Literal
@@ -39,11 +41,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.eval.policies import NamedPolicy, adapt_to_env, make_policy, policy_max_torque
+from agents.eval.policy_errors import PolicyError
 from agents.eval.results import BOOLEAN_METRICS, EvalResult, Trajectory
 from two_link_env.constraints import CONSTRAINT_METRIC_NAMES, ConstraintTally
 from two_link_env.metrics import METRIC_NAMES, SIGNAL_METRIC_NAMES, batch_joint_metrics
 from two_link_env.params import ArmParams
 from two_link_env.scenarios import Scenario
+from two_link_env.simulation import WARN_ANGLE_ERROR, IntegrationWarning
 from two_link_env.vector import TwoLinkArmVectorEnv
 
 TRAJECTORY_CHOICES: Final = ("none", "first", "all")
@@ -104,6 +108,28 @@ def policy_fallbacks(policy: Any, state: Any, n_arms: int) -> NDArray[np.int64]:
     return values.reshape(n_arms).astype(np.int64)
 
 
+def check_actions(name: str, action: Any, n_arms: int) -> None:
+    """Refuse actions that are not a numeric ``(n_arms, 2)`` array, naming the policy.
+
+    Raises:
+        PolicyError: For another shape, or a dtype that is neither float nor integer.
+    """
+    if isinstance(action, np.ndarray) and action.shape == (n_arms, 2):
+        if action.dtype.kind in "fiu":
+            return
+        raise PolicyError(
+            f"policy {name!r} returned actions of dtype {action.dtype}; expected floats in "
+            "[-1, 1] (the torque over the torque limit)"
+        )
+    shape = np.shape(action) if isinstance(action, (np.ndarray, list, tuple)) else None
+    what = f"shape {shape}" if shape is not None else f"a {type(action).__name__}"
+    raise PolicyError(
+        f"policy {name!r} returned actions of {what} for {n_arms} observations; expected an "
+        f"array of shape ({n_arms}, 2): predict() gets a batch of observations (N, 16) and "
+        "returns (actions (N, 2), state)"
+    )
+
+
 def _check_mode(trajectories: str) -> None:
     if trajectories not in TRAJECTORY_CHOICES:
         raise ValueError(
@@ -143,6 +169,7 @@ class _Block:
 
 
 def _run_block(
+    name: str,
     policy: Any,
     venv: TwoLinkArmVectorEnv,
     seeds: Sequence[int],
@@ -151,7 +178,10 @@ def _run_block(
     params: Sequence[ArmParams] | None = None,
     record_state: bool = False,
 ) -> _Block:
-    """Roll out one episode per arm of ``venv`` (seeds ``seeds``), ``keep``: local arm indices."""
+    """Roll out one episode per arm of ``venv`` (seeds ``seeds``), ``keep``: local arm indices.
+
+    ``name`` is the policy's name in the errors about its actions.
+    """
     n_arms = venv.num_envs
     options = None if params is None else {"params": [p.to_dict() for p in params]}
     obs, info = venv.reset(seed=[int(s) for s in seeds], options=options)
@@ -189,9 +219,21 @@ def _run_block(
         np.subtract(q, qd, out=e_buf[c])
         if keep:
             full["q"][k], full["dq"][k], full["qd"][k] = q[keep], info["dq"][keep], qd[keep]
-        action, state = policy.predict(
+        out = policy.predict(
             obs, state=state, episode_start=start if k == 0 else not_start, deterministic=True
         )
+        if type(out) is not tuple or len(out) != 2:
+            raise PolicyError(
+                f"policy {name!r}: predict() returned a {type(out).__name__}; it must return "
+                "(actions, state), as stable-baselines3's predict does (state may be None)"
+            )
+        action, state = out
+        if (
+            type(action) is not np.ndarray
+            or action.shape != zero.shape
+            or action.dtype.kind not in "fiu"
+        ):
+            check_actions(name, action, n_arms)
         if record_state and keep and state is not None:
             if states is None:
                 states = np.zeros((steps, len(keep), np.shape(state)[-1]))
@@ -375,22 +417,49 @@ def evaluate_many(
         groups.setdefault(("alone", index) if key is None else key, []).append(index)
     results: list[EvalResult | None] = [None] * len(scenarios)
     for members in groups.values():
-        for index, result in zip(
-            members,
-            _evaluate_group(
-                policy,
-                [scenarios[i] for i in members],
-                options,
-                trajectories,
-                sink,
-                max_block,
-                on_progress,
-                record_state,
-            ),
-            strict=True,
-        ):
+        group = [scenarios[i] for i in members]
+        with _one_integration_warning(group):
+            ran = _evaluate_group(
+                policy, group, options, trajectories, sink, max_block, on_progress, record_state
+            )
+        for index, result in zip(members, ran, strict=True):
             results[index] = result
     return [r for r in results if r is not None]
+
+
+@contextlib.contextmanager
+def _one_integration_warning(scenarios: Sequence[Scenario]) -> Iterator[None]:
+    """The env's warnings that the fixed RK4 step is too coarse, as one per scenario group.
+
+    Every batch of arms warns on its own (a scenario of many blocks, every policy); this says
+    it once per scenario group and process, naming the scenarios. Other warnings pass
+    unchanged.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        yield
+    coarse = [w for w in caught if issubclass(w.category, IntegrationWarning)]
+    for w in caught:
+        if not issubclass(w.category, IntegrationWarning):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno, source=w.source)
+    names = ", ".join(s.name for s in scenarios)
+    if coarse and names not in _COARSE_REPORTED:
+        _COARSE_REPORTED.add(names)
+        step = scenarios[0].config.dt / scenarios[0].config.fixed_substeps
+        warnings.warn(
+            f"scenario {names}: the fixed RK4 step dt/substeps = {step:g} s is too coarse for "
+            f"some episodes' motion (an error estimate above {WARN_ANGLE_ERROR:g} rad); their "
+            "trajectories carry that integration error (substeps: auto in the scenario's env "
+            "removes it)",
+            IntegrationWarning,
+            stacklevel=3,
+        )
+
+
+_COARSE_REPORTED: set[str] = set()
+"""Scenario groups whose too-coarse step this process has warned about (each is said once:
+Python's own once-per-location registry is reset whenever warning filters change, which every
+``catch_warnings`` does)."""
 
 
 def _evaluate_group(
@@ -431,7 +500,7 @@ def _evaluate_group(
             seeds = [scenarios[s].seed + i for s, i in chunk]
             keep = [k for k, (s, i) in enumerate(chunk) if i in _kept(mode, scenarios[s].episodes)]
             plants = [scenarios[s].config.params for s, _ in chunk] if fixed_plants else None
-            block = _run_block(built, venv, seeds, steps, keep, plants, record_state)
+            block = _run_block(name, built, venv, seeds, steps, keep, plants, record_state)
             metrics = _block_metrics(block, first.config.dt, limit, options)
             for k, (s, i) in enumerate(chunk):
                 per[s].add(i, k, block, metrics)
