@@ -19,6 +19,8 @@ from baselines.supertwisting import (
     SuperTwistingController,
     SuperTwistingGains,
 )
+from two_link_env.actuators import Actuator
+from two_link_env.config_data import actuator_from_data
 from two_link_env.params import ArmParams
 from two_link_env.simulation import EnvConfig
 
@@ -78,20 +80,37 @@ def _super_twisting(
     )
 
 
+FROM_ENV: Final = "env"
+"""The ``actuator`` option's default: model the env's configured actuator."""
+
+
+def _actuator_model(config: EnvConfig, actuator: Any) -> Actuator:
+    """The actuator an MPC is told of.
+
+    The env's (``"env"``), or an ``Actuator``, its plain data or ``None`` (the ideal actuator:
+    the MPC then knows of no delay, lag or rate limit).
+    """
+    if isinstance(actuator, str) and actuator == FROM_ENV:
+        return config.actuator
+    return actuator_from_data(actuator)
+
+
 def _mpc(
-    config: EnvConfig, nominal: ArmParams, gains: MPCGains, delay: int
+    config: EnvConfig, nominal: ArmParams, gains: MPCGains, actuator: Any
 ) -> ModelPredictiveController:
     return ModelPredictiveController(
-        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains, delay=delay
-    )
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains,
+        actuator=_actuator_model(config, actuator),
+    )  # fmt: skip
 
 
 def _mpc_offset_free(
-    config: EnvConfig, nominal: ArmParams, gains: OffsetFreeMPCGains, delay: int
+    config: EnvConfig, nominal: ArmParams, gains: OffsetFreeMPCGains, actuator: Any
 ) -> OffsetFreeMPC:
     return OffsetFreeMPC(
-        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains, delay=delay
-    )
+        dt=config.dt, max_torque=config.max_torque, nominal=nominal, gains=gains,
+        actuator=_actuator_model(config, actuator),
+    )  # fmt: skip
 
 
 def _mpc_ipopt(config: EnvConfig, nominal: ArmParams, gains: IpoptMPCGains) -> IpoptMPC:
@@ -138,12 +157,13 @@ REGISTRY: Final[dict[str, _Entry]] = {
         CTCGains, CTC_GAINS, {}, _ctc,
     ),
     "mpc": _Entry(
-        "nonlinear MPC on the nominal model, batched (control-limited iLQR, hard torque limits)",
-        MPCGains, MPC_GAINS, {"delay": 0}, _mpc,
+        "nonlinear MPC on the nominal model and the env's actuator (delay, lag, rate limit), "
+        "batched (control-limited iLQR, hard torque limits)",
+        MPCGains, MPC_GAINS, {"actuator": FROM_ENV}, _mpc,
     ),
     "mpc-of": _Entry(
         "offset-free MPC: mpc planning with an observed input disturbance (removes offsets)",
-        OffsetFreeMPCGains, OFFSET_FREE_MPC_GAINS, {"delay": 0}, _mpc_offset_free,
+        OffsetFreeMPCGains, OFFSET_FREE_MPC_GAINS, {"actuator": FROM_ENV}, _mpc_offset_free,
     ),
     "mpc-ipopt": _Entry(
         "the reference nonlinear MPC: the same problem by multiple shooting in CasADi/IPOPT",
@@ -254,7 +274,9 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
 
     The control period, the torque limit and the **nominal** model come from the env's
     configuration (``env.unwrapped.config``: ``dt``, ``max_torque``, ``params``), never from the
-    plant of an episode, which may be randomized.
+    plant of an episode, which may be randomized. The MPCs (``mpc``, ``mpc-of``) also model the
+    configured ``actuator`` (transport delay, motor lag, rate limit; a setting drawn per episode
+    by its range's geometric centre, see :func:`baselines.mpc_model.model_actuator`).
 
     Args:
         name: One of :func:`available`.
@@ -263,7 +285,9 @@ def make(name: str, env: Any, **overrides: Any) -> Controller:
         **overrides: ``nominal=ArmParams(...)`` (the controller's own model), ``gains=`` a gains
             object of the controller's type, single gain fields (``kp=``, ``k=``, ``phi=``, ...,
             applied on top of ``gains``), and per-controller options (``anti_windup=``,
-            ``gravity_compensation=`` for the PIDs).
+            ``gravity_compensation=`` for the PIDs; ``actuator=`` for ``mpc`` and ``mpc-of``:
+            ``"env"``, the default, an :class:`~two_link_env.actuators.Actuator` or its plain
+            data, or ``None`` for an MPC that models an ideal actuator).
 
     Returns:
         The controller, ready for ``predict``.

@@ -30,20 +30,35 @@ current time; at a cold start the reference's holding torque, clipped) and keeps
 fallback is counted in the arm's memory (``fallbacks``, read by :meth:`solver_counts`; the
 evaluation engine reports it per episode). The torque is always finite and within the limits.
 
-Transport delay
----------------
+The actuator
+------------
 
-A command that reaches the joints ``delay`` control periods after it is sent (a known transport
-delay) is planned for the state the arm will be in then: the controller keeps the commands it
-has sent but the joints have not yet received, predicts the arm's state through them with its
-nominal model from the measurement, and plans from that state and the reference at that time.
-An episode starts with no command in flight (the joints get zero torque until the first one
-arrives). A first-order actuator lag ``T τ̇ = τ_cmd - τ`` is the next step of the same design:
-the joint torques join the state (``x = (q, q̇, τ)``), the interval's RK4 sees the torque's
-exact exponential at its stages, and the command is the bounded input.
+The controller models the actuator that carries its command to the joints
+(:class:`~two_link_env.actuators.Actuator`, the env's own description; ``actuator=`` of the
+constructor, and ``baselines.make`` passes the env's), as a practitioner's MPC would:
+
+* **Transport delay** (``delay`` control periods). A command is planned for the state the arm
+  will be in when it arrives: the controller keeps the commands it has sent but the joints have
+  not yet received, predicts the arm's state through them with its nominal model from the
+  measurement, and plans from that state and the reference at that time. An episode starts
+  with no command in flight (the joints get zero torque until the first one arrives).
+* **Motor lag and rate limit** (``time_constant`` T, ``rate_limit`` R). The joint torques join
+  the state, ``x = (q, q̇, τ)``, the command is the bounded input, and each interval's RK4 sees
+  the exact solution of ``τ̇ = clip((u - τ) / T, -R, R)`` at its stages
+  (:mod:`baselines.mpc_model`). The joint torques are not measured: the controller keeps its
+  own record of them, advanced every period by the same exact solution under the command that
+  reached the joints (:meth:`ModelPredictiveController.joint_torque_estimate`). With the
+  actuator's true settings that record *is* the joint torque (to rounding; tested), so the
+  prediction through delay and lag is exact up to the arm's own model error and RK4's.
+
+A drawn setting (a ``hardware-random`` lag of U(10, 40) ms) is modelled by the geometric
+centre of its range (:func:`~baselines.mpc_model.model_actuator`). The sensor (encoder
+quantization, a filtered difference velocity) is not modelled: the measurement is taken as the
+state.
 
 Memory per arm (the policy's ``state``): :data:`MEMORY_FIELDS`, then the plan ``N × 2``, then
-the commands in flight ``delay × 2`` (oldest first).
+the commands in flight ``delay × 2`` (oldest first), then, with a lagged actuator, the record
+of the joint torques (2).
 """
 
 from __future__ import annotations
@@ -57,13 +72,9 @@ from numpy.typing import ArrayLike
 
 from baselines.base import Controller, FloatArray
 from baselines.mpc_cost import MPCCost, positive_int
-from baselines.mpc_solver import (
-    MODEL_SIZE,
-    STATUS_FALLBACK,
-    predict_through_delay_compiled,
-    solve_arms_compiled,
-)
-from two_link_env.dynamics import base_parameters
+from baselines.mpc_model import IDEAL_ACTUATOR, is_lagged, model_actuator, model_row
+from baselines.mpc_solver import ACTUATED_SOLVER, SOLVER, STATUS_FALLBACK
+from two_link_env.actuators import Actuator
 from two_link_env.params import ArmParams, _positive
 
 MEMORY_FIELDS: Final = ("has_plan", "solves", "fallbacks", "iterations")
@@ -100,19 +111,14 @@ MPC_GAINS = MPCGains()
 step from the previous plan (the real-time iteration), thirty at an episode's start."""
 
 
-def model_row(params: ArmParams) -> FloatArray:
-    """The solver's model row: base parameters, viscous and Coulomb friction."""
-    row = np.array([*base_parameters(params), *params.friction, *params.coulomb])
-    if row.size != MODEL_SIZE:  # pragma: no cover - a layout change must touch both
-        raise AssertionError("model row layout out of date")
-    return row
-
-
 class ModelPredictiveController(Controller):
     """Batched nonlinear MPC by control-limited iLQR; see the module docstring.
 
     Attributes:
         gains: The settings.
+        actuator: The modelled actuator (fixed settings).
+        delay: Its transport delay (control periods).
+        lagged: Whether the joint torques are states of the model (a lag or a rate limit).
         interval: The interval ``h`` (s).
     """
 
@@ -125,36 +131,42 @@ class ModelPredictiveController(Controller):
         max_torque: ArrayLike,
         nominal: ArmParams,
         gains: MPCGains = MPC_GAINS,
-        delay: int = 0,
+        actuator: Actuator = IDEAL_ACTUATOR,
     ) -> None:
         """Validate the settings and prepare the solver's arrays.
 
         Args:
             dt: Control period (s), > 0.
             max_torque: Per-joint torque limit (N·m), > 0: the hard bound of the plan.
-            nominal: The controller's model: the plan's dynamics.
+            nominal: The controller's model of the arm: the plan's dynamics.
             gains: Horizon, weights and iteration budget.
-            delay: Known transport delay between a command and the joint, in whole control
-                periods, >= 0 (see "Transport delay" in the module docstring).
+            actuator: The controller's model of the actuator (see "The actuator" in the module
+                docstring); drawn settings are modelled by their ranges' geometric centres.
 
         Raises:
-            TypeError: If ``gains`` is not :class:`MPCGains`.
-            ValueError: If the horizon is shorter than one control period, or ``delay`` is not
-                an int >= 0.
+            TypeError: If ``gains`` is not :class:`MPCGains` or ``actuator`` not an
+                :class:`~two_link_env.actuators.Actuator`.
+            ValueError: If the horizon is shorter than one control period.
         """
         super().__init__(dt=dt, max_torque=max_torque, nominal=nominal)
         if not isinstance(gains, MPCGains):
             raise TypeError(f"gains must be MPCGains, got {type(gains).__name__}")
         gains.check_period(self.dt)
         self.gains = gains
-        self.delay = positive_int("delay", delay, 0)
+        self.actuator = model_actuator(actuator)
+        self.delay = self.actuator.delay
+        self.lagged = is_lagged(self.actuator)
+        self._solver = ACTUATED_SOLVER if self.lagged else SOLVER
         self.interval = gains.interval
-        self._model = model_row(nominal)
-        self._weights = np.array([*gains.position_weight, *gains.velocity_weight])
+        self._model = model_row(nominal, self.actuator)
+        weights = [*gains.position_weight, *gains.velocity_weight]
+        self._weights = np.array([*weights, 0.0, 0.0] if self.lagged else weights)
         self._torque_weights = np.array(gains.torque_weight)
         self._plan_start = len(MEMORY_FIELDS)
         self._pending_start = self._plan_start + 2 * gains.intervals
-        self.memory_size = self._pending_start + 2 * self.delay  # type: ignore[misc]
+        self._torque_start = self._pending_start + 2 * self.delay
+        size = self._torque_start + (2 if self.lagged else 0)
+        self.memory_size = size  # type: ignore[misc]
         step = self.interval / gains.rk4_steps
         self._period_substeps = max(1, math.ceil(self.dt / step - 1e-9))
         """RK4 steps per control period when the model predicts over one (at most ``h``'s)."""
@@ -162,19 +174,20 @@ class ModelPredictiveController(Controller):
     # -- what a subclass changes ---------------------------------------------------------------
 
     def _model_torque(self, x: FloatArray, memory: FloatArray) -> FloatArray:
-        """Torque ``(N, 2)`` the prediction adds to every planned input (none here).
+        """Torque ``(N, 2)`` the prediction adds at the joints (none here).
 
-        Called before the solve with the measured states; a subclass may update its part of
-        ``memory`` in place.
+        Called before the solve with the model's states at the measurement (the measured
+        ``(q, q̇)``, and the joint torques where the model has them); a subclass may update its
+        part of ``memory`` in place.
         """
         del memory
         return np.zeros((x.shape[0], 2))
 
     def _after_solve(self, x: FloatArray, applied: FloatArray, memory: FloatArray) -> None:
-        """Called after the solve with the measured states and the joints' coming torques.
+        """Called after the solve with the model's states at the measurement.
 
-        ``applied`` is what the joints get over the coming period: the command sent now, or with
-        a delay the one sent ``delay`` periods ago. Nothing here.
+        ``applied`` is the command that reaches the actuator over the coming period: the one
+        sent now, or with a delay the one sent ``delay`` periods ago. Nothing here.
         """
 
     # -- the law -------------------------------------------------------------------------------
@@ -182,7 +195,10 @@ class ModelPredictiveController(Controller):
     def _law(self, obs: dict[str, FloatArray], memory: FloatArray) -> tuple[FloatArray, FloatArray]:
         rows = memory.shape[0]
         n = self.gains.intervals
-        x0 = np.ascontiguousarray(np.concatenate([obs["q"], obs["dq"]], axis=1))
+        parts = [obs["q"], obs["dq"]]
+        if self.lagged:
+            parts.append(memory[:, self._torque_start : self._torque_start + 2])
+        x0 = np.ascontiguousarray(np.concatenate(parts, axis=1))
         refs = np.ascontiguousarray(np.concatenate([obs["qd"], obs["dqd"], obs["ddqd"]], axis=1))
         dist = np.ascontiguousarray(self._model_torque(x0, memory), dtype=np.float64)
         queue_end = self._pending_start + 2 * self.delay
@@ -190,7 +206,7 @@ class ModelPredictiveController(Controller):
         start = x0
         if self.delay:
             start = np.empty_like(x0)
-            predict_through_delay_compiled(
+            self._solver.predict_through_delay(
                 x0, pending, dist, self._model, self.dt, self._period_substeps, start
             )
         plans = memory[:, self._plan_start : self._pending_start].reshape(rows, n, 2).copy()
@@ -199,7 +215,7 @@ class ModelPredictiveController(Controller):
         status = np.empty(rows, dtype=np.int64)
         iters = np.empty(rows, dtype=np.int64)
         g = self.gains
-        solve_arms_compiled(
+        self._solver.solve_arms(
             start, refs, self.delay * self.dt, dist, plans, has_plan, self._model, self.interval,
             g.rk4_steps, self._weights, self._torque_weights, g.terminal_weight,
             -self._max_torque, self._max_torque, self.dt / self.interval, g.iterations,
@@ -216,6 +232,10 @@ class ModelPredictiveController(Controller):
             queue = np.concatenate([pending[:, 1:], tau[:, None]], axis=1)
             memory[:, self._pending_start : queue_end] = queue.reshape(rows, 2 * self.delay)
         self._after_solve(x0, applied, memory)
+        if self.lagged:
+            taus = np.empty((rows, 2))
+            self._solver.advance_actuators(x0[:, 4:6], applied, self._model, self.dt, taus)
+            memory[:, self._torque_start : self._torque_start + 2] = taus
         return tau, memory
 
     # -- memory --------------------------------------------------------------------------------
@@ -241,6 +261,25 @@ class ModelPredictiveController(Controller):
             raise ValueError(f"state must have shape (..., {self.memory_size}), got {memory.shape}")
         return {k: memory[..., i].copy() for i, k in enumerate(MEMORY_FIELDS) if i > 0}
 
+    def joint_torque_estimate(self, state: ArrayLike | None = None) -> FloatArray:
+        """The controller's record of the joint torques ``(..., 2)`` (N·m).
+
+        The torques at the next measurement: the end of the period the last command was sent
+        in (the env's ``info["tau"]`` of that step).
+
+        Raises:
+            ValueError: Without a lagged actuator in the model (the joint torque is then the
+                command that arrives), before the first call, or for a state of the wrong size.
+        """
+        if not self.lagged:
+            raise ValueError("no joint torque record: the modelled actuator has no lag or limit")
+        memory = self._memory if state is None else np.asarray(state, dtype=np.float64)
+        if memory is None:
+            raise ValueError("no joint torque record yet: call predict first")
+        if memory.shape[-1] != self.memory_size:
+            raise ValueError(f"state must have shape (..., {self.memory_size}), got {memory.shape}")
+        return memory[..., self._torque_start : self._torque_start + 2].copy()
+
     def plan(self, state: ArrayLike | None = None) -> FloatArray:
         """The stored plans ``(..., N, 2)`` (N·m), from ``state`` or the memory."""
         memory = self._memory if state is None else np.asarray(state, dtype=np.float64)
@@ -251,4 +290,4 @@ class ModelPredictiveController(Controller):
         return plans.reshape(*plans.shape[:-1], n, 2).copy()
 
     def __repr__(self) -> str:
-        return f"{type(self).__name__}(gains={self.gains}, dt={self.dt})"
+        return f"{type(self).__name__}(gains={self.gains}, actuator={self.actuator}, dt={self.dt})"

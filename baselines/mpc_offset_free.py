@@ -6,18 +6,20 @@ the target, not the arm. The practitioner's remedy (Muske & Badgwell 2002; Panno
 Rawlings 2003) is to add a disturbance to the model that an observer estimates from what the
 model failed to predict, and to plan with it.
 
-The model here is the nominal arm with a constant torque ``d`` added to the input,
-``x_{k+1} = F(x_k, τ_k + d)``. Every control period the observer compares the measured joint
-velocities with those the model predicted over the last period from the last measurement and
-the torque applied, ``v - v̂``, and updates
+The model here is the nominal arm with a constant torque ``d`` added at the joints,
+``x_{k+1} = F(x_k, τ_k + d)`` (with a lagged actuator in the model, ``d`` is added to the lagged
+joint torque, not to the command: a load torque or friction acts on the joint). Every control
+period the observer compares the measured joint velocities with those the model predicted over
+the last period from the last measurement and the command that reached the actuator,
+``v - v̂``, and updates
 
 .. code-block:: text
 
     d ← d + L · B_v⁻¹ (v - v̂),    L = 1 - exp(-dt / T_o)
 
-where ``B_v = ∂v̂/∂τ`` is the velocity block of the step's input Jacobian (the element
-functions of :func:`~two_link_env.dynamics.linearize_step`, compiled in
-:func:`baselines.mpc_solver.update_disturbances`): ``B_v⁻¹ (v - v̂)`` is the constant torque that
+where ``B_v = ∂v̂/∂d`` is the velocity block of the step's Jacobian with respect to a torque
+held over it (the element functions of :func:`~two_link_env.dynamics.linearize_step`, compiled
+in :func:`baselines.mpc_solver.update_disturbances`): ``B_v⁻¹ (v - v̂)`` is the constant torque that
 would have explained the whole prediction error, and ``L`` spreads the correction over the
 observer's time constant ``T_o``. The MPC then plans with ``d`` in the model and in the
 reference torque (``τr = ID(ref) - d``, the command that holds the disturbed model on the
@@ -50,12 +52,14 @@ from numpy.typing import ArrayLike
 
 from baselines.base import FloatArray
 from baselines.mpc import ModelPredictiveController, MPCGains
-from baselines.mpc_solver import update_disturbances_compiled
+from baselines.mpc_model import IDEAL_ACTUATOR
+from two_link_env.actuators import Actuator
 from two_link_env.params import ArmParams, _positive
 
-OBSERVER_FIELDS: Final = ("has_previous", "d1", "d2", "q1", "q2", "dq1", "dq2", "tau1", "tau2")
-"""The observer's part of each arm's memory, after the MPC's: the estimate ``d`` (N·m) and the
-previous measurement and torque."""
+OBSERVER_FIELDS: Final = ("has_previous", "d1", "d2", "u1", "u2", "q1", "q2", "dq1", "dq2")
+"""The observer's part of each arm's memory, after the MPC's: the estimate ``d`` (N·m), the
+command that reached the actuator over the last period and the model's state at its start
+(followed by its joint torques ``tau1``, ``tau2`` when the model's actuator is lagged)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,8 +87,9 @@ for why not faster)."""
 class OffsetFreeMPC(ModelPredictiveController):
     """``mpc`` planning with an estimated input disturbance; see the module docstring.
 
-    Memory per arm: the MPC's (:data:`baselines.mpc.MEMORY_FIELDS`, the plan), then
-    :data:`OBSERVER_FIELDS`. :meth:`disturbance_estimate` reads ``d``.
+    Memory per arm: the MPC's (:data:`baselines.mpc.MEMORY_FIELDS`, the plan, the commands in
+    flight, the joint torque record), then :data:`OBSERVER_FIELDS` (and the joint torques with a
+    lagged actuator). :meth:`disturbance_estimate` reads ``d``.
     """
 
     def __init__(
@@ -94,7 +99,7 @@ class OffsetFreeMPC(ModelPredictiveController):
         max_torque: ArrayLike,
         nominal: ArmParams,
         gains: OffsetFreeMPCGains = OFFSET_FREE_MPC_GAINS,
-        delay: int = 0,
+        actuator: Actuator = IDEAL_ACTUATOR,
     ) -> None:
         """Validate the settings and prepare the solver's arrays.
 
@@ -103,24 +108,27 @@ class OffsetFreeMPC(ModelPredictiveController):
             max_torque: Per-joint torque limit (N·m), > 0: the hard bound of the plan.
             nominal: The controller's model: the plan's and the observer's dynamics.
             gains: Horizon, weights, iteration budget and observer time constant.
-            delay: Known transport delay in control periods, >= 0 (as for ``mpc``; the
-                observer then compares with the prediction under the command that reached the
-                joints).
+            actuator: The controller's model of the actuator, as for ``mpc`` (the observer
+                predicts through it, under the command that reached the actuator).
 
         Raises:
-            TypeError: If ``gains`` is not :class:`OffsetFreeMPCGains`.
+            TypeError: If ``gains`` is not :class:`OffsetFreeMPCGains` or ``actuator`` not an
+                :class:`~two_link_env.actuators.Actuator`.
             ValueError: If the horizon is shorter than one control period.
         """
         if not isinstance(gains, OffsetFreeMPCGains):
             raise TypeError(f"gains must be OffsetFreeMPCGains, got {type(gains).__name__}")
-        super().__init__(dt=dt, max_torque=max_torque, nominal=nominal, gains=gains, delay=delay)
+        super().__init__(
+            dt=dt, max_torque=max_torque, nominal=nominal, gains=gains, actuator=actuator
+        )
         self._observer_start = self.memory_size
-        self.memory_size = self._observer_start + len(OBSERVER_FIELDS)  # type: ignore[misc]
+        size = self._observer_start + len(OBSERVER_FIELDS) + (2 if self.lagged else 0)
+        self.memory_size = size  # type: ignore[misc]
         self._gain = 1.0 - math.exp(-self.dt / gains.observer_time_constant)
 
     def _model_torque(self, x: FloatArray, memory: FloatArray) -> FloatArray:
         o = self._observer_start
-        update_disturbances_compiled(
+        self._solver.update_disturbances(
             memory, o, x, self._model, self.dt, self._period_substeps, self._gain
         )
         return memory[:, o + 1 : o + 3].copy()
@@ -128,8 +136,8 @@ class OffsetFreeMPC(ModelPredictiveController):
     def _after_solve(self, x: FloatArray, applied: FloatArray, memory: FloatArray) -> None:
         o = self._observer_start
         memory[:, o] = 1.0
-        memory[:, o + 3 : o + 7] = x
-        memory[:, o + 7 : o + 9] = applied
+        memory[:, o + 3 : o + 5] = applied
+        memory[:, o + 5 : o + 5 + x.shape[1]] = x
 
     def disturbance_estimate(self, state: ArrayLike | None = None) -> FloatArray:
         """The observer's estimate ``d`` (N·m), ``(..., 2)``, from ``state`` or the memory.

@@ -9,11 +9,12 @@ arm after arm, each from its own warm start, with a fixed iteration budget:
          + w_T (e_Nᵀ W_q e_N + ė_Nᵀ W_v ė_N)
     s.t. x_0 = x0,   x_{k+1} = F(x_k, u_k + d),   lo <= u_k <= hi
 
-``F`` is ``rk4_steps`` RK4 steps of ``h / rk4_steps`` of the nominal model
-(:func:`~two_link_env.dynamics.rk4_substeps_jacobian_elements` gives it with its Jacobians,
-:func:`~two_link_env.dynamics.rk4_substeps_elements` without, to the same bits), ``d`` a
-torque the model adds to every input (a disturbance estimate, and the Coulomb friction of the
-moving joints, see :func:`model_torque`).
+``F`` is one interval of the prediction model (:mod:`baselines.mpc_model`): ``rk4_steps`` RK4
+steps of ``h / rk4_steps`` of the nominal arm, whose state is ``(q, q̇)``, or ``(q, q̇, τ)``
+with the joint torques of a lagged actuator, the input then being the command (every function
+here takes the state's size from its arrays; the cost weights only ``q`` and ``q̇``); ``d`` is a
+torque the model adds at the joints (a disturbance estimate, and the Coulomb friction of the
+moving joints, see :func:`~baselines.mpc_model.model_torque`).
 
 **The iteration** (Li & Todorov 2004; control limits as Tassa, Mansard & Todorov 2014): roll the
 plan out, linearize each interval, run the Riccati backward pass with the Gauss–Newton
@@ -36,22 +37,24 @@ from typing import Final
 
 import numpy as np
 
+from baselines.mpc_model import (
+    MODEL_FUNCTIONS,
+    NU,
+    NX_ACTUATED,
+    actuated_state_size,
+    interval_linearized,
+    interval_next,
+    model_torque,
+    state_size,
+)
 from two_link_env import dynamics
 from two_link_env._jit import jit_family
+from two_link_env.actuators import actuator_torque_elements, lagged_torque_elements
 from two_link_env.dynamics import (
     inverse_dynamics_elements,
     rk4_substeps_elements,
     rk4_substeps_jacobian_elements,
 )
-
-NX: Final = 4
-"""State size of the prediction model ``(q1, q2, q̇1, q̇2)``."""
-NU: Final = 2
-"""Input size (joint torques)."""
-
-MODEL_SIZE: Final = 9
-"""Entries of a model row: ``a1 .. a5, b1, b2, c1, c2`` (base parameters, viscous and Coulomb
-friction)."""
 
 STATUS_CONVERGED: Final = 0
 """The predicted decrease fell below the tolerance within the budget."""
@@ -61,52 +64,22 @@ STATUS_FALLBACK: Final = 2
 """No usable plan: a non-finite rollout, or no step accepted and not converged."""
 
 
-def model_torque(u1, u2, dq1, dq2, d1, d2, c1, c2):
-    """Torque the prediction model applies: input plus ``d`` minus the moving joints' Coulomb.
-
-    The Coulomb torque ``-c sign(q̇)`` is taken at the start of each interval and held over it
-    (like the input), so the interval's Jacobians are those of the smooth model
-    (:func:`~two_link_env.dynamics.linearize` treats it the same way: zero derivative away from
-    ``q̇ = 0``).
-    """
-    return u1 + d1 - c1 * np.sign(dq1), u2 + d2 - c2 * np.sign(dq2)
-
-
-def interval_next(x, u, d, model, h, n, out):
-    """``out = F(x, u + d)``: one shooting interval of ``n`` RK4 steps of size ``h``."""
-    t1, t2 = model_torque(u[0], u[1], x[2], x[3], d[0], d[1], model[7], model[8])
-    out[0], out[1], out[2], out[3] = rk4_substeps_elements(
-        x[0], x[1], x[2], x[3], t1, t2,
-        model[0], model[1], model[2], model[3], model[4], model[5], model[6], h, n,
-    )  # fmt: skip
-
-
-def interval_linearized(x, u, d, model, h, n, out, a, b):
-    """:func:`interval_next` (same bits) and its Jacobians ``a = ∂F/∂x``, ``b = ∂F/∂u``."""
-    t1, t2 = model_torque(u[0], u[1], x[2], x[3], d[0], d[1], model[7], model[8])
-    out[0], out[1], out[2], out[3], rows = rk4_substeps_jacobian_elements(
-        x[0], x[1], x[2], x[3], t1, t2,
-        model[0], model[1], model[2], model[3], model[4], model[5], model[6], h, n,
-    )  # fmt: skip
-    for i in range(NX):
-        row = rows[i]
-        a[i, 0], a[i, 1], a[i, 2], a[i, 3] = row[0], row[1], row[2], row[3]
-        b[i, 0], b[i, 1] = row[4], row[5]
-
-
 def reference_plan(ref, t0, d, model, h, xr, ur):
-    """The reference states ``xr`` (N+1, 4) and torques ``ur`` (N, 2) of a plan.
+    """The reference states ``xr`` (N+1, nx) and inputs ``ur`` (N, 2) of a plan.
 
     ``ref = (qd1, qd2, q̇d1, q̇d2, q̈d1, q̈d2)`` at the measurement; node ``k`` is at
     ``t0 + k h`` and the reference is extrapolated with ``q̈d`` held (exact for a set point).
     ``ur_k`` is the nominal inverse dynamics on it (viscous and Coulomb friction included)
     minus ``d``: the input that holds the model on the reference, so tracking costs no effort.
+    With a lagged actuator ``ur_k`` is also the joint torque that the command ``ur_k`` holds,
+    and the reference of the torque states (which the cost does not weight).
     """
     n = ur.shape[0]
+    nx = state_size()
     fixed = ref[2] == 0.0 and ref[3] == 0.0 and ref[4] == 0.0 and ref[5] == 0.0
     for k in range(n + 1):
         if fixed and k > 0:  # a set point: every node is the first (the same arithmetic)
-            for j in range(NX):
+            for j in range(nx):
                 xr[k, j] = xr[0, j]
             if k < n:
                 ur[k, 0], ur[k, 1] = ur[0, 0], ur[0, 1]
@@ -122,12 +95,15 @@ def reference_plan(ref, t0, d, model, h, xr, ur):
             )  # fmt: skip
             ur[k, 0] = tau1 + model[7] * np.sign(xr[k, 2]) - d[0]
             ur[k, 1] = tau2 + model[8] * np.sign(xr[k, 3]) - d[1]
+        if nx == NX_ACTUATED:
+            last = k if k < n else n - 1
+            xr[k, 4], xr[k, 5] = ur[last, 0], ur[last, 1]
 
 
 def stage_cost(x, xr, w, scale):
-    """``scale · Σ_j w_j (x_j - xr_j)²`` over the four state entries."""
+    """``scale · Σ_j w_j (x_j - xr_j)²`` over the state's entries."""
     total = 0.0
-    for j in range(NX):
+    for j in range(state_size()):
         e = x[j] - xr[j]
         total += w[j] * e * e
     return scale * total
@@ -143,13 +119,13 @@ def input_cost(u, ur, r, h):
 
 
 def rollout_linearized(x0, us, d, model, h, n, xr, ur, w, r, wt, xs, a, b):
-    """Simulate the plan ``us`` from ``x0`` into ``xs`` (N+1, 4) and return its cost.
+    """Simulate the plan ``us`` from ``x0`` into ``xs`` (N+1, nx) and return its cost.
 
     Each interval is linearized on the way (``a``, ``b``: the Jacobians of
     :func:`interval_linearized`, whose states are :func:`interval_next`'s to the bit).
     """
     steps = us.shape[0]
-    for j in range(NX):
+    for j in range(state_size()):
         xs[0, j] = x0[j]
     cost = 0.0
     for k in range(steps):
@@ -192,51 +168,52 @@ def box_qp(h11, h12, h22, g1, g2, lo1, hi1, lo2, hi2):
 
 def backward_pass(xs, us, xr, ur, a, b, w, r, wt, h, lo, hi, kff, kfb, vx, vxx, va, vb, qux,
                   tmp):  # fmt: skip
-    """Riccati recursion over the linearized plan; fills ``kff`` (N, 2) and ``kfb`` (N, 2, 4).
+    """Riccati recursion over the linearized plan; fills ``kff`` (N, 2) and ``kfb`` (N, 2, nx).
 
     Returns the predicted change of the cost for a full step, split as ``(dv1, dv2)``: a step
     ``α`` is predicted to change the cost by ``α dv1 + α² dv2`` (negative: a decrease).
-    ``vx``, ``vxx``, ``va``, ``vb``, ``qux``, ``tmp`` are scratch (4,), (4, 4), (4, 4), (4, 2),
-    (2, 4), (4,).
+    ``vx``, ``vxx``, ``va``, ``vb``, ``qux``, ``tmp`` are scratch (nx,), (nx, nx), (nx, nx),
+    (nx, 2), (2, nx), (nx,), ``nx`` the state's size.
     """
+    nx = state_size()
     steps = us.shape[0]
-    for i in range(NX):
+    for i in range(nx):
         vx[i] = 2.0 * wt * w[i] * (xs[steps, i] - xr[steps, i])
-        for j in range(NX):
+        for j in range(nx):
             vxx[i, j] = 2.0 * wt * w[i] if i == j else 0.0
     dv1 = 0.0
     dv2 = 0.0
     for k in range(steps - 1, -1, -1):
         ak, bk = a[k], b[k]
-        for i in range(NX):
-            for j in range(NX):
+        for i in range(nx):
+            for j in range(nx):
                 s = 0.0
-                for m in range(NX):
+                for m in range(nx):
                     s += vxx[i, m] * ak[m, j]
                 va[i, j] = s
             for j in range(NU):
                 s = 0.0
-                for m in range(NX):
+                for m in range(nx):
                     s += vxx[i, m] * bk[m, j]
                 vb[i, j] = s
         # Q_u, Q_uu, Q_ux
         qu0 = 2.0 * h * r[0] * (us[k, 0] - ur[k, 0])
         qu1 = 2.0 * h * r[1] * (us[k, 1] - ur[k, 1])
-        for m in range(NX):
+        for m in range(nx):
             qu0 += bk[m, 0] * vx[m]
             qu1 += bk[m, 1] * vx[m]
         q00 = 2.0 * h * r[0]
         q01 = 0.0
         q11 = 2.0 * h * r[1]
-        for m in range(NX):
+        for m in range(nx):
             q00 += bk[m, 0] * vb[m, 0]
             q01 += bk[m, 0] * vb[m, 1]
             q11 += bk[m, 1] * vb[m, 1]
         qux0, qux1 = qux[0], qux[1]
-        for j in range(NX):
+        for j in range(nx):
             s0 = 0.0
             s1 = 0.0
-            for m in range(NX):
+            for m in range(nx):
                 s0 += bk[m, 0] * va[m, j]
                 s1 += bk[m, 1] * va[m, j]
             qux0[j], qux1[j] = s0, s1
@@ -247,11 +224,11 @@ def backward_pass(xs, us, xr, ur, a, b, w, r, wt, h, lo, hi, kff, kfb, vx, vxx, 
         kff[k, 0], kff[k, 1] = s1_, s2_
         if free1 != 0.0 and free2 != 0.0:
             det = q00 * q11 - q01 * q01
-            for j in range(NX):
+            for j in range(nx):
                 kfb[k, 0, j] = (q01 * qux1[j] - q11 * qux0[j]) / det
                 kfb[k, 1, j] = (q01 * qux0[j] - q00 * qux1[j]) / det
         else:
-            for j in range(NX):
+            for j in range(nx):
                 kfb[k, 0, j] = -qux0[j] / q00 if free1 != 0.0 else 0.0
                 kfb[k, 1, j] = -qux1[j] / q11 if free2 != 0.0 else 0.0
         dv1 += s1_ * qu0 + s2_ * qu1
@@ -259,21 +236,21 @@ def backward_pass(xs, us, xr, ur, a, b, w, r, wt, h, lo, hi, kff, kfb, vx, vxx, 
         # V_x = Q_x + Kᵀ Q_uu k + Kᵀ Q_u + Q_uxᵀ k;  V_xx = Q_xx + Kᵀ Q_uu K + Kᵀ Q_ux + Q_uxᵀ K
         quk0 = q00 * s1_ + q01 * s2_
         quk1 = q01 * s1_ + q11 * s2_
-        for j in range(NX):
+        for j in range(nx):
             s = 2.0 * h * w[j] * (xs[k, j] - xr[k, j])
-            for m in range(NX):
+            for m in range(nx):
                 s += ak[m, j] * vx[m]
             k0, k1 = kfb[k, 0, j], kfb[k, 1, j]
             s += k0 * (quk0 + qu0) + k1 * (quk1 + qu1) + qux0[j] * s1_ + qux1[j] * s2_
             tmp[j] = s
-        for i in range(NX):
+        for i in range(nx):
             vx[i] = tmp[i]
-        for i in range(NX):
+        for i in range(nx):
             ki0, ki1 = kfb[k, 0, i], kfb[k, 1, i]
-            for j in range(i, NX):
+            for j in range(i, nx):
                 kj0, kj1 = kfb[k, 0, j], kfb[k, 1, j]
                 s = 2.0 * h * w[i] if i == j else 0.0
-                for m in range(NX):
+                for m in range(nx):
                     s += ak[m, i] * va[m, j]
                 s += ki0 * (q00 * kj0 + q01 * kj1) + ki1 * (q01 * kj0 + q11 * kj1)
                 s += ki0 * qux0[j] + ki1 * qux1[j] + qux0[i] * kj0 + qux1[i] * kj1
@@ -285,14 +262,15 @@ def backward_pass(xs, us, xr, ur, a, b, w, r, wt, h, lo, hi, kff, kfb, vx, vxx, 
 def forward_pass(x0, xs, us, kff, kfb, alpha, d, model, h, n, xr, ur, w, r, wt, lo, hi,
                  new_xs, new_us):  # fmt: skip
     """Roll out ``u = clamp(ū + α k + K (x - x̄))`` into ``new_xs``, ``new_us``; return its cost."""
+    nx = state_size()
     steps = us.shape[0]
-    for j in range(NX):
+    for j in range(nx):
         new_xs[0, j] = x0[j]
     cost = 0.0
     for k in range(steps):
         for i in range(NU):
             u = us[k, i] + alpha * kff[k, i]
-            for j in range(NX):
+            for j in range(nx):
                 u += kfb[k, i, j] * (new_xs[k, j] - xs[k, j])
             new_us[k, i] = min(max(u, lo[i]), hi[i])
         cost += stage_cost(new_xs[k], xr[k], w, h) + input_cost(new_us[k], ur[k], r, h)
@@ -341,7 +319,7 @@ def ilqr(x0, us, d, model, h, n, xr, ur, w, r, wt, lo, hi, iterations, line_sear
         accepted = True
         cost = new_cost
         for k in range(steps + 1):
-            for j in range(NX):
+            for j in range(state_size()):
                 xs[k, j] = new_xs[k, j]
             if k < steps:
                 us[k, 0], us[k, 1] = new_us[k, 0], new_us[k, 1]
@@ -350,11 +328,12 @@ def ilqr(x0, us, d, model, h, n, xr, ur, w, r, wt, lo, hi, iterations, line_sear
 
 def make_work(steps):
     """Scratch arrays of one arm's solve (reused arm after arm)."""
+    nx = state_size()
     return (
-        np.empty((steps + 1, NX)), np.empty((steps + 1, NX)), np.empty((steps, NU)),
-        np.empty((steps, NX, NX)), np.empty((steps, NX, NU)), np.empty((steps, NU)),
-        np.empty((steps, NU, NX)), np.empty(NX), np.empty((NX, NX)), np.empty((NX, NX)),
-        np.empty((NX, NU)), np.empty((NU, NX)), np.empty(NX),
+        np.empty((steps + 1, nx)), np.empty((steps + 1, nx)), np.empty((steps, NU)),
+        np.empty((steps, nx, nx)), np.empty((steps, nx, NU)), np.empty((steps, NU)),
+        np.empty((steps, NU, nx)), np.empty(nx), np.empty((nx, nx)), np.empty((nx, nx)),
+        np.empty((nx, NU)), np.empty((NU, nx)), np.empty(nx),
     )  # fmt: skip
 
 
@@ -377,17 +356,18 @@ def solve_arms(x0s, refs, t0, dists, plans, has_plan, model, h, n, w, r, wt, lo,
     """Solve the MPC problem of every arm; write the first input of each plan into ``tau``.
 
     Args:
-        x0s: Measured states (A, 4).
+        x0s: Initial states (A, nx): the measured ``(q, q̇)``, predicted through a delay, with
+            the joint torques where the model has a lagged actuator.
         refs: References ``(qd, q̇d, q̈d)`` at the measurement (A, 6).
         t0: Time from the measurement to the plan's first node (s): the transport delay.
         dists: Torques ``d`` the model adds to the input (A, 2).
         plans: Each arm's plan (A, N, 2): the previous one on entry (used where ``has_plan``),
             the new one on return.
         has_plan: 1.0 where ``plans`` holds a previous plan (A,); set to 1.0 on return.
-        model: The nominal model row (:data:`MODEL_SIZE`).
+        model: The nominal model row (:data:`~baselines.mpc_model.MODEL_SIZE`).
         h: The interval (s).
         n: RK4 steps per interval.
-        w: State weights ``(W_q, W_v)`` (4,).
+        w: State weights ``(W_q, W_v)``, zero for the torques (nx,).
         r: Input weights (2,).
         wt: Terminal weight.
         lo: Lower input bounds (2,).
@@ -404,7 +384,7 @@ def solve_arms(x0s, refs, t0, dists, plans, has_plan, model, h, n, w, r, wt, lo,
     arms = x0s.shape[0]
     steps = plans.shape[1]
     work = make_work(steps)
-    xr = np.empty((steps + 1, NX))
+    xr = np.empty((steps + 1, state_size()))
     ur = np.empty((steps, NU))
     us = np.empty((steps, NU))
     warm = np.empty((steps, NU))
@@ -433,15 +413,15 @@ def solve_arms(x0s, refs, t0, dists, plans, has_plan, model, h, n, w, r, wt, lo,
 
 
 def predict_through_delay(x0s, pending, dists, model, dt, n, out):
-    """The states ``out`` (A, 4) the commands already sent will have brought the arms to.
+    """The states ``out`` (A, nx) the commands already sent will have brought the arms to.
 
     ``pending`` (A, k, 2) holds each arm's ``k`` commands sent but not yet applied, oldest
     first; each is applied over one control period ``dt`` (``n`` RK4 steps of the model with
-    ``d`` added, as in :func:`interval_next`, which reads its state before writing) from the
-    measured ``x0s``.
+    ``d`` added, as in :func:`~baselines.mpc_model.interval_next`, which reads its state before
+    writing) from ``x0s``: the measured states, with the joint torques where the model has them.
     """
     for i in range(x0s.shape[0]):
-        for j in range(NX):
+        for j in range(state_size()):
             out[i, j] = x0s[i, j]
         for c in range(pending.shape[1]):
             interval_next(out[i], pending[i, c], dists[i], model, dt / n, n, out[i])
@@ -450,23 +430,38 @@ def predict_through_delay(x0s, pending, dists, model, dt, n, out):
 def update_disturbances(memory, start, x, model, dt, n, gain):
     """The input-disturbance observer of offset-free MPC, for every arm (rows of ``memory``).
 
-    ``memory[i, start:]`` holds ``(has_previous, d1, d2, x_prev (4), u_prev (2))``. Where there
-    is a previous step: predict the velocity over it, ``v̂ = F_dt(x_prev, u_prev + d)`` (``n``
-    RK4 steps of ``dt / n`` with the model's Coulomb torque as in :func:`model_torque`), and
-    move ``d`` by ``gain · B_v⁻¹ (v - v̂)`` with ``B_v = ∂v̂/∂u`` (from the same step's Jacobian).
-    A non-finite correction leaves ``d`` as it is.
+    ``memory[i, start:]`` holds ``(has_previous, d1, d2, u_prev (2), x_prev (nx))``, ``x`` the
+    new states (A, nx) (only their velocities are read). Where there is a previous step: predict
+    the velocity over it, ``v̂ = F_dt(x_prev, u_prev + d)`` (``n`` RK4 steps of ``dt / n`` with
+    the model's Coulomb torque, as in :func:`~baselines.mpc_model.interval_next`), and move
+    ``d`` by ``gain · B_v⁻¹ (v - v̂)`` with ``B_v = ∂v̂/∂d``, the velocity block of the step's
+    Jacobian with respect to a torque held over it (exact for the ideal actuator, where ``d``
+    and ``u`` enter alike; with a lag, taken with the joint torques held at the step's start,
+    the observer's gain, while ``v̂`` is the lagged model's). A non-finite correction leaves
+    ``d`` as it is.
     """
+    nx = state_size()
+    prev = np.empty(nx)
+    pred = np.empty(nx)
+    dist = np.empty(NU)
     for i in range(x.shape[0]):
         if memory[i, start] == 0.0:
             continue
-        o = start + 3
+        o = start + 5
         d1, d2 = memory[i, start + 1], memory[i, start + 2]
-        t1, t2 = model_torque(memory[i, o + 4], memory[i, o + 5], memory[i, o + 2],
-                              memory[i, o + 3], d1, d2, model[7], model[8])  # fmt: skip
+        u1, u2 = memory[i, start + 3], memory[i, start + 4]
+        for j in range(nx):
+            prev[j] = memory[i, o + j]
+        held1, held2 = (prev[4], prev[5]) if nx == NX_ACTUATED else (u1, u2)
+        t1, t2 = model_torque(held1, held2, prev[2], prev[3], d1, d2, model[7], model[8])
         _, _, v1, v2, rows = rk4_substeps_jacobian_elements(
-            memory[i, o], memory[i, o + 1], memory[i, o + 2], memory[i, o + 3], t1, t2,
+            prev[0], prev[1], prev[2], prev[3], t1, t2,
             model[0], model[1], model[2], model[3], model[4], model[5], model[6], dt / n, n,
         )  # fmt: skip
+        if nx == NX_ACTUATED:
+            dist[0], dist[1] = d1, d2
+            interval_next(prev, memory[i, start + 3 : start + 5], dist, model, dt / n, n, pred)
+            v1, v2 = pred[2], pred[3]
         b11, b12, b21, b22 = rows[2][4], rows[2][5], rows[3][4], rows[3][5]
         e1, e2 = x[i, 2] - v1, x[i, 3] - v2
         det = b11 * b22 - b12 * b21
@@ -478,9 +473,6 @@ def update_disturbances(memory, start, x, model, dt, n, gain):
 
 
 SOLVER_FUNCTIONS: Final = (
-    model_torque,
-    interval_next,
-    interval_linearized,
     reference_plan,
     stage_cost,
     input_cost,
@@ -495,18 +487,22 @@ SOLVER_FUNCTIONS: Final = (
     predict_through_delay,
     update_disturbances,
 )
-"""The solver, callees first (compiled over the model's element functions)."""
+"""The solver, callees first (compiled after :data:`~baselines.mpc_model.MODEL_FUNCTIONS`,
+over the arm's and the actuator's element functions)."""
 
 _elements = jit_family(
     *dynamics.STEP_ELEMENTS,
     rk4_substeps_elements,
     inverse_dynamics_elements,
     *dynamics.LINEARIZE_ELEMENTS,
+    lagged_torque_elements,
+    actuator_torque_elements,
 )
-_solver = jit_family(*SOLVER_FUNCTIONS, over=vars(_elements))
-solve_arms_compiled = _solver.solve_arms
-""":func:`solve_arms` compiled (interpreted without Numba)."""
-predict_through_delay_compiled = _solver.predict_through_delay
-""":func:`predict_through_delay` compiled."""
-update_disturbances_compiled = _solver.update_disturbances
-""":func:`update_disturbances` compiled."""
+SOLVER: Final = jit_family(*MODEL_FUNCTIONS, *SOLVER_FUNCTIONS, over=vars(_elements))
+"""The model and the solver compiled for the ideal actuator (interpreted without Numba): a
+namespace of the functions by name (``SOLVER.solve_arms``, ...)."""
+ACTUATED_SOLVER: Final = jit_family(
+    *MODEL_FUNCTIONS, *SOLVER_FUNCTIONS, over=vars(_elements),
+    replace={"state_size": actuated_state_size},
+)  # fmt: skip
+""":data:`SOLVER` for the lagged actuator: the state ``(q, q̇, τ)``."""

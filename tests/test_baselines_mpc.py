@@ -202,9 +202,10 @@ def test_torque_limits_are_never_exceeded(name):
     assert np.mean(np.abs(commands) == LIMIT) > 0.05
 
 
+@pytest.mark.parametrize("scenario_name", ["random-disturbance", "hardware-random"])
 @pytest.mark.parametrize("name", ["mpc", "mpc-of"])
-def test_batched_and_one_arm_runs_give_the_same_actions_bit_for_bit(name):
-    scenario = get_scenario("random-disturbance")
+def test_batched_and_one_arm_runs_give_the_same_actions_bit_for_bit(name, scenario_name):
+    scenario = get_scenario(scenario_name)
     steps, episodes = 120, 5
     kwargs = scenario.env_kwargs()
     venv = gym.make_vec("TwoLinkArm-v0", num_envs=episodes,
@@ -392,7 +393,7 @@ def delayed_iae(k, delay, episodes=4, steps=300):
     out = []
     for seed in range(episodes):
         env = DelayedActions(gym.make("TwoLinkArm-v0", task="random", max_torque=LIMIT), k)
-        policy = baselines.make("mpc", env.unwrapped, delay=delay)
+        policy = baselines.make("mpc", env.unwrapped, actuator={"delay": delay})
         obs, _ = env.reset(seed=seed)
         errors = [obs[14:16]]
         for _ in range(steps):
@@ -416,23 +417,23 @@ def test_a_known_transport_delay_is_planned_through():
 def test_the_commands_in_flight_are_kept_in_the_memory_oldest_first():
     env = gym.make("TwoLinkArm-v0", max_torque=LIMIT)
     obs, _ = env.reset(seed=0)
-    policy = baselines.make("mpc", env, delay=2)
+    policy = baselines.make("mpc", env, actuator={"delay": 2})
     sent = [policy.torque(obs) for _ in range(3)]
     memory = policy._memory[0]
     start = len(MEMORY_FIELDS) + 2 * policy.gains.intervals
     assert memory.size == start + 4
     np.testing.assert_array_equal(memory[start:].reshape(2, 2), sent[1:])
-    with pytest.raises(ValueError, match="delay must be an int >= 0"):
-        baselines.make("mpc", env, delay=-1)
-    with pytest.raises(ValueError, match="delay must be an int >= 0"):
-        baselines.make("mpc-of", env, delay=1.5)
+    with pytest.raises(ValueError, match=r"actuator.delay must be an int in \[0, 100\]"):
+        baselines.make("mpc", env, actuator={"delay": -1})
+    with pytest.raises(TypeError, match=r"actuator.delay must be an int in \[0, 100\]"):
+        baselines.make("mpc-of", env, actuator={"delay": 1.5})
 
 
 def test_offset_free_mpc_behind_a_known_delay_still_removes_the_offset():
     """The observer compares with the command that reached the joints, not the one just sent."""
     step = Step(amplitude=(5.0, -3.0), time=1.0)
     env = DelayedActions(gym.make("TwoLinkArm-v0", max_torque=LIMIT, disturbance=step), 3)
-    policy = baselines.make("mpc-of", env.unwrapped, delay=3)
+    policy = baselines.make("mpc-of", env.unwrapped, actuator={"delay": 3})
     obs, _ = env.reset(seed=0)
     errors = []
     for _ in range(800):
