@@ -19,15 +19,17 @@ discrete-time default ``Φ = 2 K dt``), ``smc-tanh``, ``ctc`` (computed-torque P
 ``adaptive`` (Slotine–Li adaptive control of the five inertial and gravity parameters; the
 estimates are the policy's state, :meth:`AdaptiveController.estimates` reads them) and
 ``smc-st`` (super-twisting sliding mode: continuous torque, gains from a bound on the
-perturbation's rate), ``mpc`` (nonlinear MPC on the nominal model with hard torque limits,
-every arm of a batch in one compiled call: control-limited iLQR, one iteration per step,
-microseconds per arm and step), ``mpc-of`` (offset-free MPC: ``mpc`` with an input-disturbance
-observer) and ``mpc-ipopt`` (the reference: the same problem solved by IPOPT to convergence on
+perturbation's rate), ``mpc`` (nonlinear MPC on the nominal model and the env's actuator, its
+delay, motor lag and rate limit, with hard torque limits, every arm of a batch in one compiled
+call: control-limited iLQR, one iteration per step, microseconds per arm and step),
+``mpc-of`` (offset-free MPC: ``mpc`` with an input-disturbance observer) and ``mpc-ipopt``
+(the reference: the same problem, without an actuator model, solved by IPOPT to convergence on
 every step; needs CasADi, ``pip install "two-link-arm[mpc]"``, imported only when it is built;
-milliseconds per arm and step). Overrides
-by keyword: ``nominal=ArmParams(m1=10, m2=10)``, ``gains=...``, single gain fields (``k=``,
-``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``, ``gravity_compensation=``. Controllers read
-only the observation, their nominal model and ``dt``; they import no ML framework.
+milliseconds per arm and step). Overrides by keyword: ``nominal=ArmParams(m1=10, m2=10)``,
+``gains=...``, single gain fields (``k=``, ``phi=(0.01, 0.01)``, ``kp=``...), ``anti_windup=``,
+``gravity_compensation=``, ``actuator=`` (what the MPCs know of the actuator). Controllers read
+only the observation, their nominal model (and the MPCs the configured actuator) and ``dt``;
+they import no ML framework.
 
 How to add a controller
 -----------------------

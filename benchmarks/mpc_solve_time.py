@@ -10,7 +10,8 @@ policy's ``predict`` on the clock:
 
 * ``mpc`` and ``mpc-of`` with N = 200 arms (one episode per arm) of every random built-in
   scenario, whole 10 s episodes: wall time per arm and step, amortized over the batch (target:
-  at most 100 µs), with the iLQR iterations per step and the fallbacks;
+  at most 100 µs), with the iLQR iterations per step and the fallbacks; on ``hardware`` and
+  ``hardware-random`` the MPCs model the actuator (the state ``(q, q̇, τ)``);
 * ``mpc`` on one arm (the thesis move under 200 N·m), the cost of one call for one arm;
 * ``mpc-ipopt`` on the first second of two arms of the same scenarios (it solves arm after arm
   to IPOPT's tolerance, so the batch size does not change its time per arm), and the ratio of
@@ -44,6 +45,9 @@ from agents.io import atomic_write_json, atomic_write_text
 from two_link_env.scenarios import get_scenario
 
 RANDOM_SCENARIOS = ("random-targets", "random-masses", "tracking", "random-disturbance")
+ACTUATED_SCENARIOS = ("hardware", "hardware-random")
+"""Scenarios whose actuator (delay, lag, rate limit) the MPCs model: the state (q, q̇, τ).
+``mpc-ipopt`` solves the problem without the actuator, so it is not timed on them."""
 TARGET_US = 100.0
 
 
@@ -84,6 +88,9 @@ def configurations(quick: bool) -> list[dict[str, Any]]:
         out.append({"policy": "mpc-of", "scenario": s, "arms": arms, "steps": steps})
         out.append({"policy": "mpc-ipopt", "scenario": s, "arms": ipopt_arms,
                     "steps": ipopt_steps})  # fmt: skip
+    for s in () if quick else ACTUATED_SCENARIOS:
+        out.append({"policy": "mpc", "scenario": s, "arms": arms, "steps": steps})
+        out.append({"policy": "mpc-of", "scenario": s, "arms": arms, "steps": steps})
     out.append({"policy": "mpc", "scenario": "thesis-nominal", "arms": 1, "steps": steps,
                 "overrides": {"max_torque": 200.0}})  # fmt: skip
     return out

@@ -362,7 +362,7 @@ BUILTIN_SCENARIOS: Final[dict[str, Scenario]] = {
             "of one control period, a 20 ms motor lag and a 5000 N·m/s torque-rate limit before "
             "the 200 N·m limit; 4096-count encoders and velocity by the encoder's difference "
             "through a 10 ms filter. Controllers see the sensor and model the arm with its "
-            "friction (not the actuator or the sensor).",
+            "friction; the MPCs also model the actuator (none models the sensor).",
             EnvConfig(
                 params=HARDWARE_PARAMS,
                 task=random_targets(),
@@ -377,7 +377,8 @@ BUILTIN_SCENARIOS: Final[dict[str, Scenario]] = {
             "inertias about their centres U(0, 0.1) kg·m², viscous friction U(0.05, 0.2) "
             "N·m·s/rad and Coulomb friction U(0.5, 2) N·m per joint, motor lag U(10, 40) ms and "
             "rate limit U(2500, 10000) N·m/s per joint; delay and sensor as hardware. The "
-            "controllers' model stays the hardware arm's.",
+            "controllers' model stays the hardware arm's (the MPCs' actuator: the ranges' "
+            "geometric centres, hardware's 20 ms and 5000 N·m/s).",
             EnvConfig(
                 params=HARDWARE_PARAMS,
                 task=random_targets(),
