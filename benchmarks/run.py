@@ -15,7 +15,8 @@ table) to ``--out``. What is measured, with random actions drawn before the cloc
   info and autoreset: each window is ``max_episode_steps + 1`` steps from a reset, so it holds
   exactly one episode end and one autoreset of every arm (the default episode is 1000 steps);
 * one row with randomization, disturbances and observation noise on (per-arm sampling at reset),
-  and ones with the compiled step on two threads (``num_threads=2`` and ``"auto"``);
+  and ones with ``num_threads=2`` and ``"auto"`` (threads on the CPUs other processes leave
+  free; ``benchmarks.contention`` measures them against one thread under load);
 * peak and retained traced memory (``tracemalloc``) per arm at each N;
 * PPO (stable-baselines3, ``torch`` on one thread) training steps/s on the SB3 adapter, on a
   ``DummyVecEnv`` of our single env and on a ``DummyVecEnv`` of ``Pendulum-v1``, with the same
@@ -29,7 +30,6 @@ the ratios stay meaningful.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -51,6 +51,7 @@ import numpy as np
 
 import two_link_env  # noqa: F401
 from agents.cli.argtypes import positive_int
+from agents.cli.parser import Parser
 from two_link_env import BandLimitedNoise, ParamRandomization, Sinusoid, UniformScale
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -312,17 +313,24 @@ def run(settings: Settings, progress: Callable[[str], None] = lambda s: None) ->
     for n in settings.vector_sizes:
         progress(f"vector envs, N={n}")
         group = [
-            add(f"native_{n}", vector_rate(make_native(n, settings.max_episode_steps), n, steps),
-                n=n, steps=steps),
+            add(
+                f"native_{n}",
+                vector_rate(make_native(n, settings.max_episode_steps), n, steps),
+                n=n,
+                steps=steps,
+            ),
             add(f"cartpole_{n}", vector_rate(make_cartpole(n), n, steps), n=n, steps=steps),
-        ]  # fmt: skip
+        ]
         if n in settings.sync_sizes:
             sync_steps = min(steps, settings.sync_steps)
             group.append(
-                add(f"sync_{n}",
+                add(
+                    f"sync_{n}",
                     vector_rate(make_sync(n, settings.max_episode_steps), n, sync_steps),
-                    n=n, steps=sync_steps)
-            )  # fmt: skip
+                    n=n,
+                    steps=sync_steps,
+                )
+            )
         if n == settings.randomized_size:
             make = make_native(n, settings.max_episode_steps, **RANDOMIZED_KW)
             group.append(
@@ -502,19 +510,22 @@ def _atomic_write(path: Path, text: str) -> None:
         raise
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line, exit 2, no traceback
-        self.exit(2, f"benchmarks.run: error: {message}\n")
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line entry point; returns the exit status."""
-    parser = _Parser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results",
-                        help="output folder (default: benchmarks/results)")  # fmt: skip
+    parser = Parser(prog="python -m benchmarks.run", description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=ROOT / "benchmarks" / "results",
+        help="output folder (default: benchmarks/results)",
+    )
     parser.add_argument("--quick", action="store_true", help="tiny sizes: a smoke run")
-    parser.add_argument("--repeats", type=positive_int, default=None,
-                        help="repeats per measurement (default 3; 1 with --quick)")  # fmt: skip
+    parser.add_argument(
+        "--repeats",
+        type=positive_int,
+        default=None,
+        help="repeats per measurement (default 3; 1 with --quick)",
+    )
     args = parser.parse_args(argv)
     settings = Settings.quick() if args.quick else Settings()
     if args.repeats is not None:

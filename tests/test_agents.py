@@ -15,12 +15,13 @@ import pytest
 
 from agents.io import OutputExistsError
 from agents.rl import config as cfg
+from agents.rl.experiment import resolve
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("torch")
 
+from agents import policy as ppo
 from agents.cli import train as train_cli
-from agents.rl import agent as ppo
 from agents.rl import envs, saving
 from agents.rl import training as tr
 
@@ -36,20 +37,19 @@ def test_default_config_loads_and_round_trips():
     assert c.env_id == "TwoLinkArm-v0"
     again = cfg.config_from_dict(c.to_dict())
     assert again == c
-    text = cfg.dump_config(cfg.resolved(c))
+    text = cfg.dump_config(resolve(c).config)
     import yaml
 
-    assert cfg.config_from_dict(yaml.safe_load(text)) == cfg.resolved(c)
+    assert cfg.config_from_dict(yaml.safe_load(text)) == resolve(c).config
 
 
 @pytest.mark.parametrize(
     "path", sorted((Path(__file__).parents[1] / "agents" / "configs").glob("*.yaml")), ids=str
 )
 def test_every_shipped_config_is_valid(path):
-    c = cfg.load_config(path)
-    env = cfg.resolve_env_config(c)
-    assert env.dt > 0
-    assert cfg.sb3_kwargs(c)["policy_kwargs"]["net_arch"]
+    experiment = resolve(cfg.load_config(path), str(path))
+    assert experiment.env_config.dt > 0
+    assert experiment.ppo_kwargs["policy_kwargs"]["net_arch"]
 
 
 def test_ppo_keys_are_sb3_keywords():
@@ -79,7 +79,7 @@ def test_ppo_keys_are_sb3_keywords():
 )
 def test_bad_config_keys_and_values_are_rejected(extra, match):
     with pytest.raises(cfg.ConfigError, match=match):
-        cfg.config_from_dict(_body(**extra), "x.yaml")
+        resolve(cfg.config_from_dict(_body(**extra), "x.yaml"), "x.yaml")
 
 
 def test_wrong_env_id_is_rejected():
@@ -91,7 +91,7 @@ def test_schedules_are_structured_data():
     c = cfg.config_from_dict(
         _body(learning_rate={"kind": "linear", "start": 1.0e-3, "end": 1.0e-4}, clip_range=0.1)
     )
-    kw = cfg.sb3_kwargs(c)
+    kw = resolve(c).ppo_kwargs
     lr = kw["learning_rate"]
     assert lr(1.0) == pytest.approx(1.0e-3)
     assert lr(0.0) == pytest.approx(1.0e-4)
@@ -115,23 +115,22 @@ def test_features_zoom_on_the_error():
 
 # ----------------------------------------------------------------------------- training
 
-TINY = {
-    "TwoLinkArm-v0": {
-        "n_envs": 4,
-        "n_timesteps": 1024,
-        "scenario": "random-targets",
-        "env_kwargs": {"divergence_penalty": 1000.0},
-        "features": {"error_scales": [0.1], "velocity_scales": [1.0]},
-        "shaping": {"precision_weight": 0.5, "precision_scale": 0.05},
-        "eval": {"freq": 512, "episodes": 2, "seed": 123, "scenario": "random-targets"},
-        "checkpoint_freq": 512,
-        "policy_kwargs": {"net_arch": [16, 16], "log_std_init": -1.0},
-        "learning_rate": {"kind": "linear", "start": 3.0e-4},
-        "n_steps": 64,
-        "batch_size": 64,
-        "n_epochs": 2,
-    }
-}
+
+@pytest.fixture(scope="session")
+def tiny_config(tiny_ppo):
+    """The shared tiny config with 4 arms, 1024 steps, features, shaping and a schedule."""
+    return tiny_ppo(
+        n_envs=4,
+        n_timesteps=1024,
+        env_kwargs={"divergence_penalty": 1000.0},
+        features={"error_scales": [0.1], "velocity_scales": [1.0]},
+        shaping={"precision_weight": 0.5, "precision_scale": 0.05},
+        eval={"freq": 512},
+        checkpoint_freq=512,
+        policy_kwargs={"log_std_init": -1.0},
+        learning_rate={"kind": "linear", "start": 3.0e-4},
+        n_epochs=2,
+    )
 
 
 def _quiet(_msg: str) -> None:
@@ -139,9 +138,9 @@ def _quiet(_msg: str) -> None:
 
 
 @pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
+def tiny_run(tmp_path_factory, tiny_config):
     out = tmp_path_factory.mktemp("runs") / "tiny"
-    config = cfg.config_from_dict(TINY, "tiny")
+    config = cfg.config_from_dict(tiny_config, "tiny")
     tr.train(config, out, seed=7, log=_quiet, command=["test"])
     return out
 
@@ -209,8 +208,8 @@ def test_training_evaluation_is_the_engines_evaluation(tiny_run):
     assert last["mean_tail_error"] == float(np.mean(np.max(result.metrics["tail_error"], axis=1)))
 
 
-def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path):
-    config = cfg.config_from_dict(TINY, "tiny")
+def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path, tiny_config):
+    config = cfg.config_from_dict(tiny_config, "tiny")
     with pytest.raises(OutputExistsError, match="--force"):
         tr.train(config, tiny_run, seed=7, log=_quiet)
     other = tmp_path / "notours"
@@ -222,8 +221,8 @@ def test_existing_run_folder_is_not_overwritten(tiny_run, tmp_path):
 
 
 @pytest.mark.slow
-def test_interrupt_saves_a_checkpoint_and_resume_continues(tmp_path):
-    config = cfg.config_from_dict(TINY, "tiny")
+def test_interrupt_saves_a_checkpoint_and_resume_continues(tmp_path, tiny_config):
+    config = cfg.config_from_dict(tiny_config, "tiny")
     out = tmp_path / "run"
 
     def interrupt_at_first_eval(msg: str) -> None:
@@ -335,8 +334,8 @@ def test_mismatched_agent_raises_value_error(tiny_run, tmp_path):
 def test_importing_agents_does_not_import_torch():
     code = textwrap.dedent(
         """
-        import sys, agents, agents.rl.agent, agents.rl.config
-        import agents.eval, agents.eval.compare, agents.eval.sweep, agents.eval.report
+        import sys, agents, agents.policy, agents.rl.config
+        import agents.eval, agents.eval.compare, agents.eval.sweep, agents.thesis
         import agents.eval.aggregate, agents.eval.outputs, agents.cli.app
         from agents.eval import evaluate
         from two_link_env.scenarios import get_scenario
@@ -368,13 +367,13 @@ def test_shipped_agent_reaches_random_targets():
 
 
 @pytest.mark.slow
-def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
+def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path, tiny_config):
     import signal
     import time
 
     import yaml
 
-    long = {"TwoLinkArm-v0": {**TINY["TwoLinkArm-v0"], "n_timesteps": 10_000_000}}
+    long = {"TwoLinkArm-v0": {**tiny_config["TwoLinkArm-v0"], "n_timesteps": 10_000_000}}
     conf = tmp_path / "long.yaml"
     conf.write_text(yaml.safe_dump(long))
     out = tmp_path / "run"
@@ -401,16 +400,16 @@ def test_ctrl_c_on_the_command_line_saves_a_checkpoint(tmp_path):
 
 
 @pytest.mark.parametrize("backend", ["native", "dummy"])
-def test_training_wrapper_shapes_reward_features_and_actions(backend):
+def test_training_wrapper_shapes_reward_features_and_actions(backend, tiny_config):
     from stable_baselines3.common.vec_env import VecMonitor
 
-    env_config = cfg.resolve_env_config(cfg.config_from_dict(TINY))
+    env_config = resolve(cfg.config_from_dict(tiny_config)).env_config
     features = cfg.FeatureConfig(error_scales=(0.1,), velocity_scales=())
     shaping = cfg.ShapingConfig(
         precision_weight=0.7, precision_scale=0.05, action_scale=0.5, action_rate_weight=2.0
     )
     raw = envs.make_base_venv(env_config, 3, seed=11, backend=backend)
-    wrapped = envs._training_wrapper_class()(
+    wrapped = envs.TrainingWrapper(
         VecMonitor(envs.make_base_venv(env_config, 3, seed=11, backend=backend)), features, shaping
     )
     obs_raw, obs = raw.reset(), wrapped.reset()
@@ -451,16 +450,17 @@ def test_force_keeps_the_old_run_when_the_new_one_fails_to_start(tmp_path, monke
 @pytest.mark.parametrize(
     ("key", "value", "match"),
     [
-        ("features", {}, "'features' must map"),
-        ("max_torque", [1.0], "'max_torque' must be 2 numbers"),
-        ("epsilon", "x", "'epsilon' must be a finite number"),
+        ("features", {"error_scale": [0.1]}, r"features: unknown key\(s\) \['error_scale'\]"),
+        ("max_torque", [1.0], r"max_torque: expected 2 numbers > 0 \(N·m, per joint\)"),
+        ("epsilon", "x", "epsilon: expected a number, got the string 'x'"),
+        ("action_scale", 1.5, r"action_scale: must be in \(0, 1\], got 1.5"),
     ],
 )
 def test_a_parseable_but_wrong_agent_file_errors_cleanly(tmp_path, key, value, match) -> None:
     import json
     import shutil
 
-    from agents.rl.agent import load, shipped_agent_path
+    from agents.policy import load, shipped_agent_path
 
     folder = tmp_path / "agent"
     shutil.copytree(shipped_agent_path().parent, folder)
@@ -537,16 +537,26 @@ def test_interrupts_held_do_nothing_outside_the_main_thread():
     assert errors == []
 
 
-def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeypatch):
+def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeypatch, tiny_config):
     """An interrupt in the middle of a checkpoint write (inside torch's zip writer it comes out
     as a corrupt-stream error) waits for the folder to be complete."""
     import signal
 
+    from agents.policy.agent_file import agent_file
     from agents.rl.lean_ppo import LeanPPO
 
-    config = cfg.resolved(cfg.config_from_dict(TINY, "tiny"))
-    venv, _ = envs.make_training_venv(config, cfg.resolve_env_config(config), 0, 4, "native")
-    model = LeanPPO(config.policy, venv, seed=0, device="cpu", **cfg.sb3_kwargs(config))
+    experiment = resolve(cfg.config_from_dict(tiny_config, "tiny"))
+    config, env_config = experiment.config, experiment.env_config
+    venv, _ = envs.make_training_venv(experiment, 0, "native")
+    meta = agent_file(
+        env_config=env_config,
+        features=config.features,
+        action_scale=1.0,
+        normalize=config.normalize,
+        num_timesteps=64,
+        seed=0,
+    )
+    model = LeanPPO(config.policy, venv, seed=0, device="cpu", **experiment.ppo_kwargs)
     model_bytes = saving._model_bytes
 
     def interrupted_model_bytes(m):
@@ -556,13 +566,13 @@ def test_ctrl_c_inside_an_agent_save_finishes_the_folder_first(tmp_path, monkeyp
     monkeypatch.setattr(saving, "_model_bytes", interrupted_model_bytes)
     folder = tmp_path / "checkpoints" / "step_000000064"
     with pytest.raises(KeyboardInterrupt):
-        saving.save_agent(folder, model, venv, {"num_timesteps": 64}, "TwoLinkArm-v0: {}\n")
+        saving.save_agent(folder, model, venv, meta, "TwoLinkArm-v0: {}\n")
     assert sorted(p.name for p in folder.iterdir()) == sorted(
         ["model.zip", "vecnormalize.pkl", "policy.npz", "agent.json", "config.yml"]
     )
     assert saving.checkpoints(tmp_path) == [(64, folder)]
     assert not [p for p in folder.parent.iterdir() if p.name.startswith(".")]
     with pytest.raises(KeyboardInterrupt):
-        saving.save_top_level(tmp_path, model, venv, {"num_timesteps": 64})
+        saving.save_top_level(tmp_path, model, venv, meta)
     for name in ("model.zip", "vecnormalize.pkl", "policy.npz", "agent.json"):
         assert (tmp_path / name).is_file(), name

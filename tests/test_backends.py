@@ -10,14 +10,10 @@ import numpy as np
 import pytest
 
 from agents.cli import app as cli
-from agents.eval.backends import EvalJob, LocalBackend, open_backend
-from agents.eval.engine import (
-    FIRST_EPISODES,
-    episode_block,
-    evaluate,
-    evaluate_blocks,
-    merge_results,
-)
+from agents.eval.backends import LocalBackend, open_backend
+from agents.eval.engine import FIRST_EPISODES, episode_block, evaluate, evaluate_blocks
+from agents.eval.jobs import EvalJob
+from agents.eval.results import merge_results
 from agents.eval.stats import bootstrap
 from two_link_env.scenarios import get_scenario
 
@@ -44,8 +40,11 @@ def assert_same_result(a, b):
         u = b.trajectories[i]
         assert t.table(i).tobytes() == u.table(i).tobytes()
         assert (t.seed, t.params, t.episode_return, t.diverged) == (
-            u.seed, u.params, u.episode_return, u.diverged,
-        )  # fmt: skip
+            u.seed,
+            u.params,
+            u.episode_return,
+            u.diverged,
+        )
 
 
 @pytest.mark.parametrize("mode", ["first", "all", "none"])
@@ -186,8 +185,19 @@ def test_local_backend_never_imports_ray(tmp_path):
 
 
 def test_ray_options_need_the_ray_backend(tmp_path, capsys):
-    code = cli.main(["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--out",
-                     str(tmp_path / "ev"), "--shard-episodes", "3"])  # fmt: skip
+    code = cli.main(
+        [
+            "evaluate",
+            "--policy",
+            "pid",
+            "--scenario",
+            "thesis-nominal",
+            "--out",
+            str(tmp_path / "ev"),
+            "--shard-episodes",
+            "3",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert "--shard-episodes needs --backend ray" in err
@@ -209,8 +219,22 @@ def test_the_old_backend_spelling_names_vec_env(old, command, capsys):
 def test_missing_ray_is_a_one_line_usage_error(tmp_path, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)  # import ray now fails as if not installed
     out = tmp_path / "sw"
-    code = cli.main(["sweep", "--policies", "pid", "--mass-scales", "1", "--amplitudes", "0",
-                     "--backend", "ray", "--out", str(out), "--no-progress"])  # fmt: skip
+    code = cli.main(
+        [
+            "sweep",
+            "--policies",
+            "pid",
+            "--mass-scales",
+            "1",
+            "--amplitudes",
+            "0",
+            "--backend",
+            "ray",
+            "--out",
+            str(out),
+            "--no-progress",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err
     assert 'pip install "two-link-arm[ray]"' in err
@@ -233,34 +257,42 @@ def test_parse_seeds():
 
     assert parse_seeds(["0-4"]) == [0, 1, 2, 3, 4]
     assert parse_seeds(["3", "1", "7-8"]) == [3, 1, 7, 8]
-    for bad, match in [(["4-2"], "backwards"), (["x"], "expected"), (["1", "0-2"], "more than"),
-                       ([], "at least one")]:  # fmt: skip
+    for bad, match in [
+        (["4-2"], "backwards"),
+        (["x"], "expected"),
+        (["1", "0-2"], "more than"),
+        ([], "at least one"),
+    ]:
         with pytest.raises(ValueError, match=match):
             parse_seeds(bad)
 
 
 def _card(seed, successes, ttc):
-    evaluations = [{"num_timesteps": 100 * (i + 1), "success_rate": s, "wall_time_s": 1.0 * i}
-                   for i, s in enumerate(successes)]  # fmt: skip
+    evaluations = [
+        {"num_timesteps": 100 * (i + 1), "success_rate": s, "wall_time_s": 1.0 * i}
+        for i, s in enumerate(successes)
+    ]
     best = max(evaluations, key=lambda e: e["success_rate"])
     return {
-        "seed": seed, "status": "finished", "num_timesteps": 100 * len(successes),
-        "wall_time_s": 9.0, "evaluations": evaluations, "best": best,
+        "seed": seed,
+        "status": "finished",
+        "num_timesteps": 100 * len(successes),
+        "wall_time_s": 9.0,
+        "evaluations": evaluations,
+        "best": best,
         "time_to_competence": None if ttc is None else {"num_timesteps": ttc, "wall_time_s": 2.0},
         "settings": {"TwoLinkArm-v0": {"eval": {"success_threshold": 0.9}}},
-    }  # fmt: skip
+    }
 
 
 def test_summary_of_a_folder_of_seed_runs(tmp_path, capsys):
-    from agents.rl import multiseed
-
     cards = {0: _card(0, [0.2, 0.95, 0.9], 200), 1: _card(1, [0.1, 0.3], None),
              5: _card(5, [0.5, 1.0], 200)}  # fmt: skip
     for seed, card in cards.items():
         (tmp_path / f"seed_{seed}").mkdir()
         (tmp_path / f"seed_{seed}" / "run_card.json").write_text(json.dumps(card))
     (tmp_path / "seed_9").mkdir()  # no run card: not a run
-    assert multiseed.main(["summarize", str(tmp_path)]) == 0
+    assert cli.main(["train", "--summarize", str(tmp_path), "-q"]) == 0
     summary = json.loads((tmp_path / "seeds.json").read_text())
     rows = {r["seed"]: r for r in summary["seeds"]}
     assert sorted(rows) == [0, 1, 5]
@@ -275,7 +307,6 @@ def test_summary_of_a_folder_of_seed_runs(tmp_path, capsys):
     md = (tmp_path / "seeds.md").read_text()
     assert "2 of 3 seeds reached competence" in md
     assert "never" in md
-    assert cli.main(["train", "--summarize", str(tmp_path), "-q"]) == 0
 
 
 def test_summary_of_a_folder_without_seed_runs(tmp_path, capsys):
@@ -283,23 +314,13 @@ def test_summary_of_a_folder_without_seed_runs(tmp_path, capsys):
     assert "no seed_K/" in capsys.readouterr().err
 
 
-TINY_PPO = {
-    "TwoLinkArm-v0": {
-        "n_envs": 2, "n_timesteps": 256, "scenario": "random-targets",
-        "eval": {"freq": 128, "episodes": 2, "seed": 123, "scenario": "random-targets"},
-        "checkpoint_freq": 128, "policy_kwargs": {"net_arch": [16, 16]},
-        "n_steps": 64, "batch_size": 64, "n_epochs": 1,
-    }
-}  # fmt: skip
-
-
 @pytest.mark.slow
-def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path):
+def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path, tiny_ppo):
     from agents.rl import multiseed
     from agents.rl.config import config_from_dict
     from agents.rl.training import TrainingInterrupted
 
-    config = config_from_dict(TINY_PPO, "tiny")
+    config = config_from_dict(tiny_ppo(), "tiny")
     out = tmp_path / "seeds"
 
     def interrupt_seed_1(msg):
@@ -329,15 +350,15 @@ def test_local_seeds_run_in_turn_and_resume_after_an_interrupt(tmp_path):
 def test_the_shipped_search_space_applies_to_the_shipped_config():
     from pathlib import Path
 
-    from agents.rl import tune
+    from agents.rl import search_space
     from agents.rl.config import default_config
 
     path = Path(__file__).parents[1] / "agents" / "configs" / "search_spaces" / "ppo.yaml"
-    space = tune.load_space(path)
+    space = search_space.load_space(path)
     assert "policy_kwargs.net_arch" in {d.key for d in space.dimensions}
     [point] = space.initial
-    config = tune.apply_settings(default_config(), point)
-    assert config.policy_kwargs["net_arch"] == [64, 64]
+    config = search_space.apply_settings(default_config(), point)
+    assert config.policy_kwargs.net_arch == [64, 64]
     assert config.shaping.precision_weight == 0.5
     assert space.decode(space.initial_points()[0]) == point
 
@@ -356,7 +377,7 @@ def test_the_shipped_search_space_applies_to_the_shipped_config():
     ],
 )
 def test_bad_search_spaces_name_the_problem(data, match):
-    from agents.rl import tune
+    from agents.rl import search_space
 
-    with pytest.raises(tune.SearchSpaceError, match=match):
-        tune.space_from_dict(data, "space.yaml")
+    with pytest.raises(search_space.SearchSpaceError, match=match):
+        search_space.space_from_dict(data, "space.yaml")

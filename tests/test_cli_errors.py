@@ -22,15 +22,8 @@ from agents.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
 
-TINY = """\
-name: tiny
-description: short episodes for tests
-env:
-  task: {kind: random, low: -1.0, high: 1.0}
-duration: 0.05
-episodes: 2
-seed: 3
-"""
+FAST = {"duration": 0.05, "seed": 3}
+"""The shared tiny scenario, shorter: the fuzz runs it many times."""
 
 
 def one_line_usage_error(capsys, argv) -> str:
@@ -43,25 +36,28 @@ def one_line_usage_error(capsys, argv) -> str:
     return err
 
 
-def test_settings_refused_after_parsing_are_one_line(tmp_path, capsys):
-    bad_frequency = tmp_path / "neg.yaml"
-    bad_frequency.write_text(
-        TINY.replace(
-            "env:\n",
-            "env:\n  disturbance: [{kind: sinusoid, amplitude: 1.0, frequency: -2.0}]\n",
-        )
+def test_settings_refused_after_parsing_are_one_line(tmp_path, capsys, scenario_file):
+    bad = {"env": {"disturbance": [{"kind": "sinusoid", "amplitude": 1.0, "frequency": -2.0}]}}
+    bad_frequency = scenario_file(tmp_path / "neg.yaml", **bad)
+    err = one_line_usage_error(
+        capsys,
+        [
+            "evaluate",
+            "--policy",
+            "pid",
+            "--scenario",
+            str(bad_frequency),
+            "--out",
+            str(tmp_path / "a"),
+        ],
     )
-    err = one_line_usage_error(
-        capsys, ["evaluate", "--policy", "pid", "--scenario", str(bad_frequency), "--out",
-                 str(tmp_path / "a")]
-    )  # fmt: skip
     assert "frequency" in err
-    latin = tmp_path / "latin.yaml"
-    latin.write_bytes(TINY.encode() + "# caf\xe9\n".encode("latin-1"))
+    latin = Path(scenario_file(tmp_path / "latin.yaml"))
+    latin.write_bytes(latin.read_bytes() + "# caf\xe9\n".encode("latin-1"))
     err = one_line_usage_error(
-        capsys, ["evaluate", "--policy", "pid", "--scenario", str(latin), "--out",
-                 str(tmp_path / "b")]
-    )  # fmt: skip
+        capsys,
+        ["evaluate", "--policy", "pid", "--scenario", str(latin), "--out", str(tmp_path / "b")],
+    )
     assert "UTF-8" in err
     assert not (tmp_path / "a").exists()
     assert not (tmp_path / "b").exists()
@@ -77,9 +73,17 @@ def test_agent_file_with_an_absurd_action_scale_is_refused(tmp_path, capsys):
     meta["action_scale"] = 1e300
     (agent / "agent.json").write_text(json.dumps(meta))
     err = one_line_usage_error(
-        capsys, ["evaluate", "--policy", f"ppo:{agent}", "--scenario", "thesis-nominal",
-                 "--out", str(tmp_path / "e")]
-    )  # fmt: skip
+        capsys,
+        [
+            "evaluate",
+            "--policy",
+            f"ppo:{agent}",
+            "--scenario",
+            "thesis-nominal",
+            "--out",
+            str(tmp_path / "e"),
+        ],
+    )
     assert "action_scale" in err
 
 
@@ -104,20 +108,78 @@ def test_train_refuses_before_writing_anything(tmp_path, capsys, change, word):
     assert not out.exists()
 
 
+HOLD_LOCK = """
+import sys, time
+from agents.io import output_lock
+with output_lock(sys.argv[1]):
+    print("held", flush=True)
+    time.sleep(60)
+"""
+
+TAKE_LOCK = """
+import sys, time
+from agents.io import OutputExistsError, output_lock
+while time.time() < float(sys.argv[2]):  # every process tries at the same moment
+    pass
+try:
+    with output_lock(sys.argv[1]):
+        print("took", flush=True)
+        time.sleep(1.0)
+except OutputExistsError:
+    print("refused", flush=True)
+"""
+
+
+def test_the_output_lock_cannot_be_taken_twice(tmp_path):
+    """Four processes try to take over a stale lock at once: exactly one gets it."""
+    import time
+
+    out = tmp_path / "ev"
+    (tmp_path / ".ev.lock").write_text("999999999\n")  # left by a run that no longer exists
+    start = time.time() + 3.0
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", TAKE_LOCK, str(out), str(start)],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(4)
+    ]
+    answers = sorted(p.communicate(timeout=120)[0].strip() for p in procs)
+    assert answers == ["refused", "refused", "refused", "took"]
+    assert not (tmp_path / ".ev.lock").exists()
+
+
 def test_a_second_writer_into_the_same_out_is_refused(tmp_path, capsys, monkeypatch):
     out = tmp_path / "ev"
-    argv = ["evaluate", "--policy", "pid", "--scenario", "thesis-nominal", "--dt", "0.05",
-            "--out", str(out), "--no-progress", "-q"]  # fmt: skip
+    argv = [
+        "evaluate",
+        "--policy",
+        "pid",
+        "--scenario",
+        "thesis-nominal",
+        "--dt",
+        "0.05",
+        "--out",
+        str(out),
+        "--no-progress",
+        "-q",
+    ]
     # another live run holds the lock
-    holder = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD_LOCK, str(out)], cwd=ROOT, stdout=subprocess.PIPE, text=True
+    )
     try:
-        (tmp_path / ".ev.lock").write_text(f"{holder.pid}\n")
+        assert holder.stdout is not None
+        assert holder.stdout.readline().strip() == "held"
         err = one_line_usage_error(capsys, argv[:-2])
         assert "another two-link-arm run" in err
         assert str(holder.pid) in err
     finally:
-        holder.kill()
-        holder.wait()
+        holder.kill()  # killed while holding it: its lock file stays, with its PID
+        holder.communicate()
+    assert (tmp_path / ".ev.lock").read_text().strip() == str(holder.pid)
     # its writer is gone: the stale lock is taken over
     assert main(argv) == 0
     assert not (tmp_path / ".ev.lock").exists()
@@ -166,11 +228,11 @@ NUMBERS = ["0", "-1", "1.5", "abc", "", "nan", "inf", "-inf", "1e999", "1e-300",
 FILES = ["missing.yaml", "dir.yaml", "binary.yaml", "garbage.yaml", "tiny.yaml", "keep.txt"]
 
 
-def _setup(folder: Path) -> None:
+def _setup(folder: Path, scenario_file) -> None:
     (folder / "dir.yaml").mkdir()
     (folder / "binary.yaml").write_bytes(bytes(range(256)))
     (folder / "garbage.yaml").write_text("name: [unclosed\n  - : :\n")
-    (folder / "tiny.yaml").write_text(TINY)
+    scenario_file(folder / "tiny.yaml", **FAST)
     (folder / "keep.txt").write_text("a file the CLI did not write\n")
     (folder / "full").mkdir()
     (folder / "full" / "mine.txt").write_text("not an output\n")
@@ -207,13 +269,17 @@ def argv_strategy(draw):
         argv += ["--mass-scales", pick(["2"], num), "--amplitudes", pick(["1"], num)]
     elif command == "train":
         # never a valid training run: one malformed setting at least
-        argv += draw(st.sampled_from([
-            ["--timesteps", draw(st.sampled_from(["abc", "0", "-5", "1e999", ""]))],
-            ["--n-envs", draw(st.sampled_from(["0", "-1", "x"]))],
-            ["--config", draw(st.sampled_from([f for f in FILES if f != "tiny.yaml"]))],
-            ["--resume", draw(st.sampled_from(["missing", "keep.txt", "full"]))],
-            ["--seed", draw(st.sampled_from(["-1", "x", "1.5", "99999999999"]))],
-        ]))  # fmt: skip
+        argv += draw(
+            st.sampled_from(
+                [
+                    ["--timesteps", draw(st.sampled_from(["abc", "0", "-5", "1e999", ""]))],
+                    ["--n-envs", draw(st.sampled_from(["0", "-1", "x"]))],
+                    ["--config", draw(st.sampled_from([f for f in FILES if f != "tiny.yaml"]))],
+                    ["--resume", draw(st.sampled_from(["missing", "keep.txt", "full"]))],
+                    ["--seed", draw(st.sampled_from(["-1", "x", "1.5", "99999999999"]))],
+                ]
+            )
+        )
     elif command == "reproduce":
         return [*argv, "--out", draw(st.sampled_from(["keep.txt", "full", "keep.txt/sub"]))]
     if command == "list":
@@ -226,14 +292,19 @@ def argv_strategy(draw):
 
 
 @settings(
-    max_examples=60, deadline=None, derandomize=True, database=None,
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    database=None,
     suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
-)  # fmt: skip
+)
 @pytest.mark.slow
 @given(argv=argv_strategy())
-def test_cli_fuzz_never_crashes_and_never_touches_other_files(tmp_path_factory, argv):
+def test_cli_fuzz_never_crashes_and_never_touches_other_files(
+    tmp_path_factory, scenario_file, argv
+):
     folder = tmp_path_factory.mktemp("fuzz")
-    _setup(folder)
+    _setup(folder, scenario_file)
     before = _snapshot(folder)
     cwd = os.getcwd()
     os.chdir(folder)

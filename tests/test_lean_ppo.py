@@ -173,11 +173,12 @@ def test_what_the_lean_update_covers():
 
 
 def _venv(seed=0, n_envs=4):
-    from agents.rl.config import default_config, resolve_env_config, resolved
+    from agents.rl.config import default_config
     from agents.rl.envs import make_training_venv
+    from agents.rl.experiment import resolve
 
-    cfg = resolved(default_config())
-    return make_training_venv(cfg, resolve_env_config(cfg), seed, n_envs, "native")[0]
+    experiment = resolve(default_config().replace(n_envs=n_envs))
+    return make_training_venv(experiment, seed, "native")[0]
 
 
 def _flat_params(model):
@@ -250,25 +251,71 @@ def test_a_policy_outside_the_lean_update_trains_with_sb3s_update():
     assert model.logger.name_to_value["train/n_updates"] == 3
 
 
-_TRAIN = {
-    "TwoLinkArm-v0": {
-        "n_envs": 4,
-        "n_timesteps": 512,
-        "eval": {"freq": 256, "episodes": 2, "seed": 123},
-        "checkpoint_freq": 256,
-        "policy_kwargs": {"net_arch": [16, 16]},
-        "n_steps": 64,
-        "batch_size": 64,
-        "n_epochs": 2,
-    }
-}
+@pytest.mark.parametrize(
+    ("table", "missing"),
+    [("SB3_INTERNALS", ("rollout_buffer", "generator_ready_v3")), ("ATEN_OPS", "tanh_backward_v3")],
+)
+def test_without_an_internal_it_reads_it_warns_once_and_runs_sb3s_update(
+    monkeypatch, table, missing
+):
+    """An internal the lean update reads that this SB3 (or torch) lacks, a name that no version
+    has: the model warns once and trains with SB3's own update, bit for bit."""
+    import types
+
+    def run(lean_update: bool):
+        model = lp.LeanPPO("MlpPolicy", _venv(), seed=5, device="cpu", **_SMALL)
+        if not lean_update:
+            model.train = types.MethodType(PPO.train, model)  # SB3's update, explicitly
+        model.learn(512)  # two updates
+        return _flat_params(model)
+
+    lean = run(lean_update=True)
+    sb3 = run(lean_update=False)
+    monkeypatch.setattr(lp, table, (*getattr(lp, table), missing))
+    with pytest.warns(lp.LeanUpdateUnavailable) as caught:
+        fallback = run(lean_update=True)
+    ours = [w for w in caught if issubclass(w.category, lp.LeanUpdateUnavailable)]
+    assert len(ours) == 1  # once per model, not once per update (the env may warn too)
+    text = str(ours[0].message)
+    assert "\n" not in text
+    assert (missing[1] if isinstance(missing, tuple) else missing) in text
+    np.testing.assert_array_equal(fallback, sb3)
+    assert not np.array_equal(lean, sb3)  # the lean update rounds differently: not vacuous
 
 
-def test_ppo_update_is_a_validated_config_key():
+def test_adam_is_fused_only_where_this_torch_has_the_kernel(monkeypatch):
+    lean = _policies()[1]
+    assert lean.optimizer.defaults.get("fused") == lp.fused_adam_available()
+    monkeypatch.setattr(lp, "fused_adam_available", lambda device="cpu": False)  # torch < 2.4
+    lean = _policies()[1]
+    assert not lean.optimizer.defaults.get("fused")
+    model = lp.LeanPPO("MlpPolicy", _venv(), seed=0, device="cpu", **_SMALL)
+    before = _flat_params(model)
+    model.learn(256)
+    assert not model.policy.optimizer.defaults.get("fused")
+    assert np.abs(_flat_params(model) - before).max() > 1e-4
+
+
+def test_the_gradient_buffer_follows_the_parameters():
+    lean = _policies()[1].double()
+    flat, grads = lp.GradientBuffer.of(lean)
+    assert flat.dtype == torch.float64
+    for p in lean.parameters():
+        assert p.grad.device == p.device == flat.device
+        assert p.grad.data_ptr() == grads[id(p)].data_ptr()
+
+
+@pytest.fixture
+def train_config(tiny_ppo):
+    """The shared tiny config with 4 arms, 512 steps and 2 epochs."""
+    return tiny_ppo(n_envs=4, n_timesteps=512, eval={"freq": 256}, checkpoint_freq=256, n_epochs=2)
+
+
+def test_ppo_update_is_a_validated_config_key(train_config):
     from agents.rl.config import ConfigError, config_from_dict
 
-    assert config_from_dict(_TRAIN).ppo_update == "lean"
-    body = {**_TRAIN["TwoLinkArm-v0"], "ppo_update": "sb3"}
+    assert config_from_dict(train_config).ppo_update == "lean"
+    body = {**train_config["TwoLinkArm-v0"], "ppo_update": "sb3"}
     config = config_from_dict({"TwoLinkArm-v0": body})
     assert config.ppo_update == "sb3"
     assert config_from_dict(config.to_dict()).ppo_update == "sb3"
@@ -283,13 +330,18 @@ def test_ppo_update_is_a_validated_config_key():
 @pytest.mark.parametrize(
     ("update", "policy"), [("lean", "LeanMlpPolicy"), ("sb3", "ActorCriticPolicy")]
 )
-def test_train_runs_the_update_its_config_names_and_resumes_with_it(tmp_path, update, policy):
+def test_train_runs_the_update_its_config_names_and_resumes_with_it(
+    tmp_path, update, policy, train_config
+):
     import json
 
-    from agents.rl import agent, training
+    import agents
+    from agents.rl import training
     from agents.rl.config import config_from_dict
 
-    config = config_from_dict({"TwoLinkArm-v0": {**_TRAIN["TwoLinkArm-v0"], "ppo_update": update}})
+    config = config_from_dict(
+        {"TwoLinkArm-v0": {**train_config["TwoLinkArm-v0"], "ppo_update": update}}
+    )
     run = training.train(config, tmp_path / "run", seed=0, log=lambda _: None)
     model = PPO.load(run / "model.zip", device="cpu")
     assert type(model.policy).__name__ == policy
@@ -297,7 +349,7 @@ def test_train_runs_the_update_its_config_names_and_resumes_with_it(tmp_path, up
     assert card["settings"]["TwoLinkArm-v0"]["ppo_update"] == update
     training.resume(run, timesteps=768, log=lambda _: None)
     assert type(PPO.load(run / "model.zip", device="cpu").policy).__name__ == policy
-    assert agent.load(run).meta["num_timesteps"] == 768
+    assert agents.load(run).meta.num_timesteps == 768
 
 
 @pytest.mark.slow
@@ -307,12 +359,13 @@ def test_lean_and_sb3_updates_agree_along_a_training_run():
     import copy
     import types
 
-    from agents.rl.config import default_config, resolve_env_config, resolved, sb3_kwargs
+    from agents.rl.config import default_config
     from agents.rl.envs import make_training_venv
+    from agents.rl.experiment import resolve
 
-    config = resolved(default_config())
-    venv, _ = make_training_venv(config, resolve_env_config(config), 4, config.n_envs, "native")
-    model = lp.LeanPPO("MlpPolicy", venv, seed=4, device="cpu", **sb3_kwargs(config))
+    experiment = resolve(default_config())
+    venv, _ = make_training_venv(experiment, 4, "native")
+    model = lp.LeanPPO("MlpPolicy", venv, seed=4, device="cpu", **experiment.ppo_kwargs)
     lean_train = model.train
     checked = []
 

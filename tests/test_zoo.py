@@ -16,7 +16,9 @@ import yaml
 import two_link_env  # noqa: F401  (registers the env)
 from agents.rl import config as cfg
 from agents.rl import envs
-from agents.rl.zoo import ZOO_CONFIG, TrainingEnvWrapper, export_zoo_agent, read_zoo_yaml
+from agents.rl.experiment import resolve
+from agents.rl.zoo import TrainingEnvWrapper, export_zoo_agent
+from agents.rl.zoo_format import ZOO_CONFIG, read_zoo_yaml
 from two_link_env.observation import OBS_DIM
 from two_link_env.simulation import EnvConfig
 
@@ -48,11 +50,11 @@ def test_zoo_file_holds_the_default_configs_env_features_shaping_and_ppo_keyword
     assert body["n_envs"] == default.n_envs
     assert body["n_timesteps"] == default.n_timesteps
     assert body["policy"] == default.policy
-    assert EnvConfig.from_dict(body["env_kwargs"]) == cfg.resolve_env_config(default)
+    assert EnvConfig.from_dict(body["env_kwargs"]) == resolve(default).env_config
     wrapped = TrainingEnvWrapper(gym.make(ENV_ID, **body["env_kwargs"]), **wrapper_kwargs(body))
     assert wrapped.features == default.features
     assert wrapped.shaping == default.shaping
-    assert cfg.NormalizeConfig.from_dict(body["normalize"], "zoo") == default.normalize
+    assert cfg.NormalizeConfig.model_validate(body["normalize"]) == default.normalize
     assert {k: v for k, v in body.items() if k in cfg.PPO_KWARGS} == default.ppo
 
 
@@ -61,9 +63,13 @@ def _zoo_style_venv(env_kwargs: dict, kwargs: dict, n: int, seed: int):
     from stable_baselines3.common.env_util import make_vec_env
 
     return make_vec_env(
-        ENV_ID, n_envs=n, seed=seed, env_kwargs=env_kwargs,
-        wrapper_class=TrainingEnvWrapper, wrapper_kwargs=kwargs,
-    )  # fmt: skip
+        ENV_ID,
+        n_envs=n,
+        seed=seed,
+        env_kwargs=env_kwargs,
+        wrapper_class=TrainingEnvWrapper,
+        wrapper_kwargs=kwargs,
+    )
 
 
 SCALED = {"precision_weight": 0.7, "precision_scale": 0.1, "action_scale": 0.5,
@@ -77,11 +83,11 @@ def test_single_env_wrapper_matches_the_training_venv_on_the_same_seed(shaping) 
     config = cfg.default_config()
     if shaping is not None:
         kwargs["shaping"] = shaping
-        config = config.replace(shaping=cfg.ShapingConfig.from_dict(shaping, "test"))
+        config = config.replace(shaping=cfg.ShapingConfig.model_validate(shaping))
     n, seed = 2, 7
     # The training path of `two-link-arm train`, without its normalization (VecNormalize.venv).
     train_venv, backend = envs.make_training_venv(
-        config, cfg.resolve_env_config(config), seed, n, backend="native"
+        resolve(config.replace(n_envs=n)), seed, backend="native"
     )
     assert backend == "native"
     vector = train_venv.venv
@@ -159,10 +165,26 @@ def test_export_refuses_a_run_with_another_env_wrapper(tmp_path) -> None:
 def _zoo(module: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "TWO_LINK_ARM_TORCH_THREADS": "1", "OMP_NUM_THREADS": "1"}
     return subprocess.run(
-        [sys.executable, "-m", module, "--algo", "ppo", "--env", ENV_ID,
-         "--gym-packages", "two_link_env", "--num-threads", "1", *args],
-        cwd=cwd, env=env, capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            module,
+            "--algo",
+            "ppo",
+            "--env",
+            ENV_ID,
+            "--gym-packages",
+            "two_link_env",
+            "--num-threads",
+            "1",
+            *args,
+        ],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
 
 
 @pytest.mark.slow
@@ -174,9 +196,21 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
 
     logs = tmp_path / "logs"
     train = _zoo(
-        "rl_zoo3.train", "--conf-file", str(ZOO_CONFIG), "-n", "2048", "--seed", "0",
-        "--eval-freq", "-1", "-f", str(logs), "-params", "n_envs:2", cwd=tmp_path,
-    )  # fmt: skip
+        "rl_zoo3.train",
+        "--conf-file",
+        str(ZOO_CONFIG),
+        "-n",
+        "2048",
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "-f",
+        str(logs),
+        "-params",
+        "n_envs:2",
+        cwd=tmp_path,
+    )
     assert train.returncode == 0, train.stderr[-3000:]
     run = logs / "ppo" / f"{ENV_ID}_1"
     default = cfg.default_config()
@@ -190,7 +224,7 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
     for key, value in default.ppo.items():
         got = getattr(model, key)
         assert (got(1.0) if callable(got) else got) == value, key
-    assert model.policy_kwargs == cfg.sb3_kwargs(default)["policy_kwargs"]
+    assert model.policy_kwargs == resolve(default).ppo_kwargs["policy_kwargs"]
     assert model.policy_kwargs["activation_fn"] is torch.nn.Tanh
     saved = read_zoo_yaml(run / ENV_ID / "config.yml")
     assert saved["env_wrapper"] == zoo_body()["env_wrapper"]
@@ -199,12 +233,18 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
 
         vecnormalize = pickle.load(fh)
     assert vecnormalize.obs_rms.mean.shape == (n_obs,)
-    assert (vecnormalize.clip_obs, vecnormalize.gamma) == (10.0, default.gamma)
+    assert (vecnormalize.clip_obs, vecnormalize.gamma) == (10.0, default.discount)
 
     enjoy = _zoo(
-        "rl_zoo3.enjoy", "-f", str(logs), "--no-render", "--deterministic", "-n", "1010",
+        "rl_zoo3.enjoy",
+        "-f",
+        str(logs),
+        "--no-render",
+        "--deterministic",
+        "-n",
+        "1010",
         cwd=tmp_path,
-    )  # fmt: skip
+    )
     assert enjoy.returncode == 0, enjoy.stderr[-3000:]
     assert "Loading running average" in enjoy.stdout
     lengths = [int(m) for m in re.findall(r"Episode Length (\d+)", enjoy.stdout)]
@@ -214,11 +254,11 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
     # The zoo run as a project agent: the same actions as the zoo's model on the same input.
     agent = agents.load(export_zoo_agent(run, tmp_path / "agent"))
     assert (tmp_path / "agent" / "policy.npz").is_file()  # acts in NumPy, without torch
-    assert agent.meta["num_timesteps"] == 2048
+    assert agent.meta.num_timesteps == 2048
     assert agent.max_torque == (200.0, 200.0)
     env = gym.make(ENV_ID, **zoo_body()["env_kwargs"])
     obs, _ = env.reset(seed=5)
-    features = cfg.FeatureConfig.from_dict(wrapper_kwargs(zoo_body())["features"], "zoo")
+    features = cfg.FeatureConfig.model_validate(wrapper_kwargs(zoo_body())["features"])
     expected, _ = model.predict(
         vecnormalize.normalize_obs(features.apply(obs)[None]), deterministic=True
     )
@@ -226,11 +266,11 @@ def test_zoo_trains_from_the_shipped_file_and_enjoy_replays_it(tmp_path) -> None
 
 
 def test_two_link_arm_train_reads_the_zoo_file_as_the_default_config() -> None:
-    from agents.rl.zoo import parse_policy_kwargs
+    from agents.rl.zoo_format import parse_policy_kwargs
 
     zoo, default = cfg.load_config(ZOO_CONFIG), cfg.default_config()
-    assert cfg.resolve_env_config(zoo) == cfg.resolve_env_config(default)
-    assert cfg.sb3_kwargs(zoo) == cfg.sb3_kwargs(default)
+    assert resolve(zoo).env_config == resolve(default).env_config
+    assert resolve(zoo).ppo_kwargs == resolve(default).ppo_kwargs
     for name in ("n_envs", "n_timesteps", "normalize", "features", "shaping", "policy_kwargs"):
         assert getattr(zoo, name) == getattr(default, name), name
     assert parse_policy_kwargs("dict(net_arch=dict(pi=[8], vf=[4]), activation_fn=nn.ReLU)") == {
