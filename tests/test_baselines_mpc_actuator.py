@@ -181,7 +181,7 @@ def test_the_factory_gives_the_mpcs_the_envs_actuator_and_keeps_the_model_their_
             for seed in range(3):
                 obs, info = env.reset(seed=seed)
                 policy.predict(obs)
-                assert info["params"]["m1"] != 1.0 or scenario == "hardware"
+                assert info["params_m1"] != 1.0 or scenario == "hardware"
                 np.testing.assert_array_equal(policy._model, expected)
     env = gym.make("TwoLinkArm-v0", **get_scenario("hardware").env_kwargs())
     ideal = baselines.make("mpc", env, actuator=None)
