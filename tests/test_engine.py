@@ -10,7 +10,7 @@ import two_link_env  # noqa: F401
 from agents.eval import evaluate
 from agents.eval.engine import TRAJECTORY_CHOICES, evaluate_many
 from agents.eval.policies import make_policy
-from agents.eval.sweep import run_sweep, sweep_cells
+from agents.eval.sweep import cell_scenario, run_sweep, sweep_cells
 from two_link_env.constraints import constraint_metrics
 from two_link_env.metrics import METRIC_NAMES, episode_metrics
 from two_link_env.scenarios import BUILTIN_SCENARIOS, get_scenario
@@ -135,6 +135,23 @@ def test_sweep_cells_batched_together_equal_one_by_one():
         assert r.trajectory(0).params == cell.config.params
     results = run_sweep(["pid"], base, [0.5, 2.0], [0.0, 3.0])
     assert sorted(results) == [("pid", m, a) for m in (0.5, 2.0) for a in (0.0, 3.0)]
+
+
+def test_cells_with_unmodelled_coulomb_friction_batched_together_equal_one_by_one():
+    """Coulomb friction takes the kernel's full path: cells that add it run in their own vector
+    env, each arm with its own friction, and equal the cell run alone (the frictionless cells
+    too)."""
+    base = get_scenario("random-targets").with_overrides(episodes=3, dt=0.05)
+    cells = [cell_scenario(base, m, 0.0, 1.0, coulomb=c) for m, c in
+             [(1.0, 0.0), (2.0, 0.0), (1.0, 1.0), (1.0, 3.0)]]  # fmt: skip
+    together = evaluate_many("ctc", cells, trajectories="all")
+    for cell, r in zip(cells, together, strict=True):
+        alone = evaluate("ctc", cell, trajectories="all")
+        for name in METRIC_NAMES:
+            np.testing.assert_array_equal(r.metrics[name], alone.metrics[name])
+        np.testing.assert_array_equal(r.trajectory(2).q, alone.trajectory(2).q)
+    iae = [r.metric("iae").sum() for r in together]
+    assert iae[3] > iae[2] > iae[0]  # the friction is felt, more of it more
 
 
 def test_ppo_actions_do_not_depend_on_the_batch():

@@ -162,7 +162,10 @@ def test_reset_options_set_state_target_and_params_exactly() -> None:
     assert env.plant_params == heavy
     _, info = env.reset(options={"params": params_from_info(info)})
     assert env.plant_params == heavy
-    _, info = env.reset(options={"params": {"m2": 3.0, "coulomb": [0.5, 0.2]}})
+    with pytest.raises(ValueError, match=r"options\['params'\] has Coulomb friction \[0.5, 0.2\]"):
+        env.reset(options={"params": {"m2": 3.0, "coulomb": [0.5, 0.2]}})  # not simulated here
+    rough = TwoLinkArmEnv(params=ArmParams(coulomb=(0.1, 0.1)))
+    _, info = rough.reset(options={"params": {"m2": 3.0, "coulomb": [0.5, 0.2]}})
     assert (info["params_m2"], info["params_coulomb1"], info["params_coulomb2"]) == (3.0, 0.5, 0.2)
 
 

@@ -322,6 +322,7 @@ def _assert_same_future(env: TwoLinkArmEnv, twin: TwoLinkArmEnv, steps: int = 20
         lambda e: e.reset(seed="3"),
         lambda e: e.reset(seed=4, options={"dq0": (1e300, 0.0)}),
         lambda e: e.reset(seed=4, options={"params": {"m1": -1.0}}),
+        lambda e: e.reset(seed=4, options={"params": {"coulomb": [1.0, 0.0]}}),  # frictionless env
     ],
 )
 def test_a_rejected_call_leaves_the_single_env_as_it_was(bad_call) -> None:
@@ -346,6 +347,7 @@ def test_a_rejected_call_leaves_the_single_env_as_it_was(bad_call) -> None:
         lambda e: e.reset(options={"qd": [["0.5", "0.1"]] * 3}),
         lambda e: e.reset(options={"dq0": (1e300, 0.0)}),
         lambda e: e.reset(seed=5, options={"params": [{"m1": 1.0}, {"m1": 2.0}, {"m1": -1.0}]}),
+        lambda e: e.reset(seed=5, options={"params": [{}, {"coulomb": [0.0, 2.0]}, {}]}),
     ],
 )
 def test_a_rejected_call_leaves_the_vector_env_as_it_was(bad_call) -> None:

@@ -332,7 +332,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
                 options; the env is then left exactly as it was.
         """
         seed = check_seed(seed)  # validate everything before the generator is reseeded
-        parse_options(options)
+        parse_options(options, self.config)
         super().reset(seed=seed)
         episode = sample_episode(self.config, self.np_random, options)
         self._batch.load(0, episode)

@@ -443,7 +443,8 @@ def parse_options(
 
     Angles (``q0``, ``qd``) must lie within ``±MAX_ANGLE`` (1e6 rad), the start velocity
     ``dq0`` within ``±MAX_SPEED`` (1e6 rad/s); with ``config``'s joint limits, ``q0`` inside
-    them.
+    them. A ``params`` with Coulomb friction needs a ``config`` that has it (its arms take the
+    kernel's full path, which simulates it; the frictionless fast path does not).
 
     Raises:
         TypeError: If ``options`` is not a dict, a value is not a real number or ``params`` has
@@ -463,6 +464,13 @@ def parse_options(
             parsed[key] = _option_pair(options, key)
     if "params" in options:
         parsed["params"] = ArmParams.from_dict(options["params"])
+        if config is not None and parsed["params"].coulomb != (0.0, 0.0) and not config.has_coulomb:
+            raise ValueError(
+                "options['params'] has Coulomb friction "
+                f"{list(parsed['params'].coulomb)} N·m, which an env configured without it "
+                "does not simulate; configure the env with Coulomb friction (params or "
+                "randomization 'coulomb')"
+            )
     if config is not None and config.joint_limits is not None and "q0" in parsed:
         config.joint_limits.check_inside("options['q0']", parsed["q0"])
     return parsed

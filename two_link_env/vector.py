@@ -360,7 +360,7 @@ class TwoLinkArmVectorEnv(
         seeds, base_seed = self._arm_seeds(seed)
         arm_options = self._arm_options(options, rows) if options else None
         for arm_option in arm_options or ():
-            parse_options(arm_option)  # validate every arm's options before any state changes
+            parse_options(arm_option, self.config)  # every arm's options, before any change
         self.base_seed = base_seed
         for i in rows.tolist():
             if seeds[i] is not None:

@@ -337,13 +337,16 @@ def evaluate(
 def group_key(scenario: Scenario) -> tuple[Any, ...] | None:
     """Scenarios with the same key share one vector env in :func:`evaluate_many`.
 
-    They differ only in their fixed plant (the cells of a mass sweep at one disturbance);
-    ``None``: the scenario runs alone (its randomization is relative to its own plant).
+    They differ only in their fixed plant (the cells of a mass sweep at one disturbance), and
+    either all or none of their plants has Coulomb friction (which only the kernel's full path
+    simulates, chosen by the env's configuration); ``None``: the scenario runs alone (its
+    randomization is relative to its own plant).
     """
     config = scenario.config
     if config.randomization is not None:
         return None  # the randomization is relative to each scenario's own params
-    return (replace(config, params=ArmParams()), scenario.nominal, scenario.steps())
+    plain = replace(config, params=ArmParams())
+    return (plain, config.has_coulomb, scenario.nominal, scenario.steps())
 
 
 def evaluate_many(
