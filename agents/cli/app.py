@@ -15,14 +15,14 @@ import sys
 from collections.abc import Sequence
 from typing import Final
 
-from agents.cli import compare, evaluate, listing, reproduce, schema, sweep, train, tune
+from agents.cli import breakeven, compare, evaluate, listing, reproduce, schema, sweep, train, tune
 from agents.cli.errors import EXIT_INTERRUPTED, guarded
 from agents.cli.parser import PROG, Formatter, Parser
 from agents.eval import policies as policy_names
 from agents.policy.threads import THREADS_VARIABLE
 from two_link_env import __version__
 
-COMMANDS: Final = (listing, evaluate, compare, sweep, reproduce, train, tune, schema)
+COMMANDS: Final = (listing, evaluate, compare, sweep, breakeven, reproduce, train, tune, schema)
 """The subcommands' modules, in the order of the help."""
 
 EPILOG = f"""\
@@ -33,6 +33,7 @@ examples:
   {PROG} compare                                # every policy but mpc-ipopt, every scenario
   {PROG} compare --policies pid smc --scenarios thesis-heavy my_scenario.yaml --out runs/cmp
   {PROG} sweep --policies pid smc-bl --mass-scales 1 2 5 --amplitudes 0 5 --out runs/sweep
+  {PROG} break-even --out runs/breakeven           # where ppo-robust overtakes the models
   {PROG} reproduce --out report/                # the thesis report (under a minute)
 
 Policies are baseline names ({", ".join(policy_names.baseline_names()) or "none installed"}),

@@ -59,24 +59,38 @@ SweepResults = dict[tuple[str, float, float], EvalResult]
 
 
 def cell_scenario(
-    base: Scenario, mass_scale: float, amplitude: float, frequency: float
+    base: Scenario,
+    mass_scale: float,
+    amplitude: float,
+    frequency: float,
+    *,
+    coulomb: float = 0.0,
 ) -> Scenario:
-    """The base scenario with masses scaled and a sinusoid of ``amplitude`` N·m added."""
+    """The base scenario with masses scaled and a sinusoid of ``amplitude`` N·m added.
+
+    ``coulomb`` (N·m, >= 0) is added to the plant's Coulomb friction on both joints: friction
+    the controllers' model (the base scenario's nominal) does not have.
+    """
     if not (math.isfinite(mass_scale) and mass_scale > 0):
         raise ValueError(f"mass scale must be a finite number > 0, got {mass_scale}")
     if not (math.isfinite(amplitude) and amplitude >= 0):
         raise ValueError(f"disturbance amplitude must be a finite number >= 0, got {amplitude}")
+    if not (math.isfinite(coulomb) and coulomb >= 0):
+        raise ValueError(f"Coulomb friction must be a finite number >= 0 N·m, got {coulomb}")
     p = base.config.params
     params = dataclasses.replace(p, m1=p.m1 * mass_scale, m2=p.m2 * mass_scale)
+    name = f"mass x{mass_scale:g}, dist {amplitude:g} N·m"
+    if coulomb > 0:
+        params = dataclasses.replace(
+            params, coulomb=(p.coulomb[0] + coulomb, p.coulomb[1] + coulomb)
+        )
+        name += f", coulomb +{coulomb:g} N·m"
     disturbances = base.config.disturbances
     if amplitude > 0:
         disturbances = (*disturbances, Sinusoid(amplitude=amplitude, frequency=frequency))
     config = dataclasses.replace(base.config, params=params, disturbances=disturbances)
     return dataclasses.replace(
-        base,
-        name=f"{base.name}[mass x{mass_scale:g}, dist {amplitude:g} N·m]",
-        config=config,
-        nominal=base.nominal,
+        base, name=f"{base.name}[{name}]", config=config, nominal=base.nominal
     )
 
 
