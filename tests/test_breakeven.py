@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -11,12 +12,15 @@ import pytest
 
 from agents.cli import main
 from agents.eval.breakeven import (
+    FIGURE_FILE,
     break_even_distances,
     crossings,
     episode_scores,
+    load_study,
     run_study,
     study_cells,
 )
+from agents.thesis.beyond import BREAK_EVEN_FIGURE, break_even_section
 from two_link_env.scenarios import get_scenario
 
 # -- the rule -----------------------------------------------------------------------------------
@@ -137,6 +141,33 @@ def test_break_even_cli_writes_its_files(tmp_path: Path, tiny: str, capsys) -> N
     assert len(lines) == 1 + 2 * 3 * 3 * 2  # policies x cells x episodes x joints
     assert "where the learner overtakes" in capsys.readouterr().out
     assert main(argv) == 2  # no overwrite without --force
+    # the report's section reads the folder back
+    record = load_study(out)
+    assert (record.learners, record.controllers) == (("smc-st",), ("ctc",))
+    assert (record.mass_scales, record.coulomb) == ((1.0, 3.0), (0.0, 2.0))
+    for crossing, entry in zip(record.crossings, doc["crossings"], strict=True):
+        for key, value in asdict(crossing).items():  # JSON's null stands for NaN
+            assert math.isnan(value) if entry[key] is None else value == entry[key], key
+    figures = tmp_path / "report_figures"
+    text = break_even_section(record, figures)
+    assert f"figures/{BREAK_EVEN_FIGURE}" in text
+    assert (figures / BREAK_EVEN_FIGURE).read_bytes() == (out / FIGURE_FILE).read_bytes()
+    assert text.count("| smc-st vs ctc |") == len(record.crossings)
+    assert "Not part of this run" in break_even_section(None, figures)
+
+
+def test_a_folder_without_a_study_is_refused_in_one_line(tmp_path, capsys):
+    with pytest.raises(ValueError, match="holds no break-even study"):
+        load_study(tmp_path)
+    (tmp_path / "crossings.json").write_text('{"scenario": "x"}')
+    with pytest.raises(ValueError, match=r"crossings.json: not a break-even summary \(KeyError"):
+        load_study(tmp_path)
+    argv = ["reproduce", "--break-even", str(tmp_path), "--out", str(tmp_path / "r")]
+    assert main([*argv, "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "--break-even" in err
+    assert not (tmp_path / "r").exists()
 
 
 @pytest.mark.parametrize(

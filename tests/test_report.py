@@ -60,6 +60,26 @@ def test_reproduce_end_to_end(tmp_path, short_thesis, capsys):
 
 
 @pytest.mark.slow
+def test_reproduce_puts_a_break_even_study_beyond_the_thesis(tmp_path, short_thesis, tiny):
+    study = tmp_path / "be"
+    argv = ["break-even", "--policies", "ctc", "smc-st", "--learners", "smc-st", "--scenario",
+            tiny, "--mass-scales", "1", "2", "--coulomb", "0", "1", "--episodes", "2",
+            "--out", str(study), "-q", "--no-progress"]  # fmt: skip
+    assert cli.main(argv) == 0
+    out = tmp_path / "rep"
+    argv = ["reproduce", "--break-even", str(study), "--out", str(out), "-q", "--no-progress"]
+    assert cli.main(argv) == 0
+    text = (out / "report.md").read_text()
+    section = text[text.index("### Where learning overtakes a model") :]
+    assert "![break-even](figures/beyond_breakeven.png)" in section
+    assert "| smc-st vs ctc |" in section
+    assert (out / "figures" / "beyond_breakeven.png").is_file()
+    plain = tmp_path / "plain"
+    assert cli.main(["reproduce", "--out", str(plain), "-q", "--no-progress"]) == 0
+    assert "two-link-arm reproduce --break-even" in (plain / "report.md").read_text()
+
+
+@pytest.mark.slow
 def test_claims_are_computed_from_the_numbers(short_thesis):
     ex = report.run_experiments()
     claims = report.evaluate_claims(ex)

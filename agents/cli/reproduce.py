@@ -4,12 +4,15 @@ from __future__ import annotations
 
 import argparse
 import time
+from pathlib import Path
 from typing import Any
 
 from agents.cli import options
+from agents.cli.errors import UsageError
 from agents.cli.parser import PROG, add_command, say
 from agents.cli.runs import VIDEO_DEFAULT, backend_of, progress, settings, write_card
 from agents.eval import policies as policy_names
+from agents.eval.breakeven import load_study
 from agents.eval.engine import evaluate
 from agents.eval.tables import text_table
 from agents.eval.video import write_video
@@ -36,6 +39,14 @@ def add_parser(subparsers: Any) -> None:
         epilog=f"example:\n  {PROG} reproduce --out report/",
         parents=[options.video(scenarios=False), options.output("report"), options.backend()],
     )
+    p.add_argument(
+        "--break-even",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="a finished `two-link-arm break-even` output to include in the section beyond the "
+        "thesis (its crossings.json and figure)",
+    )
     p.set_defaults(handler=run)
 
 
@@ -56,6 +67,12 @@ def _video(args: argparse.Namespace, ex: Experiments, out: OutputDir) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run ``reproduce``."""
     started = time.perf_counter()
+    study = None
+    if args.break_even is not None:
+        try:
+            study = load_study(args.break_even)
+        except ValueError as exc:
+            raise UsageError(f"--break-even: {exc}") from None
     out = OutputDir(args.out, args.force)
     with out, backend_of(args) as backend:
         with progress(experiment_episodes(), not args.no_progress, "reproduce") as bar:
@@ -70,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
             "wall time of the experiments": f"{time.perf_counter() - started:.1f} s",
             "command": f"{PROG} reproduce --out {args.out}",
         }
-        claims = write_report(ex, out.staging, header)
+        claims = write_report(ex, out.staging, header, study)
         if args.video is not None:
             _video(args, ex, out)
         write_card(out, "reproduce", settings(args, backend, dt_fine=ex.dt_fine), started)

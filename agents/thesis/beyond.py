@@ -16,12 +16,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Final, Literal
 
+from agents.eval.breakeven import StudyRecord
 from agents.eval.compare import per_joint_table, run_compare
 from agents.eval.engine import evaluate
 from agents.eval.figures import plot_overlay
 from agents.eval.results import EvalResult, Results
 from agents.eval.stats import wilson
 from agents.eval.tables import markdown_table, number
+from agents.io import atomic_write_bytes
 from baselines.adaptive import N_PARAMETERS, PARAMETER_NAMES, parameters
 from two_link_env.scenarios import BUILTIN_SCENARIOS
 
@@ -271,8 +273,64 @@ def plot_estimates(result: EvalResult, path: Path) -> Path:
     return path
 
 
-def write_section(b: Beyond, figures: Path) -> tuple[str, list[list[str]]]:
-    """The section's Markdown (figures written into ``figures``) and its claims rows."""
+BREAK_EVEN_FIGURE: Final = "beyond_breakeven.png"
+"""The break-even study's figure in the report's ``figures/``."""
+
+
+def break_even_section(study: StudyRecord | None, figures: Path) -> str:
+    """The subsection on where learning overtakes a model (Markdown; the figure copied).
+
+    ``study`` is a finished ``two-link-arm break-even`` run (:func:`load_study`); without one
+    the subsection says how to make it.
+    """
+    md = [
+        "### Where learning overtakes a model",
+        "",
+        "Koryakovskiy et al. (*Benchmarking model-free and model-based optimal control*, 2017) "
+        "found that NMPC beats model-free RL with an exact model and loses to it past a "
+        "break-even amount of model error. On the arm the model error is a payload (both plant "
+        "masses scaled, the controllers' model left at the nominal) or Coulomb friction the "
+        "model does not have; the break-even of a learner against a controller is the first "
+        "model error, walking away from the nominal plant, at which the learner's success rate "
+        "(or mean IAE) beats the controller's (linear interpolation between grid points), with "
+        "a 95 % paired bootstrap interval over episodes (`agents.eval.breakeven`).",
+        "",
+    ]
+    if study is None:
+        md += [
+            "Not part of this run: `two-link-arm break-even --out runs/breakeven` runs the "
+            "study (minutes), then `two-link-arm reproduce --break-even runs/breakeven` puts it "
+            "here.",
+            "",
+        ]
+        return "\n".join(md)
+    md += [
+        f"{', '.join(study.learners)} against {', '.join(study.controllers)} on "
+        f"`{study.scenario}`, {study.episodes_per_cell} episodes per point with the same seeds; "
+        f"payload × {', '.join(f'{v:g}' for v in study.mass_scales)}, unmodelled Coulomb "
+        f"friction {', '.join(f'{v:g}' for v in study.coulomb)} N·m.",
+        "",
+    ]
+    if study.figure is not None:
+        atomic_write_bytes(figures / BREAK_EVEN_FIGURE, study.figure.read_bytes())
+        md += [f"![break-even](figures/{BREAK_EVEN_FIGURE})", ""]
+    rows = [
+        [f"{c.learner} vs {c.controller}", f"{c.axis} ({c.side})", c.metric, c.status,
+         c.describe(), f"{c.crossed_share:.0%}"]
+        for c in study.crossings
+    ]  # fmt: skip
+    header = ["pair", "model error", "metric", "status", "what", "break-even inside the grid"]
+    md += [markdown_table(header, rows)]
+    return "\n".join(md)
+
+
+def write_section(
+    b: Beyond, figures: Path, study: StudyRecord | None = None
+) -> tuple[str, list[list[str]]]:
+    """The section's Markdown (figures written into ``figures``) and its claims rows.
+
+    ``study``: a finished break-even study for its subsection (:func:`break_even_section`).
+    """
     rows = claims(b)
     plot_estimates(b.heavy_adaptive, figures / "beyond_adaptive_estimates.png")
     nominal = [b.results[(p, "thesis-nominal")] for p in ("smc", "smc-bl", "smc-st")]
@@ -314,5 +372,6 @@ def write_section(b: Beyond, figures: Path) -> tuple[str, list[list[str]]]:
         "![super-twisting torque](figures/beyond_smc_st_torque.png)",
         "",
         markdown_table(h, jrows),
+        break_even_section(study, figures),
     ]
     return "\n".join(md), rows

@@ -15,6 +15,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from agents.eval.breakeven import StudyRecord
 from agents.eval.compare import (
     KEY_METRICS,
     metric_legend,
@@ -78,13 +79,20 @@ def _scenario_results(results: Results, scenario: str, names: Sequence[str] | No
     return [r for (p, s), r in results.items() if s == scenario and (names is None or p in names)]
 
 
-def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[Claim]:
+def write_report(
+    ex: Experiments,
+    folder: Path,
+    header: dict[str, Any],
+    break_even: StudyRecord | None = None,
+) -> list[Claim]:
     """Write ``report.md`` (and ``.html``), ``figures/``, ``claims.*`` and ``metrics.csv``.
 
     Args:
         ex: The experiments' results.
         folder: Output folder (the staging folder of an :class:`agents.io.OutputDir`).
         header: Run facts printed at the top (version, commit, wall time, ...).
+        break_even: A finished break-even study for the section beyond the thesis
+            (:func:`agents.eval.breakeven.load_study`); ``None``: the section says how to run it.
 
     Returns:
         The claims.
@@ -159,7 +167,7 @@ def write_report(ex: Experiments, folder: Path, header: dict[str, Any]) -> list[
     md += [f"At dt = {ex.dt_fine:g} s:", "", markdown_table(h, rows)]
     beyond_rows: list[list[str]] = []
     if ex.beyond is not None:
-        section, beyond_rows = beyond.write_section(ex.beyond, figs)
+        section, beyond_rows = beyond.write_section(ex.beyond, figs, break_even)
         md += [section, ""]
     md += ["## Metrics", "", metric_legend(KEY_METRICS), ""]
     md += [
