@@ -573,6 +573,7 @@ def plot_study(results: StudyResults, found: Sequence[Crossing], path: Path, *, 
     """
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter
 
     table = curves(results)
     policies = policies_of(results)
@@ -594,6 +595,8 @@ def plot_study(results: StudyResults, found: Sequence[Crossing], path: Path, *, 
                 ax.fill_between(values, lo, hi, color=colours[p], alpha=0.12, lw=0)
             if metric == "iae":
                 ax.set_yscale("log")
+                ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+                ax.yaxis.set_minor_formatter(FuncFormatter(_two_and_five))
             ax.axvline(AXIS_NOMINAL[axis], color="0.6", lw=0.8, ls=":")
             ax.set_ylabel(METRIC_LABELS[metric])
             ax.grid(True, lw=0.3)
@@ -620,6 +623,14 @@ def plot_study(results: StudyResults, found: Sequence[Crossing], path: Path, *, 
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
     return path
+
+
+def _two_and_five(value: float, _position: Any) -> str:
+    """A log axis' minor tick label, only at 2 and 5 times a power of ten."""
+    if value <= 0.0:
+        return ""
+    mantissa = value / 10.0 ** math.floor(math.log10(value))
+    return f"{value:g}" if round(mantissa, 6) in (2.0, 5.0) else ""
 
 
 def _plot_break_evens(
