@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import Final
 
 from agents.cli import (
+    breakeven,
     compare,
     evaluate,
     export,
@@ -33,7 +34,18 @@ from agents.policy.threads import THREADS_VARIABLE
 from agents.processes import Terminated, sigterm_as_interrupt
 from two_link_env import __version__
 
-COMMANDS: Final = (listing, evaluate, compare, sweep, reproduce, train, tune, schema, export)
+COMMANDS: Final = (
+    listing,
+    evaluate,
+    compare,
+    sweep,
+    breakeven,
+    reproduce,
+    train,
+    tune,
+    schema,
+    export,
+)
 """The subcommands' modules, in the order of the help."""
 
 EPILOG = f"""\
@@ -45,6 +57,7 @@ examples:
   {PROG} compare --policies pid smc --scenarios thesis-heavy my_scenario.yaml --out runs/cmp
   {PROG} compare --policies my_pd.py:MyPD pid --scenarios random-targets --out runs/my-pd
   {PROG} sweep --policies pid smc-bl --mass-scales 1 2 5 --amplitudes 0 5 --out runs/sweep
+  {PROG} break-even --out runs/breakeven           # where ppo-robust overtakes the models
   {PROG} reproduce --out report/                # the thesis report (under a minute)
 
 Policies are baseline names ({", ".join(policy_names.baseline_names()) or "none installed"}),
