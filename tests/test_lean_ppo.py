@@ -12,16 +12,24 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.policies import ActorCriticPolicy  # noqa: E402
 
 from agents.rl import lean_ppo as lp  # noqa: E402
+from agents.rl.caps import (  # noqa: E402
+    CapsCoefficients,
+    RegularizedPPO,
+    caps_terms,
+    policy_mean,
+    successor_rows,
+)
 
 OBS, ACT = 7, 2
 
 
-def _policies(activation=torch.nn.Tanh, net_arch=None, seed=0):
+def _policies(activation=torch.nn.Tanh, net_arch=None, seed=0, **extra):
     """An SB3 ``ActorCriticPolicy`` and a :class:`LeanMlpPolicy` with the same weights."""
     kw = {
         "net_arch": net_arch if net_arch is not None else {"pi": [16, 8], "vf": [12]},
         "activation_fn": activation,
         "log_std_init": -0.5,
+        **extra,
     }
     args = (
         spaces.Box(-10.0, 10.0, (OBS,), np.float32),
@@ -167,7 +175,10 @@ def test_what_the_lean_update_covers():
     space = spaces.Box(-1.0, 1.0, (OBS,), np.float32)
     act = spaces.Box(-1.0, 1.0, (ACT,), np.float32)
     sde = ActorCriticPolicy(space, act, lambda _: 1e-3, use_sde=True)
-    assert not lp.lean_policy_supported(sde)
+    assert not lp.lean_policy_supported(sde)  # it acts through SB3's code ...
+    assert lp.lean_update_supported(sde)  # ... and its update is written out
+    expln = ActorCriticPolicy(space, act, lambda _: 1e-3, use_sde=True, use_expln=True)
+    assert not lp.lean_update_supported(expln)
     discrete = ActorCriticPolicy(space, spaces.Discrete(3), lambda _: 1e-3)
     assert not lp.lean_policy_supported(discrete)
 
@@ -322,7 +333,8 @@ def test_ppo_update_is_a_validated_config_key(train_config):
     with pytest.raises(ConfigError, match=r"ppo_update: expected one of \['lean', 'sb3'\]"):
         config_from_dict({"TwoLinkArm-v0": {**body, "ppo_update": "fast"}})
     assert lp.ppo_class("lean") is lp.LeanPPO
-    assert lp.ppo_class("sb3") is PPO
+    assert lp.ppo_class("sb3") is RegularizedPPO  # stable-baselines3's PPO and its update
+    assert issubclass(RegularizedPPO, PPO)
     with pytest.raises(ValueError, match="ppo_update must be 'lean' or 'sb3'"):
         lp.ppo_class("fast")
 
@@ -414,3 +426,151 @@ def test_a_rollout_acts_through_one_fused_network_like_the_two(activation):
     _, uneven = _policies(activation, net_arch={"pi": [16, 8], "vf": [12]})
     with uneven.fixed_weights():
         assert uneven._fused is None
+
+
+# --------------------------------------------------------------------------- gSDE and CAPS
+
+
+def _caps_batch(batch, caps, seed=2):
+    """Successors (a third of them missing) and perturbed states for ``batch``."""
+    g = torch.Generator().manual_seed(seed)
+    obs = batch.observations
+    return lp.CapsBatch(
+        next_observations=obs + 0.3 * torch.randn(obs.shape, generator=g),
+        next_valid=torch.rand(len(obs), generator=g) > 0.33,
+        noisy_observations=obs + caps.sigma * torch.randn(obs.shape, generator=g),
+        coefficients=caps,
+    )
+
+
+@pytest.mark.parametrize(
+    ("sde", "caps"),
+    [
+        ({"use_sde": True}, None),
+        ({"use_sde": True, "full_std": False}, None),
+        ({}, CapsCoefficients(0.7, 0.4, 0.05)),
+        ({"use_sde": True}, CapsCoefficients(0.0, 1.5, 0.2)),
+        ({}, CapsCoefficients(2.0, 0.0, 0.05)),
+    ],
+)
+@pytest.mark.parametrize("ent_coef", [0.0, 0.05])
+def test_gsde_and_caps_gradients_are_those_of_the_regularized_loss_by_autograd(sde, caps, ent_coef):
+    """gSDE's log-density and entropy, and PPO's loss + λ_T L_T + λ_S L_S, by autograd."""
+    ref, lean = _policies(**sde)
+    batch = _batch(ref)
+    c = lp.LossCoefficients(0.2, 0.1, ent_coef, 0.5, True)
+    loss, *_ = _sb3_loss(ref, batch, c)
+    terms = None
+    if caps is not None:
+        terms = _caps_batch(batch, caps)
+        temporal, spatial = caps_terms(
+            policy_mean(ref, batch.observations),
+            policy_mean(ref, terms.next_observations),
+            terms.next_valid,
+            policy_mean(ref, terms.noisy_observations),
+        )
+        loss = loss + caps.temporal * temporal + caps.spatial * spatial
+    ref.zero_grad()
+    loss.backward()
+    _, grads = lp.GradientBuffer.of(lean)
+    with torch.no_grad():
+        stats = lp.ppo_gradients(lean, batch, c, grads, terms)
+    for (name, p_ref), p in zip(ref.named_parameters(), lean.parameters(), strict=True):
+        np.testing.assert_allclose(
+            p.grad.numpy(), p_ref.grad.numpy(), rtol=1e-4, atol=1e-6, err_msg=name
+        )
+    if caps is not None:
+        np.testing.assert_allclose(stats[6:].numpy(), [temporal.item(), spatial.item()], rtol=1e-5)
+        # not vacuous: without the terms the actor's gradient is another
+        _, plain = lp.GradientBuffer.of(lean)
+        with torch.no_grad():
+            lp.ppo_gradients(lean, batch, c, plain)
+        w = lean.mlp_extractor.policy_net[0].weight
+        w_ref = ref.mlp_extractor.policy_net[0].weight.grad
+        assert not np.allclose(w.grad.numpy(), w_ref.numpy(), rtol=1e-2, atol=1e-4)
+
+
+def test_caps_terms_follow_their_definition():
+    """L_T over the rows with a successor only, L_S over all; both Euclidean distances."""
+    mean = torch.tensor([[0.0, 0.0], [1.0, 1.0], [2.0, 0.0]])
+    nxt = torch.tensor([[3.0, 4.0], [1.0, 1.0], [100.0, 0.0]])
+    valid = torch.tensor([True, True, False])
+    noisy = torch.tensor([[0.0, 1.0], [1.0, 3.0], [2.0, 0.0]])
+    temporal, spatial = caps_terms(mean, nxt, valid, noisy)
+    assert temporal.item() == pytest.approx((5.0 + 0.0) / 2)
+    assert spatial.item() == pytest.approx((1.0 + 2.0 + 0.0) / 3)
+    none = caps_terms(mean, nxt, torch.zeros(3, dtype=torch.bool), noisy)[0]
+    assert none.item() == 0.0
+
+
+def test_a_rows_successor_is_the_same_arms_next_step_in_the_same_episode():
+    # 4 steps of 2 arms; arm 1 starts an episode at step 2
+    starts = np.array([[1, 1], [0, 0], [0, 1], [0, 0]], dtype=np.float32)
+    successor, valid = successor_rows(starts)
+    # flat rows: arm 0 steps 0-3 are rows 0-3, arm 1 steps 0-3 are rows 4-7
+    np.testing.assert_array_equal(successor, [1, 2, 3, 3, 5, 6, 7, 7])
+    np.testing.assert_array_equal(valid, [True, True, True, False, True, False, True, False])
+
+
+_CAPS = CapsCoefficients(0.5, 0.5, 0.1)
+
+
+def _one_update(cls, seed=3, **kw):
+    """``cls`` on the default env after one rollout and update (``learn(256)``)."""
+    kw = {**_SMALL, **kw}
+    pk = {**_SMALL["policy_kwargs"], **kw.pop("policy_kwargs", {})}
+    if cls is lp.LeanPPO:
+        pk["optimizer_kwargs"] = {"eps": 1e-5, "fused": False}  # SB3's Adam
+    model = cls("MlpPolicy", _venv(), seed=seed, device="cpu", policy_kwargs=pk, **kw)
+    before = _flat_params(model)
+    model.learn(256)
+    return model, before
+
+
+@pytest.mark.parametrize(
+    ("kw", "caps"),
+    [({"use_sde": True}, None), ({}, _CAPS), ({"use_sde": True, "sde_sample_freq": 8}, _CAPS)],
+)
+def test_one_lean_update_tracks_sb3s_update_with_gsde_and_caps(kw, caps):
+    """The same rollout; after one update (SB3's with the CAPS terms through autograd, and the
+    lean one written out) the same weights to ~1e-6."""
+    sb3, before = _one_update(RegularizedPPO, caps=caps, **kw)
+    lean, lean_before = _one_update(lp.LeanPPO, caps=caps, **kw)
+    np.testing.assert_array_equal(before, lean_before)
+    assert lp.lean_update_supported(lean.policy)
+    moved = np.abs(_flat_params(sb3) - before).max()
+    diff = np.abs(_flat_params(lean) - _flat_params(sb3)).max()
+    assert moved > 1e-3
+    assert diff < 2e-6, (moved, diff)
+    if caps is not None:
+        for key in ("caps_temporal", "caps_spatial"):
+            a = lean.logger.name_to_value[f"train/{key}"]
+            b = sb3.logger.name_to_value[f"train/{key}"]
+            assert a == pytest.approx(b, rel=1e-4), key
+            assert a > 0
+
+
+def test_caps_change_the_update_and_without_them_it_is_sb3s_own():
+    plain, _ = _one_update(PPO)
+    unregularized, _ = _one_update(RegularizedPPO, caps=CapsCoefficients(0.0, 0.0, 0.1))
+    np.testing.assert_array_equal(_flat_params(unregularized), _flat_params(plain))
+    assert type(unregularized.rollout_buffer).__name__ == "RolloutBuffer"
+    regularized, _ = _one_update(RegularizedPPO, caps=_CAPS)
+    assert np.abs(_flat_params(regularized) - _flat_params(plain)).max() > 1e-4
+
+
+def test_caps_are_saved_with_the_model(tmp_path):
+    model, _ = _one_update(lp.LeanPPO, caps=_CAPS)
+    model.save(tmp_path / "model.zip")
+    loaded = lp.LeanPPO.load(tmp_path / "model.zip", env=_venv(), device="cpu")
+    assert loaded.caps == _CAPS
+    assert type(loaded.rollout_buffer).__name__ == "IndexedRolloutBuffer"
+    loaded.learn(256, reset_num_timesteps=False)
+    assert loaded.logger.name_to_value["train/caps_spatial"] > 0
+
+
+def test_caps_coefficients_are_checked():
+    with pytest.raises(ValueError, match="sigma > 0"):
+        CapsCoefficients(0.1, 0.1, 0.0)
+    with pytest.raises(ValueError, match="temporal >= 0"):
+        CapsCoefficients(-0.1, 0.1, 0.1)

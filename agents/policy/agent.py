@@ -11,9 +11,11 @@ An *agent folder* (written by ``two-link-arm train``; see :mod:`agents.rl.traini
   refer to, the training step count and seed);
 * ``config.yml``: the resolved experiment config (to retrain it).
 
-The agent applies exactly what training applied before the network: the feature transform,
-then the saved observation normalization (frozen), then the deterministic policy; its actions
-are ``action_scale * clip(policy output)`` in units of its own torque limit
+The agent applies exactly what training applied around the network: the feature transform (and,
+with a ``lowpass`` or ``rate`` action, its last command appended), then the saved observation
+normalization (frozen), then the deterministic policy, then its action parameterization
+(:class:`~agents.policy.actions.ActionMap`: ``action_scale * clip(policy output)`` for the
+default ``direct`` action); its actions are in units of its own torque limit
 (:attr:`PPOAgent.max_torque`), which the policy resolver converts to another env's limit.
 
 The network runs in NumPy: loading a folder with ``policy.npz`` imports neither torch nor
@@ -33,6 +35,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from agents.policy.actions import ActionMap, CommandMemory
 from agents.policy.agent_file import AgentFile, read_agent_file
 from agents.policy.folder import MODEL_FILE, agent_files
 from agents.policy.network import PolicyNetwork, read_network
@@ -67,6 +70,8 @@ class PPOAgent:
         self.path = path
         self.features = meta.features
         self.action_scale = float(meta.action_scale)
+        self.actions = ActionMap(meta.action, float(meta.dt), self.action_scale)
+        self._memory = CommandMemory()
         self._mean = None if obs_mean is None else np.asarray(obs_mean, dtype=np.float64)
         self._std = None if obs_var is None else np.sqrt(np.asarray(obs_var) + meta.epsilon)
         self._clip = float(meta.clip_obs)
@@ -74,7 +79,8 @@ class PPOAgent:
         if network.input_dim != self.input_dim or network.output_dim != 2:
             raise ValueError(
                 f"the network maps {network.input_dim} inputs to {network.output_dim} outputs; "
-                f"this agent needs {self.input_dim} (observation and features) to 2"
+                f"this agent needs {self.input_dim} (observation, features and last command) "
+                "to 2"
             )
         if self._mean is not None and self._mean.shape != (self.input_dim,):
             raise ValueError(
@@ -92,9 +98,20 @@ class PPOAgent:
         """Control period (s) the agent was trained at."""
         return self.meta.dt
 
-    def normalize(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
-        """The network input for env observations ``(..., OBS_DIM)``: features, then scaling."""
+    def normalize(
+        self, observation: NDArray[np.float32], command: NDArray[np.float32] | None = None
+    ) -> NDArray[np.float32]:
+        """The network input for env observations ``(..., OBS_DIM)``: features, then scaling.
+
+        Args:
+            observation: Env observation(s).
+            command: The last command(s) ``(..., 2)``, appended after the features when the
+                action parameterization has memory (zeros if ``None``).
+        """
         x = self.features.apply(observation)
+        if self.actions.stateful:
+            last = np.zeros((*x.shape[:-1], 2), np.float32) if command is None else command
+            x = self.actions.policy_input(x, last)
         if self._mean is None or self._std is None:
             return x
         z = np.clip((x - self._mean) / self._std, -self._clip, self._clip)
@@ -109,19 +126,27 @@ class PPOAgent:
     ) -> tuple[NDArray[np.float32], Any]:
         """Normalized action(s) for one observation ``(16,)`` or a batch ``(N, 16)``.
 
+        With a ``direct`` action the agent has no memory. With a ``lowpass`` or ``rate`` action
+        its memory is each arm's last command, kept as the baselines keep theirs: returned as
+        ``state``, used instead of the stored one when passed back, zero for rows where
+        ``episode_start`` is true and after :meth:`reset`.
+
         Args:
             observation: Env observation(s).
-            state: Unused (the policy has no memory); returned unchanged.
-            episode_start: Unused.
+            state: The last command(s) ``(2,)`` or ``(N, 2)`` returned by the previous call
+                (``None``: the stored ones); unused and returned unchanged with a ``direct``
+                action.
+            episode_start: Bool per row (or one bool): rows that start an episode.
             deterministic: Must be ``True``: the agent acts with its policy's mean action
                 (sampling needs the training-time model).
 
         Returns:
-            ``(action, state)``: float32 actions in [-1, 1] of shape ``(2,)`` or ``(N, 2)``.
+            ``(action, state)``: float32 actions in [-1, 1] of shape ``(2,)`` or ``(N, 2)``, and
+            the new memory (the commands, for a stateful action).
 
         Raises:
             ValueError: If the observation does not have ``OBS_DIM`` entries in its last axis,
-                or ``deterministic`` is false.
+                ``deterministic`` is false, or ``state``/``episode_start`` have a wrong shape.
         """
         if not deterministic:
             raise ValueError(
@@ -133,12 +158,21 @@ class PPOAgent:
             raise ValueError(
                 f"observation must have shape ({OBS_DIM},) or (N, {OBS_DIM}), got {obs.shape}"
             )
-        out = self.network(self.normalize(obs).reshape(-1, self.input_dim))
-        action = np.clip(out.reshape(*obs.shape[:-1], 2), -1.0, 1.0) * self.action_scale
-        return action.astype(np.float32), state
+        if not self.actions.stateful:
+            out = self.network(self.normalize(obs).reshape(-1, self.input_dim))
+            return self.actions.command(out.reshape(*obs.shape[:-1], 2)), state
+        rows = obs.reshape(-1, OBS_DIM)
+        last = self._memory.rows(len(rows), state, episode_start)
+        out = self.network(self.normalize(rows, last))
+        command = self.actions.command(out, last)
+        self._memory.store(command)
+        if obs.ndim == 1:
+            return command[0], command[0].copy()
+        return command, command.copy()
 
     def reset(self) -> None:
-        """Nothing to clear: the policy is memoryless."""
+        """Forget the last commands (nothing to clear for a ``direct`` action)."""
+        self._memory.reset()
 
     def __repr__(self) -> str:
         where = "" if self.path is None else f" from {str(self.path)!r}"

@@ -1,10 +1,11 @@
 """``agent.json``: what a trained policy expects, described once as a pydantic model.
 
 The file says which env and observation layout the policy was trained on, the feature transform
-and the observation normalization it applies, the torque limit and control period its actions
-refer to, and its training step count and seed. ``two-link-arm schema agent`` writes its JSON
-Schema. Files of layout 1 written before ``norm_obs``, ``num_timesteps`` or ``seed`` were
-recorded read with their defaults.
+and the observation normalization it applies, the action parameterization that turns its output
+into the env's command (:mod:`agents.policy.actions`), the torque limit and control period its
+actions refer to, and its training step count and seed. ``two-link-arm schema agent`` writes its
+JSON Schema. Files of layout 1 written before ``norm_obs``, ``num_timesteps`` or ``seed`` were
+recorded, or before ``action``, read with their defaults (``action``: ``direct``).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Annotated, Any, Final, Literal
 
 from pydantic import BeforeValidator, Field, model_validator
 
+from agents.policy.actions import ActionConfig
 from agents.policy.features import FeatureConfig
 from agents.schema import (
     Count,
@@ -59,6 +61,7 @@ class AgentFile(StrictModel):
         action_dim: Length of the action (2).
         features: The feature transform applied before the network.
         action_scale: The policy's output in [-1, 1] is multiplied by this, in (0, 1].
+        action: The action parameterization (``direct``, ``lowpass`` or ``rate``).
         max_torque: Torque limit (N·m per joint) the actions refer to (the training env's).
         dt: Control period (s) the agent was trained at.
         norm_obs: Whether observations are normalized (the statistics are in ``policy.npz``).
@@ -76,6 +79,7 @@ class AgentFile(StrictModel):
     action_dim: Literal[2] = 2
     features: FeatureConfig
     action_scale: UnitFraction
+    action: ActionConfig = Field(default_factory=ActionConfig)
     max_torque: Annotated[tuple[Positive, Positive], BeforeValidator(_torque_pair)]
     dt: Positive
     norm_obs: Flag = True
@@ -95,12 +99,12 @@ class AgentFile(StrictModel):
 
     @property
     def input_dim(self) -> int:
-        """Length of the network's input: the observation and the features."""
-        return OBS_DIM + self.features.n_extra
+        """Length of the network's input: the observation, the features, the last command."""
+        return OBS_DIM + self.features.n_extra + self.action.n_inputs
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON content (plain data)."""
-        return self.model_dump(mode="json")
+        """The JSON content (plain data; the action with its kind's parameter only)."""
+        return {**self.model_dump(mode="json"), "action": self.action.to_dict()}
 
 
 def agent_file(
@@ -111,11 +115,13 @@ def agent_file(
     normalize: Any,
     num_timesteps: int,
     seed: int,
+    action: ActionConfig | None = None,
 ) -> AgentFile:
     """The ``agent.json`` of a policy trained on ``env_config``.
 
     ``normalize`` is the ``VecNormalize`` (or its settings) the policy was trained with: its
-    ``norm_obs``, ``clip_obs`` and ``epsilon`` are recorded.
+    ``norm_obs``, ``clip_obs`` and ``epsilon`` are recorded; ``action`` is the action
+    parameterization (``None``: ``direct``).
     """
     return AgentFile(
         algo="ppo",
@@ -123,6 +129,7 @@ def agent_file(
         observation=list(OBS_NAMES),
         features=features,
         action_scale=float(action_scale),
+        action=ActionConfig() if action is None else action,
         max_torque=(float(env_config.max_torque[0]), float(env_config.max_torque[1])),
         dt=float(env_config.dt),
         norm_obs=bool(normalize.norm_obs),

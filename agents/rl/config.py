@@ -45,6 +45,7 @@ import yaml
 from numpy.typing import NDArray
 from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
 
+from agents.policy.actions import ActionConfig
 from agents.policy.activations import ActivationName
 from agents.policy.features import FeatureConfig
 from agents.rl import zoo_format
@@ -213,28 +214,42 @@ class ShapingConfig(StrictModel):
         precision_scale: Scale (rad) of the bonus, > 0.
         action_scale: The policy's output in [-1, 1] is multiplied by this before it reaches
             the env (the agent applies the same factor at evaluation), in (0, 1].
-        action_rate_weight: Weight ``w`` of the penalty ``-w * ‖a_t - a_{t-1}‖²`` on the change
-            of the env action between steps (``a_{-1} = 0`` at each reset), >= 0; discourages
-            torque chattering.
+        action_rate_weight: Weight ``w`` of the penalty ``-w * ‖u_t - u_{t-1}‖²`` on the change
+            of the env command between steps (``u_{-1} = 0`` at each reset), >= 0. The command
+            is made from the *sampled* action, so the penalty also charges the exploration
+            noise.
+        mean_action_rate_weight: Weight ``w`` of the penalty ``-w * ‖m_t - m_{t-1}‖²`` on the
+            change of the policy's *mean* action between steps, ``m_t = action_scale *
+            clip(μ(s_t), -1, 1)`` (``m_{-1} = 0`` at each reset), >= 0: the torque rate of the
+            deterministic policy that is deployed, free of the exploration noise. With a
+            ``rate`` action it penalizes the change of the rate. It needs the policy while the
+            env steps, so only ``two-link-arm train``'s VecEnv applies it.
     """
 
     precision_weight: NonNegative = 0.0
     precision_scale: Positive = 0.05
     action_scale: UnitFraction = 1.0
     action_rate_weight: NonNegative = 0.0
+    mean_action_rate_weight: NonNegative = 0.0
 
-    def env_action(self, action: Any) -> NDArray[np.float64]:
-        """The env action for policy output(s) ``(..., 2)``: clipped to [-1, 1], scaled."""
-        return np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.action_scale
+    def env_action(self, action: Any) -> NDArray[np.float32]:
+        """The env action for policy output(s) ``(..., 2)``: clipped to [-1, 1], scaled.
+
+        The ``direct`` action of :class:`agents.policy.actions.ActionMap` (float32).
+        """
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * self.action_scale
+        return a.astype(np.float32)
 
     def shaped_reward(
         self,
         reward: Any,
         error: Any,
-        action: NDArray[np.float64],
-        prev_action: NDArray[np.float64],
+        action: NDArray[Any],
+        prev_action: NDArray[Any],
+        mean_action: NDArray[Any] | None = None,
+        prev_mean_action: NDArray[Any] | None = None,
     ) -> NDArray[np.float64]:
-        """The env's reward plus the precision bonus, minus the action-rate penalty.
+        """The env's reward plus the precision bonus, minus the action-rate penalties.
 
         Works on one arm (``reward`` a number, the others ``(2,)``) or a batch (``reward``
         ``(n,)``, the others ``(n, 2)``).
@@ -242,11 +257,17 @@ class ShapingConfig(StrictModel):
         Args:
             reward: The env's reward(s) for the step.
             error: Tracking error ``e = q - qd`` (rad) of the post-step observation(s).
-            action: The env action(s) of the step (:meth:`env_action`).
-            prev_action: The env action(s) of the step before (zeros after a reset).
+            action: The env command(s) of the step.
+            prev_action: The env command(s) of the step before (zeros after a reset).
+            mean_action: The policy's scaled, clipped mean action(s) ``m_t`` of the step
+                (needed when ``mean_action_rate_weight > 0``).
+            prev_mean_action: ``m_{t-1}`` (zeros after a reset).
 
         Returns:
             The shaped reward(s), float64, of the shape of ``reward``.
+
+        Raises:
+            ValueError: If ``mean_action_rate_weight > 0`` and the mean actions are missing.
         """
         out = np.asarray(reward, dtype=np.float64)
         if self.precision_weight > 0:
@@ -254,9 +275,49 @@ class ShapingConfig(StrictModel):
             norm = np.sqrt(np.sum(e * e, axis=-1))
             out = out + self.precision_weight * np.exp(-norm / self.precision_scale)
         if self.action_rate_weight > 0:
-            da = action - prev_action
+            da = np.asarray(action, np.float64) - np.asarray(prev_action, np.float64)
             out = out - self.action_rate_weight * np.sum(da * da, axis=-1)
+        if self.mean_action_rate_weight > 0:
+            if mean_action is None or prev_mean_action is None:
+                raise ValueError(
+                    "shaping.mean_action_rate_weight > 0 needs the policy's mean actions "
+                    "(only two-link-arm train's VecEnv has them)"
+                )
+            dm = np.asarray(mean_action, np.float64) - np.asarray(prev_mean_action, np.float64)
+            out = out - self.mean_action_rate_weight * np.sum(dm * dm, axis=-1)
         return out
+
+
+class CapsConfig(StrictModel):
+    """CAPS regularization of the policy mean (Mysore et al., ICRA 2021), added to PPO's loss.
+
+    With ``μ`` the policy's mean action (the network's output, before clipping), each minibatch
+    adds ``temporal_weight * L_T + spatial_weight * L_S`` to the loss, where
+
+    * ``L_T`` is the mean over the minibatch's states ``s_t`` whose successor ``s_{t+1}`` (the
+      same arm's next observation) is in the rollout and in the same episode of
+      ``‖μ(s_t) - μ(s_{t+1})‖₂`` (temporal smoothness);
+    * ``L_S`` is the mean over the minibatch of ``‖μ(s) - μ(s̃)‖₂`` with
+      ``s̃ ~ N(s, spatial_sigma² I)`` drawn per state and update from torch's generator
+      (spatial smoothness).
+
+    The states are the policy's inputs, after ``VecNormalize``, so ``spatial_sigma`` is in
+    standard deviations of each input. Both weights 0 (the default) leave PPO's loss alone.
+
+    Attributes:
+        temporal_weight: ``λ_T`` >= 0.
+        spatial_weight: ``λ_S`` >= 0.
+        spatial_sigma: ``σ`` > 0 of the spatial term's perturbation.
+    """
+
+    temporal_weight: NonNegative = 0.0
+    spatial_weight: NonNegative = 0.0
+    spatial_sigma: Positive = 0.05
+
+    @property
+    def enabled(self) -> bool:
+        """Whether either term is on."""
+        return self.temporal_weight > 0 or self.spatial_weight > 0
 
 
 class EvalConfig(StrictModel):
@@ -366,6 +427,8 @@ EXPERIMENT_KEYS: Final = (
     "checkpoint_freq",
     "policy_kwargs",
     "ppo_update",
+    "action",
+    "caps",
 )
 """Settings of an experiment other than PPO's keyword arguments."""
 
@@ -441,6 +504,11 @@ class ExperimentConfig(StrictModel):
         normalize: ``VecNormalize`` settings.
         features: Extra observation features.
         shaping: Training-only reward shaping and action scaling.
+        action: The action parameterization the agent carries (``direct``, a ``lowpass``
+            filter or ``rate`` actions; :class:`~agents.policy.actions.ActionConfig`), applied
+            alike in training, by the evaluation engine and by ``agents.load``.
+        caps: CAPS regularization of the policy mean in PPO's loss (:class:`CapsConfig`), in
+            the lean update and in SB3's.
         eval: Periodic evaluation.
         checkpoint_freq: Save a checkpoint every this many steps (0: only at the end).
         policy_kwargs: SB3 ``policy_kwargs`` (activation by name).
@@ -450,7 +518,9 @@ class ExperimentConfig(StrictModel):
             rounding after an update, so runs of the two differ as runs of two seeds do.
         learning_rate, n_steps, ...: stable-baselines3's ``PPO`` keywords
             (:data:`PPO_KWARGS`); one left out keeps SB3's default (:attr:`ppo` holds the
-            given ones).
+            given ones). ``use_sde: true`` explores with gSDE (Raffin et al., 2022), in the
+            lean update and SB3's; ``sde_sample_freq`` and ``policy_kwargs``'
+            ``full_std``/``use_expln`` apply to it only.
     """
 
     n_envs: Count = 16
@@ -472,6 +542,8 @@ class ExperimentConfig(StrictModel):
     checkpoint_freq: NonNegativeCount = 100_000
     policy_kwargs: Annotated[PolicyKwargs, NoneIsEmpty] = Field(default_factory=PolicyKwargs)
     ppo_update: Literal["lean", "sb3"] = "lean"
+    action: Annotated[ActionConfig, NoneIsEmpty] = Field(default_factory=ActionConfig)
+    caps: Annotated[CapsConfig, NoneIsEmpty] = Field(default_factory=CapsConfig)
     # stable-baselines3's PPO keywords, one to one (PPO_KWARGS)
     learning_rate: NumberOrSchedule = unset()
     n_steps: Count = unset()
@@ -505,6 +577,21 @@ class ExperimentConfig(StrictModel):
                 f"({total}); leave n_envs out or set it to {total}"
             )
         return self if self.n_envs == total else self.model_copy(update={"n_envs": total})
+
+    @model_validator(mode="after")
+    def _check_sde(self) -> ExperimentConfig:
+        """Settings of gSDE without ``use_sde`` (SB3 would ignore them) are refused."""
+        if self.use_sde:
+            return self
+        given = [k for k in ("sde_sample_freq",) if k in self.model_fields_set]
+        pk = self.policy_kwargs.model_fields_set
+        given += [f"policy_kwargs.{k}" for k in ("full_std", "use_expln") if k in pk]
+        if given:
+            raise ValueError(
+                f"{', '.join(given)} set gSDE's exploration, which is off; add use_sde: true "
+                "or leave them out"
+            )
+        return self
 
     @model_validator(mode="after")
     def _check_rollout(self) -> ExperimentConfig:
@@ -562,6 +649,8 @@ class ExperimentConfig(StrictModel):
             checkpoint_freq=self.checkpoint_freq,
             policy_kwargs=self.policy_kwargs.to_dict(),
             ppo_update=self.ppo_update,
+            action=self.action.to_dict(),
+            caps=self.caps.model_dump(),
             **self.ppo,
         )
         return {ENV_ID: body}
@@ -637,6 +726,8 @@ __all__ = [
     "ENV_ID",
     "PPO_KWARGS",
     "PPO_UPDATES",
+    "ActionConfig",
+    "CapsConfig",
     "ConfigError",
     "EvalConfig",
     "ExperimentConfig",

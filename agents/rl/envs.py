@@ -1,6 +1,7 @@
 """The training VecEnv: native batched arms (or ``DummyVecEnv``), monitor, features, shaping.
 
-``base VecEnv -> VecMonitor -> TrainingWrapper (features, shaping) -> VecNormalize``. The base
+``base VecEnv -> VecMonitor -> TrainingWrapper (features, action parameterization, shaping) ->
+VecNormalize``. The base
 VecEnv is the native batched adapter (:mod:`agents.rl.sb3_vec`) unless ``DummyVecEnv`` over
 ``gym.make`` envs is asked for; the run card says which. A task mixture (``env_mixture``) is
 one base VecEnv per group, concatenated by :class:`ConcatVecEnv` into one VecEnv whose arm ``i``
@@ -16,6 +17,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import NDArray
 from stable_baselines3.common.vec_env import (
     DummyVecEnv,
     VecEnv,
@@ -25,6 +27,7 @@ from stable_baselines3.common.vec_env import (
 )
 
 import two_link_env  # noqa: F401  (registers the env)
+from agents.policy.actions import ActionConfig, ActionMap
 from agents.rl.config import ENV_ID, VEC_ENVS, FeatureConfig, ShapingConfig
 from agents.rl.experiment import EnvGroup, Experiment
 from agents.rl.sb3_vec import TwoLinkArmVecEnv
@@ -209,36 +212,75 @@ def make_mixture_venv(groups: Sequence[EnvGroup], seed: int, backend: str = "aut
     return parts[0] if len(parts) == 1 else ConcatVecEnv(parts)
 
 
+MeanPolicy = Callable[[NDArray[np.float32]], NDArray[np.float32]]
+"""The policy's deterministic (mean) output for its un-normalized inputs ``(n, d)``."""
+
+
 class TrainingWrapper(VecEnvWrapper):
-    """Features on the observation, precision bonus on the reward, scaled actions.
+    """Features on the observation, the action parameterization, shaping on the reward.
+
+    The policy's output becomes the env's command through ``actions``
+    (:class:`~agents.policy.actions.ActionMap`, the map a trained agent applies too); with a
+    ``lowpass`` or ``rate`` action the observation gains the last command (zero after a reset).
 
     Args:
         venv: The base (monitored) VecEnv.
         features: Extra observation features (also applied to ``terminal_observation``).
-        shaping: Reward bonus, action-rate penalty and action scale.
+        shaping: Reward bonus, action-rate penalties and action scale.
+        actions: The action parameterization (``None``: ``direct`` with the shaping's scale).
     """
 
-    def __init__(self, venv: Any, features: FeatureConfig, shaping: ShapingConfig) -> None:
-        n = OBS_DIM + features.n_extra
+    def __init__(
+        self,
+        venv: Any,
+        features: FeatureConfig,
+        shaping: ShapingConfig,
+        actions: ActionMap | None = None,
+    ) -> None:
+        if actions is None:
+            actions = ActionMap(ActionConfig(), dt=1.0, scale=shaping.action_scale)
+        n = OBS_DIM + features.n_extra + actions.config.n_inputs
         obs_space = spaces.Box(-np.inf, np.inf, (n,), np.float32)
         super().__init__(venv, observation_space=obs_space)
         self.features = features
         self.shaping = shaping
-        self.prev_action = np.zeros((self.num_envs, 2))
-        self.action = np.zeros((self.num_envs, 2))
+        self.actions = actions
+        self.mean_policy: MeanPolicy | None = None
+        self.prev_action = np.zeros((self.num_envs, 2), dtype=np.float32)
+        self.action = np.zeros((self.num_envs, 2), dtype=np.float32)
+        self.prev_mean = np.zeros((self.num_envs, 2))
+        self.mean = np.zeros((self.num_envs, 2))
+        self.policy_obs = np.zeros((self.num_envs, n), dtype=np.float32)
+
+    def attach_mean_policy(self, mean_policy: MeanPolicy) -> None:
+        """Give the wrapper the policy's mean output (``shaping.mean_action_rate_weight``)."""
+        self.mean_policy = mean_policy
+
+    def _observe(self, obs: NDArray[np.float32], command: NDArray[np.float32]) -> Any:
+        return self.actions.policy_input(self.features.apply(obs), command)
 
     def reset(self) -> Any:
-        """Reset the arms; the previous action becomes zero."""
+        """Reset the arms; the previous command (and mean action) becomes zero."""
         self.prev_action[:] = 0.0
-        return self.features.apply(np.asarray(self.venv.reset(), dtype=np.float32))
+        self.prev_mean[:] = 0.0
+        self.policy_obs = self._observe(np.asarray(self.venv.reset(), np.float32), self.prev_action)
+        return self.policy_obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Send the scaled env actions of the policy's ``actions``."""
-        self.action = self.shaping.env_action(actions)
+        """Send the env the commands of the policy's ``actions``."""
+        if self.shaping.mean_action_rate_weight > 0:
+            if self.mean_policy is None:
+                raise RuntimeError(
+                    "shaping.mean_action_rate_weight > 0: attach the policy's mean output "
+                    "first (TrainingWrapper.attach_mean_policy)"
+                )
+            mean = np.clip(np.asarray(self.mean_policy(self.policy_obs), np.float64), -1, 1)
+            self.mean = mean * self.shaping.action_scale
+        self.action = self.actions.command(actions, self.prev_action)
         self.venv.step_async(self.action)
 
     def step_wait(self) -> Any:
-        """The step's observations with the features, and the shaped rewards."""
+        """The step's observations with the features (and command), and the shaped rewards."""
         raw, rewards, dones, infos = self.venv.step_wait()
         obs = np.asarray(raw, dtype=np.float32)  # a Box observation: one array
         err = np.array(obs[:, ERROR], dtype=np.float64)
@@ -246,10 +288,34 @@ class TrainingWrapper(VecEnvWrapper):
             term = infos[i].get("terminal_observation")
             if term is not None:
                 err[i] = term[ERROR]
-                infos[i]["terminal_observation"] = self.features.apply(term)
-        rewards = self.shaping.shaped_reward(rewards, err, self.action, self.prev_action)
-        self.prev_action = np.where(np.asarray(dones)[:, None], 0.0, self.action)
-        return self.features.apply(obs), rewards.astype(np.float32), dones, infos
+                infos[i]["terminal_observation"] = self._observe(term, self.action[i])
+        rewards = self.shaping.shaped_reward(
+            rewards, err, self.action, self.prev_action, self.mean, self.prev_mean
+        )
+        done = np.asarray(dones)[:, None]
+        self.prev_action = np.where(done, np.float32(0.0), self.action)
+        self.prev_mean = np.where(done, 0.0, self.mean)
+        self.policy_obs = self._observe(obs, self.prev_action)
+        return self.policy_obs, rewards.astype(np.float32), dones, infos
+
+
+def attach_mean_policy(venv: Any, policy: Any) -> None:
+    """Let the training VecEnv of :func:`make_training_venv` compute ``policy``'s mean action.
+
+    The mean-action-rate penalty (``shaping.mean_action_rate_weight``) needs it: the wrapper
+    normalizes its last observations with ``venv``'s current statistics (those the policy
+    acted on) and asks ``policy.predict(..., deterministic=True)``, the action the deployed
+    agent would take, clipped to [-1, 1].
+    """
+    wrapper = venv.venv
+    if not isinstance(venv, VecNormalize) or not isinstance(wrapper, TrainingWrapper):
+        raise TypeError("attach_mean_policy needs the VecEnv of make_training_venv")
+
+    def mean(obs: NDArray[np.float32]) -> NDArray[np.float32]:
+        action, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
+        return np.asarray(action, dtype=np.float32)
+
+    wrapper.attach_mean_policy(mean)
 
 
 def make_training_venv(
@@ -267,7 +333,8 @@ def make_training_venv(
     config = experiment.config
     base = make_mixture_venv(experiment.groups, seed, backend)
     name = backend_name(base)
-    venv: Any = TrainingWrapper(VecMonitor(base), config.features, config.shaping)
+    actions = ActionMap(config.action, experiment.env_config.dt, config.shaping.action_scale)
+    venv: Any = TrainingWrapper(VecMonitor(base), config.features, config.shaping, actions)
     if vecnormalize_path is not None:
         venv = VecNormalize.load(str(vecnormalize_path), venv)
         venv.training = True

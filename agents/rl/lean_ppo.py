@@ -18,12 +18,18 @@ computes the same update without them:
   per update.
 
 The loss, the advantage normalization, the clipping of ratio, value and gradient norm, the KL
-early stop and the logged values are those of ``stable_baselines3.PPO.train``.
-:class:`LeanMlpPolicy` acts as SB3's policy does (the same draws of torch's generator; during a
-rollout the actor and critic run as one fused network, equal to float32 rounding), with less
-overhead. A policy outside :func:`lean_update_supported`
-(``use_sde``, another activation than ``tanh``/``relu``, another distribution) runs SB3's own
-update. The models save and load as SB3's ``PPO`` models.
+early stop and the logged values are those of ``stable_baselines3.PPO.train``; the CAPS terms
+of the config's ``caps`` (:mod:`agents.rl.caps`) are added to the loss with their gradient
+written out too. gSDE (``use_sde``: SB3's state-dependent Gaussian, its variance
+``(z²)(σ²)`` of the actor's last hidden layer ``z``, not differentiated through ``z``, with
+``exp`` of the log-std, full or per feature) has its log-density and entropy written out in
+the same way. :class:`LeanMlpPolicy` acts as SB3's policy does (the same draws of torch's
+generator; during a rollout the actor and critic run as one fused network, equal to float32
+rounding), with less overhead; a gSDE policy acts through SB3's own code. A policy outside
+:func:`lean_update_supported` (another activation than ``tanh``/``relu``, gSDE with
+``use_expln`` or learned features, another distribution) runs SB3's own update
+(:class:`~agents.rl.caps.RegularizedPPO`'s, with the CAPS terms). The models save and load as
+SB3's ``PPO`` models.
 
 The update reads a few of stable-baselines3's internals (:data:`SB3_INTERNALS`: the rollout
 buffer's arrays, the progress of the schedules) and two of torch's aten ops. SB3 is bounded in
@@ -55,7 +61,10 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3 import PPO
-from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.distributions import (
+    DiagGaussianDistribution,
+    StateDependentNoiseDistribution,
+)
 from stable_baselines3.common.policies import ActorCriticPolicy, BasePolicy
 from stable_baselines3.common.torch_layers import FlattenExtractor, MlpExtractor
 from stable_baselines3.common.utils import explained_variance
@@ -63,6 +72,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from agents.policy.activations import ACTIVATIONS
+from agents.rl.caps import CapsCoefficients, RegularizedPPO, successor_rows
 
 _LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
 
@@ -85,6 +95,7 @@ SB3_INTERNALS: Final = (
     ("rollout_buffer", "log_probs"),
     ("rollout_buffer", "advantages"),
     ("rollout_buffer", "returns"),
+    ("rollout_buffer", "episode_starts"),
     ("", "_current_progress_remaining"),
     ("", "_update_learning_rate"),
     ("", "_n_updates"),
@@ -127,7 +138,27 @@ def fused_adam_available(device: str = "cpu") -> bool:
 
 def lean_policy_supported(policy: Any) -> bool:
     """Whether ``policy`` is an MLP actor-critic with a state-independent diagonal Gaussian."""
-    if not isinstance(policy, ActorCriticPolicy) or policy.use_sde or policy.squash_output:
+    return (
+        _flat_mlp(policy)
+        and not policy.use_sde
+        and isinstance(policy.action_dist, DiagGaussianDistribution)
+    )
+
+
+def _sde_supported(policy: Any) -> bool:
+    """A gSDE distribution whose log-density :func:`ppo_gradients` writes out."""
+    dist = policy.action_dist
+    return (
+        isinstance(dist, StateDependentNoiseDistribution)
+        and not dist.use_expln
+        and not dist.learn_features
+        and dist.bijector is None
+    )
+
+
+def _flat_mlp(policy: Any) -> bool:
+    """An unsquashed MLP actor-critic on flat Box observations and actions."""
+    if not isinstance(policy, ActorCriticPolicy) or policy.squash_output:
         return False
     space = policy.observation_space
     extractors = (
@@ -136,8 +167,7 @@ def lean_policy_supported(policy: Any) -> bool:
         else [policy.pi_features_extractor, policy.vf_features_extractor]
     )
     return (
-        isinstance(policy.action_dist, DiagGaussianDistribution)
-        and isinstance(policy.mlp_extractor, MlpExtractor)
+        isinstance(policy.mlp_extractor, MlpExtractor)
         and isinstance(space, spaces.Box)
         and len(space.shape) == 1
         and isinstance(policy.action_space, spaces.Box)
@@ -149,11 +179,12 @@ def lean_policy_supported(policy: Any) -> bool:
 def lean_update_supported(policy: Any) -> bool:
     """Whether :func:`ppo_gradients` covers ``policy``.
 
-    That is a policy :func:`lean_policy_supported` accepts, whose hidden layers are ``Linear``
-    followed by ``Tanh`` or ``ReLU``, and which has no parameters besides theirs, the heads'
-    and the log-std.
+    That is a policy :func:`lean_policy_supported` accepts, or the same with gSDE (``exp`` of
+    the log-std, not learning the features), whose hidden layers are ``Linear`` followed by
+    ``Tanh`` or ``ReLU``, and which has no parameters besides theirs, the heads' and the
+    log-std.
     """
-    if not lean_policy_supported(policy):
+    if not (lean_policy_supported(policy) or (_flat_mlp(policy) and _sde_supported(policy))):
         return False
     actor, critic = _networks(policy)
     layers = actor + critic
@@ -334,13 +365,15 @@ def _fused_layers(
     return layers
 
 
-class LeanPPO(PPO):
+class LeanPPO(RegularizedPPO):
     """stable-baselines3's ``PPO`` with the lean update of this module.
 
-    ``"MlpPolicy"`` means :class:`LeanMlpPolicy`. The constructor, ``learn``, ``save`` and
-    ``load`` are SB3's; ``train`` (one update on the filled rollout buffer) minimizes the loss of
-    ``PPO.train`` with its gradient written out (:func:`ppo_gradients`) where
-    :func:`lean_update_supported` holds, and runs SB3's own update otherwise, or where this
+    ``"MlpPolicy"`` means :class:`LeanMlpPolicy`. The constructor (plus ``caps``, the CAPS
+    terms: :class:`~agents.rl.caps.RegularizedPPO`), ``learn``, ``save`` and ``load`` are
+    SB3's; ``train`` (one update on the filled rollout buffer) minimizes the loss of
+    ``PPO.train`` and the CAPS terms with its gradient written out (:func:`ppo_gradients`)
+    where :func:`lean_update_supported` holds, and runs SB3's own update otherwise
+    (:meth:`RegularizedPPO.train <agents.rl.caps.RegularizedPPO.train>`), or where this
     stable-baselines3 lacks an internal the lean update reads (:func:`missing_internal`: then
     with one :class:`LeanUpdateUnavailable` warning).
     """
@@ -379,6 +412,12 @@ class LeanPPO(PPO):
         )
         data = flat_rollout(self.rollout_buffer).to(self.device)
         n = len(data)
+        caps = self.caps if self.caps is not None and self.caps.enabled else None
+        pairs = None
+        if caps is not None:
+            successor, valid = successor_rows(self.rollout_buffer.episode_starts)
+            pairs = (th.from_numpy(successor).to(data.device), th.from_numpy(valid).to(data.device))
+        d_obs = policy.observation_space.shape[0]  # type: ignore[index]
         flat_grad, grads = GradientBuffer.of(policy)
         stats: list[th.Tensor] = []
         approx_kl: list[th.Tensor] = []
@@ -389,8 +428,18 @@ class LeanPPO(PPO):
                 # SB3's rollout buffer draws from NumPy's global RNG, which SB3 seeds: so do we.
                 order = th.from_numpy(np.random.permutation(n)).to(data.device)  # noqa: NPY002
                 for start in range(0, n, self.batch_size):
-                    batch = Minibatch.of(data[order[start : start + self.batch_size]], policy)
-                    step = ppo_gradients(policy, batch, coefs, grads)
+                    rows = order[start : start + self.batch_size]
+                    batch = Minibatch.of(data[rows], policy)
+                    terms = None
+                    if caps is not None and pairs is not None:
+                        obs = batch.observations
+                        terms = CapsBatch(
+                            next_observations=data[pairs[0][rows], :d_obs],
+                            next_valid=pairs[1][rows],
+                            noisy_observations=obs + th.randn_like(obs) * caps.sigma,
+                            coefficients=caps,
+                        )
+                    step = ppo_gradients(policy, batch, coefs, grads, terms)
                     stats.append(step)
                     approx_kl.append(step[4])
                     if self.target_kl is not None and step[4].item() > 1.5 * self.target_kl:
@@ -410,7 +459,7 @@ class LeanPPO(PPO):
                     break
         for p in policy.parameters():
             p.grad = None
-        self._log_update(stats, approx_kl, coefs)
+        self._log_update(stats, approx_kl, coefs, caps is not None)
 
     def _lean_update_available(self) -> bool:
         """Whether SB3 and torch have what the lean update reads (checked, and warned, once)."""
@@ -430,7 +479,11 @@ class LeanPPO(PPO):
         return [*super()._excluded_save_params(), "_lean_missing"]
 
     def _log_update(
-        self, stats: list[th.Tensor], approx_kl: list[th.Tensor], coefs: LossCoefficients
+        self,
+        stats: list[th.Tensor],
+        approx_kl: list[th.Tensor],
+        coefs: LossCoefficients,
+        caps: bool = False,
     ) -> None:
         """Record what ``PPO.train`` records, from the per-minibatch ``stats``."""
         buf = self.rollout_buffer
@@ -452,17 +505,22 @@ class LeanPPO(PPO):
         log("train/clip_range", coefs.clip_range)
         if coefs.clip_range_vf is not None:
             log("train/clip_range_vf", coefs.clip_range_vf)
+        if caps:
+            log("train/caps_temporal", table[:, 6].mean())
+            log("train/caps_spatial", table[:, 7].mean())
 
 
-def ppo_class(update: str) -> type[PPO]:
+def ppo_class(update: str) -> type[RegularizedPPO]:
     """The PPO class of a config's ``ppo_update``.
 
-    :class:`LeanPPO` for ``"lean"``, stable-baselines3's ``PPO`` for ``"sb3"``.
+    :class:`LeanPPO` for ``"lean"``; for ``"sb3"``, stable-baselines3's ``PPO`` with its own
+    update (:class:`~agents.rl.caps.RegularizedPPO`: ``PPO`` itself unless the CAPS terms are
+    on).
     """
     if update == "lean":
         return LeanPPO
     if update == "sb3":
-        return PPO
+        return RegularizedPPO
     raise ValueError(f"ppo_update must be 'lean' or 'sb3', got {update!r}")
 
 
@@ -540,32 +598,103 @@ def flat_rollout(buf: Any) -> th.Tensor:
     return th.from_numpy(np.concatenate(parts, axis=1))
 
 
+@dataclass(frozen=True)
+class CapsBatch:
+    """What the CAPS terms need of one minibatch (:mod:`agents.rl.caps`).
+
+    Attributes:
+        next_observations: Each row's successor observation (any row where it has none).
+        next_valid: ``(b,)`` bool: the row has a successor.
+        noisy_observations: The perturbed observations ``s̃``.
+        coefficients: The terms' weights.
+    """
+
+    next_observations: th.Tensor
+    next_valid: th.Tensor
+    noisy_observations: th.Tensor
+    coefficients: CapsCoefficients
+
+
+def _caps_gradients(
+    means: th.Tensor, b: int, caps: CapsBatch
+) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    """Gradients of ``λ_T L_T + λ_S L_S`` at the stacked means ``[μ(s); μ(s'); μ(s̃)]``.
+
+    Returns:
+        The gradient ``(3b, action_dim)``, ``L_T`` and ``L_S``. Where a distance is 0 its
+        gradient is 0 (the subgradient autograd takes).
+    """
+    mean, nxt, noisy = means[:b], means[b : 2 * b], means[2 * b :]
+    c = caps.coefficients
+    w = caps.next_valid.to(mean.dtype)
+    n_valid = w.sum().clamp_min(1)
+    d_t, d_s = mean - nxt, mean - noisy
+    n_t, n_s = th.linalg.vector_norm(d_t, dim=1), th.linalg.vector_norm(d_s, dim=1)
+    temporal = (n_t * w).sum() / n_valid
+    spatial = n_s.mean()
+    inv_t = th.where(n_t > 0, 1.0 / n_t, th.zeros_like(n_t))
+    inv_s = th.where(n_s > 0, 1.0 / n_s, th.zeros_like(n_s))
+    g_t = d_t * (inv_t * w * (c.temporal / n_valid))[:, None]
+    g_s = d_s * (inv_s * (c.spatial / b))[:, None]
+    return th.cat([g_t + g_s, -g_t, -g_s]), temporal, spatial
+
+
+def _sde_variance(policy: ActorCriticPolicy, latent: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """The per-row variance ``(z²)(σ²) + ε`` of gSDE, and ``σ²`` as (features, actions)."""
+    dist = policy.action_dist
+    std = th.exp(policy.log_std)
+    if not dist.full_std:  # type: ignore[attr-defined]
+        std = std.expand(latent.shape[1], policy.action_space.shape[0])  # type: ignore[index]
+    std2 = std * std
+    return (latent * latent).mm(std2) + dist.epsilon, std2  # type: ignore[attr-defined]
+
+
 def ppo_gradients(
     policy: ActorCriticPolicy,
     batch: Minibatch,
     coefs: LossCoefficients,
     grads: dict[int, th.Tensor],
+    caps: CapsBatch | None = None,
 ) -> th.Tensor:
     """Write the gradient of PPO's loss on ``batch`` into ``grads`` (``id(parameter)`` -> tensor).
 
     The loss is that of ``stable_baselines3.PPO.train``: the clipped surrogate of the
     probability ratio on the (per-minibatch normalized) advantage, plus ``vf_coef`` times the
     mean squared error of the (optionally clipped) value, minus ``ent_coef`` times the
-    Gaussian's entropy. Where the surrogate's two terms are equal (the ratio inside the clip
-    range), the gradient is the unclipped term's, as autograd gives it.
+    Gaussian's entropy; plus, with ``caps``, ``λ_T L_T + λ_S L_S``
+    (:func:`agents.rl.caps.caps_terms`). Where the surrogate's two terms are equal (the ratio
+    inside the clip range), the gradient is the unclipped term's, as autograd gives it. The
+    Gaussian is SB3's diagonal one or its gSDE distribution (:func:`lean_update_supported`).
 
     Returns:
-        ``[policy loss, value loss, entropy loss, clip fraction, approximate KL, loss]``.
+        ``[policy loss, value loss, entropy loss, clip fraction, approximate KL, loss, L_T,
+        L_S]`` (``loss`` without the CAPS terms, as SB3 logs it; ``L_T``, ``L_S`` 0 without
+        ``caps``).
     """
     actor, critic = _networks(policy)
     obs, b = batch.observations, len(batch.observations)
-    pi_outs, vf_outs = _forward(obs, actor), _forward(obs, critic)
-    mean, values = pi_outs[-1], vf_outs[-1][:, 0]
+    if caps is None:
+        pi_outs = _forward(obs, actor)
+    else:
+        stacked = th.cat([obs, caps.next_observations, caps.noisy_observations])
+        pi_outs = _forward(stacked, actor)
+    vf_outs = _forward(obs, critic)
+    mean, values = pi_outs[-1][:b], vf_outs[-1][:, 0]
     log_std = policy.log_std
-    inv_var = th.exp(-2 * log_std)
+    sde = policy.use_sde
     diff = batch.actions - mean
     squared = diff * diff
-    log_prob = _log_prob(squared, log_std)
+    if sde:
+        latent = pi_outs[-2][:b]
+        var, std2 = _sde_variance(policy, latent)
+        log_var = th.log(var)
+        log_prob = (-0.5 * (squared / var + log_var)).sum(dim=1) - diff.shape[1] * _LOG_SQRT_2PI
+        entropy = (0.5 + 0.5 * math.log(2 * math.pi) + 0.5 * log_var).sum(dim=1)
+        entropy_loss = -entropy.mean()
+    else:
+        inv_var = th.exp(-2 * log_std)
+        log_prob = _log_prob(squared, log_std)
+        entropy_loss = -gaussian_entropy(log_std)
     adv = batch.advantages
     if coefs.normalize_advantage and b > 1:
         adv = (adv - adv.mean()) / (adv.std() + 1e-8)
@@ -577,8 +706,18 @@ def ppo_gradients(
     active = surrogate <= clipped  # the unclipped term is the minimum (or both are equal)
     policy_loss = -th.minimum(surrogate, clipped).mean()
     g_log_prob = (surrogate * active) * (-1.0 / b)  # d surrogate / d log_prob = surrogate
-    g_mean = (g_log_prob[:, None] * diff) * inv_var
-    g_log_std = inv_var * squared.t().mv(g_log_prob) - g_log_prob.sum() - coefs.ent_coef
+    if sde:
+        # d log_prob / d var = (diff² / var - 1) / (2 var); d entropy / d var = 1 / (2 var)
+        half_inv = 0.5 / var
+        g_var = g_log_prob[:, None] * (squared / var - 1) * half_inv
+        g_var = g_var - (coefs.ent_coef / b) * half_inv
+        g_mean = g_log_prob[:, None] * diff / var
+        g_log_std = 2 * std2 * (latent * latent).t().mm(g_var)  # d var / d log σ = 2 z² σ²
+        if not policy.action_dist.full_std:  # type: ignore[attr-defined]
+            g_log_std = g_log_std.sum(dim=1, keepdim=True)
+    else:
+        g_mean = (g_log_prob[:, None] * diff) * inv_var
+        g_log_std = inv_var * squared.t().mv(g_log_prob) - g_log_prob.sum() - coefs.ent_coef
     if coefs.clip_range_vf is None:
         err = values - batch.returns
         g_values = err * (2 * coefs.vf_coef / b)
@@ -588,7 +727,11 @@ def ppo_gradients(
         err = batch.old_values + delta.clamp(-c, c) - batch.returns
         g_values = err * ((delta >= -c) & (delta <= c)) * (2 * coefs.vf_coef / b)
     value_loss = (err * err).mean()
-    entropy_loss = -gaussian_entropy(log_std)
+    temporal = spatial = th.zeros((), dtype=mean.dtype, device=mean.device)
+    if caps is not None:
+        g_caps, temporal, spatial = _caps_gradients(pi_outs[-1], b, caps)
+        g_caps[:b] += g_mean
+        g_mean = g_caps
     _backward(g_mean, actor, pi_outs, grads)
     _backward(g_values[:, None], critic, vf_outs, grads)
     grads[id(log_std)].copy_(g_log_std)
@@ -600,6 +743,8 @@ def ppo_gradients(
             ((ratio - 1).abs() > eps).float().mean(),
             ((ratio - 1) - log_ratio).mean(),
             policy_loss + coefs.ent_coef * entropy_loss + coefs.vf_coef * value_loss,
+            temporal,
+            spatial,
         ]
     )
 
@@ -607,6 +752,7 @@ def ppo_gradients(
 __all__ = [
     "ATEN_OPS",
     "SB3_INTERNALS",
+    "CapsBatch",
     "GradientBuffer",
     "LeanMlpPolicy",
     "LeanPPO",

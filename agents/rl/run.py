@@ -116,6 +116,7 @@ class TrainingRun:
             env_config=self.experiment.env_config,
             features=self.config.features,
             action_scale=self.config.shaping.action_scale,
+            action=self.config.action,
             normalize=self.config.normalize,
             num_timesteps=num_timesteps,
             seed=self.seed,

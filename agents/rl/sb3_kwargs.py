@@ -12,13 +12,16 @@ from typing import Any
 import torch
 
 from agents.policy.activations import ACTIVATIONS
+from agents.rl.caps import CapsCoefficients
 from agents.rl.config import PPO_KWARGS, ExperimentConfig, ScheduleModel
 
 
 def ppo_keywords(config: ExperimentConfig) -> dict[str, Any]:
     """The PPO keywords given in ``config`` and its ``policy_kwargs``, as SB3's objects.
 
-    A keyword left out of the config is left out here (SB3's default applies).
+    A keyword left out of the config is left out here (SB3's default applies). The config's
+    ``caps`` section, when on, becomes the ``caps`` keyword of the project's PPO classes
+    (:class:`~agents.rl.caps.RegularizedPPO`).
     """
     kw: dict[str, Any] = {}
     for key in PPO_KWARGS:
@@ -34,6 +37,9 @@ def ppo_keywords(config: ExperimentConfig) -> dict[str, Any]:
             "betas": tuple(pk["optimizer_kwargs"]["betas"]),
         }
     kw["policy_kwargs"] = pk
+    caps = config.caps
+    if caps.enabled:
+        kw["caps"] = CapsCoefficients(caps.temporal_weight, caps.spatial_weight, caps.spatial_sigma)
     return kw
 
 

@@ -47,7 +47,7 @@ from agents import io as aio
 from agents.policy.folder import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from agents.policy.threads import torch_threads
 from agents.rl.config import ENV_ID, ExperimentConfig, default_config, dump_config, load_config
-from agents.rl.envs import make_training_venv
+from agents.rl.envs import attach_mean_policy, make_training_venv
 from agents.rl.experiment import Experiment, resolve
 from agents.rl.lean_ppo import ppo_class
 from agents.rl.run import TrainCallback, TrainingRun
@@ -378,6 +378,8 @@ def _learn(
         )
         set_random_seed(cont_seed)
         card["resumed"][-1]["seed"] = cont_seed
+    if config.shaping.mean_action_rate_weight > 0:
+        attach_mean_policy(venv, model.policy)
     card["backend"] = name
     log(f"training PPO on {name} VecEnv x{config.n_envs}, seed {seed} -> {run_dir}")
     run = TrainingRun(run_dir, experiment, seed, card, venv, log, stop_at_competence, on_evaluation)

@@ -63,8 +63,11 @@ class TrainingEnvWrapper(gym.Wrapper[Obs, Any, Obs, Any]):
     clipped to [-1, 1] and scaled by ``shaping.action_scale`` before it reaches the env; the
     observation gets the ``features`` appended; the reward gets the precision bonus and the
     action-rate penalty (the previous action is zero after each reset). The env receives the
-    float64 action, as from the VecEnv wrapper. The env's ``info`` is
-    passed through unchanged, so its ``reward_*`` terms stay the unshaped ones.
+    float32 action, as from the VecEnv wrapper (the ``direct`` action of
+    :class:`agents.policy.actions.ActionMap`). The mean-action-rate penalty, which needs the
+    policy, and the ``lowpass`` and ``rate`` actions are ``two-link-arm train``'s only. The
+    env's ``info`` is passed through unchanged, so its ``reward_*`` terms stay the unshaped
+    ones.
 
     Args:
         env: A ``TwoLinkArm-v0`` env (observations of shape ``(16,)``), possibly wrapped.
@@ -109,16 +112,21 @@ class TrainingEnvWrapper(gym.Wrapper[Obs, Any, Obs, Any]):
         super().__init__(env)
         self.features: FeatureConfig = _section(FeatureConfig, features, "features")
         self.shaping: ShapingConfig = _section(ShapingConfig, shaping, "shaping")
+        if self.shaping.mean_action_rate_weight > 0:
+            raise ValueError(
+                f"{WRAPPER_NAME}: shaping.mean_action_rate_weight needs the policy's mean action "
+                "while the env steps; train with two-link-arm train"
+            )
         n = OBS_DIM + self.features.n_extra
         self.observation_space = spaces.Box(-np.inf, np.inf, (n,), np.float32)
-        self._prev_action = np.zeros(2)
+        self._prev_action: NDArray[np.float32] = np.zeros(2, dtype=np.float32)
 
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Obs, dict[str, Any]]:
         """Reset the env; the previous action becomes zero."""
         obs, info = self.env.reset(seed=seed, options=options)
-        self._prev_action = np.zeros(2)
+        self._prev_action = np.zeros(2, dtype=np.float32)
         return self.features.apply(obs), info
 
     def step(
