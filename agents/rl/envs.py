@@ -16,8 +16,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+import torch as th
 from gymnasium import spaces
 from numpy.typing import NDArray
+from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.vec_env import (
     DummyVecEnv,
     VecEnv,
@@ -28,6 +30,7 @@ from stable_baselines3.common.vec_env import (
 
 import two_link_env  # noqa: F401  (registers the env)
 from agents.policy.actions import ActionConfig, ActionMap
+from agents.rl.caps import policy_mean
 from agents.rl.config import ENV_ID, VEC_ENVS, FeatureConfig, ShapingConfig
 from agents.rl.experiment import EnvGroup, Experiment
 from agents.rl.sb3_vec import TwoLinkArmVecEnv
@@ -304,15 +307,22 @@ def attach_mean_policy(venv: Any, policy: Any) -> None:
 
     The mean-action-rate penalty (``shaping.mean_action_rate_weight``) needs it: the wrapper
     normalizes its last observations with ``venv``'s current statistics (those the policy
-    acted on) and asks ``policy.predict(..., deterministic=True)``, the action the deployed
-    agent would take, clipped to [-1, 1].
+    acted on) and asks for the action the deployed agent would take: for an unsquashed SB3
+    actor-critic its actor's output (:func:`agents.rl.caps.policy_mean`, without the
+    distribution ``predict`` builds), for any other policy ``policy.predict(...,
+    deterministic=True)``; the wrapper clips it to [-1, 1].
     """
     wrapper = venv.venv
     if not isinstance(venv, VecNormalize) or not isinstance(wrapper, TrainingWrapper):
         raise TypeError("attach_mean_policy needs the VecEnv of make_training_venv")
 
     def mean(obs: NDArray[np.float32]) -> NDArray[np.float32]:
-        action, _ = policy.predict(venv.normalize_obs(obs), deterministic=True)
+        x = venv.normalize_obs(obs)
+        if isinstance(policy, ActorCriticPolicy) and not policy.squash_output:
+            with th.no_grad():
+                out = policy_mean(policy, th.as_tensor(x, dtype=th.float32, device=policy.device))
+            return out.cpu().numpy()
+        action, _ = policy.predict(x, deterministic=True)
         return np.asarray(action, dtype=np.float32)
 
     wrapper.attach_mean_policy(mean)
