@@ -43,13 +43,37 @@ def test_default_config_loads_and_round_trips():
     assert cfg.config_from_dict(yaml.safe_load(text)) == resolve(c).config
 
 
+CONFIGS = Path(__file__).parents[1] / "agents" / "configs"
+
+
 @pytest.mark.parametrize(
-    "path", sorted((Path(__file__).parents[1] / "agents" / "configs").glob("*.yaml")), ids=str
+    "path", sorted([*CONFIGS.glob("*.yaml"), *CONFIGS.glob("ablation/*.yaml")]), ids=str
 )
 def test_every_shipped_config_is_valid(path):
     experiment = resolve(cfg.load_config(path), str(path))
     assert experiment.env_config.dt > 0
     assert experiment.ppo_kwargs["policy_kwargs"]["net_arch"]
+
+
+ABLATION = {
+    "baseline": set(),
+    "caps": {"caps"},
+    "gsde": {"use_sde", "sde_sample_freq", "policy_kwargs"},
+    "lowpass": {"action"},
+    "meanrate": {"shaping"},
+    "combo": {"caps", "action"},
+}
+"""The keys each ablation method changes in the robust config (besides its budget)."""
+
+
+@pytest.mark.parametrize("method", ABLATION)
+def test_each_ablation_config_is_the_robust_one_with_its_remedy(method):
+    robust = cfg.load_config(CONFIGS / "ppo_two_link_arm_robust.yaml").to_dict()[cfg.ENV_ID]
+    config = cfg.load_config(CONFIGS / "ablation" / f"{method}.yaml")
+    body = config.to_dict()[cfg.ENV_ID]
+    changed = {k for k in robust.keys() | body.keys() if robust.get(k) != body.get(k)}
+    assert changed - {"n_timesteps"} == ABLATION[method]
+    assert config.n_timesteps == 2_000_000
 
 
 def test_ppo_keys_are_sb3_keywords():
