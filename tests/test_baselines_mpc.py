@@ -425,7 +425,7 @@ def test_the_commands_in_flight_are_kept_in_the_memory_oldest_first():
     np.testing.assert_array_equal(memory[start:].reshape(2, 2), sent[1:])
     with pytest.raises(ValueError, match=r"actuator.delay must be an int in \[0, 100\]"):
         baselines.make("mpc", env, actuator={"delay": -1})
-    with pytest.raises(TypeError, match=r"actuator.delay must be an int in \[0, 100\]"):
+    with pytest.raises(TypeError, match=r"actuator\.delay: expected an integer, got 1\.5"):
         baselines.make("mpc-of", env, actuator={"delay": 1.5})
 
 
