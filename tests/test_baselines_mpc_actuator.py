@@ -215,7 +215,11 @@ def test_drawn_settings_are_modelled_by_their_geometric_centre():
     ("value", "error", "match"),
     [
         ({"delay": -1}, ValueError, r"actuator.delay must be an int in \[0, 100\]"),
-        ({"time_constant": 0.0, "lag": 1}, ValueError, r"actuator: unknown Actuator key\(s\) \[.lag.\]"),
+        (
+            {"time_constant": 0.0, "lag": 1},
+            ValueError,
+            r"actuator: unknown Actuator key\(s\) \[.lag.\]",
+        ),
         ({"rate_limit": 0.0}, ValueError, r"actuator.rate_limit\[0\] must be > 0"),
         (3, TypeError, "actuator"),
     ],

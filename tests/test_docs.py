@@ -223,7 +223,10 @@ def _run_python(page: str, folder: Path, namespace: dict) -> None:
 def test_bash_blocks_run(page: str, tmp_path: Path) -> None:
     """Every page's shell commands run as written, in one folder per page (exit status 0)."""
     blocks = [b for b in _prepare(page, tmp_path) if b.lang == "bash"]
-    env = {**os.environ, "TWO_LINK_ARM_QUICK": "1"}
+    # Run in a folder of their own, as from the repository root (where `python -m benchmarks...`
+    # is run): the checkout first on the path.
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    env = {**os.environ, "TWO_LINK_ARM_QUICK": "1", "PYTHONPATH": path}
     for block in blocks:
         done = subprocess.run(
             ["bash", "-e", "-c", block.body],

@@ -45,6 +45,11 @@ def fail(prog: str, message: Any) -> int:
     return EXIT_USAGE
 
 
+def _terminated(prog: str) -> int:
+    print(f"{prog}: terminated (SIGTERM); no output was written", file=sys.stderr)
+    return EXIT_TERMINATED
+
+
 def guarded(prog: str, action: Callable[[], int]) -> int:
     """Run ``action`` and return its exit status, or that of the error or interrupt it raised.
 
@@ -57,11 +62,12 @@ def guarded(prog: str, action: Callable[[], int]) -> int:
         return int(action())
     except KeyboardInterrupt as exc:
         if isinstance(exc, Terminated) or sigterm_received():
-            print(f"{prog}: terminated (SIGTERM); no output was written", file=sys.stderr)
-            return EXIT_TERMINATED
+            return _terminated(prog)
         print(f"{prog}: interrupted; no output was written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except WorkerFailedError as exc:
+        if sigterm_received():  # a worker stopped by the same SIGTERM (Ray's may abort)
+            return _terminated(prog)
         if os.environ.get(DEBUG_VARIABLE):
             raise
         print(f"{prog}: failed: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -22,6 +22,7 @@ The per-joint view (mean, spread, min and max of every metric per joint) is in
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any, Final, Protocol
 
@@ -199,7 +200,8 @@ class JointStats:
             {
                 name: {
                     "mean": float(mean[k, j]),
-                    "std": float(std[k, j]),
+                    # math.nan itself, as a summary built at once has it (equal to itself)
+                    "std": float(std[k, j]) if self._finite[k, j] else math.nan,
                     "min": float(self._min[k, j]),
                     "max": float(self._max[k, j]),
                 }
