@@ -233,9 +233,12 @@ def test_random_targets_succeed_with_no_more_iae_than_ctc_per_episode():
 
 @pytest.mark.slow
 def test_random_targets_full_scenario():
-    """All 10 episodes of 10 s: success, no failure, per-episode IAE at most ctc's."""
-    mpc, policy, state = run_scenario("random-targets", "mpc-ipopt", episodes=10, duration=10.0)
-    ctc, _, _ = run_scenario("random-targets", "ctc", episodes=10, duration=10.0)
+    """Four whole episodes of 10 s: success, no failure, per-episode IAE at most ctc's.
+
+    (IPOPT takes 5-14 ms a step; the batched ``mpc`` is checked against it on more episodes.)
+    """
+    mpc, policy, state = run_scenario("random-targets", "mpc-ipopt", episodes=4, duration=10.0)
+    ctc, _, _ = run_scenario("random-targets", "ctc", episodes=4, duration=10.0)
     assert joint(mpc, "success").all()
     assert np.all(policy.solver_counts(state)["failures"] == 0)
     assert np.all(joint(mpc, "iae").sum(axis=1) <= joint(ctc, "iae").sum(axis=1))
