@@ -1,4 +1,4 @@
-"""The shipped agents ``ppo`` and ``ppo-robust``: names, files, loading, and what they claim."""
+"""The shipped agents ``ppo``, ``ppo-robust`` and ``ppo-smooth``: names, files, loading, claims."""
 
 from __future__ import annotations
 
@@ -56,6 +56,30 @@ def test_robust_agent_was_trained_on_the_committed_mixture():
     )
     assert [g.name for g in trained.env_mixture] == [g.name for g in committed.config.env_mixture]
     assert resolve(trained).groups == committed.groups
+
+
+def test_smooth_agent_was_trained_on_the_committed_config():
+    path = shipped.shipped_agent_path("ppo-smooth")
+    trained = cfg.load_config(path.parent / "config.yml")
+    committed = cfg.load_config(cfg.default_config_path().parent / "ppo_two_link_arm_smooth.yaml")
+    assert resolve(trained).groups == resolve(committed).groups  # the resolved plants and tasks
+    assert (trained.action, trained.caps) == (committed.action, committed.caps)
+
+
+@pytest.mark.slow
+def test_smooth_agent_is_smooth_and_holds_up_on_the_hardware_plant():
+    """What its README claims, on 50 other episodes (seeds 20000+): the median torque variation
+    within the targets (<= 100 N·m/s on set points, <= 200 on tracking; 25 and 43 measured) and
+    success on the hardware plant, where ppo-robust fails every episode (59 % on 500)."""
+    agent = agents.load("ppo-smooth")
+    for scenario, limit in (("random-targets", 100.0), ("tracking", 200.0)):
+        result = evaluate(agent, get_scenario(scenario), episodes=50, seed=20000)
+        tv = np.sum(result.metrics["torque_variation"], axis=1)
+        assert np.median(tv) <= limit, (scenario, np.median(tv))
+    hardware = evaluate(agent, get_scenario("hardware"), episodes=50, seed=20000)
+    robust = evaluate(agents.load("ppo-robust"), get_scenario("hardware"), episodes=50, seed=20000)
+    assert hardware.success_rate() >= 0.4, hardware.summary()
+    assert hardware.success_rate() > robust.success_rate() + 0.3
 
 
 def test_random_disturbance_scenario():

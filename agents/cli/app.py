@@ -30,6 +30,7 @@ from agents.cli import (
 from agents.cli.errors import EXIT_INTERRUPTED, EXIT_TERMINATED, guarded
 from agents.cli.parser import PROG, Formatter, Parser
 from agents.eval import policies as policy_names
+from agents.policy.shipped import SHIPPED_AGENTS
 from agents.policy.threads import THREADS_VARIABLE
 from agents.processes import Terminated, sigterm_as_interrupt
 from two_link_env import __version__
@@ -61,9 +62,10 @@ examples:
   {PROG} reproduce --out report/                # the thesis report (under a minute)
 
 Policies are baseline names ({", ".join(policy_names.baseline_names()) or "none installed"}),
-`ppo` and `ppo-robust` (the shipped agents), `ppo:PATH` (a trained agent's folder) or a plug-in:
-`module.path:attr` or `path/to/file.py:attr` (a class with predict/reset, or a factory(env,
-nominal)), or a name an installed package adds. Scenarios are built-in names or YAML files.
+{", ".join(f"`{n}`" for n in SHIPPED_AGENTS)} (the shipped agents), `ppo:PATH` (a trained
+agent's folder) or a plug-in: `module.path:attr` or `path/to/file.py:attr` (a class with
+predict/reset, or a factory(env, nominal)), or a name an installed package adds.
+Scenarios are built-in names or YAML files.
 Every policy in a run meets the same seeds: episode i of a scenario is reset with seed + i.
 Exit status: 0 on success, 2 on a usage error, 1 if a worker process died, 130 when
 interrupted (Ctrl-C), 143 when terminated (SIGTERM).

@@ -5,10 +5,10 @@
 # `hardware-random` scenario: viscous U(0.05, 0.2) N.m.s/rad and Coulomb U(0.5, 2) N.m friction
 # (with stiction), link inertias U(0, 0.1) kg.m^2, one control period of transport delay, a motor
 # lag U(10, 40) ms and a torque-rate limit U(2500, 10000) N.m/s per joint, 4096-count encoders
-# and velocity by the encoder's filtered difference. The policy observes the sensor only (and its
-# own last command), never the plant. Smoothness: the CAPS terms on the policy mean, a 30 ms
-# first-order filter on the action that the agent carries (agent.json), and the robust config's
-# action-rate penalty. The best combination of the smoothness ablation (docs/ppo.md).
+# and velocity by the encoder's filtered difference. The policy observes the sensor only, never
+# the plant. Smoothness: the CAPS terms on the policy mean and the robust config's action-rate
+# penalty. (A 30 ms low-pass action on top, the best combination on the ideal plant, lost
+# success on this plant, whose actuator already lags: docs/ppo.md, "Smooth torques".)
 TwoLinkArm-v0:
   n_timesteps: 3000000
   policy: MlpPolicy
@@ -56,8 +56,6 @@ TwoLinkArm-v0:
   normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
   features: {error_scales: [0.1, 0.02], velocity_scales: [1.0, 0.1]}
   shaping: {precision_weight: 0.5, precision_scale: 0.05, action_scale: 1.0, action_rate_weight: 0.5}
-  # u_t = u_{t-1} + (1 - exp(-dt / 0.03 s)) (a_t - u_{t-1}); the policy observes u_{t-1}.
-  action: {kind: lowpass, time_constant: 0.03}
   # lambda_T |mu(s_t) - mu(s_t+1)| + lambda_S |mu(s) - mu(s~)|, s~ ~ N(s, 0.05^2) in normalized inputs
   caps: {temporal_weight: 1.0, spatial_weight: 0.5, spatial_sigma: 0.05}
   # Competence is measured where the agent is meant to work: hardware-random.

@@ -9,10 +9,11 @@ Names:
   ``policy.npz`` and acts in NumPy; a folder without ``policy.npz`` is refused unless its
   pickles are trusted (:func:`policy_spec` with ``trust_pickle``, ``--trust-pickle``: then
   stable-baselines3 and torch read its ``model.zip`` and ``vecnormalize.pkl``);
-* ``ppo`` and ``ppo-robust``: the agents shipped with the package, if this install has them
-  (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo`` trained on set points of the nominal
-  arm, ``ppo-robust`` on a task mixture (set points, moving references, randomized masses,
-  disturbances);
+* ``ppo``, ``ppo-robust`` and ``ppo-smooth``: the agents shipped with the package, if this
+  install has them (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo`` trained on set points
+  of the nominal arm, ``ppo-robust`` on a task mixture (set points, moving references,
+  randomized masses, disturbances), ``ppo-smooth`` on that mixture on the randomized hardware
+  plant, for smooth torques;
 * plug-ins (:mod:`agents.eval.plugins`): ``module.path:attr``, ``path/to/file.py:attr``, and the
   names that installed distributions add through the ``two_link_arm.policies`` entry points.
 
@@ -305,7 +306,7 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
     """Build the policy called ``name`` for ``env``.
 
     Args:
-        name: A baseline factory name, ``ppo``, ``ppo-robust``, ``ppo:PATH`` or a plug-in
+        name: A baseline factory name, a shipped agent's name, ``ppo:PATH`` or a plug-in
             (``module:attr``, ``file.py:attr``, an entry point's name).
         env: The (wrapped) TwoLinkArm env the policy will act in; baselines take ``dt`` and the
             torque limit from ``env.unwrapped.config``.

@@ -12,10 +12,13 @@ SHIPPED_AGENTS: Final = {
     "ppo": "the shipped PPO agent for set points (random targets, 1 kg arm)",
     "ppo-robust": "the shipped PPO agent for the whole job (set points, moving references, "
     "masses 0.5-2x, disturbances)",
+    "ppo-smooth": "the shipped PPO agent for a real arm with smooth torques (the whole job on "
+    "the hardware-random plant: friction, actuator delay, lag and rate limit, encoders; CAPS)",
 }
-"""Names of the shipped agents and what each is for: ``ppo`` (set points of the nominal arm) and
+"""Names of the shipped agents and what each is for: ``ppo`` (set points of the nominal arm),
 ``ppo-robust`` (the task mixture: set points, moving references, randomized masses,
-disturbances)."""
+disturbances) and ``ppo-smooth`` (the same mixture on the randomized hardware plant, trained for
+smooth torques)."""
 
 DEFAULT_AGENT: Final = "ppo"
 """The shipped agent ``agents.shipped_agent_path()`` returns."""
