@@ -1,9 +1,12 @@
-"""PPO experiment configs for ``TwoLinkArm-v0``: the YAML that ``two-link-arm train`` reads.
+"""Experiment configs for ``TwoLinkArm-v0``: the YAML that ``two-link-arm train`` reads.
 
 A config file has one top-level key, the env id, whose entries are the experiment settings plus
-stable-baselines3's ``PPO`` keyword arguments **one to one**::
+the keyword arguments of the algorithm's stable-baselines3 class **one to one** (``algo``:
+``ppo``, the default, ``sac`` or ``td3``; :mod:`agents.rl.algos` says which keywords each
+takes)::
 
     TwoLinkArm-v0:
+      algo: ppo
       n_envs: 16
       n_timesteps: 2.0e6
       policy: MlpPolicy
@@ -18,6 +21,24 @@ stable-baselines3's ``PPO`` keyword arguments **one to one**::
       n_steps: 256
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh, log_std_init: -1.0}
       ppo_update: lean                  # or sb3: stable-baselines3's own PPO.train
+
+An off-policy algorithm takes its replay-buffer keywords instead of PPO's rollout ones::
+
+    TwoLinkArm-v0:
+      algo: sac
+      learning_rate: 3.0e-4
+      buffer_size: 1000000
+      learning_starts: 10000
+      batch_size: 256
+      tau: 0.005
+      gamma: 0.99
+      train_freq: 1                     # or {frequency: 1, unit: episode}
+      gradient_steps: 1
+      ent_coef: auto                    # or a number, or {kind: auto, init: 0.1}
+      policy_kwargs: {net_arch: [256, 256], activation_fn: relu}
+
+A keyword of another algorithm (``n_steps`` with ``algo: sac``), and ``ppo_update`` or ``caps``
+with an off-policy algorithm, are errors naming the algorithms that take them.
 
 This is the project's own format, not rl-baselines3-zoo's, although both are keyed by the env
 id: ``scenario``, ``env_mixture``, ``features``, ``shaping``, ``eval``, ``checkpoint_freq`` and
@@ -43,12 +64,20 @@ from typing import Annotated, Any, Final, Literal
 import numpy as np
 import yaml
 from numpy.typing import NDArray
-from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
+from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, model_validator
 
 from agents.policy.actions import ActionConfig
 from agents.policy.activations import ActivationName
 from agents.policy.features import FeatureConfig
 from agents.rl import zoo_format
+from agents.rl.algos import (
+    ALGO_NAMES,
+    ALL_KEYWORDS,
+    PPO_KEYWORDS,
+    PPO_ONLY_SETTINGS,
+    algo,
+    algos_taking,
+)
 from agents.schema import (
     Count,
     Flag,
@@ -67,7 +96,7 @@ from agents.schema import (
 )
 
 ENV_ID: Final = "TwoLinkArm-v0"
-ALGOS: Final = ("ppo",)
+ALGOS: Final = ALGO_NAMES
 
 
 class ConfigError(SchemaError):
@@ -343,10 +372,15 @@ Layers = Annotated[list[Count], Field(strict=False)]
 
 
 class SeparateLayers(StrictModel):
-    """``net_arch: {pi: [...], vf: [...]}``: the actor's and the critic's hidden layers."""
+    """``net_arch: {pi: [...], vf: [...]}`` (PPO) or ``{pi: [...], qf: [...]}`` (SAC, TD3).
+
+    The actor's and the critic's hidden layers: ``vf`` is PPO's value function, ``qf`` the
+    off-policy algorithms' Q-functions.
+    """
 
     pi: Layers = unset()
     vf: Layers = unset()
+    qf: Layers = unset()
 
 
 def _layers_or_separate(value: Any) -> str:
@@ -363,7 +397,12 @@ class OptimizerKwargs(StrictModel):
 
 
 class PolicyKwargs(StrictModel):
-    """SB3's ``policy_kwargs`` (of ``ActorCriticPolicy``); a key left out keeps SB3's default."""
+    """SB3's ``policy_kwargs``; a key left out keeps SB3's default.
+
+    The keys of every algorithm's policy (``ActorCriticPolicy``, ``SACPolicy``, ``TD3Policy``);
+    :data:`agents.rl.algos.ALGOS` says which one takes which (``n_critics`` is SAC's and TD3's,
+    ``ortho_init`` PPO's), and the experiment refuses the others.
+    """
 
     net_arch: Annotated[
         Annotated[Layers, Tag("layers")] | Annotated[SeparateLayers, Tag("separate")],
@@ -377,6 +416,7 @@ class PolicyKwargs(StrictModel):
     squash_output: Flag = unset()
     share_features_extractor: Flag = unset()
     optimizer_kwargs: OptimizerKwargs = unset()
+    n_critics: Count = unset()
 
     def to_dict(self) -> dict[str, Any]:
         """The keys that were given, as plain data."""
@@ -411,9 +451,107 @@ class MixtureGroup(StrictModel):
         return out
 
 
+# --------------------------------------------------------------------------- off-policy keywords
+
+
+class TrainFrequency(StrictModel):
+    """``train_freq: {frequency: n, unit: step}``: update every ``n`` steps (or episodes).
+
+    A plain integer ``n`` means ``{frequency: n, unit: step}``; with several arms a step is one
+    step of every arm (stable-baselines3's ``TrainFreq``).
+    """
+
+    frequency: Count
+    unit: Literal["step", "episode"] = "step"
+
+
+def _count_or_mapping(value: Any) -> str:
+    return "mapping" if isinstance(value, Mapping | StrictModel) else "count"
+
+
+TrainFreq = Annotated[
+    Annotated[Count, Tag("count")] | Annotated[TrainFrequency, Tag("mapping")],
+    Discriminator(_count_or_mapping),
+]
+"""An integer >= 1 (steps), or a :class:`TrainFrequency` mapping."""
+
+
+class NormalNoise(StrictModel):
+    """``{kind: normal, sigma: s}``: Gaussian exploration noise ``N(0, s²)`` per joint.
+
+    Added to the actor's action (``NormalActionNoise``), drawn from NumPy's global generator,
+    which the run's seed seeds.
+    """
+
+    kind: Literal["normal"]
+    sigma: NonNegative
+
+
+class OrnsteinUhlenbeckNoise(StrictModel):
+    """``{kind: ornstein_uhlenbeck, sigma: s, theta: t}``: temporally correlated noise.
+
+    stable-baselines3's ``OrnsteinUhlenbeckActionNoise`` with the env's ``dt`` as its time step.
+    """
+
+    kind: Literal["ornstein_uhlenbeck"]
+    sigma: NonNegative
+    theta: Positive = 0.15
+
+
+ActionNoise = Annotated[NormalNoise | OrnsteinUhlenbeckNoise, Field(discriminator="kind")]
+"""An exploration-noise mapping, by its ``kind``."""
+
+
+class AutoEntropy(StrictModel):
+    """``ent_coef: {kind: auto, init: x}`` (or just ``auto``): SAC learns its entropy weight.
+
+    Starting from ``x`` (default 1; SB3's ``"auto"``/``"auto_x"``).
+    """
+
+    kind: Literal["auto"]
+    init: Positive = 1.0
+
+    def sb3_value(self) -> str:
+        """SB3's spelling, ``"auto"`` or ``"auto_<init>"``."""
+        return "auto" if self.init == 1.0 else f"auto_{self.init!r}"
+
+
+def _number_or_auto(value: Any) -> str:
+    if value == "auto":
+        return "auto"
+    return "mapping" if isinstance(value, Mapping | StrictModel) else "number"
+
+
+EntropyCoefficient = Annotated[
+    Annotated[Number, Tag("number")]
+    | Annotated[Literal["auto"], Tag("auto")]
+    | Annotated[AutoEntropy, Tag("mapping")],
+    Discriminator(_number_or_auto),
+]
+"""A number, or ``auto`` / ``{kind: auto, init: x}`` (SAC only)."""
+
+
+def _number_or_literal_auto(value: Any) -> str:
+    return "auto" if value == "auto" else "number"
+
+
+TargetEntropy = Annotated[
+    Annotated[Number, Tag("number")] | Annotated[Literal["auto"], Tag("auto")],
+    Discriminator(_number_or_literal_auto),
+]
+"""A number, or ``auto`` (``-dim(action)``, SB3's default)."""
+
+
+def _not_zero(value: int) -> int:
+    if value == 0:
+        raise ValueError("gradient_steps must be >= 1, or -1 (as many as steps collected), got 0")
+    return value
+
+
 # --------------------------------------------------------------------------- the experiment
 
 EXPERIMENT_KEYS: Final = (
+    "algo",
     "n_envs",
     "n_timesteps",
     "policy",
@@ -432,29 +570,17 @@ EXPERIMENT_KEYS: Final = (
 )
 """Settings of an experiment other than PPO's keyword arguments."""
 
-PPO_KWARGS: Final = (
-    "learning_rate",
-    "n_steps",
-    "batch_size",
-    "n_epochs",
-    "gamma",
-    "gae_lambda",
-    "clip_range",
-    "clip_range_vf",
-    "normalize_advantage",
-    "ent_coef",
-    "vf_coef",
-    "max_grad_norm",
-    "use_sde",
-    "sde_sample_freq",
-    "target_kl",
-    "stats_window_size",
-)
+PPO_KWARGS: Final = PPO_KEYWORDS
 """Keyword arguments of ``stable_baselines3.PPO`` accepted in a config (one to one).
 
 ``policy_kwargs`` is handled separately (:class:`PolicyKwargs`); ``env``, ``seed``, ``device``,
-``verbose`` and ``tensorboard_log`` are set by the trainer.
+``verbose`` and ``tensorboard_log`` are set by the trainer. Every algorithm's:
+:data:`ALGO_KWARGS`.
 """
+
+ALGO_KWARGS: Final = ALL_KEYWORDS
+"""Keyword arguments of the registered algorithms' SB3 classes accepted in a config (each by
+the algorithms of :data:`agents.rl.algos.ALGOS` that take it)."""
 
 SCHEDULE_KWARGS: Final = ("learning_rate", "clip_range", "clip_range_vf")
 """PPO arguments that accept a schedule (``{kind: linear, ...}`` or ``{kind: constant, ...}``)."""
@@ -487,10 +613,17 @@ def _mixture_groups(data: Any) -> Any:
     ]
 
 
+def _registered(value: str) -> str:
+    algo(value)  # a ValueError naming the registered algorithms
+    return value
+
+
 class ExperimentConfig(StrictModel):
-    """One PPO experiment on ``TwoLinkArm-v0``: the body of a config file under its env id.
+    """One experiment on ``TwoLinkArm-v0``: the body of a config file under its env id.
 
     Attributes:
+        algo: The algorithm (:data:`agents.rl.algos.ALGOS`: ``ppo``, ``sac``, ``td3``); its
+            SB3 keywords are given one to one, those of another algorithm are refused.
         n_envs: Number of parallel training arms (with ``env_mixture``: the groups' sum).
         n_timesteps: Total environment steps.
         policy: SB3 policy name (``MlpPolicy``).
@@ -508,7 +641,7 @@ class ExperimentConfig(StrictModel):
             filter or ``rate`` actions; :class:`~agents.policy.actions.ActionConfig`), applied
             alike in training, by the evaluation engine and by ``agents.load``.
         caps: CAPS regularization of the policy mean in PPO's loss (:class:`CapsConfig`), in
-            the lean update and in SB3's.
+            the lean update and in SB3's (PPO only).
         eval: Periodic evaluation.
         checkpoint_freq: Save a checkpoint every this many steps (0: only at the end).
         policy_kwargs: SB3 ``policy_kwargs`` (activation by name).
@@ -516,13 +649,24 @@ class ExperimentConfig(StrictModel):
             (:class:`agents.rl.lean_ppo.LeanPPO`, about 1.7× the env steps/s); ``"sb3"``:
             stable-baselines3's own ``PPO.train``. The same loss; the weights agree to
             rounding after an update, so runs of the two differ as runs of two seeds do.
+            PPO only: SAC and TD3 train with stable-baselines3's own update.
         learning_rate, n_steps, ...: stable-baselines3's ``PPO`` keywords
-            (:data:`PPO_KWARGS`); one left out keeps SB3's default (:attr:`ppo` holds the
-            given ones). ``use_sde: true`` explores with gSDE (Raffin et al., 2022), in the
-            lean update and SB3's; ``sde_sample_freq`` and ``policy_kwargs``'
-            ``full_std``/``use_expln`` apply to it only.
+            (:data:`PPO_KWARGS`); one left out keeps SB3's default (:attr:`algo_kwargs` holds
+            the given ones of the config's algorithm). ``use_sde: true`` explores with gSDE
+            (Raffin et al., 2022), in the lean update and SB3's; ``sde_sample_freq`` and
+            ``policy_kwargs``' ``full_std``/``use_expln`` apply to it only.
+        buffer_size, learning_starts, tau, train_freq, gradient_steps, action_noise: the
+            off-policy keywords of SAC and TD3 (``train_freq`` an integer or a
+            :class:`TrainFrequency`, ``action_noise`` a :class:`NormalNoise` or
+            :class:`OrnsteinUhlenbeckNoise` mapping, ``gradient_steps`` >= 1 or -1).
+        ent_coef: PPO's entropy weight, or SAC's entropy coefficient (a number, ``auto`` or
+            :class:`AutoEntropy`); ``target_update_interval``, ``target_entropy``: SAC's;
+            ``policy_delay``, ``target_policy_noise``, ``target_noise_clip``: TD3's.
     """
 
+    algo: Annotated[
+        Name, AfterValidator(_registered), Field(json_schema_extra={"enum": list(ALGO_NAMES)})
+    ] = "ppo"
     n_envs: Count = 16
     n_timesteps: Count = 1_000_000
     policy: Literal["MlpPolicy"] = "MlpPolicy"
@@ -554,13 +698,65 @@ class ExperimentConfig(StrictModel):
     clip_range: NumberOrSchedule = unset()
     clip_range_vf: NumberOrSchedule | None = unset()
     normalize_advantage: Flag = unset()
-    ent_coef: Number = unset()
+    ent_coef: EntropyCoefficient = unset()
     vf_coef: Number = unset()
     max_grad_norm: Number = unset()
     use_sde: Flag = unset()
     sde_sample_freq: Annotated[int, Integer(-1)] = unset()
     target_kl: Number | None = unset()
     stats_window_size: Count = unset()
+    # the off-policy keywords (SAC, TD3), one to one
+    buffer_size: Count = unset()
+    learning_starts: NonNegativeCount = unset()
+    tau: UnitFraction = unset()
+    train_freq: TrainFreq = unset()
+    gradient_steps: Annotated[int, Integer(-1), AfterValidator(_not_zero)] = unset()
+    action_noise: ActionNoise | None = unset()
+    target_update_interval: Count = unset()
+    target_entropy: TargetEntropy = unset()
+    policy_delay: Count = unset()
+    target_policy_noise: NonNegative = unset()
+    target_noise_clip: NonNegative = unset()
+
+    @model_validator(mode="after")
+    def _check_algo_keys(self) -> ExperimentConfig:
+        """Keywords and settings of another algorithm are refused, naming those that take them."""
+        entry = algo(self.algo)
+        given = self.model_fields_set
+        for key in (*ALL_KEYWORDS, *PPO_ONLY_SETTINGS):
+            if (
+                key in given
+                and key not in entry.keywords
+                and not (key in PPO_ONLY_SETTINGS and entry.name == "ppo")
+            ):
+                takers = algos_taking(key) or ["ppo"]
+                raise ValueError(
+                    f"{key}: not a setting of algo {entry.name!r} (taken by: {', '.join(takers)}); "
+                    f"{entry.name}'s keywords: {', '.join(entry.keywords)}"
+                )
+        for key in self.policy_kwargs.model_fields_set:
+            if key not in entry.policy_kwargs:
+                takers = algos_taking(key, "policy_kwargs")
+                raise ValueError(
+                    f"policy_kwargs.{key}: not a key of {entry.name}'s policy (taken by: "
+                    f"{', '.join(takers)}); {entry.name}'s: {', '.join(entry.policy_kwargs)}"
+                )
+        arch = self.policy_kwargs.net_arch
+        if isinstance(arch, SeparateLayers):
+            critic, other = ("qf", "vf") if entry.off_policy else ("vf", "qf")
+            if other in arch.model_fields_set:
+                raise ValueError(
+                    f"policy_kwargs.net_arch.{other}: {entry.name}'s critic is {critic!r} "
+                    f"(net_arch: {{pi: [...], {critic}: [...]}})"
+                )
+        if (self.ent_coef == "auto" or isinstance(self.ent_coef, AutoEntropy)) and (
+            entry.name != "sac"
+        ):
+            raise ValueError(
+                f"ent_coef: 'auto' (a learned entropy coefficient) is SAC's; {entry.name} "
+                "takes a number"
+            )
+        return self
 
     @model_validator(mode="after")
     def _check_mixture(self) -> ExperimentConfig:
@@ -596,6 +792,8 @@ class ExperimentConfig(StrictModel):
     @model_validator(mode="after")
     def _check_rollout(self) -> ExperimentConfig:
         """The sizes stable-baselines3 asserts on, refused before anything is written."""
+        if self.algo != "ppo":
+            return self
         n_steps = SB3_DEFAULT_N_STEPS if self.n_steps is None else self.n_steps
         if n_steps * self.n_envs < 2:
             raise ValueError(
@@ -613,26 +811,38 @@ class ExperimentConfig(StrictModel):
         return ENV_ID
 
     @property
-    def ppo(self) -> dict[str, Any]:
-        """The PPO keywords given, as plain data (schedules as mappings).
+    def algo_kwargs(self) -> dict[str, Any]:
+        """The keywords of the config's algorithm given, as plain data (schedules as mappings).
 
-        In :data:`PPO_KWARGS` order.
+        In the registry's order (:attr:`agents.rl.algos.Algo.keywords`).
         """
         out: dict[str, Any] = {}
-        for key in PPO_KWARGS:
+        for key in algo(self.algo).keywords:
             if key in self.model_fields_set:
                 value = getattr(self, key)
                 out[key] = value.model_dump() if isinstance(value, StrictModel) else value
         return out
 
     @property
+    def ppo(self) -> dict[str, Any]:
+        """The PPO keywords given (:attr:`algo_kwargs` of a PPO config).
+
+        Raises:
+            ValueError: If the config trains another algorithm.
+        """
+        if self.algo != "ppo":
+            raise ValueError(f"the config trains {self.algo}, not ppo; read algo_kwargs")
+        return self.algo_kwargs
+
+    @property
     def discount(self) -> float:
-        """PPO's discount (SB3's default 0.99 if unset)."""
+        """The algorithm's discount ``gamma`` (SB3's default 0.99 if unset)."""
         return 0.99 if self.gamma is None else float(self.gamma)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain data ``{env_id: {...}}``, accepted back by :func:`config_from_dict`."""
         body: dict[str, Any] = {
+            "algo": self.algo,
             "n_envs": self.n_envs,
             "n_timesteps": self.n_timesteps,
             "policy": self.policy,
@@ -648,11 +858,13 @@ class ExperimentConfig(StrictModel):
             eval=self.eval.model_dump(),
             checkpoint_freq=self.checkpoint_freq,
             policy_kwargs=self.policy_kwargs.to_dict(),
-            ppo_update=self.ppo_update,
-            action=self.action.to_dict(),
-            caps=self.caps.model_dump(),
-            **self.ppo,
         )
+        if self.algo == "ppo":
+            body["ppo_update"] = self.ppo_update
+        body["action"] = self.action.to_dict()
+        if self.algo == "ppo":
+            body["caps"] = self.caps.model_dump()
+        body.update(self.algo_kwargs)
         return {ENV_ID: body}
 
     def replace(self, **changes: Any) -> ExperimentConfig:
@@ -711,22 +923,31 @@ def dump_config(config: ExperimentConfig) -> str:
     return yaml.safe_dump(config.to_dict(), sort_keys=False, default_flow_style=None)
 
 
-def default_config_path() -> Path:
-    """Path of the tuned default config shipped in ``agents/configs/``."""
-    return Path(str(files("agents") / "configs" / "ppo_two_link_arm.yaml"))
+def default_config_path(algo_name: str = "ppo") -> Path:
+    """Path of the default config of ``algo_name`` shipped in ``agents/configs/``.
+
+    PPO's is the tuned ``ppo_two_link_arm.yaml``.
+
+    Raises:
+        ValueError: For an unknown algorithm (the registered ones named).
+    """
+    return Path(str(files("agents") / "configs" / algo(algo_name).default_config))
 
 
-def default_config() -> ExperimentConfig:
-    """The tuned default config (:func:`default_config_path`)."""
-    return load_config(default_config_path())
+def default_config(algo_name: str = "ppo") -> ExperimentConfig:
+    """The default config of ``algo_name`` (:func:`default_config_path`)."""
+    return load_config(default_config_path(algo_name))
 
 
 __all__ = [
     "ALGOS",
+    "ALGO_KWARGS",
     "ENV_ID",
     "PPO_KWARGS",
     "PPO_UPDATES",
     "ActionConfig",
+    "ActionNoise",
+    "AutoEntropy",
     "CapsConfig",
     "ConfigError",
     "EvalConfig",
@@ -734,10 +955,13 @@ __all__ = [
     "ExperimentFile",
     "FeatureConfig",
     "MixtureGroup",
+    "NormalNoise",
     "NormalizeConfig",
+    "OrnsteinUhlenbeckNoise",
     "PolicyKwargs",
     "Schedule",
     "ShapingConfig",
+    "TrainFrequency",
     "config_from_dict",
     "default_config",
     "default_config_path",

@@ -3,9 +3,9 @@
 Resolving a config looks up its scenarios, builds each training group's env (the scenario's
 env, then the experiment's ``env_kwargs``, then the group's own, checked by the env itself,
 :meth:`two_link_env.simulation.EnvConfig.from_dict`), checks that the groups share their control
-period and torque limits, looks up the evaluation scenario and converts the PPO keywords into
-stable-baselines3's objects (:mod:`agents.rl.sb3_kwargs`). Training resolves its config once,
-before anything is written, and every later step reads the fields of the result::
+period and torque limits, looks up the evaluation scenario and converts the algorithm's
+keywords into stable-baselines3's objects (:mod:`agents.rl.sb3_kwargs`). Training resolves its
+config once, before anything is written, and every later step reads the fields of the result::
 
     experiment = resolve(load_config("agents/configs/ppo_two_link_arm.yaml"))
     experiment.env_config.max_torque        # the env the agent is trained on
@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents.rl.config import ENV_ID, ConfigError, ExperimentConfig
-from agents.rl.sb3_kwargs import ppo_keywords
+from agents.rl.sb3_kwargs import algo_keywords
 from two_link_env.scenarios import Scenario, ScenarioError, get_scenario
 from two_link_env.simulation import EnvConfig
 
@@ -47,14 +47,25 @@ class Experiment:
             written out): what the run saves as ``config.yml`` and in its run card.
         groups: The training groups, in arm order (one without ``env_mixture``).
         eval_scenario: The scenario of the periodic evaluation.
-        ppo_kwargs: stable-baselines3's ``PPO`` keywords as its objects (schedules as
-            callables, the activation as a ``torch.nn`` class).
+        algo_kwargs: The keywords of the algorithm's stable-baselines3 class as its objects
+            (schedules as callables, the activation as a ``torch.nn`` class, ...).
     """
 
     config: ExperimentConfig
     groups: tuple[EnvGroup, ...]
     eval_scenario: Scenario
-    ppo_kwargs: dict[str, Any]
+    algo_kwargs: dict[str, Any]
+
+    @property
+    def ppo_kwargs(self) -> dict[str, Any]:
+        """:attr:`algo_kwargs` of a PPO experiment.
+
+        Raises:
+            ValueError: If the experiment trains another algorithm.
+        """
+        if self.config.algo != "ppo":
+            raise ValueError(f"the experiment trains {self.config.algo}; read algo_kwargs")
+        return self.algo_kwargs
 
     @property
     def env_config(self) -> EnvConfig:
@@ -142,7 +153,8 @@ def resolve(config: ExperimentConfig, source: str = "<config>") -> Experiment:
         eval_scenario = get_scenario(config.eval.scenario)
     except ScenarioError as exc:
         raise ConfigError(f"{source}: eval.scenario: {exc}") from None
-    return Experiment(folded(config, groups), groups, eval_scenario, ppo_keywords(config))
+    kwargs = algo_keywords(config, groups[0].env.dt)
+    return Experiment(folded(config, groups), groups, eval_scenario, kwargs)
 
 
 __all__ = ["EnvGroup", "Experiment", "env_groups", "folded", "resolve"]
