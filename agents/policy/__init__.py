@@ -1,6 +1,6 @@
 """The policy runtime: a trained agent as a NumPy policy, below evaluation and training.
 
-:func:`load` reads an agent folder (``agent.json``, ``policy.npz``) into a :class:`PPOAgent`
+:func:`load` reads an agent folder (``agent.json``, ``policy.npz``) into a :class:`TrainedAgent`
 with the ``predict``/``reset`` interface of the classical controllers; the NumPy network
 (:mod:`agents.policy.network`), the feature transform (:mod:`agents.policy.features`), the
 ``agent.json`` format (:mod:`agents.policy.agent_file`), the activations
@@ -12,7 +12,7 @@ copying a policy out of a model) does.
 
 from __future__ import annotations
 
-from agents.policy.agent import PPOAgent, load
+from agents.policy.agent import PPOAgent, TrainedAgent, load
 from agents.policy.shipped import SHIPPED_AGENTS, shipped_agent_path
 
-__all__ = ["SHIPPED_AGENTS", "PPOAgent", "load", "shipped_agent_path"]
+__all__ = ["SHIPPED_AGENTS", "PPOAgent", "TrainedAgent", "load", "shipped_agent_path"]

@@ -2,7 +2,7 @@
 
 One description (:class:`ActionConfig`, the ``action`` section of an experiment config and of
 ``agent.json``) and one implementation (:class:`ActionMap`), used by the training VecEnv, by
-the trained agent (:class:`~agents.policy.agent.PPOAgent`, hence the evaluation engine) and by
+the trained agent (:class:`~agents.policy.agent.TrainedAgent`, hence the evaluation engine) and by
 nothing else, so that training and inference apply the same map. With ``s`` the action scale
 (``shaping.action_scale``), ``a_t`` the policy's output and ``u_t`` the normalized command sent
 to the env (``u_{-1} = 0`` at every reset):

@@ -1,22 +1,24 @@
-"""Trained PPO agents as policies: :func:`load` and the :class:`PPOAgent` it returns.
+"""Trained agents as policies: :func:`load` and the :class:`TrainedAgent` it returns.
 
-An *agent folder* (written by ``two-link-arm train``; see :mod:`agents.rl.training`) holds
+An *agent folder* (written by ``two-link-arm train``, whatever the algorithm: PPO, SAC or TD3;
+see :mod:`agents.rl.training`) holds
 
-* ``model.zip``: the stable-baselines3 PPO model (weights and optimizer state);
+* ``model.zip``: the stable-baselines3 model (weights and optimizer state);
 * ``vecnormalize.pkl``: the ``VecNormalize`` statistics the policy was trained with;
 * ``policy.npz``: the action network and the frozen observation normalization as plain arrays
   (:mod:`agents.policy.network`), what the agent acts with;
-* ``agent.json``: what the policy expects (:class:`~agents.policy.agent_file.AgentFile`: env
-  id, observation layout, feature transform, the action scale and the torque limit its actions
-  refer to, the training step count and seed);
+* ``agent.json``: what the policy expects (:class:`~agents.policy.agent_file.AgentFile`: the
+  algorithm that trained it, env id, observation layout, feature transform, the action scale
+  and the torque limit its actions refer to, the training step count and seed);
 * ``config.yml``: the resolved experiment config (to retrain it).
 
 The agent applies exactly what training applied around the network: the feature transform (and,
 with a ``lowpass`` or ``rate`` action, its last command appended), then the saved observation
-normalization (frozen), then the deterministic policy, then its action parameterization
+normalization (frozen), then the deterministic policy (PPO's Gaussian mean, SAC's ``tanh`` of
+its squashed Gaussian's mean, TD3's actor), then its action parameterization
 (:class:`~agents.policy.actions.ActionMap`: ``action_scale * clip(policy output)`` for the
 default ``direct`` action); its actions are in units of its own torque limit
-(:attr:`PPOAgent.max_torque`), which the policy resolver converts to another env's limit.
+(:attr:`TrainedAgent.max_torque`), which the policy resolver converts to another env's limit.
 
 The network runs in NumPy: loading a folder imports neither torch nor stable-baselines3.
 
@@ -46,12 +48,12 @@ from agents.policy.shipped import SHIPPED_AGENTS, shipped_agent_path
 from two_link_env.observation import OBS_DIM
 
 
-class PPOAgent:
-    """A trained PPO policy with the ``predict``/``reset`` interface of the baselines.
+class TrainedAgent:
+    """A trained policy (PPO, SAC, TD3) with the ``predict``/``reset`` interface of the baselines.
 
     Args:
         network: The deterministic action network (:func:`agents.policy.sb3.network_from_sb3`
-            builds it from a stable-baselines3 policy).
+            builds it from a stable-baselines3 policy of any registered algorithm).
         meta: The agent's ``agent.json`` (see :func:`agents.policy.agent_file.agent_file`).
         obs_mean: Running mean of the (feature-augmented) observation, or ``None`` (no
             normalization).
@@ -90,6 +92,11 @@ class PPOAgent:
                 f"normalization statistics have shape {self._mean.shape}, the policy expects "
                 f"({self.input_dim},)"
             )
+
+    @property
+    def algo(self) -> str:
+        """The algorithm that trained the policy (``agent.json``'s ``algo``)."""
+        return self.meta.algo
 
     @property
     def max_torque(self) -> tuple[float, float]:
@@ -179,10 +186,14 @@ class PPOAgent:
 
     def __repr__(self) -> str:
         where = "" if self.path is None else f" from {str(self.path)!r}"
-        return f"PPOAgent(steps={self.meta.num_timesteps}{where})"
+        return f"TrainedAgent({self.meta.algo}, steps={self.meta.num_timesteps}{where})"
 
 
-def load(path: str | Path, *, trust_pickle: bool = False) -> PPOAgent:
+PPOAgent = TrainedAgent
+"""The name :class:`TrainedAgent` had when PPO was the only algorithm."""
+
+
+def load(path: str | Path, *, trust_pickle: bool = False) -> TrainedAgent:
     """Load a trained agent from an agent folder: its ``agent.json`` and ``policy.npz``.
 
     Only those two files are read, as JSON and as arrays (``allow_pickle=False``): loading an
@@ -203,8 +214,8 @@ def load(path: str | Path, *, trust_pickle: bool = False) -> PPOAgent:
             torch) when the folder has no ``policy.npz``. Only for files you trust.
 
     Returns:
-        A :class:`PPOAgent` (``predict``/``reset``), its actions in units of
-        :attr:`PPOAgent.max_torque`.
+        A :class:`TrainedAgent` (``predict``/``reset``), its actions in units of
+        :attr:`TrainedAgent.max_torque`.
 
     Raises:
         FileNotFoundError: If ``agent.json`` or ``policy.npz`` is missing (the message says how
@@ -220,7 +231,7 @@ def load(path: str | Path, *, trust_pickle: bool = False) -> PPOAgent:
         path = shipped.parent
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"no PPO agent at {str(path)!r}")
+        raise FileNotFoundError(f"no agent at {str(path)!r}")
     if path.name in (NETWORK_FILE, AGENT_FILE) and not path.is_dir():
         path = path.parent  # a file of the folder names the folder
     model_path, vecnorm_path, meta_path, network_path = agent_files(path)
@@ -235,7 +246,7 @@ def load(path: str | Path, *, trust_pickle: bool = False) -> PPOAgent:
                 f"export-policy {folder} --trust-pickle` (or read them on every run with "
                 "--trust-pickle, trust_pickle=True in Python)"
             )
-        require_file(model_path, "PPO model")
+        require_file(model_path, "stable-baselines3 model")
     require_file(meta_path, "agent file")
     meta = read_agent_file(meta_path)
     if not pickled_model and network_path.exists():
@@ -255,7 +266,7 @@ def load(path: str | Path, *, trust_pickle: bool = False) -> PPOAgent:
             "the file holds no statistics"
         )
     try:
-        return PPOAgent(network, meta, mean, var, path=path)
+        return TrainedAgent(network, meta, mean, var, path=path)
     except ValueError as exc:
         raise ValueError(f"{str(where)!r} does not fit {str(meta_path)!r}: {exc}") from None
 
@@ -273,4 +284,4 @@ def require_file(path: Path, what: str) -> None:
         raise ValueError(f"{what} {str(path)!r} is not a regular file")
 
 
-__all__ = ["PPOAgent", "load", "require_file"]
+__all__ = ["PPOAgent", "TrainedAgent", "load", "require_file"]

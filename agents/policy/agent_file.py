@@ -21,6 +21,7 @@ from agents.policy.features import FeatureConfig
 from agents.schema import (
     Count,
     Flag,
+    Name,
     NonNegativeCount,
     Positive,
     SchemaError,
@@ -54,7 +55,8 @@ class AgentFile(StrictModel):
 
     Attributes:
         format: Layout version (:data:`AGENT_FORMAT`).
-        algo: ``"ppo"``.
+        algo: The algorithm that trained the policy (``"ppo"``, ``"sac"``, ``"td3"``, a name of
+            :data:`agents.rl.algos.ALGOS`); the policy acts from ``policy.npz`` whichever it is.
         env_id: ``"TwoLinkArm-v0"``.
         observation: Names of the env's observation entries, in order; they must be this env's.
         observation_dim: Length of the env's observation.
@@ -72,7 +74,7 @@ class AgentFile(StrictModel):
     """
 
     format: Literal[1] = AGENT_FORMAT
-    algo: Literal["ppo"]
+    algo: Name
     env_id: Literal["TwoLinkArm-v0"]
     observation: Annotated[list[str], Field(strict=False)]
     observation_dim: Count = OBS_DIM
@@ -116,15 +118,16 @@ def agent_file(
     num_timesteps: int,
     seed: int,
     action: ActionConfig | None = None,
+    algo: str = "ppo",
 ) -> AgentFile:
     """The ``agent.json`` of a policy trained on ``env_config``.
 
     ``normalize`` is the ``VecNormalize`` (or its settings) the policy was trained with: its
     ``norm_obs``, ``clip_obs`` and ``epsilon`` are recorded; ``action`` is the action
-    parameterization (``None``: ``direct``).
+    parameterization (``None``: ``direct``); ``algo`` the algorithm that trained it.
     """
     return AgentFile(
-        algo="ppo",
+        algo=algo,
         env_id="TwoLinkArm-v0",
         observation=list(OBS_NAMES),
         features=features,

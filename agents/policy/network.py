@@ -1,13 +1,15 @@
 """A trained policy's deterministic action network as plain NumPy arrays (no torch to act).
 
-stable-baselines3's ``MlpPolicy`` acts deterministically through
+stable-baselines3's PPO ``MlpPolicy`` acts deterministically through
 ``action_net(policy_net(flatten(x)))``: a stack of linear layers with one activation between
 them, then a linear head whose output is the Gaussian's mean (the deterministic action, before
-clipping). :class:`PolicyNetwork` holds those weights as float32 arrays and evaluates them with
-NumPy, so a trained agent acts without importing torch or stable-baselines3 — the seconds of
-start-up that ``two-link-arm evaluate --policy ppo`` would otherwise spend — and every path
-that acts (evaluation, training's periodic evaluation, ``compare``, the Ray shards) runs the same
-arithmetic.
+clipping). SAC's actor is the same stack, ``mu(latent_pi(x))``, whose output goes through
+``tanh`` (the mode of its squashed Gaussian), and TD3's actor ends in ``tanh`` too: the
+network's ``squash`` says whether ``tanh`` follows the head. :class:`PolicyNetwork` holds those
+weights as float32 arrays and evaluates them with NumPy, so a trained agent acts without
+importing torch or stable-baselines3 — the seconds of start-up that ``two-link-arm evaluate
+--policy ppo`` would otherwise spend — and every path that acts (evaluation, training's periodic
+evaluation, ``compare``, the Ray shards) runs the same arithmetic.
 
 Each layer's matrix product sums its inputs in one fixed order per output (a compiled loop, or
 the same order in NumPy when Numba is disabled), so an observation's action does not
@@ -39,6 +41,8 @@ NETWORK_FILE: Final = "policy.npz"
 """File of an agent folder holding the action network and the observation normalization."""
 NETWORK_FORMAT: Final = 1
 """Version of the ``policy.npz`` layout."""
+SQUASHES: Final = ("none", "tanh")
+"""What follows the network's head: nothing (PPO's Gaussian mean) or ``tanh`` (SAC, TD3)."""
 
 
 def _affine_ordered(
@@ -102,11 +106,13 @@ class PolicyNetwork:
         biases: One ``(out,)`` float32 vector per layer.
         activation: Name of the activation after every hidden layer (a key of
             :data:`agents.policy.activations.ACTIVATIONS`).
+        squash: ``"none"`` or ``"tanh"``, applied to the head's output (:data:`SQUASHES`).
     """
 
     weights: tuple[NDArray[np.float32], ...]
     biases: tuple[NDArray[np.float32], ...]
     activation: str
+    squash: str = "none"
     _transposed: tuple[NDArray[np.float32], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -115,6 +121,8 @@ class PolicyNetwork:
             raise ValueError(
                 f"activation must be one of {list(ACTIVATIONS)}, got {self.activation!r}"
             )
+        if self.squash not in SQUASHES:
+            raise ValueError(f"squash must be one of {list(SQUASHES)}, got {self.squash!r}")
         if not self.weights or len(self.weights) != len(self.biases):
             raise ValueError(
                 f"a network needs as many bias vectors as weight matrices (at least one), got "
@@ -158,6 +166,8 @@ class PolicyNetwork:
             h = affine(h, w_t, b)
             if i < last:
                 h = act(h)
+        if self.squash == "tanh":
+            h = np.tanh(h)
         return h
 
 
@@ -166,12 +176,17 @@ def network_bytes(
     obs_mean: NDArray[np.float64] | None,
     obs_var: NDArray[np.float64] | None,
 ) -> bytes:
-    """The ``policy.npz`` content for ``network`` and the observation normalization."""
+    """The ``policy.npz`` content for ``network`` and the observation normalization.
+
+    ``squash`` is written only when it is ``tanh`` (a file without it has none).
+    """
     arrays: dict[str, NDArray[Any]] = {
         "format": np.array(NETWORK_FORMAT),
         "activation": np.array(network.activation),
         "n_layers": np.array(len(network.weights)),
     }
+    if network.squash != "none":
+        arrays["squash"] = np.array(network.squash)
     for i, (w, b) in enumerate(zip(network.weights, network.biases, strict=True)):
         arrays[f"weight_{i}"] = w
         arrays[f"bias_{i}"] = b
@@ -218,6 +233,7 @@ def read_network(
             ),
             tuple(_real(arrays[f"bias_{i}"], f"bias_{i}", 1).astype(np.float32) for i in range(n)),
             str(arrays["activation"]),
+            str(arrays["squash"]) if "squash" in arrays else "none",
         )
     except KeyError as exc:
         raise ValueError(f"{where} lacks array {exc}") from None

@@ -1,7 +1,9 @@
 """What the policy runtime needs of stable-baselines3 and torch (imports both).
 
 * :func:`network_from_sb3` copies a trained SB3 policy's deterministic action network into a
-  :class:`~agents.policy.network.PolicyNetwork`;
+  :class:`~agents.policy.network.PolicyNetwork` (PPO's :func:`actor_critic_network`, SAC's
+  :func:`sac_network`, TD3's :func:`td3_network`: the exporters of
+  :data:`agents.rl.algos.ALGOS`);
 * :func:`read_sb3_folder` reads an agent folder written before ``policy.npz`` existed (its
   ``model.zip`` and ``vecnormalize.pkl``: pickles underneath, load only files you trust), and
   :func:`export_network` adds the ``policy.npz`` to such a folder.
@@ -30,31 +32,19 @@ from agents.policy.network import PolicyNetwork, network_bytes
 from agents.policy.threads import torch_threads
 
 
-def network_from_sb3(policy: Any) -> PolicyNetwork:
-    """The deterministic action network of a stable-baselines3 ``ActorCriticPolicy``.
-
-    Args:
-        policy: An SB3 ``MlpPolicy`` (``model.policy``) with a flattening features extractor,
-            a Gaussian action distribution and no output squashing.
-
-    Returns:
-        A copy of its weights as a :class:`PolicyNetwork`.
-
-    Raises:
-        ValueError: If the policy has another structure (the message says which part).
-    """
-    extractor = getattr(policy, "pi_features_extractor", policy.features_extractor)
+def _flat_extractor(extractor: Any) -> None:
     if not isinstance(extractor, FlattenExtractor):
         raise ValueError(
             f"only flat observations are supported, the policy's features extractor is "
             f"{type(extractor).__name__}"
         )
-    if getattr(policy, "squash_output", False):
-        raise ValueError("policies with squashed (tanh) outputs are not supported")
+
+
+def _mlp(modules: list[Any], squash: str = "none") -> PolicyNetwork:
+    """A :class:`PolicyNetwork` of linear layers with one activation between them."""
     weights: list[NDArray[np.float32]] = []
     biases: list[NDArray[np.float32]] = []
     activations: set[str] = set()
-    modules = [*policy.mlp_extractor.policy_net, policy.action_net]
     for module in modules:
         if isinstance(module, torch.nn.Linear):
             weights.append(module.weight.detach().cpu().numpy().astype(np.float32, copy=True))
@@ -66,8 +56,81 @@ def network_from_sb3(policy: Any) -> PolicyNetwork:
     if len(activations) > 1:
         raise ValueError(f"the policy network mixes activations {sorted(activations)}")
     return PolicyNetwork(
-        tuple(weights), tuple(biases), activations.pop() if activations else "tanh"
+        tuple(weights), tuple(biases), activations.pop() if activations else "tanh", squash
     )
+
+
+def actor_critic_network(policy: Any) -> PolicyNetwork:
+    """The deterministic action network of a stable-baselines3 ``ActorCriticPolicy`` (PPO).
+
+    Args:
+        policy: An SB3 ``MlpPolicy`` (``model.policy``) with a flattening features extractor,
+            a Gaussian action distribution and no output squashing.
+
+    Returns:
+        A copy of its weights as a :class:`PolicyNetwork`: ``action_net(policy_net(x))``.
+
+    Raises:
+        ValueError: If the policy has another structure (the message says which part).
+    """
+    _flat_extractor(getattr(policy, "pi_features_extractor", policy.features_extractor))
+    if getattr(policy, "squash_output", False):
+        raise ValueError("policies with squashed (tanh) outputs are not supported")
+    return _mlp([*policy.mlp_extractor.policy_net, policy.action_net])
+
+
+def sac_network(policy: Any) -> PolicyNetwork:
+    """The deterministic actor of a stable-baselines3 ``SACPolicy``.
+
+    SAC acts deterministically with the mode of its squashed Gaussian, ``tanh`` of the mean
+    ``mu(latent_pi(x))``; the action space is ``[-1, 1]``, so SB3's rescaling is the identity.
+
+    Raises:
+        ValueError: If the actor has another structure (gSDE, learned features, ...).
+    """
+    actor = policy.actor
+    _flat_extractor(actor.features_extractor)
+    if getattr(actor, "use_sde", False):
+        raise ValueError("SAC actors with gSDE exploration are not supported")
+    if not isinstance(actor.mu, torch.nn.Linear):
+        raise ValueError(f"unsupported SAC action head {type(actor.mu).__name__}")
+    return _mlp([*actor.latent_pi, actor.mu], squash="tanh")
+
+
+def td3_network(policy: Any) -> PolicyNetwork:
+    """The actor of a stable-baselines3 ``TD3Policy``: ``mu(x)``, an MLP ending in ``tanh``.
+
+    Raises:
+        ValueError: If the actor has another structure.
+    """
+    actor = policy.actor
+    _flat_extractor(actor.features_extractor)
+    modules = list(actor.mu)
+    if not modules or not isinstance(modules[-1], torch.nn.Tanh):
+        raise ValueError("a TD3 actor ends in tanh; this one does not")
+    return _mlp(modules[:-1], squash="tanh")
+
+
+def network_from_sb3(policy: Any) -> PolicyNetwork:
+    """The deterministic action network of a trained stable-baselines3 policy, by its class.
+
+    PPO's ``ActorCriticPolicy`` (:func:`actor_critic_network`), ``SACPolicy``
+    (:func:`sac_network`) or ``TD3Policy`` (:func:`td3_network`).
+
+    Raises:
+        ValueError: For another policy class or structure.
+    """
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+
+    if isinstance(policy, ActorCriticPolicy):
+        return actor_critic_network(policy)
+    if isinstance(policy, SACPolicy):
+        return sac_network(policy)
+    if isinstance(policy, TD3Policy):
+        return td3_network(policy)
+    raise ValueError(f"unsupported policy class {type(policy).__name__}")
 
 
 def apply_thread_setting() -> None:
@@ -147,7 +210,7 @@ def read_sb3_folder(
         network = network_from_sb3(model.policy)
     except Exception as exc:
         raise ValueError(
-            f"cannot load PPO model {str(model_path)!r}: {type(exc).__name__}: {exc}"
+            f"cannot load the model {str(model_path)!r}: {type(exc).__name__}: {exc}"
         ) from None
     dim = meta.input_dim
     obs_shape = getattr(model.observation_space, "shape", None)
@@ -179,11 +242,18 @@ def export_network(path: str | Path) -> Path:
     model_path, vecnorm_path, meta_path, network_path = agent_files(Path(path))
     for p in (model_path, meta_path):
         if not p.is_file():
-            raise FileNotFoundError(f"PPO agent file not found: {str(p)!r}")
+            raise FileNotFoundError(f"agent file not found: {str(p)!r}")
     meta = read_agent_file(meta_path)
     network, mean, var = read_sb3_folder(model_path, vecnorm_path, meta)
     aio.atomic_write_bytes(network_path, network_bytes(network, mean, var))
     return network_path
 
 
-__all__ = ["apply_thread_setting", "export_network", "network_from_sb3"]
+__all__ = [
+    "actor_critic_network",
+    "apply_thread_setting",
+    "export_network",
+    "network_from_sb3",
+    "sac_network",
+    "td3_network",
+]

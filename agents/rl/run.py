@@ -120,6 +120,7 @@ class TrainingRun:
             normalize=self.config.normalize,
             num_timesteps=num_timesteps,
             seed=self.seed,
+            algo=self.config.algo,
         )
 
     def started(self, model: Any) -> None:

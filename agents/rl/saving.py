@@ -15,11 +15,11 @@ from typing import Any, Final
 import numpy as np
 
 from agents import io as aio
-from agents.policy.agent import PPOAgent
+from agents.policy.agent import TrainedAgent
 from agents.policy.agent_file import AgentFile
 from agents.policy.folder import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
-from agents.policy.network import NETWORK_FILE, network_bytes
-from agents.policy.sb3 import network_from_sb3
+from agents.policy.network import NETWORK_FILE, PolicyNetwork, network_bytes
+from agents.rl.algos import algo
 
 CHECKPOINT_DIR: Final = "checkpoints"
 BEST_DIR: Final = "best"
@@ -35,10 +35,16 @@ def _obs_stats(venv: Any) -> tuple[np.ndarray | None, np.ndarray | None]:
     return venv.obs_rms.mean.copy(), venv.obs_rms.var.copy()
 
 
-def agent_from_model(model: Any, venv: Any, meta: AgentFile) -> PPOAgent:
+def exported_network(model: Any, meta: AgentFile) -> PolicyNetwork:
+    """The NumPy actor of ``model``, by the exporter of the algorithm ``meta`` names."""
+    network: PolicyNetwork = algo(meta.algo).export_network(model.policy)
+    return network
+
+
+def agent_from_model(model: Any, venv: Any, meta: AgentFile) -> TrainedAgent:
     """The in-memory agent for ``model`` with the current (frozen) normalization of ``venv``."""
     mean, var = _obs_stats(venv)
-    return PPOAgent(network_from_sb3(model.policy), meta, mean, var)
+    return TrainedAgent(exported_network(model, meta), meta, mean, var)
 
 
 def _model_bytes(model: Any) -> bytes:
@@ -51,9 +57,9 @@ def _vecnormalize_bytes(venv: Any) -> bytes:
     return pickle.dumps(venv)
 
 
-def _network_bytes(model: Any, venv: Any) -> bytes:
+def _network_bytes(model: Any, venv: Any, meta: AgentFile) -> bytes:
     mean, var = _obs_stats(venv)
-    return network_bytes(network_from_sb3(model.policy), mean, var)
+    return network_bytes(exported_network(model, meta), mean, var)
 
 
 def save_agent(folder: Path, model: Any, venv: Any, meta: AgentFile, config_text: str) -> Path:
@@ -69,7 +75,7 @@ def save_agent(folder: Path, model: Any, venv: Any, meta: AgentFile, config_text
         try:
             (staging / MODEL_FILE).write_bytes(_model_bytes(model))
             (staging / VECNORMALIZE_FILE).write_bytes(_vecnormalize_bytes(venv))
-            (staging / NETWORK_FILE).write_bytes(_network_bytes(model, venv))
+            (staging / NETWORK_FILE).write_bytes(_network_bytes(model, venv, meta))
             (staging / AGENT_FILE).write_text(
                 json.dumps(meta.to_dict(), indent=2) + "\n", encoding="utf-8"
             )
@@ -95,7 +101,7 @@ def save_top_level(run_dir: Path, model: Any, venv: Any, meta: AgentFile) -> Non
     with aio.interrupts_held():
         aio.atomic_write_bytes(run_dir / MODEL_FILE, _model_bytes(model))
         aio.atomic_write_bytes(run_dir / VECNORMALIZE_FILE, _vecnormalize_bytes(venv))
-        aio.atomic_write_bytes(run_dir / NETWORK_FILE, _network_bytes(model, venv))
+        aio.atomic_write_bytes(run_dir / NETWORK_FILE, _network_bytes(model, venv, meta))
         aio.atomic_write_json(run_dir / AGENT_FILE, meta.to_dict())
 
 
