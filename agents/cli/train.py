@@ -4,6 +4,8 @@ Examples::
 
     two-link-arm train --algo ppo --out runs/ppo                      # tuned default config
     two-link-arm train --algo ppo --config my.yaml --seed 3 --timesteps 2e6 --out runs/ppo3
+    two-link-arm train --algo sac --out runs/sac                      # SAC's default config
+    two-link-arm train --config agents/configs/sac_two_link_arm_robust.yaml --out runs/sac-r
     two-link-arm train --resume runs/ppo                              # continue after Ctrl-C
     two-link-arm train --seeds 0-4 --backend ray --out runs/ppo5      # 5 seeds in parallel
     two-link-arm train --summarize runs/ppo5                          # across-seed summary
@@ -29,32 +31,41 @@ from agents.eval.backends import import_ray
 from agents.eval.seeds import SUMMARY_MD, summarize_runs
 from agents.io import output_lock
 from agents.processes import sigterm_as_interrupt, sigterm_received
+from agents.rl.algos import ALGO_NAMES
 from agents.rl.config import VEC_ENVS
 
 PROG: Final = "two-link-arm train"
 
 DESCRIPTION = textwrap.fill(
-    "Train PPO (stable-baselines3) on TwoLinkArm-v0 from an experiment config in the project's "
-    "YAML format (default: the tuned agents/configs/ppo_two_link_arm.yaml) or an rl-zoo3 "
-    "hyperparameter file such as agents/configs/zoo/ppo.yml. Writes into --out: run_card.json, "
-    "config.yml, the final agent (model.zip, vecnormalize.pkl, policy.npz, agent.json), best/ "
-    "(best evaluation), checkpoints/ and tb/ (TensorBoard). Load the result with agents.load(DIR) "
-    "or use it as policy ppo:DIR/model.zip. PPO's update is the project's lean implementation "
-    "of SB3's (the same loss, its gradient written out, Adam fused; about 1.7x the env "
-    "steps/s); the config key ppo_update: sb3 runs SB3's own.",
+    "Train PPO, SAC or TD3 (stable-baselines3) on TwoLinkArm-v0 from an experiment config in "
+    "the project's YAML format (its key algo names the algorithm; default: the tuned "
+    "agents/configs/ppo_two_link_arm.yaml, or agents/configs/ALGO_two_link_arm.yaml with "
+    "--algo ALGO) or an rl-zoo3 hyperparameter file such as agents/configs/zoo/ppo.yml. Writes "
+    "into --out: run_card.json, config.yml, the final agent (model.zip, vecnormalize.pkl, "
+    "policy.npz, agent.json), best/ (best evaluation), checkpoints/ and tb/ (TensorBoard). Load "
+    "the result with agents.load(DIR) or use it as policy agent:DIR. PPO's update is the "
+    "project's lean implementation of SB3's (the same loss, its gradient written out, Adam "
+    "fused; about 1.7x the env steps/s); the config key ppo_update: sb3 runs SB3's own. SAC and "
+    "TD3 train with SB3's own update.",
     width=79,
 )
 
 
 def _arguments() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(add_help=False)
-    p.add_argument("--algo", default="ppo", choices=["ppo"], help="algorithm")
+    p.add_argument(
+        "--algo",
+        default=None,
+        choices=list(ALGO_NAMES),
+        help="algorithm (default: the config's algo key; ppo without --config); with --config "
+        "it must be the config's",
+    )
     p.add_argument(
         "--config",
         default=None,
         metavar="FILE",
         help="experiment config (YAML: the project's format or rl-zoo3's) (default: "
-        "agents/configs/ppo_two_link_arm.yaml)",
+        "agents/configs/ALGO_two_link_arm.yaml, ppo's without --algo)",
     )
     p.add_argument(
         "--timesteps",
@@ -131,7 +142,7 @@ def add_parser(subparsers: Any) -> None:
     p = add_command(
         subparsers,
         "train",
-        help="train PPO (writes a run folder with the agent)",
+        help="train PPO, SAC or TD3 (writes a run folder with the agent)",
         description=DESCRIPTION,
         epilog="example:\n  two-link-arm train --algo ppo --seed 0 --out runs/ppo",
         parents=[make() for make in PARENTS],
@@ -160,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
     if args.resume is not None:
         extra = [
             name
-            for name in ("config", "seed", "seeds", "n_envs", "scenario", "out")
+            for name in ("algo", "config", "seed", "seeds", "n_envs", "scenario", "out")
             if getattr(args, name) is not None
         ]
         if extra:
@@ -207,6 +218,7 @@ def _run(args: argparse.Namespace, log: Any, progress: bool) -> int:
                 backend=args.vec_env,
                 progress_bar=progress,
                 log=log,
+                algo=args.algo,
             )
     except training.TrainingInterrupted as exc:
         print(
@@ -258,6 +270,7 @@ def _run_seeds(args: argparse.Namespace, log: Any) -> int:
                 backend=args.backend,
                 address=args.address,
                 log=log,
+                algo=args.algo,
             )
     except KeyboardInterrupt:
         where = args.resume or args.out

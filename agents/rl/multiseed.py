@@ -161,6 +161,7 @@ def train_seeds(
     address: str | None = None,
     log: Callable[[str], None] | None = None,
     command: Sequence[str] | None = None,
+    algo: str | None = None,
 ) -> Path:
     """Train one run per seed into ``out/seed_K/`` and write the across-seed summary.
 
@@ -178,6 +179,7 @@ def train_seeds(
         address: With ``ray``: the cluster (see :func:`agents.eval.backends.open_backend`).
         log: Where progress lines go (default: stderr).
         command: The command line recorded in the run cards.
+        algo: The algorithm asked for (see :func:`agents.rl.training.prepare`).
 
     Returns:
         The multi-seed folder.
@@ -188,7 +190,9 @@ def train_seeds(
         agents.rl.training.TrainingInterrupted: After Ctrl-C (resume with ``--resume out``).
     """
     seeds = parse_seeds([str(s) for s in seeds])
-    experiment = training.prepare(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
+    experiment = training.prepare(
+        config, timesteps=timesteps, n_envs=n_envs, scenario=scenario, algo=algo
+    )
     out = Path(out)
     _prepare(out, force)
     aio.atomic_write_text(out / CONFIG_FILE, dump_config(experiment.config))

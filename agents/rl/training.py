@@ -1,10 +1,16 @@
-"""Train PPO on ``TwoLinkArm-v0``: the library behind ``two-link-arm train``.
+"""Train an agent (PPO, SAC, TD3) on ``TwoLinkArm-v0``: the library behind ``two-link-arm train``.
 
 :func:`train` resolves an :class:`~agents.rl.config.ExperimentConfig` once
 (:func:`agents.rl.experiment.resolve`: scenario + env keywords, optional domain randomization,
 the SB3 keywords), builds the training env from the result, wraps it as
 ``base VecEnv -> VecMonitor -> TrainingWrapper (features, shaping) -> VecNormalize``, and runs
-stable-baselines3's PPO with a callback that evaluates, checkpoints and keeps the run card.
+the config's algorithm (:data:`agents.rl.algos.ALGOS`: PPO with the project's lean update or
+SB3's, SAC and TD3 with SB3's own) with a callback that evaluates, checkpoints and keeps the run
+card.
+
+An off-policy run (SAC, TD3) keeps its replay buffer in memory only: checkpoints hold the model
+(weights, optimizers, step count) and the normalization, so ``--resume`` continues with an empty
+buffer, which refills as training goes on (``learning_starts`` is not waited for again).
 
 The base VecEnv is the native batched adapter (:mod:`agents.rl.sb3_vec`) when it is available and
 SB3's ``DummyVecEnv`` over ``gym.make`` envs otherwise; the run card says which.
@@ -19,9 +25,10 @@ Run folder (``--out DIR``)::
     checkpoints/step_000100000/    periodic checkpoints (same files), the last few kept
     tb/                  TensorBoard logs
 
-Seeding: one seed ``s`` (drawn, printed and saved if not given) seeds PPO (torch, NumPy,
-Python ``random``) and the training arms (arm ``i`` reset with ``s + i``); evaluation uses its
-own fixed seeds (``eval.seed + i``), the same at every evaluation.
+Seeding: one seed ``s`` (drawn, printed and saved if not given) seeds the algorithm (torch,
+NumPy, Python ``random``; SB3's exploration noise draws from NumPy's generator) and the training
+arms (arm ``i`` reset with ``s + i``); evaluation uses its own fixed seeds (``eval.seed + i``),
+the same at every evaluation.
 """
 
 from __future__ import annotations
@@ -44,10 +51,17 @@ from agents import io as aio
 from agents.policy.folder import CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from agents.policy.threads import torch_threads
 from agents.processes import sigterm_as_interrupt
-from agents.rl.config import ENV_ID, ExperimentConfig, default_config, dump_config, load_config
+from agents.rl.algos import algo as algo_entry
+from agents.rl.config import (
+    ENV_ID,
+    ConfigError,
+    ExperimentConfig,
+    default_config,
+    dump_config,
+    load_config,
+)
 from agents.rl.envs import attach_mean_policy, make_training_venv
 from agents.rl.experiment import Experiment, resolve
-from agents.rl.lean_ppo import ppo_class
 from agents.rl.run import TrainCallback, TrainingRun
 from agents.rl.saving import CHECKPOINT_DIR, checkpoints, save_top_level
 
@@ -122,12 +136,14 @@ def train(
     command: Sequence[str] | None = None,
     stop_at_competence: bool = False,
     on_evaluation: Callable[[dict[str, Any]], None] | None = None,
+    algo: str | None = None,
 ) -> Path:
-    """Train PPO from ``config`` into the new run folder ``out_dir``.
+    """Train the config's algorithm from ``config`` into the new run folder ``out_dir``.
 
     Args:
         config: A resolved :class:`~agents.rl.experiment.Experiment`, an
-            :class:`ExperimentConfig`, a YAML path, or ``None`` for the tuned default.
+            :class:`ExperimentConfig`, a YAML path, or ``None`` for the default config of
+            ``algo`` (PPO's tuned one without ``algo``).
         out_dir: The run folder; it must not exist or be empty unless ``force``.
         timesteps: Overrides ``n_timesteps``.
         seed: The run's seed; ``None`` draws one (printed through ``log`` and saved).
@@ -142,20 +158,25 @@ def train(
             (the time-to-competence benchmark); the final agent is saved as usual.
         on_evaluation: Called with each periodic evaluation's history entry (see
             :class:`agents.rl.run.TrainingRun`).
+        algo: The algorithm (``train --algo``): picks the default config when ``config`` is
+            ``None``, and must be the config's ``algo`` otherwise.
 
     Returns:
         The run folder.
 
     Raises:
         agents.io.OutputExistsError: If ``out_dir`` exists, is not empty and ``force`` is false.
-        agents.rl.config.ConfigError: For an invalid config.
+        agents.rl.config.ConfigError: For an invalid config, or an ``algo`` that is not the
+            config's.
         TrainingInterrupted: After Ctrl-C; a checkpoint was saved and the run can be resumed.
     """
     # resolved once, and everything that can be checked is, before anything is written
-    if isinstance(config, Experiment) and timesteps is n_envs is scenario is None:
+    if isinstance(config, Experiment) and timesteps is n_envs is scenario is algo is None:
         experiment = config
     else:
-        experiment = prepare(config, timesteps=timesteps, n_envs=n_envs, scenario=scenario)
+        experiment = prepare(
+            config, timesteps=timesteps, n_envs=n_envs, scenario=scenario, algo=algo
+        )
     log = log or _stderr
     out_dir = Path(out_dir)
     _check_run_dir(out_dir, force)
@@ -194,27 +215,39 @@ def prepare(
     timesteps: int | None = None,
     n_envs: int | None = None,
     scenario: str | None = None,
+    algo: str | None = None,
 ) -> Experiment:
     """The resolved experiment of a run, with the command line's overrides applied.
 
     Args:
         config: An :class:`Experiment` (its config), an :class:`ExperimentConfig`, a YAML path
-            or ``None`` (the tuned default).
+            or ``None`` (the default config of ``algo``, PPO's tuned one without it).
         timesteps: Overrides ``n_timesteps``.
         n_envs: Overrides ``n_envs``.
         scenario: Overrides the training ``scenario``.
+        algo: The algorithm asked for (``train --algo``); a config of another algorithm is
+            refused (its keywords are that algorithm's).
 
     Raises:
-        agents.rl.config.ConfigError: For an invalid config or override (the file named).
+        ValueError: For an unknown ``algo`` (the registered ones named).
+        agents.rl.config.ConfigError: For an invalid config or override (the file named), or
+            a config whose ``algo`` is not ``algo``.
     """
+    if algo is not None:
+        algo_entry(algo)  # an unknown name fails before any file is read
     if config is None:
-        source, config = "<default config>", default_config()
+        source, config = "<default config>", default_config(algo or "ppo")
     elif isinstance(config, Experiment):
         source, config = "<config>", config.config
     elif isinstance(config, ExperimentConfig):
         source = "<config>"
     else:
         source, config = str(config), load_config(config)
+    if algo is not None and config.algo != algo:
+        raise ConfigError(
+            f"{source}: --algo {algo}, but the config trains algo {config.algo!r} (its keywords "
+            f"are {config.algo}'s); drop --algo or give a config with algo: {algo}"
+        )
     changes: dict[str, Any] = {}
     if timesteps is not None:
         changes["n_timesteps"] = timesteps
@@ -244,9 +277,10 @@ def _start(
         "train",
         settings=config.to_dict(),
         seed=seed,
-        algo="ppo",
+        algo=config.algo,
         env_id=ENV_ID,
-        run_name=f"{ENV_ID}__ppo__{seed}__{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}",
+        run_name=f"{ENV_ID}__{config.algo}__{seed}__"
+        f"{time.strftime('%Y%m%d-%H%M%S', time.gmtime())}",
         command_line=list(sys.argv if command is None else command),
         status="starting",
         evaluations=[],
@@ -357,7 +391,8 @@ def _learn(
     on_evaluation: Callable[[dict[str, Any]], None] | None = None,
 ) -> Path:
     config = experiment.config
-    algo = ppo_class(config.ppo_update)
+    entry = algo_entry(config.algo)
+    algo = entry.sb3_class(config)
     _set_threads()
     if checkpoint is None:
         venv, name = make_training_venv(experiment, seed, backend)
@@ -368,7 +403,7 @@ def _learn(
             device="cpu",
             verbose=0,
             tensorboard_log=str(run_dir / TB_DIR),
-            **experiment.ppo_kwargs,
+            **experiment.algo_kwargs,
         )
     else:
         steps_done = int(checkpoint.name.split("_")[1])
@@ -377,7 +412,7 @@ def _learn(
         venv, name = make_training_venv(
             experiment, cont_seed, backend, checkpoint / VECNORMALIZE_FILE
         )
-        kw = experiment.ppo_kwargs
+        kw = experiment.algo_kwargs
         model = algo.load(
             checkpoint / MODEL_FILE,
             env=venv,
@@ -390,7 +425,7 @@ def _learn(
     if config.shaping.mean_action_rate_weight > 0:
         attach_mean_policy(venv, model.policy)
     card["backend"] = name
-    log(f"training PPO on {name} VecEnv x{config.n_envs}, seed {seed} -> {run_dir}")
+    log(f"training {entry.title} on {name} VecEnv x{config.n_envs}, seed {seed} -> {run_dir}")
     run = TrainingRun(run_dir, experiment, seed, card, venv, log, stop_at_competence, on_evaluation)
     callback = TrainCallback(run)
     remaining = config.n_timesteps - model.num_timesteps
