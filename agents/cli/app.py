@@ -52,7 +52,7 @@ EPILOG = f"""\
 examples:
   {PROG} list                                   # policies and scenarios
   {PROG} evaluate --policy smc-bl --scenario thesis-nominal --out runs/smc
-  {PROG} evaluate --policy ppo:runs/ppo/best --scenario random-targets --out runs/ppo-eval
+  {PROG} evaluate --policy agent:runs/ppo/best --scenario random-targets --out runs/ppo-eval
   {PROG} compare --out runs/compare --force     # every policy but mpc-ipopt, every scenario
   {PROG} compare --policies pid smc --scenarios thesis-heavy my_scenario.yaml --out runs/cmp
   {PROG} compare --policies my_pd.py:MyPD pid --scenarios random-targets --out runs/my-pd
@@ -61,9 +61,10 @@ examples:
   {PROG} reproduce --out report/                # the thesis report (under a minute)
 
 Policies are baseline names ({", ".join(policy_names.baseline_names()) or "none installed"}),
-`ppo` and `ppo-robust` (the shipped agents), `ppo:PATH` (a trained agent's folder) or a plug-in:
-`module.path:attr` or `path/to/file.py:attr` (a class with predict/reset, or a factory(env,
-nominal)), or a name an installed package adds. Scenarios are built-in names or YAML files.
+`ppo` and `ppo-robust` (the shipped agents), `agent:PATH` (a trained agent's folder, PPO, SAC
+or TD3; `ppo:PATH` is the same) or a plug-in: `module.path:attr` or `path/to/file.py:attr` (a
+class with predict/reset, or a factory(env, nominal)), or a name an installed package adds.
+Scenarios are built-in names or YAML files.
 Every policy in a run meets the same seeds: episode i of a scenario is reset with seed + i.
 Exit status: 0 on success, 2 on a usage error, 1 if a worker process died, 130 when
 interrupted (Ctrl-C), 143 when terminated (SIGTERM).

@@ -51,7 +51,7 @@ def _arguments() -> argparse.ArgumentParser:
         default=None,
         metavar="POLICY",
         help="the policies whose break-even against every other one is found (default: the "
-        "learned ones among --policies: ppo, ppo-robust, ppo:PATH)",
+        "learned ones among --policies: ppo, ppo-robust, agent:PATH)",
     )
     p.add_argument("--scenario", default="random-targets", help="base scenario (nominal plant)")
     p.add_argument(
@@ -106,7 +106,7 @@ def _roles(args: argparse.Namespace) -> tuple[list[str], list[str]]:
     controllers = [p for p in args.policies if p not in learners]
     if not learners:
         raise UsageError(
-            "break-even needs a learned policy among --policies (ppo, ppo-robust or ppo:PATH), "
+            "break-even needs a learned policy among --policies (ppo, ppo-robust or agent:PATH), "
             "or --learners"
         )
     if not controllers:

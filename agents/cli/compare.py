@@ -53,7 +53,7 @@ def _arguments() -> argparse.ArgumentParser:
         nargs="+",
         default=None,
         metavar="POLICY",
-        help="policies: names, ppo:PATH or plug-ins module:attr / file.py:attr (default: every "
+        help="policies: names, agent:PATH or plug-ins module:attr / file.py:attr (default: every "
         "baseline except mpc-ipopt, the slow reference MPC, the shipped PPO agents and the "
         "policies installed packages add)",
     )

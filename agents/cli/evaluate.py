@@ -30,7 +30,8 @@ def _arguments() -> argparse.ArgumentParser:
     p.add_argument(
         "--policy",
         required=True,
-        help="baseline name, ppo, ppo-robust, ppo:PATH, or a plug-in module:attr or file.py:attr",
+        help="baseline name, ppo, ppo-robust, agent:PATH (ppo:PATH), or a plug-in module:attr or "
+        "file.py:attr",
     )
     p.add_argument("--scenario", required=True, help="scenario name or YAML file")
     return p

@@ -37,7 +37,8 @@ def run(args: argparse.Namespace) -> int:
         source = f" ({ep.dist.name})" if ep.dist is not None else ""
         rows.append((name, f"plug-in {ep.value}{source}"))
     rows += [
-        ("ppo:PATH", f"a trained agent saved by `{PROG} train`"),
+        ("agent:PATH", f"a trained agent (PPO, SAC, TD3) saved by `{PROG} train`"),
+        ("ppo:PATH", "the same as agent:PATH"),
         ("MODULE:ATTR", "a plug-in: a class with predict/reset, or a factory(env, nominal)"),
         ("FILE.py:ATTR", "a plug-in from a Python file"),
     ]

@@ -120,7 +120,7 @@ def agents() -> argparse.ArgumentParser:
     p.add_argument(
         "--trust-pickle",
         action="store_true",
-        help="read an agent folder (ppo:PATH) that has no policy.npz from its model.zip and "
+        help="read an agent folder (agent:PATH) that has no policy.npz from its model.zip and "
         "vecnormalize.pkl: pickles, which run code when read; only for folders you trust "
         "(without it, only agent.json and policy.npz are read, as data)",
     )

@@ -65,7 +65,7 @@ def check_policies(names: Sequence[str], trust_pickle: bool = False) -> None:
 
 
 def policy_specs(args: argparse.Namespace, names: Sequence[str]) -> list[Any]:
-    """What the engine gets for each of ``names`` (``--trust-pickle`` travels with ``ppo:PATH``)."""
+    """What the engine gets for each of ``names`` (``--trust-pickle`` goes with ``agent:PATH``)."""
     trust = bool(getattr(args, "trust_pickle", False))
     return [policy_names.policy_spec(name, trust) for name in names]
 

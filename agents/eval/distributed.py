@@ -127,7 +127,7 @@ def plan_shards(jobs: Sequence[EvalJob], shard_episodes: int) -> list[Shard]:
 def portable_policy(policy: Any) -> str | NamedPolicy:
     """The policy spec as sent to workers: a name or a NamedPolicy.
 
-    ``ppo:PATH`` and a plug-in file's path are made absolute
+    ``agent:PATH`` and a plug-in file's path are made absolute
     (:func:`agents.eval.policies.portable_name`): a worker imports a plug-in by its name.
 
     Raises:

@@ -336,7 +336,7 @@ def evaluate(
     """Roll out ``policy`` on ``scenario`` in batches and compute every episode's metrics.
 
     Args:
-        policy: A policy name (``pid``, ``smc-bl``, ``ppo``, ``ppo:PATH``, ...), a policy object
+        policy: A policy name (``pid``, ``smc-bl``, ``ppo``, ``agent:PATH``, ...), a policy object
             whose ``predict`` takes a batch of observations, or a factory
             ``f(env, nominal) -> policy``. A name is built for the scenario's env with the
             scenario's nominal model (:func:`agents.eval.policies.make_policy`). Actions are

@@ -4,11 +4,13 @@ Names:
 
 * a baseline factory name (``baselines.available()``: ``pid``, ``smc``, ``smc-bl``, ...), built
   for the env by ``baselines.make(name, env, nominal=...)`` with the scenario's nominal model;
-* ``ppo:PATH``: a trained agent (run folder or ``model.zip``) saved by ``two-link-arm train``,
-  loaded by :func:`agents.policy.load`, which reads only the folder's ``agent.json`` and
-  ``policy.npz`` and acts in NumPy; a folder without ``policy.npz`` is refused unless its
-  pickles are trusted (:func:`policy_spec` with ``trust_pickle``, ``--trust-pickle``: then
-  stable-baselines3 and torch read its ``model.zip`` and ``vecnormalize.pkl``);
+* ``agent:PATH``: a trained agent of any algorithm (PPO, SAC, TD3; a run folder or its
+  ``model.zip``) saved by ``two-link-arm train``, loaded by :func:`agents.policy.load`, which
+  reads only the folder's ``agent.json`` and ``policy.npz`` and acts in NumPy; a folder without
+  ``policy.npz`` is refused unless its pickles are trusted (:func:`policy_spec` with
+  ``trust_pickle``, ``--trust-pickle``: then stable-baselines3 and torch read its ``model.zip``
+  and ``vecnormalize.pkl``). ``ppo:PATH`` is the same (the name from when PPO was the only
+  algorithm); results carry the name as given;
 * ``ppo`` and ``ppo-robust``: the agents shipped with the package, if this install has them
   (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo`` trained on set points of the nominal
   arm, ``ppo-robust`` on a task mixture (set points, moving references, randomized masses,
@@ -43,21 +45,34 @@ from agents.schema import did_you_mean
 from two_link_env.actions import action_to_torque, torque_to_action
 from two_link_env.params import ArmParams
 
+AGENT_PREFIX: Final = "agent:"
+"""Prefix of a trained agent's folder, any algorithm (``agent:runs/sac``)."""
 PPO_PREFIX: Final = "ppo:"
+"""The same as :data:`AGENT_PREFIX` (kept from when PPO was the only algorithm)."""
+AGENT_PREFIXES: Final = (AGENT_PREFIX, PPO_PREFIX)
+
+
+def agent_prefix(name: str) -> str | None:
+    """The prefix (``agent:`` or ``ppo:``) ``name`` starts with, or ``None``."""
+    return next((p for p in AGENT_PREFIXES if name.startswith(p)), None)
+
+
+def prefixed_path(name: str) -> Path | None:
+    """The path of ``agent:PATH`` (or ``ppo:PATH``); ``None`` for a name without the prefix."""
+    prefix = agent_prefix(name)
+    return None if prefix is None else Path(name[len(prefix) :])
 
 
 def is_learned_name(name: str) -> bool:
-    """Whether ``name`` names a trained agent: a shipped one or ``ppo:PATH``."""
-    return name.startswith(PPO_PREFIX) or name in SHIPPED_AGENTS
+    """Whether ``name`` names a trained agent: a shipped one, ``agent:PATH`` or ``ppo:PATH``."""
+    return agent_prefix(name) is not None or name in SHIPPED_AGENTS
 
 
 def agent_path(name: str) -> Path | None:
     """Where the agent ``name`` lives (``None``: not a learned name, or not shipped here)."""
     if name in SHIPPED_AGENTS:
         return shipped_agent_path(name)
-    if name.startswith(PPO_PREFIX):
-        return Path(name[len(PPO_PREFIX) :])
-    return None
+    return prefixed_path(name)
 
 
 def baseline_names() -> list[str]:
@@ -89,9 +104,10 @@ def policy_kind(name: str) -> str:
 
 
 def portable_name(name: str) -> str:
-    """``name`` as sent to other processes: ``ppo:PATH`` and plug-in files made absolute."""
-    if name.startswith(PPO_PREFIX):
-        return PPO_PREFIX + str(Path(name[len(PPO_PREFIX) :]).resolve())
+    """``name`` as sent to other processes: ``agent:PATH`` and plug-in files made absolute."""
+    prefix = agent_prefix(name)
+    if prefix is not None:
+        return prefix + str(Path(name[len(prefix) :]).resolve())
     if is_plugin(name) and plugins.is_reference(name):
         return plugins.portable_name(name)
     return name
@@ -104,7 +120,7 @@ episodes; the batched ``mpc`` and ``mpc-of`` solve the same problem in microseco
 
 
 def available() -> list[str]:
-    """Every name :func:`make_policy` accepts except ``ppo:PATH`` and ``module:attr``."""
+    """Every name :func:`make_policy` accepts except ``agent:PATH`` and ``module:attr``."""
     names = baseline_names()
     names += [n for n in SHIPPED_AGENTS if shipped_agent_path(n) is not None]
     names += entry_point_names()
@@ -146,13 +162,16 @@ def default_policies() -> list[str]:
 
 def describe_valid() -> str:
     """One line listing the valid policy names (for error messages)."""
-    return ", ".join([*available(), "ppo:PATH", "module.path:attr", "path/to/file.py:attr"])
+    return ", ".join(
+        [*available(), "agent:PATH", "ppo:PATH", "module.path:attr", "path/to/file.py:attr"]
+    )
 
 
 def check_name(name: str) -> None:
     """Raise :class:`UnknownPolicyError` (listing the valid names) unless ``name`` resolves.
 
-    ``ppo:PATH`` is checked for the file's existence only; loading happens in :func:`make_policy`.
+    ``agent:PATH`` is checked for the file's existence only; loading happens in
+    :func:`make_policy`.
     A plug-in is imported (in this process) and its target checked
     (:func:`agents.eval.plugins.load_reference`).
 
@@ -162,8 +181,8 @@ def check_name(name: str) -> None:
     """
     if not isinstance(name, str) or not name:
         raise UnknownPolicyError(f"a policy name must be a non-empty string, got {name!r}")
-    if name.startswith(PPO_PREFIX):
-        path = Path(name[len(PPO_PREFIX) :])
+    path = prefixed_path(name)
+    if path is not None:
         if not path.exists():
             raise UnknownPolicyError(f"policy {name!r}: no such file or folder {str(path)!r}")
         return
@@ -242,7 +261,7 @@ RL_MODULES: Final = ("stable_baselines3", "torch")
 """What an agent folder without ``policy.npz`` needs to be read (the RL extra)."""
 
 
-def _load_ppo(name: str, path: Path, trust_pickle: bool = False) -> Any:
+def _load_agent(name: str, path: Path, trust_pickle: bool = False) -> Any:
     try:  # stable-baselines3 and torch are imported only to read pickles (trust_pickle)
         return load(path, trust_pickle=trust_pickle)
     except ModuleNotFoundError as exc:
@@ -267,7 +286,7 @@ def check_agent(name: str, trust_pickle: bool = False) -> None:
     check_name(name)
     path = agent_path(name) if is_learned_name(name) else None
     if path is not None:
-        _load_ppo(name, path, trust_pickle)
+        _load_agent(name, path, trust_pickle)
 
 
 @dataclass(frozen=True)
@@ -275,7 +294,7 @@ class PickledAgent:
     """Builds the agent of ``path``, reading its pickles (see :func:`policy_spec`).
 
     Attributes:
-        name: The policy's name (``ppo:PATH``), for messages.
+        name: The policy's name (``agent:PATH``), for messages.
         path: The agent folder or model, absolute (workers may run elsewhere).
     """
 
@@ -284,20 +303,21 @@ class PickledAgent:
 
     def __call__(self, env: Any, nominal: ArmParams | None = None) -> Any:
         """The agent (the engine adapts it to ``env``'s torque limit)."""
-        return _load_ppo(self.name, Path(self.path), trust_pickle=True)
+        return _load_agent(self.name, Path(self.path), trust_pickle=True)
 
 
 def policy_spec(name: str, trust_pickle: bool = False) -> str | NamedPolicy:
     """What the engine and its workers get for the policy ``name``.
 
-    The name itself, except ``ppo:PATH`` with ``trust_pickle``: then a :class:`NamedPolicy`
+    The name itself, except ``agent:PATH`` with ``trust_pickle``: then a :class:`NamedPolicy`
     of that name whose factory reads the folder's pickles if it has no ``policy.npz``. The
     trust travels with the policy to every worker process and Ray task, and the results carry
     the name as given.
     """
-    if not trust_pickle or not name.startswith(PPO_PREFIX):
+    given = prefixed_path(name)
+    if not trust_pickle or given is None:
         return name
-    path = Path(name[len(PPO_PREFIX) :]).resolve()
+    path = given.resolve()
     return NamedPolicy(name, PickledAgent(name, str(path)))
 
 
@@ -305,7 +325,8 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
     """Build the policy called ``name`` for ``env``.
 
     Args:
-        name: A baseline factory name, ``ppo``, ``ppo-robust``, ``ppo:PATH`` or a plug-in
+        name: A baseline factory name, ``ppo``, ``ppo-robust``, ``agent:PATH`` (or
+            ``ppo:PATH``) or a plug-in
             (``module:attr``, ``file.py:attr``, an entry point's name).
         env: The (wrapped) TwoLinkArm env the policy will act in; baselines take ``dt`` and the
             torque limit from ``env.unwrapped.config``.
@@ -326,7 +347,7 @@ def make_policy(name: str, env: Any, nominal: ArmParams | None = None) -> Any:
         path = agent_path(name)
         if path is None:  # check_name refused a shipped name this install lacks
             raise UnknownPolicyError(f"policy {name!r}: this install does not ship it")
-        policy = _load_ppo(name, path)
+        policy = _load_agent(name, path)
     else:
         kwargs = {} if nominal is None else {"nominal": nominal}
         try:
@@ -372,6 +393,8 @@ def _pair(value: Any) -> tuple[float, float]:
 
 
 __all__ = [
+    "AGENT_PREFIX",
+    "AGENT_PREFIXES",
     "NOT_BY_DEFAULT",
     "PPO_PREFIX",
     "RL_MODULES",
@@ -381,6 +404,7 @@ __all__ = [
     "UnknownPolicyError",
     "adapt_to_env",
     "agent_path",
+    "agent_prefix",
     "available",
     "baseline_names",
     "can_act",
@@ -395,5 +419,6 @@ __all__ = [
     "policy_kind",
     "policy_max_torque",
     "portable_name",
+    "prefixed_path",
     "rl_available",
 ]

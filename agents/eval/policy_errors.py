@@ -11,7 +11,7 @@ class PolicyError(ValueError):
 
 
 class UnknownPolicyError(PolicyError):
-    """A policy name that is neither a baseline, a shipped agent, ``ppo:PATH`` nor a plug-in."""
+    """A policy name that is neither a baseline, a shipped agent, ``agent:PATH`` nor a plug-in."""
 
 
 __all__ = ["PolicyError", "UnknownPolicyError"]
