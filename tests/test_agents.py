@@ -15,6 +15,7 @@ import pytest
 
 from agents.io import OutputExistsError
 from agents.rl import config as cfg
+from agents.rl.algos import ALGOS
 from agents.rl.experiment import resolve
 
 pytest.importorskip("stable_baselines3")
@@ -52,7 +53,7 @@ CONFIGS = Path(__file__).parents[1] / "agents" / "configs"
 def test_every_shipped_config_is_valid(path):
     experiment = resolve(cfg.load_config(path), str(path))
     assert experiment.env_config.dt > 0
-    assert experiment.ppo_kwargs["policy_kwargs"]["net_arch"]
+    assert experiment.algo_kwargs["policy_kwargs"]["net_arch"]
 
 
 ABLATION = {
@@ -81,7 +82,8 @@ def test_ppo_keys_are_sb3_keywords():
     from stable_baselines3.common.policies import ActorCriticPolicy
 
     assert set(cfg.PPO_KWARGS) <= set(inspect.signature(PPO.__init__).parameters)
-    assert set(cfg.POLICY_KWARGS) <= set(inspect.signature(ActorCriticPolicy.__init__).parameters)
+    ppo_policy = set(ALGOS["ppo"].policy_kwargs)
+    assert ppo_policy <= set(inspect.signature(ActorCriticPolicy.__init__).parameters)
 
 
 @pytest.mark.parametrize(
@@ -325,7 +327,7 @@ def test_missing_agent_raises_file_not_found(tmp_path):
 def test_corrupt_pickled_model_raises_value_error_when_trusted(tiny_run, tmp_path):
     agent = _copy_agent(tiny_run, tmp_path / "a")
     (agent / "model.zip").write_bytes(b"this is not a zip file")
-    with pytest.raises(ValueError, match=r"cannot load PPO model .*model\.zip"):
+    with pytest.raises(ValueError, match=r"cannot load the model .*model\.zip"):
         ppo.load(agent / "model.zip", trust_pickle=True)
     agent = _copy_agent(tiny_run, tmp_path / "b")
     (agent / "vecnormalize.pkl").write_bytes(b"\x00garbage")
