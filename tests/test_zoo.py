@@ -18,7 +18,7 @@ from agents.rl import config as cfg
 from agents.rl import envs
 from agents.rl.experiment import resolve
 from agents.rl.zoo import TrainingEnvWrapper, export_zoo_agent
-from agents.rl.zoo_format import ZOO_CONFIG, read_zoo_yaml
+from agents.rl.zoo_format import ZOO_CONFIG, ZOO_SAC_CONFIG, read_zoo_yaml
 from two_link_env.observation import OBS_DIM
 from two_link_env.simulation import EnvConfig
 
@@ -162,7 +162,7 @@ def test_export_refuses_a_run_with_another_env_wrapper(tmp_path) -> None:
         export_zoo_agent(run, tmp_path / "agent", best=True)
 
 
-def _zoo(module: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+def _zoo(module: str, *args: str, cwd: Path, algo: str = "ppo") -> subprocess.CompletedProcess[str]:
     env = {**os.environ, "TWO_LINK_ARM_TORCH_THREADS": "1", "OMP_NUM_THREADS": "1"}
     return subprocess.run(
         [
@@ -170,7 +170,7 @@ def _zoo(module: str, *args: str, cwd: Path) -> subprocess.CompletedProcess[str]
             "-m",
             module,
             "--algo",
-            "ppo",
+            algo,
             "--env",
             ENV_ID,
             "--gym-packages",
@@ -299,3 +299,83 @@ def test_zoo_keys_the_trainer_cannot_honour_are_refused(tmp_path) -> None:
     path.write_text(yaml.safe_dump(data))
     with pytest.raises(cfg.ConfigError, match=r"is not agents\.rl\.zoo\.TrainingEnvWrapper"):
         cfg.load_config(path)
+
+
+def test_zoo_sac_file_reads_as_the_default_sac_config_and_zoo_spellings_as_data(
+    tmp_path,
+) -> None:
+    zoo, default = cfg.load_config(ZOO_SAC_CONFIG), cfg.default_config("sac")
+    assert zoo.algo == "sac"
+    assert zoo.algo_kwargs == default.algo_kwargs
+    assert resolve(zoo).algo_kwargs == resolve(default).algo_kwargs
+    assert resolve(zoo).env_config == resolve(default).env_config
+    for name in ("n_envs", "n_timesteps", "normalize", "features", "shaping", "policy_kwargs"):
+        assert getattr(zoo, name) == getattr(default, name), name
+    body = {**yaml.safe_load(ZOO_SAC_CONFIG.read_text())[ENV_ID], "ent_coef": "auto_0.2"}
+    body |= {"train_freq": [2, "episode"]}
+    sac = cfg.config_from_dict({ENV_ID: body}, "z", "sac")
+    assert sac.algo_kwargs["ent_coef"] == {"kind": "auto", "init": 0.2}
+    assert sac.algo_kwargs["train_freq"] == {"frequency": 2, "unit": "episode"}
+    td3 = {k: v for k, v in body.items() if k != "ent_coef"}
+    td3 |= {"noise_type": "ornstein-uhlenbeck", "noise_std": 0.3}
+    got = cfg.config_from_dict({ENV_ID: td3}, "z", "td3").algo_kwargs["action_noise"]
+    assert got == {"kind": "ornstein_uhlenbeck", "sigma": 0.3, "theta": 0.15}
+    with pytest.raises(cfg.ConfigError, match="noise_type: 'pink' is not one of"):
+        cfg.config_from_dict({ENV_ID: {**td3, "noise_type": "pink"}}, "z", "td3")
+    # a zoo file of PPO's keywords read as SAC is refused, naming the keyword
+    path = tmp_path / "sac.yml"
+    path.write_text(ZOO_CONFIG.read_text())
+    with pytest.raises(cfg.ConfigError, match="n_steps: not a setting of algo 'sac'"):
+        cfg.load_config(path)
+
+
+@pytest.mark.slow
+def test_zoo_trains_sac_from_the_shipped_file_and_the_export_acts_as_its_model(tmp_path) -> None:
+    import pickle
+
+    from stable_baselines3 import SAC
+
+    import agents
+
+    logs = tmp_path / "logs"
+    params = ["n_envs:2", "learning_starts:200", "gradient_steps:1", "batch_size:64"]
+    train = _zoo(
+        "rl_zoo3.train",
+        "--conf-file",
+        str(ZOO_SAC_CONFIG),
+        "-n",
+        "1000",
+        "--seed",
+        "0",
+        "--eval-freq",
+        "-1",
+        "-f",
+        str(logs),
+        "-params",
+        *params,
+        cwd=tmp_path,
+        algo="sac",
+    )
+    assert train.returncode == 0, train.stderr[-3000:]
+    run = logs / "sac" / f"{ENV_ID}_1"
+    model = SAC.load(run / f"{ENV_ID}.zip", device="cpu")
+    assert model.num_timesteps == 1000
+    agent = agents.load(export_zoo_agent(run, tmp_path / "agent"))
+    assert agent.algo == "sac"
+    assert agent.meta.num_timesteps == 1000
+    assert agent.network.squash == "tanh"
+    with (run / ENV_ID / "vecnormalize.pkl").open("rb") as fh:
+        vecnormalize = pickle.load(fh)
+    body = yaml.safe_load(ZOO_SAC_CONFIG.read_text())[ENV_ID]
+    features = cfg.FeatureConfig.model_validate(wrapper_kwargs(body)["features"])
+    env = gym.make(ENV_ID, **body["env_kwargs"])
+    rows = []
+    for seed in range(5):
+        obs, _ = env.reset(seed=seed)
+        rows.append(obs)
+        for _ in range(40):
+            obs, *_ = env.step(env.action_space.sample())
+            rows.append(obs)
+    obs = np.asarray(rows, np.float32)
+    expected, _ = model.predict(vecnormalize.normalize_obs(features.apply(obs)), deterministic=True)
+    np.testing.assert_allclose(agent.predict(obs)[0], expected, rtol=0, atol=1e-5)

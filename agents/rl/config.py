@@ -878,21 +878,25 @@ class ExperimentFile(StrictModel):
     experiment: ExperimentConfig = Field(alias=ENV_ID)
 
 
-def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
+def config_from_dict(
+    data: Any, source: str = "<config>", zoo_algo: str | None = None
+) -> ExperimentConfig:
     """Validate config data ``{env_id: {...}}`` into an :class:`ExperimentConfig`.
 
     The format only: the scenarios and the env keywords are checked when the config is resolved
     (:func:`agents.rl.experiment.resolve`).
 
     A body in rl-zoo3's hyperparameter format is read as the project's first
-    (:func:`agents.rl.zoo_format.project_body`).
+    (:func:`agents.rl.zoo_format.project_body`), trained with ``zoo_algo`` (the zoo names the
+    algorithm on its command line; ``None``: PPO).
 
     Raises:
         ConfigError: For a wrong env id, an unknown key or an invalid value (source and key named).
     """
     if isinstance(data, Mapping) and zoo_format.is_zoo_body(data.get(ENV_ID)):
+        where = f"{source}: {ENV_ID}"
         try:
-            data = {**data, ENV_ID: zoo_format.project_body(data[ENV_ID], f"{source}: {ENV_ID}")}
+            data = {**data, ENV_ID: zoo_format.project_body(data[ENV_ID], where, zoo_algo)}
         except ValueError as exc:
             raise ConfigError(str(exc)) from None
     return validate(ExperimentFile, data, source, error=ConfigError).experiment
@@ -900,6 +904,9 @@ def config_from_dict(data: Any, source: str = "<config>") -> ExperimentConfig:
 
 def load_config(path: str | Path) -> ExperimentConfig:
     """Read an experiment config from a YAML file.
+
+    A file in rl-zoo3's format named after an algorithm (``sac.yml``, as the zoo's
+    ``hyperparams/sac.yml``) trains that algorithm.
 
     Raises:
         FileNotFoundError: If ``path`` does not exist.
@@ -915,7 +922,8 @@ def load_config(path: str | Path) -> ExperimentConfig:
         mark = getattr(exc, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         raise ConfigError(f"{path}: malformed YAML{at}") from None
-    return config_from_dict(data, str(path))
+    zoo_algo = path.stem if path.stem in ALGO_NAMES else None
+    return config_from_dict(data, str(path), zoo_algo)
 
 
 def dump_config(config: ExperimentConfig) -> str:

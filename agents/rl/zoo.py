@@ -10,9 +10,9 @@ shaping of an experiment config to one env, with the same functions
 VecEnv of ``two-link-arm train`` applies to every arm.
 :data:`~agents.rl.zoo_format.ZOO_CONFIG` is the shipped zoo file; ``tests/test_zoo.py`` checks
 that it trains what the project's default config trains. :func:`export_zoo_agent` turns a zoo
-run folder into an agent folder, which :func:`agents.load <agents.policy.agent.load>` and
-``--policy ppo:PATH`` read. (:mod:`agents.rl.zoo_format` reads the zoo's files as the project's
-config.)
+run folder (PPO, SAC or TD3) into an agent folder, which :func:`agents.load
+<agents.policy.agent.load>` and ``--policy agent:PATH`` read. (:mod:`agents.rl.zoo_format`
+reads the zoo's files as the project's config.)
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from agents import io as aio
 from agents.policy.agent_file import agent_file
 from agents.policy.folder import AGENT_FILE, CONFIG_FILE, MODEL_FILE, VECNORMALIZE_FILE
 from agents.policy.sb3 import export_network
+from agents.rl.algos import ALGO_NAMES
 from agents.rl.config import ENV_ID, ConfigError, FeatureConfig, NormalizeConfig, ShapingConfig
 from agents.rl.zoo_format import WRAPPER_NAME, read_zoo_yaml, wrapper_sections
 from agents.schema import validate
@@ -151,14 +152,15 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
 
     The agent folder (``model.zip``, ``vecnormalize.pkl``, ``agent.json``, ``config.yml`` and
     ``policy.npz``, written by :func:`~agents.policy.sb3.export_network`) is what
-    :func:`agents.load <agents.policy.agent.load>` and ``two-link-arm evaluate --policy ppo:OUT``
-    read. The env settings come from the run's ``env_kwargs`` (the command line's
-    ``--env-kwargs``, if given, as the zoo's ``enjoy`` does), the features and the action scale
-    from its :class:`TrainingEnvWrapper` entry, the normalization from its saved
-    ``VecNormalize``.
+    :func:`agents.load <agents.policy.agent.load>` and ``two-link-arm evaluate --policy
+    agent:OUT`` read. The run's algorithm (its ``args.yml``'s ``algo``: ``ppo``, ``sac`` or
+    ``td3``) is recorded in ``agent.json``; the exporter reads its actor by the policy's class.
+    The env settings come from the run's ``env_kwargs`` (the command line's ``--env-kwargs``, if
+    given, as the zoo's ``enjoy`` does), the features and the action scale from its
+    :class:`TrainingEnvWrapper` entry, the normalization from its saved ``VecNormalize``.
 
     Args:
-        run: The zoo's run folder, ``LOGS/ppo/TwoLinkArm-v0_N``.
+        run: The zoo's run folder, ``LOGS/ALGO/TwoLinkArm-v0_N``.
         out: The agent folder to write (created; existing agent files in it are replaced).
         best: Export ``best_model.zip`` (saved by the zoo's evaluation) instead of the final
             model.
@@ -168,7 +170,8 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
 
     Raises:
         FileNotFoundError: If the run folder lacks the model or its ``config.yml``.
-        ValueError: If the run was not PPO on ``TwoLinkArm-v0``, its env keywords are invalid,
+        ValueError: If the run was not PPO, SAC or TD3 on ``TwoLinkArm-v0``, its env keywords
+            are invalid,
             or it used another env wrapper, a VecEnv wrapper or frame stacking (the message
             names the file).
     """
@@ -183,10 +186,11 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
         raise ValueError(f"{str(config_path)!r}: expected a mapping of hyperparameters")
     args_path = stats / "args.yml"
     args = read_zoo_yaml(args_path) if args_path.is_file() else {}
-    if args.get("algo", "ppo") != "ppo" or str(args.get("env", ENV_ID)) != ENV_ID:
+    algo = str(args.get("algo", "ppo"))
+    if algo not in ALGO_NAMES or str(args.get("env", ENV_ID)) != ENV_ID:
         raise ValueError(
             f"{str(args_path)!r}: a {args.get('algo')!r} run on {str(args.get('env'))!r}; "
-            f"expected 'ppo' on {ENV_ID!r}"
+            f"expected one of {', '.join(ALGO_NAMES)} on {ENV_ID!r}"
         )
     env_kwargs = dict(hyperparams.get("env_kwargs") or {})
     if args.get("env_kwargs") is not None:
@@ -202,7 +206,7 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
     for key in ("vec_env_wrapper", "frame_stack"):
         if hyperparams.get(key) is not None:
             raise ValueError(
-                f"{str(config_path)!r}: the run used {key} {hyperparams[key]!r}, which a PPO "
+                f"{str(config_path)!r}: the run used {key} {hyperparams[key]!r}, which an "
                 "agent of this project does not apply"
             )
     vecnormalize = stats / VECNORMALIZE_FILE
@@ -218,6 +222,7 @@ def export_zoo_agent(run: str | Path, out: str | Path, *, best: bool = False) ->
         normalize=normalize,
         num_timesteps=int((data or {}).get("num_timesteps", 0)),
         seed=int(args.get("seed") or 0),
+        algo=algo,
     )
     out.mkdir(parents=True, exist_ok=True)
     aio.atomic_write_bytes(out / MODEL_FILE, model.read_bytes())

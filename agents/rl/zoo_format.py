@@ -22,6 +22,11 @@ from agents.policy.activations import BY_TORCH_CLASS
 
 ZOO_CONFIG: Final = Path(str(files("agents") / "configs" / "zoo" / "ppo.yml"))
 """rl-zoo3 hyperparameter file for PPO on ``TwoLinkArm-v0`` (``--conf-file``)."""
+ZOO_SAC_CONFIG: Final = Path(str(files("agents") / "configs" / "zoo" / "sac.yml"))
+"""rl-zoo3 hyperparameter file for SAC on ``TwoLinkArm-v0``."""
+
+ZOO_NOISE_KINDS: Final = {"normal": "normal", "ornstein-uhlenbeck": "ornstein_uhlenbeck"}
+"""rl-zoo3's ``noise_type`` values and the project's ``action_noise`` kinds."""
 
 WRAPPER_NAME: Final = "agents.rl.zoo.TrainingEnvWrapper"
 """How the zoo file names :class:`agents.rl.zoo.TrainingEnvWrapper` under ``env_wrapper``."""
@@ -81,7 +86,7 @@ def wrapper_sections(value: Any, where: str) -> tuple[Any, Any]:
         )
         if name != WRAPPER_NAME:
             raise ValueError(
-                f"{where}: env_wrapper {name!r} is not {WRAPPER_NAME}; a PPO agent of this "
+                f"{where}: env_wrapper {name!r} is not {WRAPPER_NAME}; an agent of this "
                 "project applies only that wrapper's features and action scale"
             )
         found.append(kwargs or {})
@@ -96,12 +101,22 @@ def wrapper_sections(value: Any, where: str) -> tuple[Any, Any]:
     return kwargs.get("features"), kwargs.get("shaping")
 
 
-ZOO_ONLY_KEYS: Final = ("env_wrapper", "callback", "vec_env_wrapper", "frame_stack")
+ZOO_ONLY_KEYS: Final = (
+    "env_wrapper",
+    "callback",
+    "vec_env_wrapper",
+    "frame_stack",
+    "noise_type",
+    "noise_std",
+)
 """Keys of a zoo hyperparameter file that the project's own config does not have."""
 
 
 def is_zoo_body(body: Any) -> bool:
-    """Whether an env section is written in rl-zoo3's form (a wrapper, a string policy_kwargs)."""
+    """Whether an env section is written in rl-zoo3's form (a wrapper, a string policy_kwargs).
+
+    Also a zoo noise key (``noise_type``).
+    """
     return isinstance(body, Mapping) and (
         any(k in body for k in ZOO_ONLY_KEYS) or isinstance(body.get("policy_kwargs"), str)
     )
@@ -146,7 +161,31 @@ def parse_policy_kwargs(text: str, where: str = "policy_kwargs") -> dict[str, An
     return value
 
 
-def project_body(body: Mapping[str, Any], where: str) -> dict[str, Any]:
+def _off_policy_values(body: Mapping[str, Any], out: dict[str, Any], where: str) -> None:
+    """The zoo's spellings of SAC's and TD3's values as the project's data, in ``out``."""
+    ent = body.get("ent_coef")
+    if isinstance(ent, str) and ent.startswith("auto"):
+        if ent == "auto":
+            out["ent_coef"] = "auto"
+        else:
+            try:
+                out["ent_coef"] = {"kind": "auto", "init": float(ent.split("_", 1)[1])}
+            except (IndexError, ValueError):
+                message = f"{where}.ent_coef: expected 'auto' or 'auto_X', got {ent!r}"
+                raise ValueError(message) from None
+    freq = body.get("train_freq")
+    if isinstance(freq, list | tuple) and len(freq) == 2:
+        out["train_freq"] = {"frequency": freq[0], "unit": freq[1]}
+    if body.get("noise_type") is not None:
+        kind = ZOO_NOISE_KINDS.get(str(body["noise_type"]).strip())
+        if kind is None:
+            raise ValueError(
+                f"{where}.noise_type: {body['noise_type']!r} is not one of {list(ZOO_NOISE_KINDS)}"
+            )
+        out["action_noise"] = {"kind": kind, "sigma": body.get("noise_std", 0.0)}
+
+
+def project_body(body: Mapping[str, Any], where: str, algo: str | None = None) -> dict[str, Any]:
     """A zoo env section as the project's: what ``two-link-arm train --config ZOO_FILE`` trains.
 
     ``env_wrapper`` (only :class:`~agents.rl.zoo.TrainingEnvWrapper`) becomes ``features`` and
@@ -154,13 +193,20 @@ def project_body(body: Mapping[str, Any], where: str) -> dict[str, Any]:
     string ``policy_kwargs`` is read as data (:func:`parse_policy_kwargs`), ``normalize: true``
     is the default normalization, and ``env_kwargs`` stay the env's keywords (no scenario). The
     zoo's evaluation and checkpoints are command-line options there, so ``eval`` and
-    ``checkpoint_freq`` keep the project's defaults.
+    ``checkpoint_freq`` keep the project's defaults. The zoo names the algorithm on its command
+    line (``--algo sac``), not in the file: ``algo`` (the file's stem when it is an algorithm's
+    name, ``sac.yml``) becomes the body's ``algo``. SAC's and TD3's zoo spellings are read as
+    data: ``ent_coef: auto_0.1`` as ``{kind: auto, init: 0.1}``, ``train_freq: [1, episode]``
+    as ``{frequency: 1, unit: episode}``, ``noise_type``/``noise_std`` as ``action_noise``.
 
     Raises:
         ValueError: For a wrapper, callback or frame stacking that the project's trainer does
-            not apply.
+            not apply, or a noise type it does not know.
     """
     out = {k: v for k, v in body.items() if k not in ZOO_ONLY_KEYS}
+    if algo is not None and "algo" not in out:
+        out["algo"] = algo
+    _off_policy_values(body, out, where)
     for key in ("callback", "vec_env_wrapper", "frame_stack"):
         if body.get(key) is not None:
             raise ValueError(
@@ -193,7 +239,9 @@ def project_body(body: Mapping[str, Any], where: str) -> dict[str, Any]:
 __all__ = [
     "WRAPPER_NAME",
     "ZOO_CONFIG",
+    "ZOO_NOISE_KINDS",
     "ZOO_ONLY_KEYS",
+    "ZOO_SAC_CONFIG",
     "is_zoo_body",
     "parse_policy_kwargs",
     "project_body",
