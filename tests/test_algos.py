@@ -360,3 +360,29 @@ def test_train_algo_sac_through_the_cli_then_every_command_takes_agent_path(
     # the resumed run continues from its last checkpoint (the replay buffer starts empty)
     assert main(["train", "--resume", str(run), "--timesteps", "900", "--no-progress", "-q"]) == 0
     assert json.loads((run / "run_card.json").read_text())["num_timesteps"] == 900
+
+
+# --------------------------------------------------------------------------- tune's spaces
+
+
+def test_sac_search_space_applies_to_the_sac_config_and_wrong_keys_fail_up_front() -> None:
+    from agents.rl import search_space
+
+    space = search_space.load_space(CONFIGS / "search_spaces" / "sac.yaml")
+    assert space.algo == "sac"
+    [point] = space.initial
+    config = search_space.apply_settings(cfg.default_config("sac"), point)
+    assert config.algo == "sac"
+    assert config.tau == 0.005
+    assert config.policy_kwargs.net_arch == [256, 256]
+    for dim in space.dimensions:  # every value of every choice is a valid SAC setting
+        for value in dim.args if dim.kind == "choice" else dim.args[:1]:
+            search_space.apply_settings(cfg.default_config("sac"), {dim.key: value})
+    with pytest.raises(search_space.SearchSpaceError, match=r"space.n_steps: .*'sac'"):
+        search_space.space_from_dict({"algo": "sac", "space": {"n_steps": {"choice": [8]}}})
+    ppo_space = search_space.load_space(CONFIGS / "search_spaces" / "ppo.yaml")
+    assert ppo_space.algo is None
+    with pytest.raises(search_space.SearchSpaceError, match=r"space.n_steps: .*'td3'"):
+        search_space.check_space_keys(ppo_space, "td3", "ppo.yaml")
+    with pytest.raises(search_space.SearchSpaceError, match="unknown algorithm 'a2c'"):
+        search_space.space_from_dict({"algo": "a2c", "space": {"tau": {"choice": [0.1]}}})

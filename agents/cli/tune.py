@@ -1,4 +1,4 @@
-r"""The ``two-link-arm tune`` subcommand: a PPO hyperparameter search on Ray Tune.
+r"""The ``two-link-arm tune`` subcommand: a PPO, SAC or TD3 hyperparameter search on Ray Tune.
 
 Example::
 
@@ -22,13 +22,15 @@ from agents.eval.backends import import_ray
 from agents.eval.jobs import BackendUnavailableError
 
 DESCRIPTION = textwrap.fill(
-    "Search PPO hyperparameters with Ray Tune: Optuna's TPE proposes the trials, each trains for "
+    "Search PPO, SAC or TD3 hyperparameters with Ray Tune: Optuna's TPE proposes the trials, "
+    "each trains the base config's algorithm for "
     "--timesteps steps and reports its periodic evaluation's success rate, on which ASHA stops "
     "weak trials early. Writes DIR/best_config.yml (the base config with the best trial's "
     "settings; train --config takes it), DIR/trials.csv and trials.md (every trial, failed "
     "ones with their error), DIR/trials/ (Ray Tune's files) and run_card.json. Runs on Ray: a "
     "new local instance unless --address says otherwise. The search space format is documented "
-    "in agents/configs/search_spaces/ppo.yaml.",
+    "in agents/configs/search_spaces/ppo.yaml; sac.yaml beside it searches SAC's keywords (its "
+    "algo key makes SAC's default config the base).",
     width=79,
 )
 
@@ -38,13 +40,17 @@ def add_parser(subparsers: Any) -> None:
     p = add_command(
         subparsers,
         "tune",
-        help="search PPO hyperparameters on Ray Tune (writes best_config.yml)",
+        help="search PPO, SAC or TD3 hyperparameters on Ray Tune (writes best_config.yml)",
         description=DESCRIPTION,
         epilog="example:\n  two-link-arm tune --space agents/configs/search_spaces/ppo.yaml "
         "--trials 20 --timesteps 3e5 --out runs/tune",
     )
     p.add_argument(
-        "--config", default=None, metavar="FILE", help="base config (default: the shipped one)"
+        "--config",
+        default=None,
+        metavar="FILE",
+        help="base config (default: the shipped default config of the space's algo, PPO's "
+        "without one)",
     )
     p.add_argument("--space", required=True, metavar="FILE", help="search space YAML")
     p.add_argument("--trials", type=positive_int, default=20, metavar="N", help="trials")
@@ -87,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
     from agents.rl import tune as tune_mod  # Ray, stable-baselines3 and torch
 
     try:
-        out, _ = tune_mod.tune_ppo(
+        out, _ = tune_mod.tune_hyperparameters(
             args.space,
             args.out,
             config=args.config,

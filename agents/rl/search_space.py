@@ -1,8 +1,10 @@
 """Search spaces of ``two-link-arm tune``: the settings searched and their distributions.
 
-The file (``agents/configs/search_spaces/ppo.yaml`` documents it) is the pydantic model
-:class:`SearchSpaceFile` (``two-link-arm schema search-space`` writes its JSON Schema)::
+The file (``agents/configs/search_spaces/ppo.yaml`` documents it; ``sac.yaml`` is SAC's) is
+the pydantic model :class:`SearchSpaceFile` (``two-link-arm schema search-space`` writes its JSON
+Schema)::
 
+    algo: ppo                     # optional: the algorithm whose keywords are searched
     space:
       learning_rate: {loguniform: [1.0e-4, 1.0e-3]}
       n_steps: {choice: [128, 256, 512]}
@@ -13,7 +15,8 @@ The file (``agents/configs/search_spaces/ppo.yaml`` documents it) is the pydanti
 
 :func:`space_from_dict` validates it into a :class:`SearchSpace` of :class:`Dimension`. This
 module imports no Ray: :meth:`Dimension.tune_domain` does. :func:`apply_settings` writes a
-trial's sampled values into a config.
+trial's sampled values into a config; :func:`check_space_keys` refuses, before any trial, a
+searched keyword that the base config's algorithm does not take.
 """
 
 from __future__ import annotations
@@ -26,10 +29,11 @@ from pathlib import Path
 from typing import Annotated, Any, Final
 
 import yaml
-from pydantic import BeforeValidator, Discriminator, Field, Tag, model_validator
+from pydantic import AfterValidator, BeforeValidator, Discriminator, Field, Tag, model_validator
 
+from agents.rl.algos import ALGO_NAMES, ALL_KEYWORDS, PPO_ONLY_SETTINGS, algo, algos_taking
 from agents.rl.config import ENV_ID, ConfigError, ExperimentConfig, config_from_dict
-from agents.schema import SchemaError, StrictModel, did_you_mean, fail, validate
+from agents.schema import Name, SchemaError, StrictModel, did_you_mean, fail, validate
 
 DISTRIBUTIONS: Final = ("uniform", "loguniform", "int", "choice")
 """Distribution names of a search space entry."""
@@ -137,11 +141,19 @@ def _settings(value: Any) -> Any:
     return value
 
 
+def _registered(value: str) -> str:
+    algo(value)  # a ValueError naming the registered algorithms
+    return value
+
+
 class SearchSpaceFile(StrictModel):
     """A search space file.
 
     Attributes:
-        space: One entry per searched setting: a config key (a PPO keyword such as
+        algo: The algorithm searched (``ppo``, ``sac``, ``td3``): its default config is the base
+            of ``tune`` without ``--config``, and a base config must train it (``None``: any,
+            PPO's default config by default).
+        space: One entry per searched setting: a config key (a keyword of the algorithm such as
             ``learning_rate``, or ``n_envs``) or a dotted path into one of its mappings
             (``policy_kwargs.net_arch``, ``shaping.precision_weight``), mapped to its
             distribution.
@@ -149,6 +161,12 @@ class SearchSpaceFile(StrictModel):
             ``choice``, one of its values).
     """
 
+    algo: (
+        Annotated[
+            Name, AfterValidator(_registered), Field(json_schema_extra={"enum": list(ALGO_NAMES)})
+        ]
+        | None
+    ) = None
     space: Annotated[dict[str, Distribution], BeforeValidator(_settings)]
     initial: Annotated[list[dict[str, Any]], Field(default_factory=list, strict=False)]
 
@@ -208,10 +226,11 @@ class Dimension:
 
 @dataclass(frozen=True)
 class SearchSpace:
-    """A parsed search space file: the dimensions and the points tried first."""
+    """A parsed search space file: the dimensions, the points tried first and the algorithm."""
 
     dimensions: tuple[Dimension, ...]
     initial: tuple[dict[str, Any], ...] = ()
+    algo: str | None = None
 
     def param_space(self) -> dict[str, Any]:
         """Ray Tune's ``param_space``."""
@@ -246,7 +265,29 @@ def space_from_dict(data: Any, source: str = "<space>") -> SearchSpace:
     """
     parsed = validate(SearchSpaceFile, data, source, error=SearchSpaceError)
     dims = tuple(_dimension(key, entry) for key, entry in parsed.space.items())
-    return SearchSpace(dims, tuple(dict(p) for p in parsed.initial))
+    space = SearchSpace(dims, tuple(dict(p) for p in parsed.initial), parsed.algo)
+    if space.algo is not None:
+        check_space_keys(space, space.algo, source)
+    return space
+
+
+def check_space_keys(space: SearchSpace, algo_name: str, source: str = "<space>") -> None:
+    """Refuse a searched keyword that ``algo_name`` does not take (before any trial runs).
+
+    Raises:
+        SearchSpaceError: Naming the key and the algorithms that take it.
+    """
+    entry = algo(algo_name)
+    for d in space.dimensions:
+        top = d.key.split(".", 1)[0]
+        known = top in ALL_KEYWORDS or top in PPO_ONLY_SETTINGS
+        own = top in entry.keywords or (top in PPO_ONLY_SETTINGS and entry.name == "ppo")
+        if known and not own:
+            takers = algos_taking(top) or ["ppo"]
+            raise SearchSpaceError(
+                f"{source}: space.{d.key}: not a setting of algo {entry.name!r} (taken by: "
+                f"{', '.join(takers)})"
+            )
 
 
 def apply_settings(config: ExperimentConfig, settings: Mapping[str, Any]) -> ExperimentConfig:
@@ -294,6 +335,7 @@ __all__ = [
     "SearchSpaceError",
     "SearchSpaceFile",
     "apply_settings",
+    "check_space_keys",
     "load_space",
     "space_from_dict",
 ]

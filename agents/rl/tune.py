@@ -1,9 +1,11 @@
-"""PPO hyperparameter search with Ray Tune: ``two-link-arm tune --space SPACE.yaml --out DIR``.
+"""Hyperparameter search with Ray Tune: ``two-link-arm tune --space SPACE.yaml --out DIR``.
 
-The search space file (:mod:`agents.rl.search_space`; an example:
-``agents/configs/search_spaces/ppo.yaml``) names the settings searched and their distributions;
-every other setting is the base config's. Optuna's
-TPE sampler (through Ray Tune's ``OptunaSearch``) proposes the trials, each trains PPO
+The search space file (:mod:`agents.rl.search_space`; examples:
+``agents/configs/search_spaces/ppo.yaml`` and ``sac.yaml``) names the settings searched and
+their distributions, and optionally the algorithm (its default config is then the base); every
+other setting is the base config's. Optuna's
+TPE sampler (through Ray Tune's ``OptunaSearch``) proposes the trials, each trains the base
+config's algorithm
 (:func:`agents.rl.training.train`, one CPU) for the per-trial budget and reports every periodic
 evaluation's success rate through the training run's evaluation hook; ASHA stops the weak
 trials early on it. A trial that fails (an invalid sampled config, a crash) is recorded with its
@@ -53,7 +55,7 @@ from agents.rl.config import (
     load_config,
 )
 from agents.rl.experiment import resolve
-from agents.rl.search_space import SearchSpace, apply_settings, load_space
+from agents.rl.search_space import SearchSpace, apply_settings, check_space_keys, load_space
 
 METRIC: Final = "success_rate"
 """What the search maximizes: the periodic evaluation's success rate."""
@@ -199,7 +201,7 @@ def trial_table(rows: Sequence[TrialRow], space: SearchSpace) -> tuple[list[str]
     return header, body
 
 
-def tune_ppo(
+def tune_hyperparameters(
     space_path: str | Path,
     out: str | Path,
     *,
@@ -214,12 +216,13 @@ def tune_ppo(
     log: Callable[[str], None] | None = None,
     command: Sequence[str] | None = None,
 ) -> tuple[Path, list[TrialRow]]:
-    """Search PPO hyperparameters; write ``best_config.yml`` and the trial table into ``out``.
+    """Search hyperparameters; write ``best_config.yml`` and the trial table into ``out``.
 
     Args:
         space_path: The search space file.
         out: Output folder (new or empty, or an earlier tune output with ``force``).
-        config: Base config (default: the shipped one).
+        config: Base config (default: the shipped default config of the space's ``algo``,
+            PPO's tuned one for a space without ``algo``); it must train the space's ``algo``.
         trials: Number of trials.
         timesteps: Training steps per trial (default: the base config's ``n_timesteps``).
         n_envs: Training arms per trial (default: the base config's).
@@ -235,8 +238,10 @@ def tune_ppo(
         The output folder and the trials, best first.
 
     Raises:
-        SearchSpaceError: For an invalid space file.
-        agents.rl.config.ConfigError: For an invalid base config.
+        SearchSpaceError: For an invalid space file, or one searching a keyword the base
+            config's algorithm does not take.
+        agents.rl.config.ConfigError: For an invalid base config, or one of another algorithm
+            than the space's.
         RuntimeError: If every trial failed (their errors are in the message).
     """
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
@@ -244,11 +249,17 @@ def tune_ppo(
     log = log or (lambda m: print(m, file=sys.stderr, flush=True))
     space = load_space(space_path)
     if config is None:
-        base = default_config()
+        base = default_config(space.algo or "ppo")
     elif isinstance(config, ExperimentConfig):
         base = config
     else:
         base = load_config(config)
+    if space.algo is not None and base.algo != space.algo:
+        raise ConfigError(
+            f"{config}: the base config trains algo {base.algo!r}, the search space "
+            f"{str(space_path)!r} searches {space.algo!r}"
+        )
+    check_space_keys(space, base.algo, str(space_path))
     resolve(base, str(config or "<default config>"))  # a bad base fails here, not in every trial
     budget = timesteps if timesteps is not None else base.n_timesteps
     base_data = base.to_dict()
@@ -355,4 +366,7 @@ def _now() -> float:
     return time.perf_counter()
 
 
-__all__ = ["BEST_CONFIG", "TrialRow", "trial_table", "tune_ppo"]
+tune_ppo = tune_hyperparameters
+"""The name :func:`tune_hyperparameters` had when PPO was the only algorithm."""
+
+__all__ = ["BEST_CONFIG", "TrialRow", "trial_table", "tune_hyperparameters", "tune_ppo"]
