@@ -28,6 +28,7 @@ nav:
   - Command line: cli.md
   - Thesis reproduction: thesis.md
   - PPO: ppo.md
+  - SAC and TD3: algorithms.md
   - Benchmarks: benchmarks.md
   - Scale-out: scale-out.md
   - Guarantees: guarantees.md
