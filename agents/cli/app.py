@@ -76,7 +76,7 @@ def build_parser() -> Parser:
     parser = Parser(
         prog=PROG,
         description="Evaluate, compare and reproduce controllers of a planar two-link arm "
-        "(PID, sliding mode, computed torque, PPO) on named scenarios.",
+        "(PID, sliding mode, computed torque, PPO, SAC, TD3) on named scenarios.",
         epilog=EPILOG,
         formatter_class=Formatter,
     )

@@ -46,7 +46,7 @@ KINDS: Final = {
     "experiment": FileKind(
         ExperimentFile,
         "two-link-arm experiment config",
-        "A PPO experiment on TwoLinkArm-v0, read by `two-link-arm train --config` "
+        "A PPO, SAC or TD3 experiment on TwoLinkArm-v0, read by `two-link-arm train --config` "
         "(agents/configs/ppo_two_link_arm.yaml is one). env_kwargs and a mixture group's "
         "env_kwargs are the env's keywords (`two-link-arm schema env`), checked by the env when "
         "the config is resolved.",

@@ -160,7 +160,7 @@ class _PolicyOnly:
 
 
 def _load_policy(model_path: Path) -> _PolicyOnly:
-    """The policy network of a saved PPO ``model.zip``, without its optimizer or schedules."""
+    """The policy network of a saved ``model.zip``, without its optimizer or schedules."""
     # Schedules are not needed to act; replacing them avoids unpickling training-only objects.
     custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0}
     data, params, _ = load_from_zip_file(model_path, device="cpu", custom_objects=custom)
