@@ -11,14 +11,10 @@ config, and the exporter that copies its deterministic actor into the NumPy netw
     ALGOS["sac"].keywords                   # ("learning_rate", "buffer_size", ...)
     algo("a2c")                             # ValueError: unknown algorithm 'a2c'; ...
 
-========  ===========================  ==========================================================
-name      SB3 class                    deterministic action (what ``policy.npz`` computes)
-========  ===========================  ==========================================================
-``ppo``   ``PPO`` (lean or SB3 update)  the Gaussian's mean, ``action_net(policy_net(x))``
-``sac``   ``SAC``                      ``tanh`` of the squashed Gaussian's mean,
-                                       ``tanh(mu(latent_pi(x)))``
-``td3``   ``TD3``                      the actor's output, ``tanh(mu(x))``
-========  ===========================  ==========================================================
+* ``ppo``: ``PPO`` (the project's lean update or SB3's, by ``ppo_update``); its deterministic
+  action, what ``policy.npz`` computes, is the Gaussian's mean ``action_net(policy_net(x))``;
+* ``sac``: ``SAC``; ``tanh`` of the squashed Gaussian's mean, ``tanh(mu(latent_pi(x)))``;
+* ``td3``: ``TD3``; the actor's output, ``tanh(mu(x))``.
 
 The action space is ``[-1, 1]``, so SB3's rescaling of a squashed action is the identity.
 Importing this module imports neither torch nor stable-baselines3: the classes and exporters
