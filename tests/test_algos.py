@@ -257,6 +257,27 @@ def test_untrained_sac_and_td3_actors_act_in_numpy_as_sb3() -> None:
         network_from_sb3(object())
 
 
+def test_sac_learns_on_the_task_mixture_venv_of_the_robust_config() -> None:
+    from stable_baselines3 import SAC
+
+    from agents.rl.envs import ConcatVecEnv, make_training_venv
+    from agents.rl.experiment import resolve
+
+    config = cfg.load_config(CONFIGS / "sac_two_link_arm_robust.yaml")
+    small = {"buffer_size": 4096, "learning_starts": 64, "batch_size": 32, "gradient_steps": 2}
+    config = config.replace(**small, policy_kwargs=cfg.PolicyKwargs(net_arch=[16, 16]))
+    experiment = resolve(config)
+    venv, _ = make_training_venv(experiment, seed=0)
+    assert isinstance(venv.venv.venv.venv, ConcatVecEnv)  # normalize <- shaping <- monitor <- mix
+    assert [g.n_envs for g in experiment.groups] == [6, 3, 7]
+    model = SAC("MlpPolicy", venv, seed=0, device="cpu", **experiment.algo_kwargs)
+    model.learn(160)
+    assert model.num_timesteps == 160
+    assert model.replay_buffer.size() * venv.num_envs == 160  # one row per step of the 16 arms
+    assert model.ent_coef_optimizer is not None  # ent_coef: auto
+    venv.close()
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["sac", "td3"])
 def test_trained_sac_and_td3_act_in_numpy_as_sb3_predicts(name: str, tmp_path: Path) -> None:
