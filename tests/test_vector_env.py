@@ -250,6 +250,7 @@ def test_plant_arrays_are_shared_until_a_reset_and_never_rewritten() -> None:
     np.testing.assert_array_equal(info0["params_m1"], kept)
     np.testing.assert_array_equal(info3["params_m1"], [p.m1 for p in envs.unwrapped.plant_params])
     assert not np.array_equal(info3["params_m1"], kept)
+    assert info3["params_m2"] is info0["params_m2"]  # the resets left m2 as it was
     kept = info3["params_m1"].copy()
     _, info4 = envs.reset(options={"reset_mask": np.array([False, True, False])})
     assert info4["_params_m1"].tolist() == [False, True, False]
@@ -258,6 +259,16 @@ def test_plant_arrays_are_shared_until_a_reset_and_never_rewritten() -> None:
     masses = [p.m1 for p in envs.unwrapped.plant_params]
     assert info4["params_m1"][1] == masses[1] != kept[1]
     np.testing.assert_array_equal(info5["params_m1"], masses)
+
+
+def test_plant_arrays_follow_a_reset_bit_for_bit() -> None:
+    envs = make_vec(2)
+    _, info0 = envs.reset(seed=0)
+    _, info1 = envs.reset(options={"params": ArmParams(friction=(-0.0, 0.0))})
+    assert info1["params_friction2"] is info0["params_friction2"]
+    assert info1["params_friction1"] is not info0["params_friction1"]
+    assert np.signbit(info1["params_friction1"]).all()
+    assert not np.signbit(info0["params_friction1"]).any()
 
 
 def test_threads_give_identical_results() -> None:

@@ -65,8 +65,10 @@ def params_from_info(info: Mapping[str, Any], arm: int | None = None) -> ArmPara
 class PlantInfoArrays:
     """The ``params_*`` arrays of ``n`` arms, as every vector-env step hands them out.
 
-    Steps between resets hand out the same arrays at no cost; the first :meth:`load` after a
-    hand-out writes into copies, so the arrays of an earlier ``info`` never change.
+    Arrays once handed out never change. A key whose values :meth:`load` changes gets a new
+    array at the next hand-out; the others keep theirs, so that steps between resets, and resets
+    that load the same plant again (every reset of a configuration without randomization), cost
+    nothing.
 
     Args:
         n: Number of arms.
@@ -77,15 +79,11 @@ class PlantInfoArrays:
         """See the class docstring."""
         self._table = np.tile(np.array(_values(params))[:, None], (1, n))
         self._masks = np.ones((len(PARAMS_INFO_KEYS), n), dtype=bool)
-        self._entries = self._views()
-        self._handed_out = False
-
-    def _views(self) -> dict[str, NDArray[Any]]:
-        entries: dict[str, NDArray[Any]] = {}
+        self._entries: dict[str, NDArray[Any]] = {}
         for key, values, mask in zip(PARAMS_INFO_KEYS, self._table, self._masks, strict=True):
-            entries[key] = values
-            entries[f"_{key}"] = mask
-        return entries
+            self._entries[key] = values.copy()
+            self._entries[f"_{key}"] = mask
+        self._changed = np.zeros(len(PARAMS_INFO_KEYS), dtype=bool)
 
     def load(self, rows: NDArray[np.int64], params: Sequence[ArmParams] | ArmParams) -> None:
         """Set the plants of arms ``rows``: one ``ArmParams`` for all, or one per row."""
@@ -93,16 +91,20 @@ class PlantInfoArrays:
             values = np.array(_values(params))[:, None]
         else:
             values = np.array([_values(p) for p in params]).reshape(-1, len(PARAMS_INFO_KEYS)).T
-        if self._handed_out:
-            self._table = self._table.copy()
-            self._entries = self._views()
-            self._handed_out = False
+        old = self._table[:, rows]
+        # compared bit for bit (0.0 and -0.0 differ), so the arrays handed out stay exact
+        differs = old.view(np.uint64) != np.broadcast_to(values, old.shape).view(np.uint64)
+        self._changed |= differs.any(axis=1)
         self._table[:, rows] = values
 
     def entries(self) -> dict[str, NDArray[Any]]:
         """Each key's ``(n,)`` array and its all-true ``_key`` mask (Gymnasium's vector info).
 
-        The same arrays until the next :meth:`load`: read them, do not write into them.
+        The same arrays until a :meth:`load` changes their values: read them, do not write
+        into them.
         """
-        self._handed_out = True
+        if self._changed.any():
+            for j in np.flatnonzero(self._changed).tolist():
+                self._entries[PARAMS_INFO_KEYS[j]] = self._table[j].copy()
+            self._changed[:] = False
         return self._entries
