@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Final
 
 import gymnasium as gym
 import numpy as np
@@ -54,35 +54,70 @@ def action_space() -> spaces.Box[np.float32]:
     return spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
 
-def step_info(batch: ArmBatch, i: int) -> dict[str, Any]:
-    """The ``info`` of arm ``i`` after a step or a reset (same keys, types and shapes every time).
+STEP_INFO_KEYS: Final = (
+    "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_cmd", "tau_dist",
+    "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "reward_limit",
+    "diverged", "contact",
+)  # fmt: skip
+"""The keys of every ``info``, in order, besides the plant's
+(:data:`~two_link_env.plant_info.PARAMS_INFO_KEYS`)."""
 
-    Every value is a NumPy value with a ``dtype`` (what torchrl's default info reader and other
-    array-minded clients expect): ``t`` and the ``reward_*`` terms are ``np.float64`` scalars,
-    the pairs float64 arrays of shape ``(2,)``, and ``diverged`` a 0-d bool array (Gymnasium's
-    ``SyncVectorEnv`` batches NumPy numbers and arrays by dtype, but a ``np.bool_`` scalar into
-    an object array). The arrays are views of one private copy of the arm's output row, so they
-    stay valid after later steps.
+
+class StepInfo:
+    """Builds the ``info`` of arm ``i`` of ``batch`` after a step or a reset.
+
+    The same keys, types and shapes every time. Every value is a NumPy value with a ``dtype``
+    (what torchrl's default info reader and other array-minded clients expect): ``t``, the
+    ``reward_*`` terms and the plant's ``params_*`` are ``np.float64`` scalars, the pairs float64
+    arrays of shape ``(2,)``, and ``diverged`` a 0-d bool array (Gymnasium's ``SyncVectorEnv``
+    batches NumPy numbers and arrays by dtype, but a ``np.bool_`` scalar into an object array).
+    The arrays are views of one private copy of the arm's output row, so they stay valid after
+    later steps.
+
+    The plant's entries are the same on every step of an episode: :meth:`start` puts them in a
+    template with every key in order, which each call copies and fills in (a copy of a dict of
+    the final size costs less than building one and adding the plant's entries to it).
+
+    Args:
+        batch: The batch the arm is in.
+        i: The arm's row.
     """
-    out = batch.out[i].copy()
-    return {
-        "t": out[OUT.t],
-        "q": out[OUT_Q],
-        "dq": out[OUT_DQ],
-        "qd": out[OUT_QD],
-        "dqd": out[OUT_DQD],
-        "ddqd": out[OUT_DDQD],
-        "tau": out[OUT_TAU],
-        "tau_cmd": out[OUT_TAU_CMD],
-        "tau_dist": out[OUT_TAU_DIST],
-        "reward_tracking": out[OUT.reward_tracking],
-        "reward_velocity": out[OUT.reward_velocity],
-        "reward_control": out[OUT.reward_control],
-        "reward_divergence": out[OUT.reward_divergence],
-        "reward_limit": out[OUT.reward_limit],
-        "diverged": np.array(batch.diverged[i]),
-        "contact": out[OUT_CONTACT].astype(bool),  # a nonzero count of stop contacts
-    }
+
+    def __init__(self, batch: ArmBatch, i: int = 0) -> None:
+        """See the class docstring."""
+        self._batch = batch
+        self._i = i
+        self._stops = batch.config.joint_limits is not None
+        self._template: dict[str, Any] = {}
+        self.start(batch.config.params)
+
+    def start(self, params: ArmParams) -> None:
+        """Start an episode on the plant ``params``."""
+        self._template = {**dict.fromkeys(STEP_INFO_KEYS), **params_info(params)}
+
+    def __call__(self) -> dict[str, Any]:
+        """The arm's ``info`` now."""
+        batch = self._batch
+        out = batch.out[self._i].copy()
+        info = self._template.copy()
+        info["t"] = out[OUT.t]
+        info["q"] = out[OUT_Q]
+        info["dq"] = out[OUT_DQ]
+        info["qd"] = out[OUT_QD]
+        info["dqd"] = out[OUT_DQD]
+        info["ddqd"] = out[OUT_DDQD]
+        info["tau"] = out[OUT_TAU]
+        info["tau_cmd"] = out[OUT_TAU_CMD]
+        info["tau_dist"] = out[OUT_TAU_DIST]
+        info["reward_tracking"] = out[OUT.reward_tracking]
+        info["reward_velocity"] = out[OUT.reward_velocity]
+        info["reward_control"] = out[OUT.reward_control]
+        info["reward_divergence"] = out[OUT.reward_divergence]
+        info["reward_limit"] = out[OUT.reward_limit]
+        info["diverged"] = np.array(batch.diverged[self._i])
+        # a nonzero count of stop contacts; without stops the kernel's count is always 0
+        info["contact"] = out[OUT_CONTACT].astype(bool) if self._stops else np.zeros(2, bool)
+        return info
 
 
 class ConfigAccessors:
@@ -315,7 +350,7 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         self._stop_ends = limits is not None and limits.terminate
         self._renderer: ArmRenderer | None = None
         self._has_reset = False
-        self._plant_info = params_info(self.config.params)
+        self._info = StepInfo(self._batch)
 
     @property
     def plant_params(self) -> ArmParams:
@@ -337,16 +372,10 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         episode = sample_episode(self.config, self.np_random, options)
         self._batch.load(0, episode)
         self._has_reset = True
-        self._plant_info = params_info(episode.params)
+        self._info.start(episode.params)
         if self.render_mode == "human":
             self.render()
         return self._batch.obs[0].copy(), self._info()
-
-    def _info(self) -> dict[str, Any]:
-        """The step info with the episode's plant (immutable scalars, shared by its steps)."""
-        info = step_info(self._batch, 0)
-        info.update(self._plant_info)
-        return info
 
     def step(
         self, action: NDArray[np.float32]
@@ -368,11 +397,11 @@ class TwoLinkArmEnv(ConfigAccessors, gym.Env[NDArray[np.float32], NDArray[np.flo
         batch.step()
         if self.render_mode == "human":
             self.render()
+        out = batch.out
         terminated = bool(batch.diverged[0]) or (
-            self._stop_ends and bool((batch.out[0, OUT_CONTACT] != 0.0).any())
+            self._stop_ends and bool((out[0, OUT_CONTACT] != 0.0).any())
         )
-        reward = float(batch.out[0, OUT.reward])
-        return batch.obs[0].copy(), reward, terminated, False, self._info()
+        return batch.obs[0].copy(), float(out[0, OUT.reward]), terminated, False, self._info()
 
     def render(self) -> NDArray[np.uint8] | None:
         """Draw the arm, the target pose and the applied torques (``rgb_array`` or ``human``)."""

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from two_link_env import MAX_EPISODE_STEPS
 from two_link_env.actions import as_actions
-from two_link_env.env import ConfigAccessors, action_space, observation_space
+from two_link_env.env import STEP_INFO_KEYS, ConfigAccessors, action_space, observation_space
 from two_link_env.kernel import (
     OUT,
     OUT_CONTACT,
@@ -52,11 +52,7 @@ if TYPE_CHECKING:
 
     from two_link_env.rendering import ArmRenderer
 
-INFO_KEYS: Final = (
-    "t", "q", "dq", "qd", "dqd", "ddqd", "tau", "tau_cmd", "tau_dist",
-    "reward_tracking", "reward_velocity", "reward_control", "reward_divergence", "reward_limit",
-    "diverged", "contact",
-)  # fmt: skip
+INFO_KEYS: Final = STEP_INFO_KEYS
 """Keys of every step's ``info`` (the single env's) besides the plant's
 (:data:`~two_link_env.plant_info.PARAMS_INFO_KEYS`): arrays over arms, each with a ``_key``
 mask."""
