@@ -7,6 +7,7 @@ Both sample episodes with :func:`sample_episode` and step with the same compiled
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 import warnings
@@ -634,10 +635,10 @@ class ArmBatch:
         self._obs = np.zeros((n, OBS_DIM), dtype=np.float32)
         self._out = np.zeros((n, len(kernel.OUT_COLUMNS)))
         self._constants = config.constants()
-        self._pack()
-        self.params: list[ArmParams] = [config.params] * n
         self._all = np.ones(n, dtype=bool)
         self._all8 = self._all.view(np.uint8)
+        self._pack()
+        self.params: list[ArmParams] = [config.params] * n
         self._noise_std = np.array(
             [config.observation_noise[0]] * 2 + [config.observation_noise[1]] * 2
         )
@@ -645,6 +646,9 @@ class ArmBatch:
         self._noise_blocks = np.zeros((n, NOISE_BLOCK, 4)) if config.has_noise else None
         self._template: Episode | None = (
             sample_episode(config, np.random.default_rng(0)) if episode_is_fixed(config) else None
+        )
+        self._template_plant = (
+            None if self._template is None else np.array(plant_row(self._template, config))
         )
 
     @property
@@ -655,7 +659,8 @@ class ArmBatch:
     def _pack(self) -> None:
         """The kernel's arguments, packed once (the arrays are updated in place).
 
-        Boolean arrays go in as ``uint8`` views: Numba's dispatcher types those faster.
+        Boolean arrays go in as ``uint8`` views: Numba's dispatcher types those faster. The
+        serial step of every arm is bound with them (a call without building the argument tuple).
         """
         c = self.config
         self._args = (
@@ -663,6 +668,7 @@ class ArmBatch:
             self.noise, c.dt, c.fixed_substeps, self._constants, c.max_speed, self._obs,
             self._out, self.diverged.view(np.uint8),
         )  # fmt: skip
+        self._step_all = functools.partial(kernel.step_arms_compiled, *self._args, self._all8)
 
     @property
     def obs(self) -> NDArray[np.float32]:
@@ -704,13 +710,13 @@ class ArmBatch:
         if rows.size == 0:
             return
         if episodes is None:
-            ep = self._template
-            if ep is None:
+            ep, plant = self._template, self._template_plant
+            if ep is None or plant is None:
                 raise ValueError("this configuration has random episodes; pass them explicitly")
             p = ep.params
             for i in rows.tolist():
                 self.params[i] = p
-            self.plant[rows] = plant_row(ep, self.config)
+            self.plant[rows] = plant
             self.x[rows] = ep.x0
             self.ref[rows] = ep.ref
             self.terms[rows] = ep.terms
@@ -764,13 +770,16 @@ class ArmBatch:
             for i in np.flatnonzero((idx == 0) & active):
                 self._refill_noise(int(i))
             self.noise[active] = self._noise_blocks[active, idx[active]]
-        active8 = self._all8 if active is None else active.view(np.uint8)
         if self._free_cpus is not None:
             self._threads_now = self._free_cpus.threads(self._threads)
-        if self._threads_now == 1:
-            code = kernel.step_arms_compiled(*self._args, active8)
+        if self._threads_now != 1:
+            code = self._step_parallel(self._all8 if active is None else active.view(np.uint8))
+        elif active is None:
+            code = self._step_all()
         else:
-            code = self._step_parallel(active8, self._threads_now)
+            code = kernel.step_arms_compiled(*self._args, active.view(np.uint8))
+        if code == 0:
+            return
         if code == kernel.ERR_NONFINITE_ACTION:
             raise ValueError(f"action must be finite (no NaN or inf); got {self.action.tolist()}")
         if code == kernel.STEP_INACCURATE:
@@ -788,10 +797,10 @@ class ArmBatch:
             stacklevel=4,
         )
 
-    def _step_parallel(self, active: NDArray[np.uint8], threads: int) -> int:
+    def _step_parallel(self, active: NDArray[np.uint8]) -> int:
         nb = _jit._numba
         previous = nb.get_num_threads()
-        nb.set_num_threads(threads)
+        nb.set_num_threads(self._threads_now)
         chunk = nb.set_parallel_chunksize(1)  # blocks are handed out dynamically
         try:
             return kernel.step_arms_parallel_compiled(*self._args, active, PARALLEL_BLOCKS)
