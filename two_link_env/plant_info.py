@@ -93,8 +93,7 @@ class PlantInfoArrays:
             values = np.array([_values(p) for p in params]).reshape(-1, len(PARAMS_INFO_KEYS)).T
         old = self._table[:, rows]
         # compared bit for bit (0.0 and -0.0 differ), so the arrays handed out stay exact
-        differs = old.view(np.uint64) != np.broadcast_to(values, old.shape).view(np.uint64)
-        self._changed |= differs.any(axis=1)
+        self._changed |= (old.view(np.uint64) != values.view(np.uint64)).any(axis=1)
         self._table[:, rows] = values
 
     def entries(self) -> dict[str, NDArray[Any]]:
