@@ -230,6 +230,7 @@ class TwoLinkArmVectorEnv(
         self._has_reset = False
         self._renderer: ArmRenderer | None = None
         self._plant_info = PlantInfoArrays(self.num_envs, self.config.params)
+        self._stops = self.config.joint_limits is not None
 
     # -- properties ------------------------------------------------------------------------------
 
@@ -523,7 +524,8 @@ class TwoLinkArmVectorEnv(
             out[:, OUT.reward_divergence],
             out[:, OUT.reward_limit],
             b.diverged.copy(),
-            out[:, OUT_CONTACT] != 0.0,
+            # without stops the kernel's contact counts are always 0
+            out[:, OUT_CONTACT] != 0.0 if self._stops else np.zeros((n, 2), dtype=bool),
         )  # in INFO_KEYS order
         masks = np.ones((len(INFO_KEYS), n), dtype=bool)
         info: dict[str, Any] = {}
