@@ -49,6 +49,27 @@ def positive_number(name: str, value: Any) -> float:
     return _positive(name, value)
 
 
+def episode_starts(episode_start: ArrayLike | None, n: int) -> NDArray[np.bool_]:
+    """``predict``'s ``episode_start`` as one bool per row of a batch of ``n``.
+
+    ``None`` is no start; one bool applies to every row.
+
+    Raises:
+        ValueError: For another number of bools than one or ``n``.
+    """
+    if episode_start is None:
+        return np.zeros(n, dtype=bool)
+    starts = np.asarray(episode_start, dtype=bool).reshape(-1)
+    if starts.size == 1:
+        starts = np.repeat(starts, n)
+    if starts.shape != (n,):
+        raise ValueError(
+            f"episode_start must be one bool or {n} bools (one per row), "
+            f"got shape {np.shape(episode_start)}"
+        )
+    return starts
+
+
 class Controller(ABC):
     """Base class of the fixed policies: SB3's ``predict``/``reset`` over a torque law.
 
@@ -167,17 +188,7 @@ class Controller(ABC):
         self, n: int, state: ArrayLike | None, episode_start: ArrayLike | None
     ) -> FloatArray:
         size = self.memory_size
-        if episode_start is None:
-            starts = np.zeros(n, dtype=bool)
-        else:
-            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if starts.size == 1:
-                starts = np.repeat(starts, n)
-            if starts.shape != (n,):
-                raise ValueError(
-                    f"episode_start must be one bool or {n} bools (one per row), "
-                    f"got shape {np.shape(episode_start)}"
-                )
+        starts = episode_starts(episode_start, n)
         if state is not None and size > 0:
             memory = np.array(state, dtype=np.float64).reshape(-1, size)
             if memory.shape[0] != n:

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 from pydantic import model_validator
 
 from agents.schema import Positive, StrictModel
+from baselines.base import episode_starts
 
 ACTION_KINDS: Final = ("direct", "lowpass", "rate")
 """The action parameterizations (:class:`ActionConfig`'s ``kind``)."""
@@ -172,17 +173,7 @@ class CommandMemory:
             ValueError: For a ``state`` or ``episode_start`` of the wrong shape, or a batch
                 size that changes without a reset.
         """
-        if episode_start is None:
-            starts = np.zeros(n, dtype=bool)
-        else:
-            starts = np.asarray(episode_start, dtype=bool).reshape(-1)
-            if starts.size == 1:
-                starts = np.repeat(starts, n)
-            if starts.shape != (n,):
-                raise ValueError(
-                    f"episode_start must be one bool or {n} bools (one per row), "
-                    f"got shape {np.shape(episode_start)}"
-                )
+        starts = episode_starts(episode_start, n)
         if state is not None:
             memory = np.array(state, dtype=np.float32).reshape(-1, COMMAND_DIM)
             if memory.shape[0] != n:
