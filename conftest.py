@@ -14,17 +14,29 @@ environment is this process's. While a notebook item runs (and only then), this 
   ``filterwarnings = ["error"]`` does for the tests.
 
 The previous values are restored afterwards, so the tests in ``tests/`` never see them.
+
+It also gives the test process Python's own Ctrl-C handler where it started with SIGINT
+ignored (as a shell does for a command it runs in the background), so that the commands the
+tests start and stop with SIGINT receive it as they would from a terminal: an ignored signal is
+inherited by a child, a handled one is reset to the default.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
 ROOT = Path(__file__).resolve().parent
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Ctrl-C handled, not ignored, in this process and so in every process it starts."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def notebook_environment(environ: dict[str, str]) -> dict[str, str]:
