@@ -580,9 +580,9 @@ def plot_study(results: StudyResults, found: Sequence[Crossing], path: Path, *, 
     colours = {p: f"C{i % 10}" for i, p in enumerate(policies)}
     learners = list(dict.fromkeys(c.learner for c in found))
     pairs = list(dict.fromkeys((c.learner, c.controller) for c in found))
-    fig = Figure(figsize=(13, 11))
+    # Constrained layout keeps the pairs' labels and a legend of any length inside the figure.
+    fig = Figure(figsize=(13, 8.5 + 0.25 * len(pairs)), layout="constrained")
     axes = fig.subplots(3, 2, squeeze=False, height_ratios=[1.0, 1.0, 0.2 + 0.12 * len(pairs)])
-    fig.subplots_adjust(left=0.09, right=0.985, top=0.93, bottom=0.1, wspace=0.14, hspace=0.32)
     for col, axis in enumerate(AXES):
         values = axis_path(results, axis)
         for row, metric in enumerate(METRICS):
@@ -618,7 +618,7 @@ def plot_study(results: StudyResults, found: Sequence[Crossing], path: Path, *, 
         Line2D([], [], lw=2.4, color="0.3", label="95 % interval"),
         Line2D([], [], lw=0.8, color="0.3", marker="|", label="grid points around it"),
     ]
-    fig.legend(handles=handles, loc="lower center", ncol=6, frameon=False)
+    fig.legend(handles=handles, loc="outside lower center", ncol=6, frameon=False)
     fig.suptitle(title)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
