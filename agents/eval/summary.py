@@ -265,8 +265,9 @@ class RunningSummary:
         self._peak = -np.inf
         self._max_torque: list[float] = []
         self._options: dict[str, float] = {}
-        self._scores: dict[str, list[NDArray[np.float64]]] = {n: [] for n in EPISODE_SCORES}
-        self._smoothness: dict[str, list[NDArray[np.float64]]] = {n: [] for n in SMOOTHNESS_SCORES}
+        self._scores: dict[str, list[NDArray[np.float64]]] = {
+            n: [] for n in (*EPISODE_SCORES, *SMOOTHNESS_SCORES)
+        }
         self._joints = JointStats()
 
     def add(self, block: Scored) -> None:
@@ -280,10 +281,8 @@ class RunningSummary:
         self._diverged += int(np.sum(block.diverged))
         self._fallbacks += int(np.sum(block.fallbacks))
         self._peak = float(np.max([self._peak, np.max(block.metrics["peak_torque"])]))
-        for name in EPISODE_SCORES:
-            self._scores[name].append(episode_score(block, name))
-        for name in SMOOTHNESS_SCORES:
-            self._smoothness[name].append(episode_score(block, name))
+        for name, values in self._scores.items():
+            values.append(episode_score(block, name))
         self._joints.add(block.metrics)
 
     def finish(self) -> dict[str, Any]:
@@ -300,7 +299,7 @@ class RunningSummary:
             del values
         smoothness = {}
         for name in SMOOTHNESS_SCORES:
-            values = np.concatenate(self._smoothness.pop(name))
+            values = np.concatenate(self._scores.pop(name))
             smoothness[name] = {
                 "unit": SCORE_UNITS[name],
                 "mean": float(np.mean(values)),
