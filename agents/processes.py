@@ -17,11 +17,13 @@ Three pieces, used by the command line and the local worker pool
 * :func:`owned_processes` tags every process started within a block (an environment variable
   they inherit, down to their own children) and starts a small reaper process that, once this
   process has ended or left the block, however it ended, kills every process still carrying
-  the tag (Linux, where ``/proc`` shows each process's environment). A local Ray instance is
-  started within it (:func:`agents.eval.distributed.ray_session`): Ray ties its own daemons to
-  the driver, but its helper processes (the dashboard and runtime-env agents) can take many
-  seconds to notice that the driver is gone. (Elsewhere Ray's own reaper ends its process
-  group when the driver dies.)
+  the tag, and every process it saw descend from this one during the block (Linux, where
+  ``/proc`` shows each process's environment and parent). A local Ray instance is started
+  within it (:func:`agents.eval.distributed.ray_session`): Ray ties its own daemons to the
+  driver, but its helper processes (the dashboard and runtime-env agents) can take many
+  seconds to notice that the driver is gone, and they overwrite the environment that
+  ``/proc`` shows with their process title, tag included: the reaper knows them as
+  descendants. (Elsewhere Ray's own reaper ends its process group when the driver dies.)
 
 Run as ``python -m agents.processes TAG``, this module is that reaper.
 """
@@ -35,6 +37,7 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import secrets
+import select
 import signal
 import subprocess
 import sys
@@ -51,6 +54,9 @@ STOP_GRACE_S: Final = 1.0
 
 OWNER_VARIABLE: Final = "TWO_LINK_ARM_OWNER"
 """The environment variable that tags the processes of an :func:`owned_processes` block."""
+
+WATCH_PERIOD_S: Final = 0.25
+"""How often the reaper of :func:`owned_processes` records the owner's descendants."""
 
 
 class Terminated(KeyboardInterrupt):
@@ -222,12 +228,64 @@ def tagged_processes(tag: str) -> list[int]:
     return found
 
 
-def kill_tagged(tag: str, rounds: int = 20) -> int:
-    """SIGKILL every process tagged ``tag`` until none is left; returns how many were killed."""
+def process_table() -> dict[int, tuple[int, int]]:
+    """``{pid: (parent pid, start time)}`` of the live processes, from ``/proc`` (Linux).
+
+    The start time is in clock ticks since boot: with the PID, it names one process even after
+    the PID has been reused. Elsewhere the table is empty.
+    """
+    table: dict[int, tuple[int, int]] = {}
+    if not os.path.isdir("/proc/self"):
+        return table
+    for name in os.listdir("/proc"):
+        if not name.isdigit():
+            continue
+        try:
+            with open(f"/proc/{name}/stat", "rb") as fh:
+                fields = fh.read().rpartition(b")")[2].split()
+            if fields[0] not in (b"Z", b"X"):
+                table[int(name)] = (int(fields[1]), int(fields[19]))
+        except (OSError, IndexError, ValueError):
+            continue  # gone meanwhile
+    return table
+
+
+def descendants(root: int, table: dict[int, tuple[int, int]]) -> set[int]:
+    """The PIDs of ``table`` below ``root`` in the process tree (children, theirs, ...)."""
+    children: dict[int, list[int]] = {}
+    for pid, (parent, _) in table.items():
+        children.setdefault(parent, []).append(pid)
+    found: set[int] = set()
+    todo = list(children.get(root, ()))
+    while todo:
+        pid = todo.pop()
+        if pid not in found:
+            found.add(pid)
+            todo.extend(children.get(pid, ()))
+    return found
+
+
+def kill_tagged(tag: str, rounds: int = 20, known: dict[int, int] | None = None) -> int:
+    """SIGKILL every process tagged ``tag`` until none is left; returns how many were killed.
+
+    Args:
+        tag: The value of :data:`OWNER_VARIABLE` to look for.
+        rounds: At most this many looks at ``/proc``, 20 ms apart.
+        known: ``{pid: start time}`` of more processes to end (as :func:`process_table`
+            gives them), with every descendant of theirs; a PID whose start time differs is
+            another process by now and is left alone.
+    """
     killed = 0
     quiet = 0
     for _ in range(rounds):
-        pids = tagged_processes(tag)
+        pids = set(tagged_processes(tag))
+        if known:
+            table = process_table()
+            alive = {pid for pid, start in known.items() if table.get(pid, (0, -1))[1] == start}
+            for pid in alive:
+                pids |= descendants(pid, table)
+            pids |= alive
+            pids.discard(os.getpid())
         if not pids:
             quiet += 1
             if quiet == 2:  # none twice in a row: nothing was starting meanwhile
@@ -274,21 +332,41 @@ def owned_processes() -> Iterator[str]:
 
 
 def _reap(tag: str) -> None:
-    """The reaper of :func:`owned_processes`: wait for the end of stdin, then kill the tagged."""
+    """The reaper of :func:`owned_processes`.
+
+    Until stdin ends (the owner closed the pipe or died), it records every process that
+    descends from the owner (its parent) and started after the reaper did, every
+    :data:`WATCH_PERIOD_S`; then it kills those still alive, their descendants and every
+    process tagged ``tag``.
+    """
     for sig in (signal.SIGINT, signal.SIGTERM):  # a signal to the whole group: finish the job
         signal.signal(sig, signal.SIG_IGN)
-    sys.stdin.buffer.read()  # returns when the owner closed the pipe or died
-    kill_tagged(tag)
+    owner, me = os.getppid(), os.getpid()
+    born = process_table().get(me, (0, 0))[1]
+    seen: dict[int, int] = {}
+    stdin = sys.stdin.buffer.raw if hasattr(sys.stdin.buffer, "raw") else sys.stdin.buffer
+    while True:
+        table = process_table()
+        for pid in descendants(owner, table) - {me}:
+            if table[pid][1] >= born:  # not what the owner ran before the block
+                seen[pid] = table[pid][1]
+        ready, _, _ = select.select([stdin], [], [], WATCH_PERIOD_S)
+        if ready and not stdin.read(4096):
+            break
+    kill_tagged(tag, known=seen)
 
 
 __all__ = [
     "OWNER_VARIABLE",
     "STOP_GRACE_S",
+    "WATCH_PERIOD_S",
     "SigtermHandler",
     "Terminated",
+    "descendants",
     "die_with_parent",
     "kill_tagged",
     "owned_processes",
+    "process_table",
     "sigterm_as_interrupt",
     "sigterm_received",
     "start_worker",

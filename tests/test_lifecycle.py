@@ -36,6 +36,7 @@ from agents.cli import app as cli
 from agents.io import OutputDir, recover_output
 from agents.processes import (
     OWNER_VARIABLE,
+    WATCH_PERIOD_S,
     SigtermHandler,
     Terminated,
     sigterm_as_interrupt,
@@ -70,6 +71,15 @@ def tagged(tag: str) -> list[int]:
         if entry in environ and state not in (b"Z", b"X"):
             found.append(int(name))
     return found
+
+
+def alive(pid: int) -> bool:
+    """Whether ``pid`` is a live process (not a zombie)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_bytes().rpartition(b")")[2].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state not in (b"Z", b"X")
 
 
 def command_line(pid: int) -> str:
@@ -252,6 +262,13 @@ OWNER = textwrap.dedent(
     import subprocess, sys, time
     from agents.processes import owned_processes
     with owned_processes():
+        # as Ray's agents, which overwrite what /proc shows of their environment: untagged
+        hidden = subprocess.Popen(
+            [sys.executable, "-c", "import time; time.sleep(120)"],
+            env={},
+            start_new_session=True,
+            stdout=subprocess.DEVNULL,
+        )
         child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(120)"])
         grandchild = subprocess.Popen(
             [sys.executable, "-c",
@@ -260,7 +277,7 @@ OWNER = textwrap.dedent(
              "time.sleep(120)"],
             start_new_session=True,  # out of the process group too
         )
-        print(child.pid, grandchild.pid, flush=True)
+        print(child.pid, grandchild.pid, hidden.pid, flush=True)
         if sys.argv[1] == "leave":
             time.sleep(1.0)
         else:
@@ -273,7 +290,7 @@ OWNER = textwrap.dedent(
 
 @pytest.mark.parametrize("how", ["killed", "leave"])
 def test_the_processes_of_an_owned_block_end_with_it(tmp_path, how):
-    """Whatever they became (new session, grandchildren), the block's processes end with it."""
+    """Whatever they became (new session, grandchildren, untagged), the block's processes end."""
     tag = uuid.uuid4().hex
     env = {**os.environ, TAG_VARIABLE: tag}
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(":")
@@ -282,23 +299,29 @@ def test_the_processes_of_an_owned_block_end_with_it(tmp_path, how):
     )
     assert owner.stdout is not None
     pids = [int(v) for v in owner.stdout.readline().split()]
+    hidden = pids.pop()
     assert wait_until(lambda: len(tagged(tag)) >= 5, 10)  # owner, reaper, child, 2 grandchildren
+    assert alive(hidden)
+    assert TAG_VARIABLE not in Path(f"/proc/{hidden}/environ").read_text()
     try:
         if how == "killed":
+            time.sleep(2 * WATCH_PERIOD_S)  # the reaper has seen the untagged one
             owner.kill()
             owner.wait()
             assert_all_gone(tag)
+            assert wait_until(lambda: not alive(hidden), GRACE_S)
         else:
             assert owner.stdout.readline().strip() == "left"
             assert wait_until(lambda: tagged(tag) == [owner.pid], GRACE_S), [
                 command_line(p) for p in tagged(tag)
             ]
             assert not set(pids) & set(tagged(tag))
+            assert not alive(hidden)
     finally:
         owner.kill()
-        owner.communicate()
-        for pid in tagged(tag):
+        for pid in [*tagged(tag), hidden]:
             with_suppressed_kill(pid)
+        owner.communicate()
     assert OWNER_VARIABLE not in os.environ
 
 
