@@ -272,6 +272,59 @@ def test_ctrl_c_cancels_the_tasks_and_leaves_no_output(ray_instance, tmp_path, s
     assert not _shard_pids(), "cancelled shards still running"
 
 
+@ray.remote(max_retries=0)
+def _stubborn(marker: str, ignore: bool) -> None:
+    """Busy until cancelled; with ``ignore`` it notes the interrupt and goes on."""
+
+    def interrupted(signum, frame):
+        Path(marker + ".interrupted").touch()
+        if not ignore:
+            raise KeyboardInterrupt
+
+    before = signal.signal(signal.SIGINT, interrupted)  # how Ray interrupts a task: SIGINT
+    try:
+        Path(marker).write_text(str(os.getpid()))
+        while True:
+            sum(range(10_000))
+    finally:
+        signal.signal(signal.SIGINT, before)
+
+
+def _alive(pid):
+    try:
+        state = Path(f"/proc/{pid}/stat").read_bytes().rpartition(b")")[2].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state not in (b"Z", b"X")
+
+
+@pytest.mark.parametrize("ignore", [False, True], ids=["interruptible", "ignores-the-interrupt"])
+def test_cancel_interrupts_first_and_kills_only_a_task_that_goes_on(ray_instance, tmp_path, ignore):
+    from agents.eval.distributed import FORCE_AFTER_S, cancel
+
+    marker = tmp_path / "pid"
+    ref = _stubborn.remote(str(marker), ignore)
+    deadline = time.monotonic() + 60
+    while not marker.exists() and time.monotonic() < deadline:
+        time.sleep(0.02)
+    pid = int(marker.read_text())
+    start = time.monotonic()
+    cancel([ref], force=True)
+    waited = time.monotonic() - start
+    assert Path(f"{marker}.interrupted").exists()  # asked first, in every case
+    with pytest.raises(ray.exceptions.TaskCancelledError):
+        ray.get(ref, timeout=30)
+    if ignore:  # killed only after the wait
+        assert waited >= FORCE_AFTER_S
+        deadline = time.monotonic() + 20
+        while _alive(pid) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not _alive(pid)
+    else:  # ended by the interrupt: its worker lives on for the next task
+        assert waited < FORCE_AFTER_S + 0.5
+        assert _alive(pid)
+
+
 SPACE = """\
 space:
   learning_rate: {loguniform: [1.0e-4, 1.0e-3]}

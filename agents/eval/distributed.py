@@ -43,6 +43,9 @@ MAX_RETRIES: Final = 3
 SHARDS_PER_WORKER: Final = 4
 """The automatic shard size aims at this many shards per CPU of the cluster (load balance)."""
 
+FORCE_AFTER_S: Final = 1.0
+"""A cancelled task still running this long after its interrupt is killed."""
+
 WORKER_NICENESS: Final = "RAY_worker_niceness"
 """Ray's setting of its workers' niceness (default 15), set to 0 for a local instance we start."""
 
@@ -183,9 +186,11 @@ def gather(
     Args:
         refs: ``{object_ref: key}``.
         on_done: Called once per task with its key and its value.
-        cancel_force: How pending tasks are cancelled on Ctrl-C or an error: ``True`` kills
-            their workers at once, ``False`` raises ``KeyboardInterrupt`` inside them (a
-            training task then saves a checkpoint).
+        cancel_force: How pending tasks are cancelled on Ctrl-C or an error. Either way Ray
+            first raises ``KeyboardInterrupt`` inside them (a training task then saves a
+            checkpoint); ``True`` then kills the workers of those still running
+            :data:`FORCE_AFTER_S` later. (Killing at once races the replies of tasks that are
+            just finishing, which makes Ray's core abort.)
         grace_s: After cancelling, wait up to this long for the cancelled tasks to end.
 
     Raises:
@@ -227,11 +232,28 @@ def completed(
                     ) from None
                 yield refs[ref], value
     except BaseException:
-        for ref in pending:
-            ray.cancel(ref, force=cancel_force)
-        if grace_s > 0 and pending:
-            ray.wait(pending, num_returns=len(pending), timeout=grace_s)
+        cancel(pending, force=cancel_force, grace_s=grace_s)
         raise
+
+
+def cancel(refs: Sequence[Any], *, force: bool = True, grace_s: float = 0.0) -> None:
+    """Cancel the Ray tasks ``refs``: ``KeyboardInterrupt`` in each, then kill the stragglers.
+
+    Args:
+        refs: The tasks' object refs.
+        force: Kill the workers of the tasks still running after the wait (at least
+            :data:`FORCE_AFTER_S`).
+        grace_s: Wait up to this long for the interrupted tasks to end.
+    """
+    for ref in refs:
+        ray.cancel(ref, force=False)
+    wait_s = max(grace_s, FORCE_AFTER_S if force else 0.0)
+    if not refs or wait_s <= 0:
+        return
+    _, running = ray.wait(list(refs), num_returns=len(refs), timeout=wait_s)
+    if force:
+        for ref in running:
+            ray.cancel(ref, force=True)
 
 
 class RayBackend:
@@ -388,10 +410,12 @@ def _connected(kwargs: dict[str, Any], address: str | None) -> Iterator[None]:
 
 
 __all__ = [
+    "FORCE_AFTER_S",
     "MAX_RETRIES",
     "RayBackend",
     "Shard",
     "auto_shard_episodes",
+    "cancel",
     "completed",
     "gather",
     "plan_shards",
