@@ -304,8 +304,11 @@ def owned_processes() -> Iterator[str]:
 
     The block's processes (and theirs) inherit :data:`OWNER_VARIABLE` with a tag of this
     block. A reaper process waits for this process to end the block (or to die, SIGKILL
-    included: it reads the end of a pipe that only this process holds), then kills every
-    process still tagged (:func:`kill_tagged`) and exits.
+    included: it reads the end of a pipe that only this process holds), recording meanwhile
+    every process that descends from this one and started in the block (every
+    :data:`WATCH_PERIOD_S`: a process may hide its tag, and an orphan its ancestry, but not
+    both from the reaper); then it kills every process still tagged or recorded, with their
+    descendants (:func:`kill_tagged`), and exits.
 
     Yields:
         The tag.
