@@ -56,7 +56,8 @@ OWNER_VARIABLE: Final = "TWO_LINK_ARM_OWNER"
 """The environment variable that tags the processes of an :func:`owned_processes` block."""
 
 WATCH_PERIOD_S: Final = 0.25
-"""How often the reaper of :func:`owned_processes` records the owner's descendants."""
+"""How often the reaper of :func:`owned_processes` records the owner's descendants (less often
+where reading ``/proc`` would take more than 2 % of a core)."""
 
 
 class Terminated(KeyboardInterrupt):
@@ -349,11 +350,14 @@ def _reap(tag: str) -> None:
     seen: dict[int, int] = {}
     stdin = sys.stdin.buffer.raw if hasattr(sys.stdin.buffer, "raw") else sys.stdin.buffer
     while True:
+        start = time.perf_counter()
         table = process_table()
         for pid in descendants(owner, table) - {me}:
             if table[pid][1] >= born:  # not what the owner ran before the block
                 seen[pid] = table[pid][1]
-        ready, _, _ = select.select([stdin], [], [], WATCH_PERIOD_S)
+        # on a machine of many processes a look takes longer: at most 2 % of a core
+        period = max(WATCH_PERIOD_S, 50 * (time.perf_counter() - start))
+        ready, _, _ = select.select([stdin], [], [], period)
         if ready and not stdin.read(4096):
             break
     kill_tagged(tag, known=seen)
