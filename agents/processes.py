@@ -345,6 +345,12 @@ def _reap(tag: str) -> None:
     """
     for sig in (signal.SIGINT, signal.SIGTERM):  # a signal to the whole group: finish the job
         signal.signal(sig, signal.SIG_IGN)
+    if not os.path.isdir("/proc/self"):
+        # no process table to watch (and Windows cannot select on a pipe): wait for the
+        # owner to end, then kill the tagged
+        sys.stdin.buffer.read()
+        kill_tagged(tag)
+        return
     owner, me = os.getppid(), os.getpid()
     born = process_table().get(me, (0, 0))[1]
     seen: dict[int, int] = {}
