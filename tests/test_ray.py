@@ -272,6 +272,18 @@ def test_ctrl_c_cancels_the_tasks_and_leaves_no_output(ray_instance, tmp_path, s
     assert not _shard_pids(), "cancelled shards still running"
 
 
+def test_a_joined_cluster_is_not_this_process_s_and_its_shards_are_cancelled(ray_instance):
+    from agents.eval.backends import open_backend
+    from agents.eval.distributed import RayBackend, ray_session
+
+    with ray_session(ray_instance) as started:
+        assert started is False  # joined (already initialized here): not ended with the block
+    with open_backend("ray", address=ray_instance) as backend:
+        assert isinstance(backend, RayBackend)
+        assert backend.cancel_pending  # on a cluster the command did not start: cancelled
+    assert RayBackend(cancel_pending=False).cancel_pending is False
+
+
 @ray.remote(max_retries=0)
 def _stubborn(marker: str, ignore: bool) -> None:
     """Busy until cancelled; with ``ignore`` it notes the interrupt and goes on."""

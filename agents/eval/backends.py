@@ -286,8 +286,9 @@ def open_backend(
     import_ray()
     from agents.eval import distributed  # imports Ray
 
-    with distributed.ray_session(address):
-        yield distributed.RayBackend(shard_episodes=shard_episodes)
+    with distributed.ray_session(address) as started:
+        # shards of an instance started here end with it (cancelling them races their replies)
+        yield distributed.RayBackend(shard_episodes=shard_episodes, cancel_pending=not started)
 
 
 __all__ = [

@@ -11,7 +11,8 @@ name, or a :class:`~agents.eval.policies.NamedPolicy`) and runs the batched engi
 
 Faults: a task whose worker dies is run again by Ray (``max_retries``); it recomputes the same
 episodes from the same seeds, and its result is stored under its shard id once, so nothing is
-counted twice. Ctrl-C on the driver cancels every task still pending.
+counted twice. Ctrl-C on the driver cancels every task still pending on a cluster it joined; on
+a local instance it started, the tasks end with the instance (see :class:`RayBackend`).
 
 Only :mod:`agents.eval.backends` imports this module, when ``--backend ray`` is asked for.
 """
@@ -205,12 +206,17 @@ def gather(
 
 
 def completed(
-    refs: dict[Any, Any], *, cancel_force: bool = True, grace_s: float = 0.0
+    refs: dict[Any, Any],
+    *,
+    cancel_pending: bool = True,
+    cancel_force: bool = True,
+    grace_s: float = 0.0,
 ) -> Generator[tuple[Any, Any], None, None]:
     """``(key, value)`` of each Ray task of ``refs`` (``{object_ref: key}``) as it finishes.
 
     Closing the iterator early, an error or Ctrl-C cancels the tasks still pending (see
-    :func:`gather` for the arguments and the errors).
+    :func:`gather` for the arguments and the errors), unless ``cancel_pending`` is ``False``:
+    then they are left to end with the Ray instance.
     """
     pending = list(refs)
     try:
@@ -232,7 +238,8 @@ def completed(
                     ) from None
                 yield refs[ref], value
     except BaseException:
-        cancel(pending, force=cancel_force, grace_s=grace_s)
+        if cancel_pending:
+            cancel(pending, force=cancel_force, grace_s=grace_s)
         raise
 
 
@@ -245,6 +252,10 @@ def cancel(refs: Sequence[Any], *, force: bool = True, grace_s: float = 0.0) -> 
             :data:`FORCE_AFTER_S`).
         grace_s: Wait up to this long for the interrupted tasks to end.
     """
+    if not refs:
+        return
+    # only those not finished yet: cancelling one whose reply is arriving is Ray's race
+    _, refs = ray.wait(list(refs), num_returns=len(refs), timeout=0)
     for ref in refs:
         ray.cancel(ref, force=False)
     wait_s = max(grace_s, FORCE_AFTER_S if force else 0.0)
@@ -262,11 +273,17 @@ class RayBackend:
     Args:
         shard_episodes: Episodes per shard (default: :func:`auto_shard_episodes` from the
             total and the cluster's CPUs).
+        cancel_pending: Cancel the shards still pending when a run stops early (an error,
+            Ctrl-C, SIGTERM, an iterator closed). ``False`` leaves them to end with the Ray
+            instance: right for an instance that this process started and shuts down next
+            (:func:`ray_session`), since cancelling many short tasks races the replies of
+            those just finishing, and on that race Ray's core aborts the driver ("Tried to
+            complete task that was not pending").
     """
 
     name = "ray"
 
-    def __init__(self, shard_episodes: int | None = None) -> None:
+    def __init__(self, shard_episodes: int | None = None, *, cancel_pending: bool = True) -> None:
         if shard_episodes is not None and (
             isinstance(shard_episodes, bool) or not isinstance(shard_episodes, int)
         ):
@@ -274,6 +291,7 @@ class RayBackend:
         if shard_episodes is not None and shard_episodes < 1:
             raise ValueError(f"shard_episodes must be an int >= 1, got {shard_episodes}")
         self.shard_episodes = shard_episodes
+        self.cancel_pending = cancel_pending
 
     def plan(self, jobs: Sequence[EvalJob]) -> list[Shard]:
         """The shards ``jobs`` are cut into."""
@@ -319,7 +337,7 @@ class RayBackend:
         for shard in shards:
             missing[shard.job] += 1
         following = 0  # the next job to hand out
-        with contextlib.closing(completed(refs)) as finished:
+        with contextlib.closing(completed(refs, cancel_pending=self.cancel_pending)) as finished:
             for shard_id, (returned_id, results) in finished:
                 if returned_id != shard_id or len(results) != len(shards[shard_id].blocks):
                     raise RuntimeError(
@@ -359,7 +377,7 @@ class RayBackend:
 
 
 @contextlib.contextmanager
-def ray_session(address: str | None = None) -> Iterator[None]:
+def ray_session(address: str | None = None) -> Iterator[bool]:
     """Connect to Ray for the duration of the block (a Ray already initialized is reused).
 
     ``address=None`` lets ``ray.init`` read ``RAY_ADDRESS`` and otherwise start a local
@@ -369,17 +387,21 @@ def ray_session(address: str | None = None) -> Iterator[None]:
     (the SIGTERM handler in place before ``ray.init`` is kept), and each of its processes ends
     with this process even if that is killed outright (:func:`agents.processes.owned_processes`).
 
+    Yields:
+        Whether the block started the Ray instance (a local one, shut down at its end).
+
     Raises:
         BackendUnavailableError: If the cluster cannot be reached.
     """
     if ray.is_initialized():
-        yield
+        yield False
         return
     kwargs: dict[str, Any] = {"logging_level": logging.WARNING}
     owner = contextlib.ExitStack()
+    started = address is None and not os.environ.get("RAY_ADDRESS")
     if address is not None:
         kwargs["address"] = address
-    elif not os.environ.get("RAY_ADDRESS"):
+    elif started:
         # A new local instance: its workers do this command's work, so they run at its
         # priority (Ray's default niceness of 15 lets any other process of the machine starve
         # them); RAY_worker_niceness set by the user wins.
@@ -387,10 +409,10 @@ def ray_session(address: str | None = None) -> Iterator[None]:
         # and its processes, every one, end with this command however it ends
         owner.enter_context(owned_processes())
     with owner:
-        yield from _connected(kwargs, address)
+        yield from _connected(kwargs, address, started)
 
 
-def _connected(kwargs: dict[str, Any], address: str | None) -> Iterator[None]:
+def _connected(kwargs: dict[str, Any], address: str | None, started: bool) -> Iterator[bool]:
     sigterm = signal.getsignal(signal.SIGTERM)
     try:
         ray.init(**kwargs)
@@ -404,7 +426,7 @@ def _connected(kwargs: dict[str, Any], address: str | None) -> Iterator[None]:
         if sigterm is not None and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGTERM, sigterm)
     try:
-        yield
+        yield started
     finally:
         ray.shutdown()
 
