@@ -251,13 +251,13 @@ def process_table() -> dict[int, tuple[int, int]]:
     return table
 
 
-def descendants(root: int, table: dict[int, tuple[int, int]]) -> set[int]:
-    """The PIDs of ``table`` below ``root`` in the process tree (children, theirs, ...)."""
+def descendants(roots: Iterable[int], table: dict[int, tuple[int, int]]) -> set[int]:
+    """The PIDs of ``table`` below any of ``roots`` in the process tree (children, theirs, ...)."""
     children: dict[int, list[int]] = {}
     for pid, (parent, _) in table.items():
         children.setdefault(parent, []).append(pid)
     found: set[int] = set()
-    todo = list(children.get(root, ()))
+    todo = [child for root in roots for child in children.get(root, ())]
     while todo:
         pid = todo.pop()
         if pid not in found:
@@ -283,9 +283,7 @@ def kill_tagged(tag: str, rounds: int = 20, known: dict[int, int] | None = None)
         if known:
             table = process_table()
             alive = {pid for pid, start in known.items() if table.get(pid, (0, -1))[1] == start}
-            for pid in alive:
-                pids |= descendants(pid, table)
-            pids |= alive
+            pids |= alive | descendants(alive, table)
             pids.discard(os.getpid())
         if not pids:
             quiet += 1
@@ -354,17 +352,17 @@ def _reap(tag: str) -> None:
     owner, me = os.getppid(), os.getpid()
     born = process_table().get(me, (0, 0))[1]
     seen: dict[int, int] = {}
-    stdin = sys.stdin.buffer.raw if hasattr(sys.stdin.buffer, "raw") else sys.stdin.buffer
+    stdin = sys.stdin.fileno()
     while True:
         start = time.perf_counter()
         table = process_table()
-        for pid in descendants(owner, table) - {me}:
+        for pid in descendants([owner], table) - {me}:
             if table[pid][1] >= born:  # not what the owner ran before the block
                 seen[pid] = table[pid][1]
         # on a machine of many processes a look takes longer: at most 2 % of a core
         period = max(WATCH_PERIOD_S, 50 * (time.perf_counter() - start))
         ready, _, _ = select.select([stdin], [], [], period)
-        if ready and not stdin.read(4096):
+        if ready and not os.read(stdin, 4096):
             break
     kill_tagged(tag, known=seen)
 
