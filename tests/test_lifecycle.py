@@ -42,6 +42,7 @@ from agents.processes import (
     sigterm_as_interrupt,
     stop_processes,
 )
+from tests.process_state import alive, command_line
 
 pytestmark = pytest.mark.skipif(
     not sys.platform.startswith("linux"), reason="reads the process tree from /proc"
@@ -71,22 +72,6 @@ def tagged(tag: str) -> list[int]:
         if entry in environ and state not in (b"Z", b"X"):
             found.append(int(name))
     return found
-
-
-def alive(pid: int) -> bool:
-    """Whether ``pid`` is a live process (not a zombie)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_bytes().rpartition(b")")[2].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state not in (b"Z", b"X")
-
-
-def command_line(pid: int) -> str:
-    try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()[:100]
-    except OSError:
-        return "?"
 
 
 def wait_until(predicate, timeout: float, step: float = 0.02) -> bool:

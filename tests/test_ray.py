@@ -21,6 +21,7 @@ import yaml
 ray = pytest.importorskip("ray")
 
 from agents.cli import app as cli  # noqa: E402
+from tests.process_state import alive  # noqa: E402
 
 pytestmark = [
     pytest.mark.ray,
@@ -302,14 +303,6 @@ def _stubborn(marker: str, ignore: bool) -> None:
         signal.signal(signal.SIGINT, before)
 
 
-def _alive(pid):
-    try:
-        state = Path(f"/proc/{pid}/stat").read_bytes().rpartition(b")")[2].split()[0]
-    except (OSError, IndexError):
-        return False
-    return state not in (b"Z", b"X")
-
-
 @pytest.mark.parametrize("ignore", [False, True], ids=["interruptible", "ignores-the-interrupt"])
 def test_cancel_interrupts_first_and_kills_only_a_task_that_goes_on(ray_instance, tmp_path, ignore):
     from agents.eval.distributed import FORCE_AFTER_S, cancel
@@ -329,12 +322,12 @@ def test_cancel_interrupts_first_and_kills_only_a_task_that_goes_on(ray_instance
     if ignore:  # killed only after the wait
         assert waited >= FORCE_AFTER_S
         deadline = time.monotonic() + 20
-        while _alive(pid) and time.monotonic() < deadline:
+        while alive(pid) and time.monotonic() < deadline:
             time.sleep(0.05)
-        assert not _alive(pid)
+        assert not alive(pid)
     else:  # ended by the interrupt: its worker lives on for the next task
         assert waited < FORCE_AFTER_S + 0.5
-        assert _alive(pid)
+        assert alive(pid)
 
 
 SPACE = """\
