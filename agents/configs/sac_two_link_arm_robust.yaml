@@ -40,24 +40,29 @@ TwoLinkArm-v0:
           amplitude: [{uniform_absolute: [0.0, 1.2]}, {uniform_absolute: [0.0, 1.2]}]
           frequency: [{uniform_absolute: [0.05, 0.5]}, {uniform_absolute: [0.05, 0.5]}]
           phase: [{uniform_absolute: [0.0, 6.283185307179586]}, {uniform_absolute: [0.0, 6.283185307179586]}]
-  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
+  # Observations normalized, rewards not: VecNormalize's return statistics never forget the
+  # spinning arms of the random warm-up (errors of tens of rad), so normalized rewards of a
+  # working policy shrank to ~0.007 per step and the entropy coefficient collapsed to 1e-4 with
+  # a flat critic (0/50 in four earlier configs). Raw rewards keep SAC's scale fixed.
+  normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
   features: {error_scales: [0.1, 0.02], velocity_scales: [1.0, 0.1]}
   shaping: {precision_weight: 0.5, precision_scale: 0.05, action_scale: 1.0, action_rate_weight: 0.5}
   # Time to competence is measured on random-targets (nominal plant, no disturbance).
   eval: {freq: 100000, episodes: 20, seed: 1000000, scenario: random-targets, success_threshold: 0.9}
   checkpoint_freq: 100000
   policy_kwargs:
-    net_arch: [256, 256]
+    net_arch: [128, 128]      # costs what 64x64 does per gradient step on one CPU thread
     activation_fn: relu
-  learning_rate: 3.0e-4
+  # rl-zoo3's SAC settings for PyBullet locomotion: lr 7.3e-4, tau 0.02, gamma 0.98.
+  learning_rate: 7.3e-4
   # One gradient step per two transitions (16 arms step, 8 updates), from the start of a
   # 10000-transition warm-up of uniform random actions.
   buffer_size: 1000000
   learning_starts: 10000
   batch_size: 256
-  tau: 0.005
-  # gamma 0.99: a horizon of ~100 steps (1 s), the time scale of a set-point move.
-  gamma: 0.99
+  tau: 0.02
+  # gamma 0.98: a horizon of ~50 steps (0.5 s); 0.99 learned slower on set points alone.
+  gamma: 0.98
   train_freq: 1
   gradient_steps: 8
   ent_coef: auto
