@@ -104,7 +104,15 @@ from baselines.adaptive import (
 )
 from baselines.base import Controller
 from baselines.ctc import CTC_GAINS, ComputedTorque, CTCGains
-from baselines.factory import available, build_policy, describe, env_config, make, register
+from baselines.factory import (
+    available,
+    build_policy,
+    describe,
+    env_config,
+    make,
+    register,
+    step_cost,
+)
 from baselines.mpc import MPC_GAINS, ModelPredictiveController, MPCGains
 from baselines.mpc_cost import MPCCost
 from baselines.mpc_ipopt import IPOPT_MPC_GAINS, IpoptMPC, IpoptMPCGains
@@ -172,4 +180,5 @@ __all__ = [
     "parameters",
     "register",
     "regressor",
+    "step_cost",
 ]

@@ -14,6 +14,7 @@ A name is added with :func:`register`, in one of two forms:
 from __future__ import annotations
 
 import inspect
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING, Any, Final
@@ -40,6 +41,14 @@ if TYPE_CHECKING:
     from _typeshed import DataclassInstance
 
 
+MPC_STEP_COST: Final = 6.0
+"""Time of a batched MPC's evaluation against another controller's, env steps included: in a
+one-process default ``compare`` (117 s) the iLQR solves took 35.5 s for the two MPCs, nine other
+controllers 16.4 s, and the env 16 s for all 14 policies: about 19 s per MPC against 3 s."""
+IPOPT_STEP_COST: Final = 2000.0
+"""The same for ``mpc-ipopt``: 6-14 ms per arm and step, against microseconds."""
+
+
 @dataclass(frozen=True)
 class _Entry:
     summary: str
@@ -47,6 +56,7 @@ class _Entry:
     default_gains: Any
     options: dict[str, Any]
     build: Callable[..., Any]
+    step_cost: float = 1.0
 
     @property
     def allowed(self) -> list[str]:
@@ -173,15 +183,16 @@ REGISTRY: Final[dict[str, _Entry]] = {
     "mpc": _Entry(
         "nonlinear MPC on the nominal model and the env's actuator (delay, lag, rate limit), "
         "batched (control-limited iLQR, hard torque limits)",
-        MPCGains, MPC_GAINS, {"actuator": FROM_ENV}, _mpc,
+        MPCGains, MPC_GAINS, {"actuator": FROM_ENV}, _mpc, MPC_STEP_COST,
     ),
     "mpc-of": _Entry(
         "offset-free MPC: mpc planning with an observed input disturbance (removes offsets)",
         OffsetFreeMPCGains, OFFSET_FREE_MPC_GAINS, {"actuator": FROM_ENV}, _mpc_offset_free,
+        MPC_STEP_COST,
     ),
     "mpc-ipopt": _Entry(
         "the reference nonlinear MPC: the same problem by multiple shooting in CasADi/IPOPT",
-        IpoptMPCGains, IPOPT_MPC_GAINS, {}, _mpc_ipopt,
+        IpoptMPCGains, IPOPT_MPC_GAINS, {}, _mpc_ipopt, IPOPT_STEP_COST,
     ),
     "adaptive": _Entry(
         "Slotine-Li adaptive control, tau = Y a_hat - K_D s, a_hat' = -Gamma Y^T s, projected",
@@ -199,6 +210,7 @@ def register(
     gains_type: type[DataclassInstance] | None = None,
     default_gains: Any = None,
     options: dict[str, Any] | None = None,
+    step_cost: float = 1.0,
 ) -> None:
     """Add a controller to the factory (see "How to add a controller" in :mod:`baselines`).
 
@@ -219,9 +231,11 @@ def register(
         gains_type: The frozen gains dataclass; its fields become keyword overrides.
         default_gains: The gains used when ``make`` gets none (needs ``gains_type``).
         options: Extra keyword options of ``build`` with their defaults.
+        step_cost: Its time per step against a built-in PID's with the env's step (> 0; the
+            batched MPCs: 6): parallel evaluations start the costliest jobs first.
 
     Raises:
-        ValueError: If ``name`` is taken or empty.
+        ValueError: If ``name`` is taken or empty, or ``step_cost`` is not > 0.
         TypeError: If ``build`` is not callable, ``default_gains`` is not a ``gains_type``, or
             only one of the two is given.
     """
@@ -231,6 +245,8 @@ def register(
         raise ValueError(f"controller name {name!r} is taken; taken: {available()}")
     if not callable(build):
         raise TypeError(f"build must be a class or a function, got {type(build).__name__}")
+    if not isinstance(step_cost, (int, float)) or not math.isfinite(step_cost) or step_cost <= 0:
+        raise ValueError(f"step_cost must be a finite number > 0, got {step_cost!r}")
     if (gains_type is None) != (default_gains is None):
         raise TypeError("gains_type and default_gains go together: give both or neither")
     if gains_type is not None and not isinstance(default_gains, gains_type):
@@ -240,7 +256,9 @@ def register(
     if summary is None:
         doc = inspect.getdoc(build) or ""
         summary = doc.strip().splitlines()[0] if doc.strip() else f"{name} (registered)"
-    REGISTRY[name] = _Entry(summary, gains_type, default_gains, dict(options or {}), build)
+    REGISTRY[name] = _Entry(
+        summary, gains_type, default_gains, dict(options or {}), build, float(step_cost)
+    )
 
 
 def build_policy(factory: Any, env: Any, nominal: ArmParams, **options: Any) -> Any:
@@ -308,6 +326,12 @@ def _accepts(signature: inspect.Signature, args: tuple[Any, ...], kwargs: dict[s
 def available() -> list[str]:
     """Names accepted by :func:`make`, sorted."""
     return sorted(REGISTRY)
+
+
+def step_cost(name: str) -> float:
+    """The registered time per step of controller ``name`` against a PID's (1 if unknown)."""
+    entry = REGISTRY.get(name)
+    return entry.step_cost if entry is not None else 1.0
 
 
 def describe() -> dict[str, str]:

@@ -9,12 +9,14 @@ import sys
 import numpy as np
 import pytest
 
+import baselines
 from agents.cli import app as cli
-from agents.eval.backends import LocalBackend, open_backend
+from agents.eval.backends import LocalBackend, job_cost, job_steps, open_backend
 from agents.eval.engine import FIRST_EPISODES, episode_block, evaluate, evaluate_blocks
 from agents.eval.jobs import EvalJob
 from agents.eval.results import merge_results
 from agents.eval.stats import bootstrap
+from baselines.factory import MPC_STEP_COST
 from two_link_env.scenarios import get_scenario
 
 
@@ -381,3 +383,14 @@ def test_bad_search_spaces_name_the_problem(data, match):
 
     with pytest.raises(search_space.SearchSpaceError, match=match):
         search_space.space_from_dict(data, "space.yaml")
+
+
+def test_a_pool_starts_the_mpcs_first():
+    """Their solves make an MPC's job about six PID jobs: started last, one would keep a worker
+    busy after the others are done (the default compare took 74 s instead of 56 s)."""
+    scenario = (get_scenario("random-targets"),)
+    pid, mpc, agent = (EvalJob(name, scenario) for name in ("pid", "mpc-of", "ppo"))
+    assert job_steps(pid) == job_steps(mpc) == job_steps(agent)
+    assert job_cost(mpc) == MPC_STEP_COST * job_cost(pid)
+    assert job_cost(agent) == job_cost(pid)
+    assert baselines.step_cost("mpc-ipopt") > baselines.step_cost("mpc") > 1

@@ -459,6 +459,9 @@ def test_register_validates():
         baselines.register(
             "", lambda *a: None, gains_type=PIDGains, default_gains=PIDGains(), summary="-"
         )
+    for cost in (0.0, -1.0, float("nan"), "6"):
+        with pytest.raises(ValueError, match="step_cost must be a finite number > 0"):
+            baselines.register("x", lambda env, nominal: None, step_cost=cost)
     assert "x" not in baselines.available()
 
 

@@ -31,6 +31,7 @@ from typing import Any, Final
 
 import numba
 
+import baselines
 from agents.eval.engine import MAX_BLOCK, evaluate_many
 from agents.eval.jobs import Backend, BackendUnavailableError, EvalJob, WorkerFailedError
 from agents.eval.results import EvalResult
@@ -53,6 +54,16 @@ def job_steps(job: EvalJob) -> int:
     """The work of ``job`` in block steps: each scenario's steps per block of arms it needs."""
     size = job.max_block or MAX_BLOCK
     return sum(sc.steps() * math.ceil(sc.episodes / size) for sc in job.scenarios)
+
+
+def job_cost(job: EvalJob) -> float:
+    """The time ``job`` is expected to take, in PID block steps.
+
+    :func:`job_steps` times its policy's registered step cost (:func:`baselines.step_cost`: the
+    batched MPCs cost about six times a PID; a policy that is no registered controller, one).
+    """
+    name = job.policy if isinstance(job.policy, str) else getattr(job.policy, "name", "")
+    return job_steps(job) * baselines.step_cost(name)
 
 
 def workers_can_start() -> bool:
@@ -196,7 +207,7 @@ class LocalBackend:
                     "name or as a NamedPolicy of a module-level factory, or use workers=1"
                 ) from None
         # the longest jobs first, so that no worker is left with a long one at the end
-        order = sorted(range(len(jobs)), key=lambda i: -job_steps(jobs[i]))
+        order = sorted(range(len(jobs)), key=lambda i: -job_cost(jobs[i]))
         done: dict[int, list[EvalResult]] = {}
         following = 0  # the next job to hand out, in job order
         context = multiprocessing.get_context("spawn")
