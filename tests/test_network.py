@@ -129,7 +129,7 @@ def test_shipped_agents_act_without_torch_or_sb3():
         "sys.modules['torch'] = None\n"
         "sys.modules['stable_baselines3'] = None\n"
         "import numpy as np, agents\n"
-        "for name in ('ppo', 'ppo-robust', 'ppo-smooth'):\n"
+        "for name in ('ppo', 'ppo-robust', 'ppo-smooth', 'sac-robust'):\n"
         "    a, _ = agents.load(name).predict(np.zeros((3, 16), np.float32))\n"
         "    assert a.shape == (3, 2) and np.isfinite(a).all()\n"
         "print('ok')\n"

@@ -1,4 +1,5 @@
-"""The shipped agents ``ppo``, ``ppo-robust`` and ``ppo-smooth``: names, files, loading, claims."""
+"""The shipped agents ``ppo``, ``ppo-robust``, ``ppo-smooth`` and ``sac-robust``: names, files,
+loading, claims."""
 
 from __future__ import annotations
 
@@ -66,6 +67,21 @@ def test_smooth_agent_was_trained_on_the_committed_config():
     assert (trained.action, trained.caps) == (committed.action, committed.caps)
 
 
+def test_sac_agent_was_trained_by_sac_on_the_committed_config():
+    path = shipped.shipped_agent_path("sac-robust")
+    trained = cfg.load_config(path.parent / "config.yml")
+    committed = cfg.load_config(cfg.default_config_path().parent / "sac_two_link_arm_robust.yaml")
+    assert trained.algo == committed.algo == "sac"
+    assert json.loads((path.parent / "agent.json").read_text())["algo"] == "sac"
+    assert resolve(trained).groups == resolve(committed).groups
+    assert trained.normalize == committed.normalize
+    assert (trained.learning_rate, trained.gamma, trained.tau) == (
+        committed.learning_rate,
+        committed.gamma,
+        committed.tau,
+    )
+
+
 @pytest.mark.slow
 def test_smooth_agent_is_smooth_and_holds_up_on_the_hardware_plant():
     """What its README claims, on 50 other episodes (seeds 20000+): the median torque variation
@@ -112,3 +128,19 @@ def test_shipped_agent_succeeds_where_it_claims(name, scenario):
     """A quick check on 50 episodes (seeds 20000+); the README's numbers use 500 at 9000+."""
     result = evaluate(agents.load(name), get_scenario(scenario), episodes=50, seed=20000)
     assert result.success_rate() >= 0.9, result.summary()
+
+
+@pytest.mark.slow
+def test_sac_agent_fails_where_its_readme_says():
+    """What its README reports, on 50 other episodes (seeds 20000+): SAC's agent moves toward
+    the target and holds off it, chattering (2.2 % success, a 0.48 rad median offset and a
+    median TV of 7093 N·m/s on 500 episodes), where ppo-robust settles on every episode."""
+    scenario = get_scenario("random-targets")
+    sac = evaluate(agents.load("sac-robust"), scenario, episodes=50, seed=20000)
+    ppo = evaluate(agents.load("ppo-robust"), scenario, episodes=50, seed=20000)
+    offset = np.median(np.max(sac.metrics["steady_state_error"], axis=1))
+    tv = np.median(np.sum(sac.metrics["torque_variation"], axis=1))
+    assert sac.success_rate() <= 0.1, sac.summary()
+    assert 0.2 <= offset <= 1.0, offset
+    assert tv >= 2000, tv
+    assert ppo.success_rate() >= 0.9

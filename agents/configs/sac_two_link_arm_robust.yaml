@@ -41,9 +41,9 @@ TwoLinkArm-v0:
           frequency: [{uniform_absolute: [0.05, 0.5]}, {uniform_absolute: [0.05, 0.5]}]
           phase: [{uniform_absolute: [0.0, 6.283185307179586]}, {uniform_absolute: [0.0, 6.283185307179586]}]
   # Observations normalized, rewards not: VecNormalize's return statistics never forget the
-  # spinning arms of the random warm-up (errors of tens of rad), so normalized rewards of a
-  # working policy shrank to ~0.007 per step and the entropy coefficient collapsed to 1e-4 with
-  # a flat critic (0/50 in four earlier configs). Raw rewards keep SAC's scale fixed.
+  # spinning arms of the random warm-up (errors of tens of rad): normalized rewards were about
+  # 0.007 per step and the entropy coefficient fell to 0.001 with a flat critic (0/50 in the
+  # earlier configs). Raw rewards keep SAC's scale fixed.
   normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
   features: {error_scales: [0.1, 0.02], velocity_scales: [1.0, 0.1]}
   shaping: {precision_weight: 0.5, precision_scale: 0.05, action_scale: 1.0, action_rate_weight: 0.5}

@@ -29,7 +29,7 @@ SHADES: Final = {
     "sliding mode": ("#08306b", "#4a90d9", "#5fa3d6", "#6a3d9a", "#9a78c4"),
     "computed torque, adaptive": ("#00692f", "#5cc26f", "#7cc47a"),
     "MPC": ("#b2182b", "#f4734e", "#f0876b"),
-    LEARNED: ("#222222", "#d6338a", "#8c8c8c", "#d47fb2"),
+    LEARNED: ("#222222", "#d6338a", "#8c8c8c", "#e6ab02"),
     PLUGINS: ("#b8860b", "#018571", "#45ad9f", "#c49a3c"),
     OTHER: ("#7f7f7f", "#bcbd22", "#17becf", "#9467bd"),
 }

@@ -11,11 +11,11 @@ Names:
   ``trust_pickle``, ``--trust-pickle``: then stable-baselines3 and torch read its ``model.zip``
   and ``vecnormalize.pkl``). ``ppo:PATH`` is the same (the name from when PPO was the only
   algorithm); results carry the name as given;
-* ``ppo``, ``ppo-robust`` and ``ppo-smooth``: the agents shipped with the package, if this
-  install has them (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo`` trained on set points
-  of the nominal arm, ``ppo-robust`` on a task mixture (set points, moving references,
-  randomized masses, disturbances), ``ppo-smooth`` on that mixture on the randomized hardware
-  plant, for smooth torques;
+* ``ppo``, ``ppo-robust``, ``ppo-smooth`` and ``sac-robust``: the agents shipped with the
+  package, if this install has them (:data:`agents.policy.shipped.SHIPPED_AGENTS`): ``ppo``
+  trained on set points of the nominal arm, ``ppo-robust`` on a task mixture (set points, moving
+  references, randomized masses, disturbances), ``ppo-smooth`` on that mixture on the randomized
+  hardware plant, for smooth torques, ``sac-robust`` by SAC on ``ppo-robust``'s mixture;
 * plug-ins (:mod:`agents.eval.plugins`): ``module.path:attr``, ``path/to/file.py:attr``, and the
   names that installed distributions add through the ``two_link_arm.policies`` entry points.
 

@@ -207,7 +207,8 @@ def load(path: str | Path, *, trust_pickle: bool = False) -> TrainedAgent:
         path: A folder written by ``two-link-arm train`` (a run folder, its ``best/`` folder, a
             checkpoint folder, a shipped agent), the ``model.zip`` inside one, or the name of
             a shipped agent (:data:`~agents.policy.shipped.SHIPPED_AGENTS`: ``"ppo"``,
-            ``"ppo-robust"``, ``"ppo-smooth"``; an existing path of that name wins). With
+            ``"ppo-robust"``, ``"ppo-smooth"``, ``"sac-robust"``; an existing path of that name
+            wins). With
             ``trust_pickle``, also
             a stable-baselines3 model of another name (its folder's ``agent.json`` and
             ``vecnormalize.pkl`` beside it).
