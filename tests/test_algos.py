@@ -183,8 +183,13 @@ def test_sac_robust_config_is_ppo_robusts_task_mixture() -> None:
     ppo = cfg.load_config(CONFIGS / "ppo_two_link_arm_robust.yaml")
     assert sac.algo == "sac"
     assert ppo.algo == "ppo"
-    for key in ("scenario", "env_kwargs", "normalize", "features", "shaping", "eval", "action"):
+    for key in ("scenario", "env_kwargs", "features", "shaping", "eval", "action"):
         assert getattr(sac, key) == getattr(ppo, key), key
+    # the same observation normalization; SAC's rewards raw (PPO normalizes its advantages)
+    assert (sac.normalize.norm_obs, sac.normalize.clip_obs) == (True, ppo.normalize.clip_obs)
+    assert ppo.normalize.norm_obs
+    assert ppo.normalize.norm_reward
+    assert not sac.normalize.norm_reward
     assert [g.name for g in sac.env_mixture] == [g.name for g in ppo.env_mixture]
     assert [g.env_kwargs for g in sac.env_mixture] == [g.env_kwargs for g in ppo.env_mixture]
     ratio = {g.n_envs / s.n_envs for g, s in zip(ppo.env_mixture, sac.env_mixture, strict=True)}
@@ -394,8 +399,9 @@ def test_sac_search_space_applies_to_the_sac_config_and_wrong_keys_fail_up_front
     [point] = space.initial
     config = search_space.apply_settings(cfg.default_config("sac"), point)
     assert config.algo == "sac"
-    assert config.tau == 0.005
-    assert config.policy_kwargs.net_arch == [256, 256]
+    assert config.tau == 0.02
+    assert config.policy_kwargs.net_arch == [128, 128]
+    assert config == cfg.default_config("sac")  # the first trial is the base config itself
     for dim in space.dimensions:  # every value of every choice is a valid SAC setting
         for value in dim.args if dim.kind == "choice" else dim.args[:1]:
             search_space.apply_settings(cfg.default_config("sac"), {dim.key: value})

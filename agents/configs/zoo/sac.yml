@@ -20,14 +20,14 @@ TwoLinkArm-v0:
         shaping: {precision_weight: 0.5, precision_scale: 0.05, action_scale: 1.0,
                   action_rate_weight: 0.5}
   # VecNormalize keywords; the zoo adds gamma from below.
-  normalize: {norm_obs: true, norm_reward: true, clip_obs: 10.0, clip_reward: 10.0}
-  policy_kwargs: "dict(net_arch=[256, 256], activation_fn=nn.ReLU)"
-  learning_rate: 3.0e-4
+  normalize: {norm_obs: true, norm_reward: false, clip_obs: 10.0}
+  policy_kwargs: "dict(net_arch=[128, 128], activation_fn=nn.ReLU)"
+  learning_rate: 7.3e-4
   buffer_size: 1000000
   learning_starts: 10000
   batch_size: 256
-  tau: 0.005
-  gamma: 0.99
+  tau: 0.02
+  gamma: 0.98
   train_freq: 1
   gradient_steps: 4
   ent_coef: auto
