@@ -14,8 +14,8 @@ SHIPPED_AGENTS: Final = {
     "masses 0.5-2x, disturbances)",
     "ppo-smooth": "the shipped PPO agent for a real arm with smooth torques (the whole job on "
     "the hardware-random plant: friction, actuator delay, lag and rate limit, encoders; CAPS)",
-    "sac-robust": "the shipped SAC agent for the whole job (ppo-robust's task mixture, trained "
-    "by SAC for the comparison of algorithms)",
+    "sac-robust": "the shipped SAC agent, 1 M steps on ppo-robust's task mixture, for the "
+    "comparison of algorithms (it fails most episodes)",
 }
 """Names of the shipped agents and what each is for: ``ppo`` (set points of the nominal arm),
 ``ppo-robust`` (the task mixture: set points, moving references, randomized masses,
